@@ -1,0 +1,2 @@
+//! dem crate (under construction).
+#![warn(missing_docs)]

@@ -1,0 +1,2 @@
+//! drivetrain crate (under construction).
+#![warn(missing_docs)]

@@ -1,0 +1,2 @@
+//! fmu crate (under construction).
+#![warn(missing_docs)]

@@ -1,0 +1,7 @@
+//! `feeder`: the application crate. It reads scenarios, runs the analytic feeder-load
+//! calculation, couples the DEM belt load to the drive model and diagnoses recordings.
+//! The physics lives in the `dem` and `drivetrain` crates; this crate does the I/O.
+#![warn(missing_docs)]
+
+pub mod calc;
+pub mod scenario;

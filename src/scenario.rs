@@ -1,0 +1,1 @@
+//! Scenario files (`models/*.toml`): parsed with serde, validated once into typed structs.
