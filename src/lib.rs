@@ -4,4 +4,5 @@
 #![warn(missing_docs)]
 
 pub mod calc;
+pub mod recording;
 pub mod scenario;
