@@ -5,4 +5,5 @@
 
 pub mod calc;
 pub mod recording;
+pub mod report;
 pub mod scenario;

@@ -45,7 +45,11 @@ enum Command {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Calc { .. } => bail!("`feeder calc` is not implemented yet (issue 2)"),
+        Command::Calc {
+            scenario,
+            json,
+            seed_literal,
+        } => run_calc(scenario, json, seed_literal),
         Command::Drive => bail!("`feeder drive` is not implemented yet (issue 3)"),
         Command::Dem => bail!("`feeder dem` is not implemented yet (issue 5)"),
         Command::Startup => bail!("`feeder startup` is not implemented yet (issue 7)"),
@@ -54,4 +58,32 @@ fn main() -> Result<()> {
         Command::Diagnose => bail!("`feeder diagnose` is not implemented yet (issue 8)"),
         Command::Bench => bail!("`feeder bench` is not implemented yet (issue 4)"),
     }
+}
+
+/// `feeder calc`: load the scenario (built-in CV014 by default), run the analytic calculation,
+/// print the table or the JSON.
+fn run_calc(scenario: Option<PathBuf>, json: bool, seed_literal: bool) -> Result<()> {
+    use feeder::calc::{CalcOptions, Chain, run};
+    use feeder::scenario::Scenario;
+    let sc = match &scenario {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::default_builtin()?,
+    };
+    let options = CalcOptions {
+        chain: if seed_literal {
+            Chain::SeedLiteral
+        } else {
+            Chain::Corrected
+        },
+    };
+    let report = run(&sc, &options)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report.to_json())?);
+    } else {
+        if scenario.is_none() {
+            println!("(no SCENARIO given: using the built-in default {})\n", sc.file());
+        }
+        print!("{}", report.table());
+    }
+    Ok(())
 }
