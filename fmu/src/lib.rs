@@ -1,2 +1,75 @@
-//! fmu crate (under construction).
+//! FMI 2.0 / 3.0 Co-Simulation wrappers of the feeder physics.
+//!
+//! Structure:
+//! - [`variable`]: the variable table type — one table per model generates both the
+//!   `modelDescription.xml` ([`xml`]) and the get/set dispatch ([`instance`]).
+//! - [`model::CoSimModel`]: the trait a physics model implements (new, exit
+//!   initialization, step; state save/restore is `Clone`).
+//! - [`instance::Instance`]: the state machine and argument checks, in safe Rust.
+//! - [`fmi2`], [`fmi3`]: the C interfaces (the only `unsafe` of the project) and the
+//!   `export_fmi2!` / `export_fmi3!` macros that the small cdylib crates
+//!   (`fmu/feeder_drive`, `fmu/feeder_load_surrogate`) invoke.
+//! - [`package`]: writes the `.fmu` zip archives.
+//! - [`models`]: the models (`FeederLoadSurrogate`, `FeederDrive`).
 #![warn(missing_docs)]
+
+pub mod fmi2;
+pub mod instance;
+pub mod model;
+pub mod models;
+pub mod package;
+pub mod uri;
+pub mod variable;
+pub mod xml;
+
+pub use instance::{Instance, Phase, Status};
+pub use model::{CoSimModel, ModelInfo};
+
+use std::path::PathBuf;
+
+/// Errors of the FMU crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A TOML file did not parse.
+    #[error("{file}: {msg}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// The parser's message (names the field).
+        msg: String,
+    },
+    /// A table or variable definition is inconsistent.
+    #[error("{0}")]
+    Table(String),
+    /// A parameter value is not acceptable to the model.
+    #[error("parameter {name}: {msg}")]
+    Parameter {
+        /// Variable name.
+        name: String,
+        /// Why.
+        msg: String,
+    },
+    /// The resource location given by the importer is not usable.
+    #[error("resource location {uri:?}: {why}")]
+    ResourceUri {
+        /// The URI as given.
+        uri: String,
+        /// Why it was refused.
+        why: String,
+    },
+    /// The physics failed during a step.
+    #[error("model: {0}")]
+    Model(String),
+    /// Packaging failed.
+    #[error("packaging: {0}")]
+    Package(String),
+}

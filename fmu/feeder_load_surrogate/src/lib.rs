@@ -1,0 +1,3 @@
+//! The `FeederLoadSurrogate` FMU binary: exports the FMI 2.0 Co-Simulation functions of
+//! [`fmu::models::LoadSurrogate`]. Built and zipped by `feeder fmu build`.
+fmu::export_fmi2!(fmu::models::LoadSurrogate);

@@ -1,0 +1,1036 @@
+//! FMI 2.0 Co-Simulation C interface, generic over a [`CoSimModel`].
+//!
+//! Each function here is the body of one exported `fmi2*` symbol; [`crate::export_fmi2!`]
+//! generates the `#[no_mangle]` wrappers in a cdylib. Every body:
+//! - checks the component pointer against the registry of live instances of this model
+//!   (null, freed or foreign pointers give `fmi2Error`, never a dereference),
+//! - checks every array pointer for null before building a slice,
+//! - runs inside `catch_unwind`: a panic becomes `fmi2Fatal` (or a null instance) and the
+//!   instance is marked unusable — it never unwinds into the importer.
+#![allow(
+    non_camel_case_types,
+    non_snake_case,
+    non_upper_case_globals,
+    missing_docs
+)]
+
+use std::any::TypeId;
+use std::collections::{HashMap, HashSet};
+use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Mutex;
+
+use crate::instance::{Instance, LogSink, SavedState, Status};
+use crate::model::CoSimModel;
+use crate::uri::resource_path_from_uri;
+
+pub type fmi2Component = *mut c_void;
+pub type fmi2ComponentEnvironment = *mut c_void;
+pub type fmi2FMUstate = *mut c_void;
+pub type fmi2ValueReference = c_uint;
+pub type fmi2Real = f64;
+pub type fmi2Integer = c_int;
+pub type fmi2Boolean = c_int;
+pub type fmi2Char = c_char;
+pub type fmi2String = *const fmi2Char;
+pub type fmi2Byte = c_char;
+pub type fmi2Status = c_int;
+pub type fmi2Type = c_int;
+pub type fmi2StatusKind = c_int;
+
+pub const fmi2OK: fmi2Status = 0;
+pub const fmi2Warning: fmi2Status = 1;
+pub const fmi2Discard: fmi2Status = 2;
+pub const fmi2Error: fmi2Status = 3;
+pub const fmi2Fatal: fmi2Status = 4;
+pub const fmi2CoSimulation: fmi2Type = 1;
+pub const fmi2True: fmi2Boolean = 1;
+pub const fmi2False: fmi2Boolean = 0;
+pub const fmi2LastSuccessfulTime: fmi2StatusKind = 2;
+pub const fmi2Terminated: fmi2StatusKind = 3;
+
+/// `fmi2CallbackLogger`: printf-style and variadic. We always pass `"%s"` and the message.
+pub type fmi2CallbackLogger = Option<
+    unsafe extern "C" fn(
+        fmi2ComponentEnvironment,
+        fmi2String,
+        fmi2Status,
+        fmi2String,
+        fmi2String,
+        ...
+    ),
+>;
+
+/// `fmi2CallbackFunctions` (FMI 2.0 §2.1.5).
+#[repr(C)]
+pub struct fmi2CallbackFunctions {
+    pub logger: fmi2CallbackLogger,
+    pub allocateMemory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    pub freeMemory: Option<unsafe extern "C" fn(*mut c_void)>,
+    pub stepFinished: Option<unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2Status)>,
+    pub componentEnvironment: fmi2ComponentEnvironment,
+}
+
+/// Log categories declared in the XML and accepted by `fmi2SetDebugLogging`.
+pub const LOG_CATEGORIES: [(&str, &str); 4] = [
+    ("logStatusWarning", "Warnings"),
+    (
+        "logStatusError",
+        "Errors: rejected calls, bad arguments, failed steps",
+    ),
+    (
+        "logStatusFatal",
+        "Fatal: internal errors, the instance must be freed",
+    ),
+    ("logCalls", "Debug: instantiation and calls"),
+];
+
+/// What an instance pointer handed to the importer points at.
+pub struct Component<M: CoSimModel> {
+    inst: Instance<M>,
+    /// FMU states handed out by `fmi2GetFMUstate` and not yet freed (addresses).
+    states: HashSet<usize>,
+}
+
+/// Live component addresses of every model in this library, with the model type, so that a
+/// stale or foreign pointer is refused instead of dereferenced.
+static LIVE: Mutex<Option<HashMap<usize, TypeId>>> = Mutex::new(None);
+
+fn registry_insert<M: 'static>(addr: usize) {
+    let mut g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
+    g.get_or_insert_with(HashMap::new)
+        .insert(addr, TypeId::of::<M>());
+}
+
+fn registry_remove<M: 'static>(addr: usize) -> bool {
+    let mut g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
+    let map = g.get_or_insert_with(HashMap::new);
+    if map.get(&addr) == Some(&TypeId::of::<M>()) {
+        map.remove(&addr);
+        true
+    } else {
+        false
+    }
+}
+
+fn registry_contains<M: 'static>(addr: usize) -> bool {
+    let g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
+    g.as_ref()
+        .is_some_and(|m| m.get(&addr) == Some(&TypeId::of::<M>()))
+}
+
+/// Copies the importer's logger so that the callbacks struct need not outlive the call.
+struct Logger {
+    callback: fmi2CallbackLogger,
+    env: fmi2ComponentEnvironment,
+    name: CString,
+}
+
+impl Logger {
+    fn log(&self, status: Status, category: &str, msg: &str) {
+        let Some(cb) = self.callback else { return };
+        let cat = CString::new(category).unwrap_or_default();
+        let msg = CString::new(msg.replace('\0', " ")).unwrap_or_default();
+        // SAFETY: `cb` is the importer's logger (non-null, checked by Option); every string
+        // argument is a valid NUL-terminated C string that lives until the call returns, and
+        // the format "%s" consumes exactly the one variadic `char*` argument passed.
+        unsafe {
+            cb(
+                self.env,
+                self.name.as_ptr(),
+                status as fmi2Status,
+                cat.as_ptr(),
+                c"%s".as_ptr(),
+                msg.as_ptr(),
+            );
+        }
+    }
+}
+
+fn sink(logger: Logger) -> LogSink {
+    Box::new(move |s, cat, msg| logger.log(s, cat, msg))
+}
+
+/// Reads a C string argument; `None` if null or not UTF-8.
+///
+/// # Safety
+/// `p` is null or points to a NUL-terminated string valid for the duration of the call.
+unsafe fn c_str<'a>(p: fmi2String) -> Option<&'a str> {
+    if p.is_null() {
+        return None;
+    }
+    // SAFETY: non-null and NUL-terminated by the FMI contract (see the function's contract).
+    unsafe { CStr::from_ptr(p) }.to_str().ok()
+}
+
+/// Looks `c` up in the registry and returns the component.
+///
+/// # Safety
+/// The importer does not use the same component from two threads at once (FMI 2.0 §2.1.3).
+unsafe fn component<'a, M: CoSimModel>(c: fmi2Component) -> Option<&'a mut Component<M>> {
+    if c.is_null() || !registry_contains::<M>(c as usize) {
+        return None;
+    }
+    // SAFETY: the address is registered for type `M`, so it came from `Box::into_raw` of a
+    // `Component<M>` in `instantiate` and has not been freed (free removes it first).
+    Some(unsafe { &mut *(c as *mut Component<M>) })
+}
+
+/// Runs `f` on the component with panic protection.
+///
+/// # Safety
+/// As [`component`].
+unsafe fn with<M: CoSimModel>(
+    c: fmi2Component,
+    call: &'static str,
+    f: impl FnOnce(&mut Component<M>) -> Status,
+) -> fmi2Status {
+    // SAFETY: forwarded contract.
+    let Some(comp) = (unsafe { component::<M>(c) }) else {
+        return fmi2Error;
+    };
+    match catch_unwind(AssertUnwindSafe(|| f(&mut *comp))) {
+        Ok(s) => s as fmi2Status,
+        Err(_) => {
+            let _ = catch_unwind(AssertUnwindSafe(|| comp.inst.poison(call)));
+            fmi2Fatal
+        }
+    }
+}
+
+/// Builds a slice from an importer array, refusing null with `n > 0`.
+///
+/// # Safety
+/// If non-null, `p` points to `n` initialised elements valid for the call.
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        Some(&[])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: non-null, `n` elements by the FMI contract.
+        Some(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+/// Mutable variant of [`slice`].
+///
+/// # Safety
+/// If non-null, `p` points to `n` writable elements valid for the call.
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        Some(&mut [])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: non-null, `n` writable elements by the FMI contract.
+        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+pub fn get_types_platform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+pub fn get_version() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// # Safety
+/// Arguments as in FMI 2.0 `fmi2Instantiate`.
+pub unsafe fn instantiate<M: CoSimModel>(
+    instance_name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    resource_location: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    let r = catch_unwind(AssertUnwindSafe(|| {
+        if functions.is_null() {
+            return std::ptr::null_mut();
+        }
+        // SAFETY: non-null; the struct is valid for the duration of the call (FMI 2.0).
+        let f = unsafe { &*functions };
+        // SAFETY: importer strings are NUL-terminated or null.
+        let name = unsafe { c_str(instance_name) };
+        let logger = Logger {
+            callback: f.logger,
+            env: f.componentEnvironment,
+            name: CString::new(name.unwrap_or("?")).unwrap_or_default(),
+        };
+        let Some(name) = name else {
+            logger.log(
+                Status::Error,
+                "logStatusError",
+                "fmi2Instantiate: instanceName is null",
+            );
+            return std::ptr::null_mut();
+        };
+        if fmu_type != fmi2CoSimulation {
+            logger.log(
+                Status::Error,
+                "logStatusError",
+                &format!(
+                    "fmi2Instantiate: {} supports Co-Simulation only (fmuType {fmu_type})",
+                    M::INFO.model_identifier
+                ),
+            );
+            return std::ptr::null_mut();
+        }
+        // SAFETY: as above.
+        let g = unsafe { c_str(guid) };
+        if g != Some(M::INFO.guid) {
+            logger.log(
+                Status::Error,
+                "logStatusError",
+                &format!(
+                    "fmi2Instantiate: GUID {:?} does not match {} of this binary",
+                    g.unwrap_or("(null)"),
+                    M::INFO.guid
+                ),
+            );
+            return std::ptr::null_mut();
+        }
+        // SAFETY: as above.
+        let res = match unsafe { c_str(resource_location) } {
+            None | Some("") => None,
+            Some(uri) => match resource_path_from_uri(uri) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    logger.log(
+                        Status::Error,
+                        "logStatusError",
+                        &format!("fmi2Instantiate: {e}"),
+                    );
+                    return std::ptr::null_mut();
+                }
+            },
+        };
+        match Instance::<M>::new(name, res.as_deref(), logging_on != 0, sink(logger)) {
+            Ok(inst) => {
+                let b = Box::new(Component {
+                    inst,
+                    states: HashSet::new(),
+                });
+                let p = Box::into_raw(b);
+                registry_insert::<M>(p as usize);
+                p as fmi2Component
+            }
+            Err(_) => std::ptr::null_mut(), // already logged
+        }
+    }));
+    r.unwrap_or(std::ptr::null_mut())
+}
+
+/// # Safety
+/// `c` is null or a value returned by `instantiate` (a stale one is refused).
+pub unsafe fn free_instance<M: CoSimModel>(c: fmi2Component) {
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        if c.is_null() || !registry_remove::<M>(c as usize) {
+            return;
+        }
+        // SAFETY: the address was registered (so it is a live `Box<Component<M>>`) and is now
+        // removed from the registry, so no later call can reach it.
+        let comp = unsafe { Box::from_raw(c as *mut Component<M>) };
+        for s in &comp.states {
+            // SAFETY: every address in `states` came from `Box::into_raw` of a
+            // `SavedState<M>` in `get_fmu_state` and was removed when freed.
+            drop(unsafe { Box::from_raw(*s as *mut SavedState<M>) });
+        }
+        drop(comp);
+    }));
+}
+
+/// # Safety
+/// FMI 2.0 `fmi2SetDebugLogging` arguments.
+pub unsafe fn set_debug_logging<M: CoSimModel>(
+    c: fmi2Component,
+    logging_on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2SetDebugLogging", |comp| {
+            // SAFETY: `n` category strings by the FMI contract.
+            let Some(cats) = slice(categories, n) else {
+                return comp.inst.error("fmi2SetDebugLogging: categories is null");
+            };
+            for &cat in cats {
+                // SAFETY: each entry is a C string or null.
+                match c_str(cat) {
+                    Some(s) if LOG_CATEGORIES.iter().any(|(k, _)| *k == s) => {}
+                    other => {
+                        return comp.inst.error(&format!(
+                            "fmi2SetDebugLogging: unknown category {other:?} (known: {})",
+                            LOG_CATEGORIES.map(|c| c.0).join(", ")
+                        ));
+                    }
+                }
+            }
+            comp.inst.set_debug_logging(logging_on != 0);
+            Status::Ok
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn setup_experiment<M: CoSimModel>(
+    c: fmi2Component,
+    _tolerance_defined: fmi2Boolean,
+    _tolerance: fmi2Real,
+    start_time: fmi2Real,
+    stop_time_defined: fmi2Boolean,
+    stop_time: fmi2Real,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2SetupExperiment", |comp| {
+            let stop = (stop_time_defined != 0).then_some(stop_time);
+            comp.inst.setup_experiment(start_time, stop)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn enter_initialization_mode<M: CoSimModel>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2EnterInitializationMode", |comp| {
+            comp.inst.enter_initialization_mode()
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn exit_initialization_mode<M: CoSimModel>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2ExitInitializationMode", |comp| {
+            comp.inst.exit_initialization_mode()
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn terminate<M: CoSimModel>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe { with::<M>(c, "fmi2Terminate", |comp| comp.inst.terminate()) }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn reset<M: CoSimModel>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe { with::<M>(c, "fmi2Reset", |comp| comp.inst.reset()) }
+}
+
+macro_rules! getter {
+    ($fn:ident, $cty:ty, $inst:ident, $rty:ty, $conv:expr, $init:expr, $call:literal) => {
+        /// # Safety
+        /// FMI 2.0 arguments: `vr` and `value` point to `nvr` elements.
+        pub unsafe fn $fn<M: CoSimModel>(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: *mut $cty,
+        ) -> fmi2Status {
+            // SAFETY: FMI contract on `c`.
+            unsafe {
+                with::<M>(c, $call, |comp| {
+                    // SAFETY: `nvr` elements each, by the FMI contract.
+                    let (Some(vrs), Some(out)) = (slice(vr, nvr), slice_mut(value, nvr)) else {
+                        return comp.inst.error(concat!($call, ": null array with nvr > 0"));
+                    };
+                    let mut tmp: Vec<$rty> = vec![$init; nvr];
+                    let s = comp.inst.$inst(vrs, &mut tmp);
+                    if s == Status::Ok {
+                        for (o, x) in out.iter_mut().zip(tmp) {
+                            *o = $conv(x);
+                        }
+                    }
+                    s
+                })
+            }
+        }
+    };
+}
+
+macro_rules! setter {
+    ($fn:ident, $cty:ty, $inst:ident, $conv:expr, $call:literal) => {
+        /// # Safety
+        /// FMI 2.0 arguments: `vr` and `value` point to `nvr` elements.
+        pub unsafe fn $fn<M: CoSimModel>(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            nvr: usize,
+            value: *const $cty,
+        ) -> fmi2Status {
+            // SAFETY: FMI contract on `c`.
+            unsafe {
+                with::<M>(c, $call, |comp| {
+                    // SAFETY: `nvr` elements each, by the FMI contract.
+                    let (Some(vrs), Some(vals)) = (slice(vr, nvr), slice(value, nvr)) else {
+                        return comp.inst.error(concat!($call, ": null array with nvr > 0"));
+                    };
+                    let conv: Vec<_> = vals.iter().map(|&x| $conv(x)).collect();
+                    comp.inst.$inst(vrs, &conv)
+                })
+            }
+        }
+    };
+}
+
+getter!(get_real, fmi2Real, get_real, f64, |x| x, 0.0, "fmi2GetReal");
+getter!(
+    get_integer,
+    fmi2Integer,
+    get_integer,
+    i32,
+    |x| x,
+    0,
+    "fmi2GetInteger"
+);
+getter!(
+    get_boolean,
+    fmi2Boolean,
+    get_boolean,
+    bool,
+    |x: bool| if x { fmi2True } else { fmi2False },
+    false,
+    "fmi2GetBoolean"
+);
+setter!(set_real, fmi2Real, set_real, |x| x, "fmi2SetReal");
+setter!(
+    set_integer,
+    fmi2Integer,
+    set_integer,
+    |x| x,
+    "fmi2SetInteger"
+);
+setter!(
+    set_boolean,
+    fmi2Boolean,
+    set_boolean,
+    |x: fmi2Boolean| x != 0,
+    "fmi2SetBoolean"
+);
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn get_string<M: CoSimModel>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *mut fmi2String,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2GetString", |comp| match slice(vr, nvr) {
+            Some(vrs) => comp.inst.get_or_set_string("fmi2GetString", vrs),
+            None => comp.inst.error("fmi2GetString: null array with nvr > 0"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn set_string<M: CoSimModel>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2SetString", |comp| match slice(vr, nvr) {
+            Some(vrs) => comp.inst.get_or_set_string("fmi2SetString", vrs),
+            None => comp.inst.error("fmi2SetString: null array with nvr > 0"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn get_fmu_state<M: CoSimModel>(
+    c: fmi2Component,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2GetFMUstate", |comp| {
+            if state.is_null() {
+                return comp.inst.error("fmi2GetFMUstate: FMUstate pointer is null");
+            }
+            let saved = match comp.inst.save_state() {
+                Ok(s) => s,
+                Err(s) => return s,
+            };
+            // SAFETY: `state` is non-null and points to an `fmi2FMUstate` slot (FMI contract).
+            let old = *state;
+            if !old.is_null() && comp.states.contains(&(old as usize)) {
+                // SAFETY: registered in `states`, so a live `Box<SavedState<M>>` of ours.
+                *(old as *mut SavedState<M>) = saved;
+            } else {
+                // A null or unknown value: hand out a new state (never dereference garbage).
+                let p = Box::into_raw(Box::new(saved));
+                comp.states.insert(p as usize);
+                *state = p as fmi2FMUstate;
+            }
+            Status::Ok
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn set_fmu_state<M: CoSimModel>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2SetFMUstate", |comp| {
+            if state.is_null() || !comp.states.contains(&(state as usize)) {
+                return comp.inst.error(
+                    "fmi2SetFMUstate: not a state returned by fmi2GetFMUstate for this instance",
+                );
+            }
+            // SAFETY: registered in `states`, so a live `Box<SavedState<M>>` of ours.
+            let s = &*(state as *const SavedState<M>);
+            comp.inst.restore_state(s)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn free_fmu_state<M: CoSimModel>(
+    c: fmi2Component,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2FreeFMUstate", |comp| {
+            if state.is_null() {
+                return comp
+                    .inst
+                    .error("fmi2FreeFMUstate: FMUstate pointer is null");
+            }
+            // SAFETY: non-null slot (FMI contract).
+            let p = *state;
+            if p.is_null() {
+                return Status::Ok;
+            }
+            if !comp.states.remove(&(p as usize)) {
+                return comp.inst.error(
+                    "fmi2FreeFMUstate: not a state returned by fmi2GetFMUstate for this instance",
+                );
+            }
+            // SAFETY: it was registered (a live `Box<SavedState<M>>`) and is now removed.
+            drop(Box::from_raw(p as *mut SavedState<M>));
+            *state = std::ptr::null_mut();
+            Status::Ok
+        })
+    }
+}
+
+/// Calls that the capability flags declare unsupported: log and refuse.
+///
+/// # Safety
+/// FMI contract on `c`.
+pub unsafe fn unsupported<M: CoSimModel>(c: fmi2Component, call: &'static str) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, call, |comp| {
+            comp.inst.error(&format!(
+                "{call} is not supported by {} (see the capability flags in modelDescription.xml)",
+                M::INFO.model_identifier
+            ))
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn do_step<M: CoSimModel>(
+    c: fmi2Component,
+    t: fmi2Real,
+    h: fmi2Real,
+    _no_set_prior: fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe { with::<M>(c, "fmi2DoStep", |comp| comp.inst.do_step(t, h)) }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn get_real_status<M: CoSimModel>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2GetRealStatus", |comp| {
+            if value.is_null() {
+                return comp.inst.error("fmi2GetRealStatus: value is null");
+            }
+            if kind != fmi2LastSuccessfulTime {
+                return comp.inst.error(&format!(
+                    "fmi2GetRealStatus: status kind {kind} not available"
+                ));
+            }
+            // SAFETY: non-null, writable (FMI contract).
+            *value = comp.inst.time_s();
+            Status::Ok
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn get_boolean_status<M: CoSimModel>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`.
+    unsafe {
+        with::<M>(c, "fmi2GetBooleanStatus", |comp| {
+            if value.is_null() {
+                return comp.inst.error("fmi2GetBooleanStatus: value is null");
+            }
+            if kind != fmi2Terminated {
+                return comp.inst.error(&format!(
+                    "fmi2GetBooleanStatus: status kind {kind} not available"
+                ));
+            }
+            // SAFETY: non-null, writable (FMI contract). The slave never asks to terminate.
+            *value = fmi2False;
+            Status::Ok
+        })
+    }
+}
+
+/// Exports the 34 FMI 2.0 Co-Simulation functions for model type `$m` from a cdylib.
+#[macro_export]
+macro_rules! export_fmi2 {
+    ($m:ty) => {
+        mod __fmi2_exports {
+            #![allow(non_snake_case, clippy::missing_safety_doc)]
+            use super::*;
+            use std::ffi::{c_char, c_void};
+            use $crate::fmi2 as f;
+            use $crate::fmi2::{
+                fmi2Boolean, fmi2Byte, fmi2CallbackFunctions, fmi2Component, fmi2FMUstate,
+                fmi2Integer, fmi2Real, fmi2Status, fmi2StatusKind, fmi2String, fmi2Type,
+                fmi2ValueReference,
+            };
+            type M = $m;
+
+            #[unsafe(no_mangle)]
+            pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+                f::get_types_platform()
+            }
+            #[unsafe(no_mangle)]
+            pub extern "C" fn fmi2GetVersion() -> *const c_char {
+                f::get_version()
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetDebugLogging(
+                c: fmi2Component,
+                on: fmi2Boolean,
+                n: usize,
+                cats: *const fmi2String,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::set_debug_logging::<M>(c, on, n, cats) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Instantiate(
+                name: fmi2String,
+                ty: fmi2Type,
+                guid: fmi2String,
+                res: fmi2String,
+                cb: *const fmi2CallbackFunctions,
+                visible: fmi2Boolean,
+                logging: fmi2Boolean,
+            ) -> fmi2Component {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::instantiate::<M>(name, ty, guid, res, cb, visible, logging) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::free_instance::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetupExperiment(
+                c: fmi2Component,
+                tol_def: fmi2Boolean,
+                tol: fmi2Real,
+                start: fmi2Real,
+                stop_def: fmi2Boolean,
+                stop: fmi2Real,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::setup_experiment::<M>(c, tol_def, tol, start, stop_def, stop) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::enter_initialization_mode::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::exit_initialization_mode::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::terminate::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::reset::<M>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetReal(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Real,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::get_real::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetInteger(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Integer,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::get_integer::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetBoolean(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::get_boolean::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetString(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2String,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::get_string::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetReal(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Real,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::set_real::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetInteger(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Integer,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::set_integer::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetBoolean(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Boolean,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::set_boolean::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetString(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2String,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::set_string::<M>(c, vr, n, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetFMUstate(
+                c: fmi2Component,
+                s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::get_fmu_state::<M>(c, s) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetFMUstate(
+                c: fmi2Component,
+                s: fmi2FMUstate,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::set_fmu_state::<M>(c, s) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2FreeFMUstate(
+                c: fmi2Component,
+                s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::free_fmu_state::<M>(c, s) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+                c: fmi2Component,
+                _s: fmi2FMUstate,
+                _size: *mut usize,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2SerializedFMUstateSize") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SerializeFMUstate(
+                c: fmi2Component,
+                _s: fmi2FMUstate,
+                _b: *mut fmi2Byte,
+                _n: usize,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2SerializeFMUstate") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+                c: fmi2Component,
+                _b: *const fmi2Byte,
+                _n: usize,
+                _s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2DeSerializeFMUstate") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+                c: fmi2Component,
+                _u: *const fmi2ValueReference,
+                _nu: usize,
+                _z: *const fmi2ValueReference,
+                _nz: usize,
+                _dv: *const fmi2Real,
+                _dz: *mut fmi2Real,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2GetDirectionalDerivative") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+                c: fmi2Component,
+                _vr: *const fmi2ValueReference,
+                _n: usize,
+                _order: *const fmi2Integer,
+                _v: *const fmi2Real,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2SetRealInputDerivatives") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+                c: fmi2Component,
+                _vr: *const fmi2ValueReference,
+                _n: usize,
+                _order: *const fmi2Integer,
+                _v: *mut fmi2Real,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2GetRealOutputDerivatives") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2DoStep(
+                c: fmi2Component,
+                t: fmi2Real,
+                h: fmi2Real,
+                no_prior: fmi2Boolean,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::do_step::<M>(c, t, h, no_prior) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2CancelStep") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetStatus(
+                c: fmi2Component,
+                _k: fmi2StatusKind,
+                _v: *mut fmi2Status,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2GetStatus") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetRealStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Real,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::get_real_status::<M>(c, k, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetIntegerStatus(
+                c: fmi2Component,
+                _k: fmi2StatusKind,
+                _v: *mut fmi2Integer,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2GetIntegerStatus") }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetBooleanStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::get_boolean_status::<M>(c, k, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetStringStatus(
+                c: fmi2Component,
+                _k: fmi2StatusKind,
+                _v: *mut fmi2String,
+            ) -> fmi2Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::unsupported::<M>(c, "fmi2GetStringStatus") }
+            }
+            // Keep the c_void import used even if no function above needs it directly.
+            #[allow(dead_code)]
+            type _Unused = *mut c_void;
+        }
+    };
+}

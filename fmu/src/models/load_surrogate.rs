@@ -1,0 +1,430 @@
+//! `FeederLoadSurrogate`: the hopper's horizontal shear force on the belt from a table of
+//! force against belt speed and acceleration (`models/load_surrogate.toml`).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::Deserialize;
+
+use crate::Error;
+use crate::model::{CoSimModel, ModelInfo};
+use crate::variable::{
+    Access, Causality, Variability, Variable, bool_param, real_input, real_output,
+};
+
+/// File name of the table in `models/` and in the FMU's `resources/`.
+pub const TABLE_FILE: &str = "load_surrogate.toml";
+
+/// The table shipped with the source (used when the importer gives no resources folder).
+pub const BUILTIN_TABLE: &str = include_str!("../../../models/load_surrogate.toml");
+
+/// Value references of `FeederLoadSurrogate`.
+pub mod vr {
+    /// Input: belt speed [m/s].
+    pub const BELT_SPEED: u32 = 1;
+    /// Parameter (tunable): multiplier on the table force [1].
+    pub const SCALE: u32 = 2;
+    /// Parameter: time constant of the acceleration filter [s].
+    pub const ACCEL_FILTER_TIME: u32 = 3;
+    /// Parameter: look up the acceleration column (else acceleration 0).
+    pub const USE_ACCELERATION: u32 = 4;
+    /// Output: shear force [N].
+    pub const SHEAR_FORCE: u32 = 10;
+    /// Output: belt acceleration estimated from the speed history [m/s²].
+    pub const BELT_ACCEL: u32 = 11;
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TableFile {
+    label: String,
+    dynamic_shear_kn: f64,
+    breakaway_factor: f64,
+    breakaway_speed_mps: f64,
+    speed_mps: Vec<f64>,
+    accel_mps2: Vec<f64>,
+    force_kn: Vec<Vec<f64>>,
+}
+
+/// Shear force table, validated: strictly increasing finite axes, finite non-negative forces.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShearTable {
+    /// What the table is (placeholder or DEM-calibrated), from the file.
+    pub label: String,
+    /// Documented dynamic level [N] (metadata; the lookup uses the grid).
+    pub dynamic_shear_n: f64,
+    /// Documented breakaway factor (metadata).
+    pub breakaway_factor: f64,
+    /// Speed axis [m/s].
+    pub speed_mps: Vec<f64>,
+    /// Acceleration axis [m/s²].
+    pub accel_mps2: Vec<f64>,
+    /// Force grid [N], `force_n[i][j]` at `speed_mps[i]`, `accel_mps2[j]`.
+    pub force_n: Vec<Vec<f64>>,
+}
+
+fn check_axis(file: &str, name: &str, a: &[f64]) -> Result<(), Error> {
+    let bad = |why: String| Error::Table(format!("{file}: {name}: {why}"));
+    if a.is_empty() {
+        return Err(bad("must not be empty".into()));
+    }
+    if let Some(x) = a.iter().find(|x| !x.is_finite()) {
+        return Err(bad(format!("{x} is not finite")));
+    }
+    if let Some(w) = a.windows(2).find(|w| w[1] <= w[0]) {
+        return Err(bad(format!(
+            "must increase strictly ({} then {})",
+            w[0], w[1]
+        )));
+    }
+    Ok(())
+}
+
+impl ShearTable {
+    /// Parses and validates a table; `file` names the source in error messages.
+    pub fn parse(text: &str, file: &str) -> Result<Self, Error> {
+        let t: TableFile = toml::from_str(text).map_err(|e| Error::Parse {
+            file: file.to_owned(),
+            msg: e.to_string(),
+        })?;
+        check_axis(file, "speed_mps", &t.speed_mps)?;
+        check_axis(file, "accel_mps2", &t.accel_mps2)?;
+        if t.force_kn.len() != t.speed_mps.len() {
+            return Err(Error::Table(format!(
+                "{file}: force_kn has {} rows, speed_mps has {} points",
+                t.force_kn.len(),
+                t.speed_mps.len()
+            )));
+        }
+        for (i, row) in t.force_kn.iter().enumerate() {
+            if row.len() != t.accel_mps2.len() {
+                return Err(Error::Table(format!(
+                    "{file}: force_kn[{i}] has {} values, accel_mps2 has {} points",
+                    row.len(),
+                    t.accel_mps2.len()
+                )));
+            }
+            if let Some(x) = row.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+                return Err(Error::Table(format!(
+                    "{file}: force_kn[{i}] contains {x}: forces must be finite and >= 0"
+                )));
+            }
+        }
+        for (name, x) in [
+            ("dynamic_shear_kn", t.dynamic_shear_kn),
+            ("breakaway_factor", t.breakaway_factor),
+            ("breakaway_speed_mps", t.breakaway_speed_mps),
+        ] {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(Error::Table(format!(
+                    "{file}: {name} = {x} must be finite and >= 0"
+                )));
+            }
+        }
+        Ok(ShearTable {
+            label: t.label,
+            dynamic_shear_n: t.dynamic_shear_kn * 1e3,
+            breakaway_factor: t.breakaway_factor,
+            speed_mps: t.speed_mps,
+            accel_mps2: t.accel_mps2,
+            force_n: t
+                .force_kn
+                .into_iter()
+                .map(|r| r.into_iter().map(|x| x * 1e3).collect())
+                .collect(),
+        })
+    }
+
+    /// The table compiled into the library (`models/load_surrogate.toml`).
+    pub fn builtin() -> Result<Self, Error> {
+        Self::parse(BUILTIN_TABLE, "models/load_surrogate.toml (built in)")
+    }
+
+    /// Reads `path`.
+    pub fn load(path: &Path) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Shear force [N] at belt speed `v` [m/s] (|v| is used) and acceleration `a` [m/s²]:
+    /// bilinear interpolation, constant beyond the axes.
+    pub fn force_n(&self, v_mps: f64, a_mps2: f64) -> f64 {
+        let (i0, i1, wi) = bracket(&self.speed_mps, v_mps.abs());
+        let (j0, j1, wj) = bracket(&self.accel_mps2, a_mps2);
+        let f = &self.force_n;
+        let lo = f[i0][j0] * (1.0 - wj) + f[i0][j1] * wj;
+        let hi = f[i1][j0] * (1.0 - wj) + f[i1][j1] * wj;
+        lo * (1.0 - wi) + hi * wi
+    }
+}
+
+/// Indices and weight of `x` on a strictly increasing axis, clamped to the ends.
+fn bracket(axis: &[f64], x: f64) -> (usize, usize, f64) {
+    let n = axis.len();
+    if n == 1 || x <= axis[0] || x.is_nan() {
+        return (0, 0, 0.0);
+    }
+    if x >= axis[n - 1] {
+        return (n - 1, n - 1, 0.0);
+    }
+    let k = axis.partition_point(|&a| a <= x); // axis[k-1] <= x < axis[k]
+    let (a0, a1) = (axis[k - 1], axis[k]);
+    (k - 1, k, (x - a0) / (a1 - a0))
+}
+
+/// The surrogate load model.
+#[derive(Debug, Clone)]
+pub struct LoadSurrogate {
+    table: Arc<ShearTable>,
+    /// Table file used (for messages).
+    pub source: PathBuf,
+    speed_mps: f64,
+    scale: f64,
+    accel_filter_time_s: f64,
+    use_acceleration: bool,
+    accel_mps2: f64,
+    prev_speed: Option<(f64, f64)>,
+}
+
+impl LoadSurrogate {
+    /// A surrogate on `table` with the default settings of the variable table.
+    pub fn with_table(table: ShearTable, source: PathBuf) -> Self {
+        LoadSurrogate {
+            table: Arc::new(table),
+            source,
+            speed_mps: 0.0,
+            scale: 1.0,
+            accel_filter_time_s: 0.02,
+            use_acceleration: true,
+            accel_mps2: 0.0,
+            prev_speed: None,
+        }
+    }
+
+    /// The table in use.
+    pub fn table(&self) -> &ShearTable {
+        &self.table
+    }
+
+    /// Current shear force output [N] (direct feedthrough of the speed input).
+    pub fn shear_force_n(&self) -> f64 {
+        let a = if self.use_acceleration {
+            self.accel_mps2
+        } else {
+            0.0
+        };
+        self.scale * self.table.force_n(self.speed_mps, a)
+    }
+}
+
+impl CoSimModel for LoadSurrogate {
+    const INFO: ModelInfo = ModelInfo {
+        model_identifier: "FeederLoadSurrogate",
+        description: "Hopper shear force on the feeder belt against belt speed and acceleration \
+                      (table in resources/load_surrogate.toml)",
+        guid: "{6b1f2c0e-3d7a-4e55-9a41-5c2f0d8e7a11}",
+        default_stop_time_s: 10.0,
+        default_step_s: 1e-3,
+        resource_files: &[TABLE_FILE],
+    };
+
+    fn variables() -> Vec<Variable<Self>> {
+        vec![
+            real_input(
+                "belt_speed_mps",
+                vr::BELT_SPEED,
+                "m/s",
+                0.0,
+                Some(-20.0),
+                Some(20.0),
+                "Belt speed; the table is looked up at |speed|",
+                |m| m.speed_mps,
+                |m, x| {
+                    m.speed_mps = x;
+                    Ok(())
+                },
+            ),
+            Variable {
+                name: "scale",
+                vr: vr::SCALE,
+                causality: Causality::Parameter,
+                variability: Variability::Tunable,
+                description: "Multiplier on the table force (1 = table as shipped)".into(),
+                access: Access::Real {
+                    get: |m| m.scale,
+                    set: Some(|m, x| {
+                        m.scale = x;
+                        Ok(())
+                    }),
+                    start: Some(1.0),
+                    unit: "1",
+                    min: Some(0.0),
+                    max: Some(10.0),
+                },
+                depends_on: vec![],
+            },
+            crate::variable::real_param(
+                "accel_filter_time_s",
+                vr::ACCEL_FILTER_TIME,
+                "s",
+                0.02,
+                Some(0.0),
+                Some(10.0),
+                "Time constant of the first-order filter on the acceleration estimated from \
+                 the speed inputs of successive steps (0 = unfiltered)",
+                |m| m.accel_filter_time_s,
+                |m, x| {
+                    m.accel_filter_time_s = x;
+                    Ok(())
+                },
+            ),
+            bool_param(
+                "use_acceleration",
+                vr::USE_ACCELERATION,
+                true,
+                "Look the table up at the estimated acceleration (false: at 0 m/s2)",
+                |m| m.use_acceleration,
+                |m, x| {
+                    m.use_acceleration = x;
+                    Ok(())
+                },
+            ),
+            real_output(
+                "shear_force_n",
+                vr::SHEAR_FORCE,
+                "N",
+                "Horizontal shear force of the hopper load on the belt, a magnitude resisting \
+                 the belt motion (breakaway level at standstill)",
+                |m| m.shear_force_n(),
+                vec![vr::BELT_SPEED],
+            ),
+            real_output(
+                "belt_accel_mps2",
+                vr::BELT_ACCEL,
+                "m/s2",
+                "Belt acceleration estimated from the speed inputs of successive steps (filtered)",
+                |m| m.accel_mps2,
+                vec![],
+            ),
+        ]
+    }
+
+    fn new(resources: Option<&Path>) -> Result<Self, Error> {
+        match resources {
+            Some(dir) => {
+                let p = dir.join(TABLE_FILE);
+                Ok(Self::with_table(ShearTable::load(&p)?, p))
+            }
+            None => Ok(Self::with_table(
+                ShearTable::builtin()?,
+                PathBuf::from("models/load_surrogate.toml (built in)"),
+            )),
+        }
+    }
+
+    fn exit_initialization(&mut self, start_time_s: f64) -> Result<(), Error> {
+        self.accel_mps2 = 0.0;
+        self.prev_speed = Some((start_time_s, self.speed_mps));
+        Ok(())
+    }
+
+    /// Updates the acceleration estimate from the speed input at the start of this step and
+    /// the one at the start of the previous step (backward difference), filtered with
+    /// `a += (a_raw − a)·h/(τ + h)` (implicit Euler of a first-order lag, stable for any h).
+    fn do_step(&mut self, t_s: f64, h_s: f64) -> Result<(), Error> {
+        if let Some((t0, v0)) = self.prev_speed {
+            let dt = t_s - t0;
+            if dt > 0.0 {
+                let a_raw = (self.speed_mps - v0) / dt;
+                let w = dt / (self.accel_filter_time_s + dt);
+                self.accel_mps2 += (a_raw - self.accel_mps2) * w;
+            }
+        }
+        self.prev_speed = Some((t_s, self.speed_mps));
+        let _ = h_s;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Site shear from SPEC.md §4 (start-up minus empty force; 137.91 − 47.01 rounds to
+    /// 90.90, the seed prints 90.89 from unrounded values).
+    const SITE_SHEAR_N: f64 = 90.89e3;
+
+    #[test]
+    fn builtin_table_is_the_documented_placeholder() {
+        let t = ShearTable::builtin().unwrap();
+        assert!(t.label.contains("placeholder"));
+        assert!(t.label.contains("DEM-calibrated"));
+        // running level = the site shear at 0.7 m/s
+        assert!((t.force_n(0.7, 0.0) - SITE_SHEAR_N).abs() < 1.0);
+        // breakaway at standstill = factor × level
+        let f0 = t.force_n(0.0, 0.0);
+        assert!((f0 - t.breakaway_factor * SITE_SHEAR_N).abs() < 1.0, "{f0}");
+        assert!(t.breakaway_factor > 1.0);
+        // beyond the breakaway speed: dynamic level
+        assert!((t.force_n(0.05, 0.3) - SITE_SHEAR_N).abs() < 1.0);
+        // halfway through the breakaway ramp: halfway between the levels
+        let mid = t.force_n(0.01, 0.0);
+        let expect = SITE_SHEAR_N * (1.0 + t.breakaway_factor) / 2.0;
+        assert!((mid - expect).abs() < 1.0);
+    }
+
+    #[test]
+    fn interpolation_is_bilinear_and_clamped() {
+        let text = r#"
+            label = "t"
+            dynamic_shear_kn = 1.0
+            breakaway_factor = 1.0
+            breakaway_speed_mps = 0.0
+            speed_mps = [0.0, 1.0]
+            accel_mps2 = [0.0, 2.0]
+            force_kn = [[0.0, 2.0], [10.0, 12.0]]
+        "#;
+        let t = ShearTable::parse(text, "t.toml").unwrap();
+        // f(v, a) = 10 v + a  [kN]
+        for (v, a) in [(0.5, 1.0), (0.25, 0.5), (0.9, 1.9)] {
+            assert!((t.force_n(v, a) - (10.0 * v + a) * 1e3).abs() < 1e-6);
+        }
+        assert!((t.force_n(-0.5, 1.0) - 6e3).abs() < 1e-6, "|v| used");
+        assert!((t.force_n(5.0, 9.0) - 12e3).abs() < 1e-6, "clamped");
+    }
+
+    #[test]
+    fn bad_tables_are_errors_naming_the_field() {
+        let base = |speed: &str, force: &str| {
+            format!(
+                "label='x'\ndynamic_shear_kn=1\nbreakaway_factor=1\nbreakaway_speed_mps=0\n\
+                 speed_mps={speed}\naccel_mps2=[0.0]\nforce_kn={force}\n"
+            )
+        };
+        let e = ShearTable::parse(&base("[1.0, 0.5]", "[[1.0],[1.0]]"), "f.toml").unwrap_err();
+        assert!(e.to_string().contains("speed_mps"), "{e}");
+        let e = ShearTable::parse(&base("[0.0, 1.0]", "[[1.0]]"), "f.toml").unwrap_err();
+        assert!(e.to_string().contains("force_kn"), "{e}");
+        let e = ShearTable::parse(&base("[0.0]", "[[-1.0]]"), "f.toml").unwrap_err();
+        assert!(e.to_string().contains("force_kn[0]"), "{e}");
+        let e = ShearTable::parse("label = 3", "f.toml").unwrap_err();
+        assert!(e.to_string().contains("f.toml"), "{e}");
+    }
+
+    #[test]
+    fn acceleration_estimate_follows_a_ramp() {
+        let mut m = LoadSurrogate::new(None).unwrap();
+        m.accel_filter_time_s = 0.0;
+        m.exit_initialization(0.0).unwrap();
+        let h = 1e-3;
+        for k in 0..200 {
+            let t = k as f64 * h;
+            m.speed_mps = 0.5 * t; // 0.5 m/s²
+            m.do_step(t, h).unwrap();
+        }
+        assert!((m.accel_mps2 - 0.5).abs() < 1e-9);
+    }
+}

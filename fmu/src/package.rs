@@ -1,0 +1,175 @@
+//! Builds the `.fmu` archives: `cargo build --release -p <cdylib crates>`, then one zip per
+//! FMU with `modelDescription.xml` (generated here from the variable table),
+//! `binaries/<platform>/<modelIdentifier>.so` and `resources/` (the model TOMLs of `models/`).
+
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use crate::Error;
+use crate::model::{CoSimModel, ModelInfo};
+use crate::models::LoadSurrogate;
+use crate::xml::{model_description_fmi2, model_description_fmi3};
+
+/// FMI version of an archive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FmiVersion {
+    /// FMI 2.0: binaries in `binaries/linux64/`.
+    V2,
+    /// FMI 3.0: binaries in `binaries/x86_64-linux/`.
+    V3,
+}
+
+impl FmiVersion {
+    /// Platform folder inside `binaries/`.
+    pub fn platform_dir(self) -> &'static str {
+        match self {
+            FmiVersion::V2 => "linux64",
+            FmiVersion::V3 => "x86_64-linux",
+        }
+    }
+}
+
+/// One archive to produce.
+#[derive(Debug, Clone)]
+pub struct FmuTarget {
+    /// File name of the archive (`FeederDrive.fmu`).
+    pub file_name: &'static str,
+    /// Cargo package of the cdylib.
+    pub crate_name: &'static str,
+    /// FMI version.
+    pub version: FmiVersion,
+    /// Identifiers, GUID, resources.
+    pub info: ModelInfo,
+    /// The generated `modelDescription.xml`.
+    pub model_description: String,
+}
+
+impl FmuTarget {
+    fn new<M: CoSimModel>(
+        file_name: &'static str,
+        crate_name: &'static str,
+        v: FmiVersion,
+    ) -> Self {
+        FmuTarget {
+            file_name,
+            crate_name,
+            version: v,
+            info: M::INFO,
+            model_description: match v {
+                FmiVersion::V2 => model_description_fmi2::<M>(),
+                FmiVersion::V3 => model_description_fmi3::<M>(),
+            },
+        }
+    }
+
+    /// `lib<crate>.so` as cargo names it.
+    pub fn cargo_library_name(&self) -> String {
+        format!("lib{}.so", self.crate_name)
+    }
+}
+
+/// Every FMU this project ships.
+pub fn targets() -> Vec<FmuTarget> {
+    vec![FmuTarget::new::<LoadSurrogate>(
+        "FeederLoadSurrogate.fmu",
+        "feeder_load_surrogate",
+        FmiVersion::V2,
+    )]
+}
+
+/// The workspace root this crate was built in (the parent of `fmu/`).
+pub fn default_workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// `CARGO_TARGET_DIR` if set, else `<root>/target`.
+pub fn target_dir(root: &Path) -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map(|p| if p.is_absolute() { p } else { root.join(p) })
+        .unwrap_or_else(|| root.join("target"))
+}
+
+/// Runs `cargo build --release -p …` for the cdylib crates of `targets`.
+pub fn cargo_build(root: &Path, targets: &[FmuTarget]) -> Result<(), Error> {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.current_dir(root).args(["build", "--release"]);
+    let mut crates: Vec<&str> = targets.iter().map(|t| t.crate_name).collect();
+    crates.dedup();
+    for c in crates {
+        cmd.args(["-p", c]);
+    }
+    let status = cmd
+        .status()
+        .map_err(|e| Error::Package(format!("cannot run cargo: {e}")))?;
+    if !status.success() {
+        return Err(Error::Package(format!("cargo build failed ({status})")));
+    }
+    Ok(())
+}
+
+/// Writes one archive to `out_dir`, taking the library from `lib_dir` and resources from
+/// `models_dir`. Returns the archive path.
+pub fn write_fmu(
+    t: &FmuTarget,
+    lib_dir: &Path,
+    models_dir: &Path,
+    out_dir: &Path,
+) -> Result<PathBuf, Error> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |e: std::io::Error| Error::Io { path, source: e }
+    };
+    let lib_path = lib_dir.join(t.cargo_library_name());
+    let lib = std::fs::read(&lib_path).map_err(io(&lib_path))?;
+    std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
+    let out = out_dir.join(t.file_name);
+    let file = File::create(&out).map_err(io(&out))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
+    let zerr = |e: zip::result::ZipError| Error::Package(format!("{}: {e}", t.file_name));
+    let mut add = |name: &str, data: &[u8]| -> Result<(), Error> {
+        zip.start_file(name, opts).map_err(zerr)?;
+        zip.write_all(data).map_err(io(&out))?;
+        Ok(())
+    };
+    add("modelDescription.xml", t.model_description.as_bytes())?;
+    add(
+        &format!(
+            "binaries/{}/{}.so",
+            t.version.platform_dir(),
+            t.info.model_identifier
+        ),
+        &lib,
+    )?;
+    for r in t.info.resource_files {
+        let p = models_dir.join(r);
+        let data = std::fs::read(&p).map_err(io(&p))?;
+        add(&format!("resources/{r}"), &data)?;
+    }
+    zip.finish().map_err(zerr)?;
+    Ok(out)
+}
+
+/// Builds the libraries and writes every archive of [`targets`] to `out_dir`
+/// (default `<root>/target/fmu`). Returns the archive paths.
+pub fn build_all(root: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, Error> {
+    let targets = targets();
+    cargo_build(root, &targets)?;
+    let lib_dir = target_dir(root).join("release");
+    let out_dir = out_dir
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| target_dir(root).join("fmu"));
+    let models = root.join("models");
+    targets
+        .iter()
+        .map(|t| write_fmu(t, &lib_dir, &models, &out_dir))
+        .collect()
+}
