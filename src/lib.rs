@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod calc;
+pub mod diagnose;
 pub mod recording;
 pub mod report;
 pub mod scenario;
