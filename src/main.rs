@@ -33,13 +33,58 @@ enum Command {
     /// Coupled DEM <-> drive start-up prediction (the main job).
     Startup,
     /// Build and check the FMUs.
-    Fmu,
+    Fmu {
+        #[command(subcommand)]
+        action: FmuAction,
+    },
     /// Calibrate DEM friction to the site shear force.
     Calibrate,
     /// Compare a recording with the model and name the missing physics.
     Diagnose,
     /// Benchmarks against peer tools.
     Bench,
+}
+
+/// `feeder fmu …` actions.
+#[derive(Subcommand)]
+enum FmuAction {
+    /// Build every .fmu: `cargo build --release` of the FMU libraries, then zip them with the
+    /// generated modelDescription.xml and the model TOMLs (default folder: target/fmu).
+    Build {
+        /// Output folder.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Print the generated modelDescription.xml of one FMU (file name, e.g. FeederDrive.fmu).
+    Describe {
+        /// Archive name as listed by `feeder fmu build`.
+        name: String,
+    },
+}
+
+fn run_fmu(action: FmuAction) -> Result<()> {
+    match action {
+        FmuAction::Build { out } => {
+            let root = fmu::package::default_workspace_root();
+            for p in fmu::package::build_all(&root, out.as_deref())? {
+                println!("{}", p.display());
+            }
+            Ok(())
+        }
+        FmuAction::Describe { name } => {
+            let targets = fmu::package::targets();
+            match targets.iter().find(|t| t.file_name == name) {
+                Some(t) => {
+                    print!("{}", t.model_description);
+                    Ok(())
+                }
+                None => bail!(
+                    "unknown FMU {name:?}; known: {}",
+                    targets.iter().map(|t| t.file_name).collect::<Vec<_>>().join(", ")
+                ),
+            }
+        }
+    }
 }
 
 fn main() -> Result<()> {
@@ -53,7 +98,7 @@ fn main() -> Result<()> {
         Command::Drive => bail!("`feeder drive` is not implemented yet (issue 3)"),
         Command::Dem => bail!("`feeder dem` is not implemented yet (issue 5)"),
         Command::Startup => bail!("`feeder startup` is not implemented yet (issue 7)"),
-        Command::Fmu => bail!("`feeder fmu` is not implemented yet (issue 6)"),
+        Command::Fmu { action } => run_fmu(action),
         Command::Calibrate => bail!("`feeder calibrate` is not implemented yet (issue 5)"),
         Command::Diagnose => bail!("`feeder diagnose` is not implemented yet (issue 8)"),
         Command::Bench => bail!("`feeder bench` is not implemented yet (issue 4)"),
@@ -81,7 +126,10 @@ fn run_calc(scenario: Option<PathBuf>, json: bool, seed_literal: bool) -> Result
         println!("{}", serde_json::to_string_pretty(&report.to_json())?);
     } else {
         if scenario.is_none() {
-            println!("(no SCENARIO given: using the built-in default {})\n", sc.file());
+            println!(
+                "(no SCENARIO given: using the built-in default {})\n",
+                sc.file()
+            );
         }
         print!("{}", report.table());
     }
