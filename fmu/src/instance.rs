@@ -402,7 +402,7 @@ impl<M: CoSimModel> Instance<M> {
             }
         }
         for (o, i) in out.iter_mut().zip(idx) {
-            if let Access::Real { get, .. } = self.vars[i].access {
+            if let Access::Real { get, .. } = &self.vars[i].access {
                 *o = get(&self.model);
             }
         }
@@ -422,7 +422,7 @@ impl<M: CoSimModel> Instance<M> {
             }
         }
         for (o, i) in out.iter_mut().zip(idx) {
-            if let Access::Integer { get, .. } = self.vars[i].access {
+            if let Access::Integer { get, .. } = &self.vars[i].access {
                 *o = get(&self.model);
             }
         }
@@ -442,7 +442,7 @@ impl<M: CoSimModel> Instance<M> {
             }
         }
         for (o, i) in out.iter_mut().zip(idx) {
-            if let Access::Boolean { get, .. } = self.vars[i].access {
+            if let Access::Boolean { get, .. } = &self.vars[i].access {
                 *o = get(&self.model);
             }
         }
@@ -495,8 +495,9 @@ impl<M: CoSimModel> Instance<M> {
                 max,
                 unit,
                 ..
-            } = self.vars[i].access
+            } = &self.vars[i].access
             {
+                let (min, max, unit, set) = (*min, *max, *unit, set.clone());
                 if let Some(lo) = min
                     && x < lo
                 {
@@ -538,8 +539,9 @@ impl<M: CoSimModel> Instance<M> {
                 min,
                 max,
                 ..
-            } = self.vars[i].access
+            } = &self.vars[i].access
             {
+                let (min, max, set) = (*min, *max, set.clone());
                 if min.is_some_and(|lo| x < lo) || max.is_some_and(|hi| x > hi) {
                     return self.error(&format!("setInteger: {name} = {x} is out of range"));
                 }
@@ -568,8 +570,8 @@ impl<M: CoSimModel> Instance<M> {
             if let Err(s) = self.check_settable("setBoolean", i) {
                 return s;
             }
-            if let Access::Boolean { set: Some(set), .. } = self.vars[i].access {
-                todo.push((self.vars[i].name, set, x));
+            if let Access::Boolean { set: Some(set), .. } = &self.vars[i].access {
+                todo.push((self.vars[i].name, set.clone(), x));
             }
         }
         for (name, set, x) in todo {
@@ -584,22 +586,22 @@ impl<M: CoSimModel> Instance<M> {
 /// Applies every start value of the table through its setter.
 fn apply_starts<M>(vars: &[Variable<M>], model: &mut M) -> Result<(), crate::Error> {
     for v in vars {
-        let r = match v.access {
+        let r = match &v.access {
             Access::Real {
                 set: Some(set),
                 start: Some(x),
                 ..
-            } => set(model, x),
+            } => set(model, *x),
             Access::Integer {
                 set: Some(set),
                 start: Some(x),
                 ..
-            } => set(model, x),
+            } => set(model, *x),
             Access::Boolean {
                 set: Some(set),
                 start: Some(x),
                 ..
-            } => set(model, x),
+            } => set(model, *x),
             _ => Ok(()),
         };
         r.map_err(|e| crate::Error::Table(format!("start value of {}: {e}", v.name)))?;
@@ -769,10 +771,10 @@ mod tests {
         let (mut i, _) = inst();
         to_step(&mut i);
         for v in LoadSurrogate::variables() {
-            if let Access::Real { start: Some(s), .. } = v.access {
+            if let Access::Real { start: Some(s), .. } = &v.access {
                 let mut x = [f64::NAN];
                 assert_eq!(i.get_real(&[v.vr], &mut x), Status::Ok);
-                assert_eq!(x[0], s, "{}", v.name);
+                assert_eq!(x[0], *s, "{}", v.name);
             }
         }
     }

@@ -2,6 +2,7 @@
 //! get/set dispatch of the C interface are generated.
 
 use std::fmt;
+use std::sync::Arc;
 
 /// FMI `causality` of a variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,8 +60,11 @@ impl Variability {
     }
 }
 
+/// Getter of a variable.
+pub type Getter<M, T> = Arc<dyn Fn(&M) -> T + Send + Sync>;
+
 /// Setter of a variable: writes the value or explains why it is refused.
-pub type Setter<M, T> = fn(&mut M, T) -> Result<(), String>;
+pub type Setter<M, T> = Arc<dyn Fn(&mut M, T) -> Result<(), String> + Send + Sync>;
 
 /// Accessors of one variable, typed. Getters never fail; setters may reject a value with a
 /// message (the layer has already checked finiteness and min/max).
@@ -68,7 +72,7 @@ pub enum Access<M> {
     /// A `Real` (FMI 2) / `Float64` (FMI 3) variable.
     Real {
         /// Reads the current value.
-        get: fn(&M) -> f64,
+        get: Getter<M, f64>,
         /// Writes a value; `None` for outputs and locals.
         set: Option<Setter<M, f64>>,
         /// Start value (`None` for calculated outputs).
@@ -83,7 +87,7 @@ pub enum Access<M> {
     /// An `Integer` (FMI 2) / `Int32` (FMI 3) variable.
     Integer {
         /// Reads the current value.
-        get: fn(&M) -> i32,
+        get: Getter<M, i32>,
         /// Writes a value; `None` for outputs and locals.
         set: Option<Setter<M, i32>>,
         /// Start value.
@@ -96,7 +100,7 @@ pub enum Access<M> {
     /// A `Boolean` variable (effect switches).
     Boolean {
         /// Reads the current value.
-        get: fn(&M) -> bool,
+        get: Getter<M, bool>,
         /// Writes a value; `None` for outputs and locals.
         set: Option<Setter<M, bool>>,
         /// Start value.
@@ -104,13 +108,33 @@ pub enum Access<M> {
     },
 }
 
-// Manual impls: fn pointers are Copy for every M, the derive would require M: Clone.
+// Manual impl: the derive would require M: Clone.
 impl<M> Clone for Access<M> {
     fn clone(&self) -> Self {
-        *self
+        match self {
+            Access::Real { get, set, start, unit, min, max } => Access::Real {
+                get: get.clone(),
+                set: set.clone(),
+                start: *start,
+                unit,
+                min: *min,
+                max: *max,
+            },
+            Access::Integer { get, set, start, min, max } => Access::Integer {
+                get: get.clone(),
+                set: set.clone(),
+                start: *start,
+                min: *min,
+                max: *max,
+            },
+            Access::Boolean { get, set, start } => Access::Boolean {
+                get: get.clone(),
+                set: set.clone(),
+                start: *start,
+            },
+        }
     }
 }
-impl<M> Copy for Access<M> {}
 
 /// Type tag of a variable, for error messages and XML element names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -160,7 +184,7 @@ impl<M> Clone for Variable<M> {
             causality: self.causality,
             variability: self.variability,
             description: self.description.clone(),
-            access: self.access,
+            access: self.access.clone(),
             depends_on: self.depends_on.clone(),
         }
     }
@@ -210,7 +234,7 @@ impl<M> Variable<M> {
 
 /// A real-valued parameter (fixed unless `tunable`).
 #[allow(clippy::too_many_arguments)]
-pub fn real_param<M>(
+pub fn real_param<M: 'static>(
     name: &'static str,
     vr: u32,
     unit: &'static str,
@@ -218,8 +242,8 @@ pub fn real_param<M>(
     min: Option<f64>,
     max: Option<f64>,
     description: impl Into<String>,
-    get: fn(&M) -> f64,
-    set: Setter<M, f64>,
+    get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+    set: impl Fn(&mut M, f64) -> Result<(), String> + Send + Sync + 'static,
 ) -> Variable<M> {
     Variable {
         name,
@@ -228,8 +252,8 @@ pub fn real_param<M>(
         variability: Variability::Fixed,
         description: description.into(),
         access: Access::Real {
-            get,
-            set: Some(set),
+            get: Arc::new(get),
+            set: Some(Arc::new(set)),
             start: Some(start),
             unit,
             min,
@@ -240,13 +264,13 @@ pub fn real_param<M>(
 }
 
 /// A boolean effect switch (fixed parameter).
-pub fn bool_param<M>(
+pub fn bool_param<M: 'static>(
     name: &'static str,
     vr: u32,
     start: bool,
     description: impl Into<String>,
-    get: fn(&M) -> bool,
-    set: Setter<M, bool>,
+    get: impl Fn(&M) -> bool + Send + Sync + 'static,
+    set: impl Fn(&mut M, bool) -> Result<(), String> + Send + Sync + 'static,
 ) -> Variable<M> {
     Variable {
         name,
@@ -255,8 +279,8 @@ pub fn bool_param<M>(
         variability: Variability::Fixed,
         description: description.into(),
         access: Access::Boolean {
-            get,
-            set: Some(set),
+            get: Arc::new(get),
+            set: Some(Arc::new(set)),
             start: Some(start),
         },
         depends_on: Vec::new(),
@@ -265,7 +289,7 @@ pub fn bool_param<M>(
 
 /// A continuous real input.
 #[allow(clippy::too_many_arguments)]
-pub fn real_input<M>(
+pub fn real_input<M: 'static>(
     name: &'static str,
     vr: u32,
     unit: &'static str,
@@ -273,8 +297,8 @@ pub fn real_input<M>(
     min: Option<f64>,
     max: Option<f64>,
     description: impl Into<String>,
-    get: fn(&M) -> f64,
-    set: Setter<M, f64>,
+    get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+    set: impl Fn(&mut M, f64) -> Result<(), String> + Send + Sync + 'static,
 ) -> Variable<M> {
     Variable {
         name,
@@ -283,8 +307,8 @@ pub fn real_input<M>(
         variability: Variability::Continuous,
         description: description.into(),
         access: Access::Real {
-            get,
-            set: Some(set),
+            get: Arc::new(get),
+            set: Some(Arc::new(set)),
             start: Some(start),
             unit,
             min,
@@ -295,12 +319,12 @@ pub fn real_input<M>(
 }
 
 /// A continuous real output (calculated, no start value).
-pub fn real_output<M>(
+pub fn real_output<M: 'static>(
     name: &'static str,
     vr: u32,
     unit: &'static str,
     description: impl Into<String>,
-    get: fn(&M) -> f64,
+    get: impl Fn(&M) -> f64 + Send + Sync + 'static,
     depends_on: Vec<u32>,
 ) -> Variable<M> {
     Variable {
@@ -310,7 +334,7 @@ pub fn real_output<M>(
         variability: Variability::Continuous,
         description: description.into(),
         access: Access::Real {
-            get,
+            get: Arc::new(get),
             set: None,
             start: None,
             unit,
@@ -322,11 +346,11 @@ pub fn real_output<M>(
 }
 
 /// A boolean output (discrete, calculated).
-pub fn bool_output<M>(
+pub fn bool_output<M: 'static>(
     name: &'static str,
     vr: u32,
     description: impl Into<String>,
-    get: fn(&M) -> bool,
+    get: impl Fn(&M) -> bool + Send + Sync + 'static,
 ) -> Variable<M> {
     Variable {
         name,
@@ -335,7 +359,7 @@ pub fn bool_output<M>(
         variability: Variability::Discrete,
         description: description.into(),
         access: Access::Boolean {
-            get,
+            get: Arc::new(get),
             set: None,
             start: None,
         },

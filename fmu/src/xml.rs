@@ -41,8 +41,8 @@ fn real(x: f64) -> String {
 
 fn units<M>(vars: &[Variable<M>]) -> BTreeSet<&'static str> {
     vars.iter()
-        .filter_map(|v| match v.access {
-            Access::Real { unit, .. } if !unit.is_empty() => Some(unit),
+        .filter_map(|v| match &v.access {
+            Access::Real { unit, .. } if !unit.is_empty() => Some(*unit),
             _ => None,
         })
         .collect()
@@ -83,7 +83,7 @@ fn common_attrs<M>(v: &Variable<M>) -> String {
 
 fn type_attrs<M>(v: &Variable<M>) -> String {
     let mut a = String::new();
-    match v.access {
+    match v.access.clone() {
         Access::Real {
             start,
             unit,
@@ -169,7 +169,7 @@ pub fn model_description_fmi2<M: CoSimModel>() -> String {
     );
     o.push_str("  <ModelVariables>\n");
     for (i, v) in vars.iter().enumerate() {
-        let elem = match v.access {
+        let elem = match &v.access {
             Access::Real { .. } => "Real",
             Access::Integer { .. } => "Integer",
             Access::Boolean { .. } => "Boolean",
@@ -280,7 +280,7 @@ pub fn model_description_fmi3<M: CoSimModel>() -> String {
          variability=\"continuous\" unit=\"s\" description=\"Simulation time\"/>"
     );
     for v in &vars {
-        let elem = match v.access {
+        let elem = match &v.access {
             Access::Real { .. } => "Float64",
             Access::Integer { .. } => "Int32",
             Access::Boolean { .. } => "Boolean",

@@ -241,8 +241,8 @@ impl CoSimModel for LoadSurrogate {
                 Some(-20.0),
                 Some(20.0),
                 "Belt speed; the table is looked up at |speed|",
-                |m| m.speed_mps,
-                |m, x| {
+                |m: &Self| m.speed_mps,
+                |m: &mut Self, x| {
                     m.speed_mps = x;
                     Ok(())
                 },
@@ -254,11 +254,11 @@ impl CoSimModel for LoadSurrogate {
                 variability: Variability::Tunable,
                 description: "Multiplier on the table force (1 = table as shipped)".into(),
                 access: Access::Real {
-                    get: |m| m.scale,
-                    set: Some(|m, x| {
+                    get: Arc::new(|m: &Self| m.scale),
+                    set: Some(Arc::new(|m: &mut Self, x| {
                         m.scale = x;
                         Ok(())
-                    }),
+                    })),
                     start: Some(1.0),
                     unit: "1",
                     min: Some(0.0),
@@ -275,8 +275,8 @@ impl CoSimModel for LoadSurrogate {
                 Some(10.0),
                 "Time constant of the first-order filter on the acceleration estimated from \
                  the speed inputs of successive steps (0 = unfiltered)",
-                |m| m.accel_filter_time_s,
-                |m, x| {
+                |m: &Self| m.accel_filter_time_s,
+                |m: &mut Self, x| {
                     m.accel_filter_time_s = x;
                     Ok(())
                 },
@@ -286,8 +286,8 @@ impl CoSimModel for LoadSurrogate {
                 vr::USE_ACCELERATION,
                 true,
                 "Look the table up at the estimated acceleration (false: at 0 m/s2)",
-                |m| m.use_acceleration,
-                |m, x| {
+                |m: &Self| m.use_acceleration,
+                |m: &mut Self, x| {
                     m.use_acceleration = x;
                     Ok(())
                 },
@@ -298,7 +298,7 @@ impl CoSimModel for LoadSurrogate {
                 "N",
                 "Horizontal shear force of the hopper load on the belt, a magnitude resisting \
                  the belt motion (breakaway level at standstill)",
-                |m| m.shear_force_n(),
+                |m: &Self| m.shear_force_n(),
                 vec![vr::BELT_SPEED],
             ),
             real_output(
@@ -306,7 +306,7 @@ impl CoSimModel for LoadSurrogate {
                 vr::BELT_ACCEL,
                 "m/s2",
                 "Belt acceleration estimated from the speed inputs of successive steps (filtered)",
-                |m| m.accel_mps2,
+                |m: &Self| m.accel_mps2,
                 vec![],
             ),
         ]
