@@ -1,0 +1,416 @@
+//! Force computation: the pair kernel (each pair once, in parallel, into a per-pair
+//! buffer), the per-particle gather in a fixed order (plus wall contacts), clump sums and the
+//! per-wall reduction in fixed chunks. No atomics and no thread-dependent float reductions,
+//! so results are bit-identical for any number of threads.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use super::{NO_BODY, PairOut, WallShape, World};
+use crate::contact::{contact_core, rolling_torque};
+use crate::geometry::{Feature, closest_on_triangle};
+
+type V3 = Vector3<f64>;
+
+const PCHUNK: usize = 512;
+const WCHUNK: usize = 2048;
+
+/// A touching wall contact found for one candidate.
+#[derive(Clone, Copy)]
+struct WallHit {
+    k: usize,
+    tri: u32,
+    delta: f64,
+    n: V3,
+    cp: V3,
+    feature: Feature,
+}
+
+/// Splits `v` into consecutive mutable slices at the given (ascending) offsets.
+fn split_at_offsets<'a, T>(mut v: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(offsets.len().saturating_sub(1));
+    for w in offsets.windows(2) {
+        let (a, b) = v.split_at_mut(w[1] - w[0]);
+        out.push(a);
+        v = b;
+    }
+    out
+}
+
+impl World {
+    /// Geometry of wall candidate `k` of particle `i`: (overlap, normal wall→particle,
+    /// contact point) if touching.
+    pub(crate) fn wall_geometry(&self, i: usize, k: usize) -> Option<(f64, V3, V3)> {
+        let w = &self.walls[self.wc.wall[k] as usize];
+        wall_hit(&w.shape, self.wc.tri[k], self.p.x[i], self.p.r[i], k)
+            .map(|h| (h.delta, h.n, h.cp))
+    }
+
+    pub(crate) fn compute_forces(&mut self) {
+        let dt = self.cfg.time_step_s;
+        let nm = self.nm;
+        // --- 1. pair kernel
+        {
+            let p = &self.p;
+            let pc = &self.pc;
+            let nl = &mut self.nl;
+            let (pi, pj) = (&nl.i, &nl.j);
+            nl.hist
+                .par_iter_mut()
+                .zip(nl.out.par_iter_mut())
+                .enumerate()
+                .with_min_len(2048)
+                .for_each(|(k, (hist, out))| {
+                    let i = pi[k] as usize;
+                    let j = pj[k] as usize;
+                    let d = p.x[i] - p.x[j];
+                    let rs = p.r[i] + p.r[j];
+                    let d2 = d.norm_squared();
+                    if d2 >= rs * rs {
+                        *hist = V3::zeros();
+                        *out = PairOut::default();
+                        return;
+                    }
+                    let c = &pc[p.mat[i] as usize * nm + p.mat[j] as usize];
+                    let dist = d2.sqrt();
+                    let n = d / dist;
+                    let delta = rs - dist;
+                    let (ri, rj) = (p.r[i], p.r[j]);
+                    let r_eff = ri * rj / rs;
+                    let (mi, mj) = (p.m[i], p.m[j]);
+                    let m_eff = mi * mj / (mi + mj);
+                    let vrel = p.v[i] - p.v[j];
+                    let wsum = p.w[i] * ri + p.w[j] * rj;
+                    let coh_a2 = if c.coh_pi_k > 0.0 {
+                        let a = (d2 + ri * ri - rj * rj) / (2.0 * dist);
+                        (ri * ri - a * a).max(0.0)
+                    } else {
+                        0.0
+                    };
+                    let o = contact_core(c, n, delta, r_eff, m_eff, vrel, wsum, coh_a2, hist, dt);
+                    let nxft = n.cross(&o.ft);
+                    let mut ti = -nxft * ri;
+                    let mut tj = -nxft * rj;
+                    if c.mu_r > 0.0 {
+                        let (rhi, rhj) = if c.rolling_effective {
+                            (r_eff, r_eff)
+                        } else {
+                            (ri, rj)
+                        };
+                        let lever = rhi * p.inv_i[i] + rhj * p.inv_i[j];
+                        let u = rolling_torque(c.mu_r, o.fn_el, n, p.w[i] - p.w[j], lever, dt);
+                        ti -= u * rhi;
+                        tj += u * rhj;
+                    }
+                    *out = PairOut { f: o.force, ti, tj };
+                });
+        }
+        // --- 2. per-particle gather + wall contacts, in fixed particle chunks
+        let n = self.p.len();
+        let nchunks = n.div_ceil(PCHUNK);
+        let part_off: Vec<usize> = (0..=nchunks).map(|c| (c * PCHUNK).min(n)).collect();
+        let cand_off: Vec<usize> = part_off
+            .iter()
+            .map(|&i| self.wc.start[i] as usize)
+            .collect();
+        {
+            let p = &mut self.p;
+            let nl = &self.nl;
+            let walls = &self.walls;
+            let pc = &self.pc;
+            let wc = &mut self.wc;
+            let (cwall, ctri, cstart) = (&wc.wall, &wc.tri, &wc.start);
+            let f_chunks = split_at_offsets(&mut p.f, &part_off);
+            let t_chunks = split_at_offsets(&mut p.t, &part_off);
+            let h_chunks = split_at_offsets(&mut wc.hist, &cand_off);
+            let fw_chunks = split_at_offsets(&mut wc.fw, &cand_off);
+            let tw_chunks = split_at_offsets(&mut wc.tw, &cand_off);
+            let (x, v, w, r, m, inv_i, mat) = (&p.x, &p.v, &p.w, &p.r, &p.m, &p.inv_i, &p.mat);
+            f_chunks
+                .into_par_iter()
+                .zip(t_chunks)
+                .zip(h_chunks.into_par_iter().zip(fw_chunks).zip(tw_chunks))
+                .enumerate()
+                .for_each(|(c, ((fc, tc), ((hc, fwc), twc)))| {
+                    let i0 = part_off[c];
+                    let k0 = cand_off[c];
+                    let mut hits: Vec<WallHit> = Vec::new();
+                    let mut old_h: Vec<V3> = Vec::new();
+                    for li in 0..fc.len() {
+                        let i = i0 + li;
+                        let mut f = V3::zeros();
+                        let mut t = V3::zeros();
+                        for q in nl.row_start[i] as usize..nl.row_start[i + 1] as usize {
+                            let o = &nl.out[q];
+                            f += o.f;
+                            t += o.ti;
+                        }
+                        for &q in &nl.inc[nl.inc_start[i] as usize..nl.inc_start[i + 1] as usize] {
+                            let o = &nl.out[q as usize];
+                            f -= o.f;
+                            t += o.tj;
+                        }
+                        let (ks, ke) = (cstart[i] as usize, cstart[i + 1] as usize);
+                        if ke > ks {
+                            hits.clear();
+                            old_h.clear();
+                            for k in ks..ke {
+                                let lk = k - k0;
+                                old_h.push(hc[lk]);
+                                hc[lk] = V3::zeros();
+                                fwc[lk] = V3::zeros();
+                                twc[lk] = V3::zeros();
+                                let wall = &walls[cwall[k] as usize];
+                                if let Some(h) = wall_hit(&wall.shape, ctri[k], x[i], r[i], k) {
+                                    hits.push(h);
+                                }
+                            }
+                            dedup_mesh_hits(&mut hits, cwall, walls);
+                            for h in hits.iter() {
+                                let k = h.k;
+                                let lk = k - k0;
+                                let wall = &walls[cwall[k] as usize];
+                                // history: own, or inherited from a candidate of the same
+                                // wall that was touching last step and is not any more
+                                let mut hist = old_h[k - ks];
+                                if hist == V3::zeros() {
+                                    for kk in ks..ke {
+                                        if cwall[kk] == cwall[k]
+                                            && old_h[kk - ks] != V3::zeros()
+                                            && !hits.iter().any(|o| o.k == kk)
+                                        {
+                                            hist = old_h[kk - ks];
+                                            old_h[kk - ks] = V3::zeros();
+                                            break;
+                                        }
+                                    }
+                                }
+                                let cc = &pc[mat[i] as usize * nm + wall.material as usize];
+                                let mut vw = wall.motion.velocity_at(h.cp);
+                                let conv = wall.conveyor_m_s;
+                                vw += conv - h.n * conv.dot(&h.n);
+                                let ri = r[i];
+                                let o = contact_core(
+                                    cc,
+                                    h.n,
+                                    h.delta,
+                                    ri,
+                                    m[i],
+                                    v[i] - vw,
+                                    w[i] * ri,
+                                    h.delta * (2.0 * ri - h.delta),
+                                    &mut hist,
+                                    dt,
+                                );
+                                hc[lk] = hist;
+                                let mut tq = -h.n.cross(&o.ft) * ri;
+                                let mut tw_roll = V3::zeros();
+                                if cc.mu_r > 0.0 {
+                                    let u = rolling_torque(
+                                        cc.mu_r,
+                                        o.fn_el,
+                                        h.n,
+                                        w[i] - wall.motion.angular_velocity_rad_s,
+                                        ri * inv_i[i],
+                                        dt,
+                                    );
+                                    tq -= u * ri;
+                                    tw_roll = u * ri;
+                                }
+                                f += o.force;
+                                t += tq;
+                                fwc[lk] = -o.force;
+                                twc[lk] = (h.cp - wall.torque_ref).cross(&(-o.force)) + tw_roll;
+                            }
+                        }
+                        fc[li] = f;
+                        tc[li] = t;
+                    }
+                });
+        }
+        // --- 3. clump sums (member order fixed)
+        if !self.bodies.is_empty() {
+            let p = &self.p;
+            self.bodies.par_iter_mut().with_min_len(256).for_each(|b| {
+                let mut f = V3::zeros();
+                let mut t = V3::zeros();
+                for &k in &b.members {
+                    let k = k as usize;
+                    f += p.f[k];
+                    t += p.t[k] + (p.x[k] - b.x).cross(&p.f[k]);
+                }
+                b.f = f;
+                b.t = t;
+            });
+        }
+        // --- 4. per-wall force/torque: fixed chunks, summed in chunk order
+        let nw = self.walls.len();
+        if nw > 0 {
+            let wc = &self.wc;
+            let parts: Vec<Vec<(V3, V3)>> = wc
+                .fw
+                .par_chunks(WCHUNK)
+                .zip(wc.tw.par_chunks(WCHUNK))
+                .zip(wc.wall.par_chunks(WCHUNK))
+                .map(|((fw, tw), wl)| {
+                    let mut acc = vec![(V3::zeros(), V3::zeros()); nw];
+                    for k in 0..fw.len() {
+                        let a = &mut acc[wl[k] as usize];
+                        a.0 += fw[k];
+                        a.1 += tw[k];
+                    }
+                    acc
+                })
+                .collect();
+            for w in self.walls.iter_mut() {
+                w.force = V3::zeros();
+                w.torque = V3::zeros();
+            }
+            for part in parts {
+                for (w, (f, t)) in self.walls.iter_mut().zip(part) {
+                    w.force += f;
+                    w.torque += t;
+                }
+            }
+        }
+        debug_assert!(
+            self.p
+                .body
+                .iter()
+                .all(|&b| b == NO_BODY || (b as usize) < self.bodies.len())
+        );
+    }
+}
+
+/// Contact geometry of one wall candidate (sphere at x, radius r).
+#[inline]
+fn wall_hit(shape: &WallShape, tri: u32, x: V3, r: f64, k: usize) -> Option<WallHit> {
+    match shape {
+        WallShape::Plane(pl) => {
+            let d = (x - pl.point_m).dot(&pl.normal);
+            if d < r && d > -r {
+                let n = pl.normal.into_inner();
+                Some(WallHit {
+                    k,
+                    tri,
+                    delta: r - d,
+                    n,
+                    cp: x - n * d,
+                    feature: Feature::Face,
+                })
+            } else {
+                None
+            }
+        }
+        WallShape::Cylinder(cy) => {
+            let rel = x - cy.point_m;
+            let a = cy.axis.into_inner();
+            let q = rel - a * rel.dot(&a);
+            let rho = q.norm();
+            let gap = cy.radius_m - rho;
+            if gap < r && rho > 0.0 {
+                let out = q / rho;
+                Some(WallHit {
+                    k,
+                    tri,
+                    delta: r - gap,
+                    n: -out,
+                    cp: x + out * gap,
+                    feature: Feature::Face,
+                })
+            } else {
+                None
+            }
+        }
+        WallShape::Mesh(m) => {
+            let t = m.triangles[tri as usize];
+            let (q, feature) = closest_on_triangle(
+                x,
+                m.vertices[t[0] as usize],
+                m.vertices[t[1] as usize],
+                m.vertices[t[2] as usize],
+                t,
+            );
+            let dv = x - q;
+            let d2 = dv.norm_squared();
+            if d2 < r * r && d2 > 0.0 {
+                let d = d2.sqrt();
+                Some(WallHit {
+                    k,
+                    tri,
+                    delta: r - d,
+                    n: dv / d,
+                    cp: q,
+                    feature,
+                })
+            } else {
+                None
+            }
+        }
+    }
+}
+
+/// Keeps one contact per shared feature of a mesh: every face contact is kept; an edge
+/// contact is dropped when a kept face contact's triangle contains that edge or another kept
+/// contact is on the same edge; a vertex contact is dropped when a kept face or edge contains
+/// the vertex or it was already kept.
+#[allow(clippy::collapsible_match)]
+fn dedup_mesh_hits(hits: &mut Vec<WallHit>, cwall: &[u32], walls: &[super::Wall]) {
+    if hits.len() < 2 {
+        return;
+    }
+    let mut keep = vec![true; hits.len()];
+    for a in 0..hits.len() {
+        let wa = cwall[hits[a].k];
+        let WallShape::Mesh(mesh) = &walls[wa as usize].shape else {
+            continue;
+        };
+        match hits[a].feature {
+            Feature::Face => {}
+            Feature::Edge(u, v) => {
+                for b in 0..hits.len() {
+                    if b == a || !keep[b] || cwall[hits[b].k] != wa {
+                        continue;
+                    }
+                    match hits[b].feature {
+                        Feature::Face => {
+                            let t = mesh.triangles[hits[b].tri as usize];
+                            if t.contains(&u) && t.contains(&v) {
+                                keep[a] = false;
+                            }
+                        }
+                        Feature::Edge(u2, v2) if b < a && (u2, v2) == (u, v) => keep[a] = false,
+                        _ => {}
+                    }
+                }
+            }
+            Feature::Vertex(u) => {
+                for b in 0..hits.len() {
+                    if b == a || !keep[b] || cwall[hits[b].k] != wa {
+                        continue;
+                    }
+                    match hits[b].feature {
+                        Feature::Face => {
+                            if mesh.triangles[hits[b].tri as usize].contains(&u) {
+                                keep[a] = false;
+                            }
+                        }
+                        Feature::Edge(u2, v2) => {
+                            if u2 == u || v2 == u {
+                                keep[a] = false;
+                            }
+                        }
+                        Feature::Vertex(u2) if b < a && u2 == u => keep[a] = false,
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+    let mut idx = 0;
+    hits.retain(|_| {
+        let k = keep[idx];
+        idx += 1;
+        k
+    });
+}

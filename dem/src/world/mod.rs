@@ -1,0 +1,1176 @@
+//! The simulation world: particles (structure of arrays), clumps, walls, neighbour lists,
+//! the time loop, insertion/removal, energy and statistics, checkpoints.
+
+mod forces;
+mod populate;
+mod rebuild;
+
+use std::sync::Arc;
+
+use nalgebra::{Unit, UnitQuaternion, Vector3};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::Error;
+use crate::clump::ClumpTemplate;
+use crate::contact::{PairConstants, hertz_contact_time_s, hertz_energy};
+use crate::geometry::{Cylinder, MeshMotion, Plane, TriMesh};
+use crate::insert::Source;
+use crate::material::{MaterialId, MaterialTable};
+
+type V3 = Vector3<f64>;
+
+pub(crate) const NO_BODY: u32 = u32::MAX;
+
+/// Id of a wall (plane, cylinder or mesh).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct WallId(pub u32);
+
+/// Id of a rigid clump body (stable across resorting).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct BodyId(pub u64);
+
+/// Id of a discharge region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct DischargeId(pub usize);
+
+/// Id of a pour source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct SourceId(pub usize);
+
+/// Global settings of a world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldConfig {
+    /// Lower corner of the simulated domain \[m\]; particles leaving it are deleted (and
+    /// counted in [`ContactStats::lost_mass_kg`]).
+    pub domain_min_m: V3,
+    /// Upper corner \[m\].
+    pub domain_max_m: V3,
+    /// Gravity \[m/s²\].
+    pub gravity_m_s2: V3,
+    /// Time step \[s\]; see [`World::rayleigh_time_s`] and [`World::check_time_step`].
+    pub time_step_s: f64,
+    /// Verlet skin \[m\]: neighbours within R_i + R_j + skin are listed, and the list is
+    /// rebuilt when something has moved more than skin/2. LIGGGHTS' deck uses R/4.
+    pub skin_m: f64,
+    /// Linked-cell size \[m\]; `None` = 2 × smallest radius + skin (seed §11's 2 R_min,
+    /// plus the skin so a monodisperse bed searches only the 27 adjacent cells).
+    pub cell_size_m: Option<f64>,
+    /// Re-sort particles into cell order every this many steps (at the next list rebuild);
+    /// keeps memory access local. LIGGGHTS' default is 1000.
+    pub sort_interval_steps: u64,
+}
+
+impl WorldConfig {
+    /// A config with the given domain, gravity −9.81 ẑ, skin 0.01 m, sorting every 1000
+    /// steps, and time step `dt_s`.
+    pub fn new(domain_min_m: V3, domain_max_m: V3, dt_s: f64) -> Self {
+        Self {
+            domain_min_m,
+            domain_max_m,
+            gravity_m_s2: V3::new(0.0, 0.0, -9.81),
+            time_step_s: dt_s,
+            skin_m: 0.01,
+            cell_size_m: None,
+            sort_interval_steps: 1000,
+        }
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        let bad = |f: &str, v: f64, r: &str| Error::InvalidParameter {
+            field: format!("world.{f}"),
+            value: v,
+            reason: r.into(),
+        };
+        for k in 0..3 {
+            if !(self.domain_min_m[k].is_finite()
+                && self.domain_max_m[k].is_finite()
+                && self.domain_max_m[k] > self.domain_min_m[k])
+            {
+                return Err(bad(
+                    "domain_max_m",
+                    self.domain_max_m[k],
+                    "must exceed domain_min_m",
+                ));
+            }
+        }
+        if !(self.time_step_s.is_finite() && self.time_step_s > 0.0) {
+            return Err(bad("time_step_s", self.time_step_s, "must be > 0"));
+        }
+        if !(self.skin_m.is_finite() && self.skin_m > 0.0) {
+            return Err(bad("skin_m", self.skin_m, "must be > 0"));
+        }
+        if let Some(c) = self.cell_size_m {
+            if !(c.is_finite() && c > 0.0) {
+                return Err(bad("cell_size_m", c, "must be > 0"));
+            }
+        }
+        if !self.gravity_m_s2.iter().all(|g| g.is_finite()) {
+            return Err(bad("gravity_m_s2", f64::NAN, "must be finite"));
+        }
+        Ok(())
+    }
+}
+
+/// Wall geometry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum WallShape {
+    /// Infinite plane.
+    Plane(Plane),
+    /// Cylinder (particles inside).
+    Cylinder(Cylinder),
+    /// Triangle mesh (two-sided contacts).
+    Mesh(TriMesh),
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct Wall {
+    pub shape: WallShape,
+    pub material: u16,
+    pub motion: MeshMotion,
+    pub conveyor_m_s: V3,
+    pub force: V3,
+    pub torque: V3,
+    pub torque_ref: V3,
+    pub disp_since_rebuild: f64,
+    pub enabled: bool,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub(crate) struct Particles {
+    pub x: Vec<V3>,
+    pub v: Vec<V3>,
+    pub w: Vec<V3>,
+    pub f: Vec<V3>,
+    pub t: Vec<V3>,
+    pub r: Vec<f64>,
+    /// Contact mass (body mass for clump members) \[kg\].
+    pub m: Vec<f64>,
+    /// 1/m for free spheres, 0 for clump members.
+    pub inv_m: Vec<f64>,
+    /// 1/I (sphere; for members 1/I_min of the body) for the rolling limiter and integration.
+    pub inv_i: Vec<f64>,
+    pub mat: Vec<u16>,
+    pub id: Vec<u64>,
+    pub body: Vec<u32>,
+}
+
+impl Particles {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct Body {
+    pub id: u64,
+    pub template: u32,
+    pub scale: f64,
+    pub x: V3,
+    pub v: V3,
+    pub q: UnitQuaternion<f64>,
+    /// Angular momentum, world frame \[kg m²/s\].
+    pub l: V3,
+    pub w: V3,
+    pub mass: f64,
+    pub inertia: V3,
+    pub members: Vec<u32>,
+    pub f: V3,
+    pub t: V3,
+}
+
+impl Body {
+    fn omega_from_l(&self) -> V3 {
+        let lb = self.q.inverse() * self.l;
+        self.q * lb.component_div(&self.inertia)
+    }
+}
+
+/// Per-pair output of the pair kernel.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub(crate) struct PairOut {
+    pub f: V3,
+    pub ti: V3,
+    pub tj: V3,
+}
+
+/// Half Verlet list: pairs (i, j), j > i, grouped by i.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub(crate) struct PairList {
+    pub i: Vec<u32>,
+    pub j: Vec<u32>,
+    pub hist: Vec<V3>,
+    pub out: Vec<PairOut>,
+    /// Row offsets (n + 1): pairs of particle i as first are row_start\[i\]..row_start\[i+1\].
+    pub row_start: Vec<u32>,
+    /// Incidence CSR (n + 1): pair indices where the particle is second.
+    pub inc_start: Vec<u32>,
+    pub inc: Vec<u32>,
+}
+
+/// Wall contact candidates per particle (CSR).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub(crate) struct WallCands {
+    pub start: Vec<u32>,
+    pub wall: Vec<u32>,
+    pub tri: Vec<u32>,
+    pub hist: Vec<V3>,
+    /// Force on the wall \[N\].
+    pub fw: Vec<V3>,
+    /// Torque on the wall about its reference point \[N m\].
+    pub tw: Vec<V3>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub(crate) struct Grid {
+    pub origin: V3,
+    pub cell: f64,
+    pub dims: [usize; 3],
+    pub r_max: f64,
+    /// Triangle lists per cell (meshes only): CSR over cells.
+    pub tri_start: Vec<u32>,
+    pub tri_items: Vec<(u32, u32)>,
+    pub tri_valid: bool,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct Discharge {
+    pub min: V3,
+    pub max: V3,
+    pub count: u64,
+    pub mass_kg: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct SourceState {
+    pub spec: Source,
+    pub rng: ChaCha8Rng,
+    pub start_time_s: f64,
+    pub inserted_kg: f64,
+    pub failed_attempts: u64,
+}
+
+/// Mass and count that left through a discharge region.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Discharged {
+    /// Particles (bodies) removed.
+    pub count: u64,
+    /// Mass removed \[kg\].
+    pub mass_kg: f64,
+}
+
+/// Energies of the system \[J\].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Energy {
+    /// Σ ½ m v².
+    pub kinetic_translational_j: f64,
+    /// Σ ½ ωᵀ I ω.
+    pub kinetic_rotational_j: f64,
+    /// Σ −m g·x (zero at the origin).
+    pub potential_gravity_j: f64,
+    /// Hertz elastic energy Σ 8/15 E*√R* δ^(5/2) of all contacts.
+    pub elastic_normal_j: f64,
+    /// Tangential spring energy Σ ½ St |δt|².
+    pub elastic_tangential_j: f64,
+}
+
+impl Energy {
+    /// Sum of all terms.
+    pub fn total_j(&self) -> f64 {
+        self.kinetic_translational_j
+            + self.kinetic_rotational_j
+            + self.potential_gravity_j
+            + self.elastic_normal_j
+            + self.elastic_tangential_j
+    }
+}
+
+/// Contact and neighbour-list statistics.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ContactStats {
+    /// Spheres (including clump members).
+    pub spheres: usize,
+    /// Clump bodies.
+    pub bodies: usize,
+    /// Touching particle–particle pairs.
+    pub pair_contacts: usize,
+    /// Touching particle–wall contacts (after de-duplication).
+    pub wall_contacts: usize,
+    /// Pairs in the Verlet list.
+    pub neighbor_pairs: usize,
+    /// 2·pair_contacts / spheres.
+    pub coordination: f64,
+    /// Largest δn/R over all contacts.
+    pub max_overlap_ratio: f64,
+    /// Verlet list rebuilds so far.
+    pub rebuilds: u64,
+    /// Mass deleted because it left the domain \[kg\].
+    pub lost_mass_kg: f64,
+    /// Particles deleted because they left the domain.
+    pub lost_count: u64,
+}
+
+/// Why the time step may be unsafe (returned, never printed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum TimeStepWarning {
+    /// Δt exceeds 20 % of the Rayleigh time of a material/size present.
+    RayleighFraction {
+        /// Material name.
+        material: String,
+        /// Smallest radius of that material \[m\].
+        radius_m: f64,
+        /// Its Rayleigh time \[s\].
+        rayleigh_time_s: f64,
+        /// Δt / T_R.
+        fraction: f64,
+    },
+    /// Δt exceeds 20 % of the Hertz contact time at the current largest speed.
+    HertzTime {
+        /// Largest particle speed \[m/s\].
+        speed_m_s: f64,
+        /// Hertz duration of an impact at twice that speed \[s\].
+        contact_time_s: f64,
+        /// Δt / t_H.
+        fraction: f64,
+    },
+    /// A particle travels more than half the skin per step: contacts could be missed.
+    SkinTravel {
+        /// Largest particle speed \[m/s\].
+        speed_m_s: f64,
+        /// Distance per step \[m\].
+        travel_per_step_m: f64,
+        /// Skin \[m\].
+        skin_m: f64,
+    },
+}
+
+/// The DEM world. Step it with [`World::step`].
+#[derive(Debug, Serialize, Deserialize)]
+pub struct World {
+    pub(crate) cfg: WorldConfig,
+    pub(crate) materials: MaterialTable,
+    pub(crate) pc: Vec<PairConstants>,
+    pub(crate) nm: usize,
+    pub(crate) time_s: f64,
+    pub(crate) steps: u64,
+    pub(crate) p: Particles,
+    pub(crate) bodies: Vec<Body>,
+    pub(crate) templates: Vec<ClumpTemplate>,
+    pub(crate) walls: Vec<Wall>,
+    pub(crate) nl: PairList,
+    pub(crate) wc: WallCands,
+    pub(crate) grid: Grid,
+    pub(crate) ref_x: Vec<V3>,
+    pub(crate) remove: Vec<bool>,
+    pub(crate) need_rebuild: bool,
+    pub(crate) forces_valid: bool,
+    pub(crate) discharges: Vec<Discharge>,
+    pub(crate) sources: Vec<SourceState>,
+    pub(crate) next_id: u64,
+    pub(crate) steps_since_sort: u64,
+    pub(crate) stats: ContactStats,
+    #[serde(skip)]
+    pub(crate) pool: Option<Arc<rayon::ThreadPool>>,
+}
+
+const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT1";
+
+impl World {
+    /// A new empty world with the given materials (every pair must have an interaction).
+    pub fn new(cfg: WorldConfig, materials: MaterialTable) -> Result<Self, Error> {
+        cfg.validate()?;
+        materials.check_complete()?;
+        if materials.is_empty() {
+            return Err(Error::InvalidParameter {
+                field: "materials".into(),
+                value: 0.0,
+                reason: "at least one material is needed".into(),
+            });
+        }
+        let mut w = Self {
+            cfg,
+            materials: MaterialTable::new(),
+            pc: vec![],
+            nm: 0,
+            time_s: 0.0,
+            steps: 0,
+            p: Particles::default(),
+            bodies: vec![],
+            templates: vec![],
+            walls: vec![],
+            nl: PairList::default(),
+            wc: WallCands::default(),
+            grid: Grid::default(),
+            ref_x: vec![],
+            remove: vec![],
+            need_rebuild: true,
+            forces_valid: false,
+            discharges: vec![],
+            sources: vec![],
+            next_id: 0,
+            steps_since_sort: 0,
+            stats: ContactStats::default(),
+            pool: None,
+        };
+        w.set_materials(materials)?;
+        Ok(w)
+    }
+
+    /// Replaces the material table (same number of materials or more) and recomputes the
+    /// pair constants. Used e.g. by a calibration that changes μs between runs.
+    pub fn set_materials(&mut self, materials: MaterialTable) -> Result<(), Error> {
+        materials.check_complete()?;
+        if materials.len() < self.nm {
+            return Err(Error::InvalidParameter {
+                field: "materials".into(),
+                value: materials.len() as f64,
+                reason: format!("fewer materials than in use ({})", self.nm),
+            });
+        }
+        let n = materials.len();
+        let ms = materials.materials();
+        let mut pc = Vec::with_capacity(n * n);
+        for a in 0..n {
+            for b in 0..n {
+                let inter = materials
+                    .interaction(MaterialId(a as u16), MaterialId(b as u16))
+                    .ok_or_else(|| {
+                        Error::MissingInteraction(ms[a].name.clone(), ms[b].name.clone())
+                    })?;
+                pc.push(PairConstants::mix(&ms[a], &ms[b], inter));
+            }
+        }
+        self.pc = pc;
+        self.nm = n;
+        self.materials = materials;
+        Ok(())
+    }
+
+    /// The material table.
+    pub fn materials(&self) -> &MaterialTable {
+        &self.materials
+    }
+
+    /// Runs the engine on `n` threads (a private rayon pool); `0` = rayon's global pool.
+    /// Results are bit-identical for any `n`.
+    pub fn set_num_threads(&mut self, n: usize) -> Result<(), Error> {
+        self.pool = if n == 0 {
+            None
+        } else {
+            Some(Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| Error::Threads(e.to_string()))?,
+            ))
+        };
+        Ok(())
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &WorldConfig {
+        &self.cfg
+    }
+
+    /// Simulated time \[s\].
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Steps done.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Time step \[s\].
+    pub fn time_step_s(&self) -> f64 {
+        self.cfg.time_step_s
+    }
+
+    /// Sets the time step \[s\]; returns the warnings of [`World::check_time_step`].
+    pub fn set_time_step_s(&mut self, dt: f64) -> Result<Vec<TimeStepWarning>, Error> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(Error::InvalidParameter {
+                field: "time_step_s".into(),
+                value: dt,
+                reason: "must be > 0".into(),
+            });
+        }
+        self.cfg.time_step_s = dt;
+        Ok(self.check_time_step())
+    }
+
+    /// Sets gravity \[m/s²\].
+    pub fn set_gravity(&mut self, g: V3) {
+        self.cfg.gravity_m_s2 = g;
+    }
+
+    /// Smallest Rayleigh time of the particles present \[s\] (`None` without particles).
+    pub fn rayleigh_time_s(&self) -> Option<f64> {
+        let ms = self.materials.materials();
+        (0..self.p.len())
+            .map(|i| ms[self.p.mat[i] as usize].rayleigh_time_s(self.p.r[i]))
+            .reduce(f64::min)
+    }
+
+    /// Checks Δt against the Rayleigh time of every material/size present (20 %), the Hertz
+    /// contact time at the current largest speed (20 %), and the skin travel per step.
+    pub fn check_time_step(&self) -> Vec<TimeStepWarning> {
+        let dt = self.cfg.time_step_s;
+        let mut out = vec![];
+        let ms = self.materials.materials();
+        let mut rmin = vec![f64::INFINITY; self.nm];
+        for i in 0..self.p.len() {
+            let k = self.p.mat[i] as usize;
+            rmin[k] = rmin[k].min(self.p.r[i]);
+        }
+        for (k, &r) in rmin.iter().enumerate() {
+            if r.is_finite() {
+                let tr = ms[k].rayleigh_time_s(r);
+                if dt > 0.2 * tr {
+                    out.push(TimeStepWarning::RayleighFraction {
+                        material: ms[k].name.clone(),
+                        radius_m: r,
+                        rayleigh_time_s: tr,
+                        fraction: dt / tr,
+                    });
+                }
+            }
+        }
+        let mut vmax: f64 = 0.0;
+        let mut imax = 0;
+        for i in 0..self.p.len() {
+            let s = self.p.v[i].norm_squared();
+            if s > vmax {
+                vmax = s;
+                imax = i;
+            }
+        }
+        let vmax = vmax.sqrt();
+        if vmax > 0.0 {
+            // stiffest pair the fastest particle can meet: itself or a wall material
+            let k = self.p.mat[imax] as usize;
+            let mut e_star: f64 = self.pc[k * self.nm + k].e_star;
+            for w in &self.walls {
+                e_star = e_star.max(self.pc[k * self.nm + w.material as usize].e_star);
+            }
+            let r = self.p.r[imax];
+            let th = hertz_contact_time_s(self.p.m[imax] / 2.0, r / 2.0, e_star, 2.0 * vmax);
+            if dt > 0.2 * th {
+                out.push(TimeStepWarning::HertzTime {
+                    speed_m_s: vmax,
+                    contact_time_s: th,
+                    fraction: dt / th,
+                });
+            }
+            if vmax * dt > 0.5 * self.cfg.skin_m {
+                out.push(TimeStepWarning::SkinTravel {
+                    speed_m_s: vmax,
+                    travel_per_step_m: vmax * dt,
+                    skin_m: self.cfg.skin_m,
+                });
+            }
+        }
+        out
+    }
+
+    // ----------------------------------------------------------------- walls
+
+    fn push_wall(&mut self, shape: WallShape, material: MaterialId) -> Result<WallId, Error> {
+        if material.0 as usize >= self.nm {
+            return Err(Error::UnknownMaterial(material.0 as usize));
+        }
+        self.walls.push(Wall {
+            shape,
+            material: material.0,
+            motion: MeshMotion::default(),
+            conveyor_m_s: V3::zeros(),
+            force: V3::zeros(),
+            torque: V3::zeros(),
+            torque_ref: V3::zeros(),
+            disp_since_rebuild: 0.0,
+            enabled: true,
+        });
+        self.need_rebuild = true;
+        self.forces_valid = false;
+        self.grid.tri_valid = false;
+        Ok(WallId((self.walls.len() - 1) as u32))
+    }
+
+    /// Adds an infinite plane through `point_m` with `normal` pointing to the particles.
+    pub fn add_plane(
+        &mut self,
+        point_m: V3,
+        normal: V3,
+        material: MaterialId,
+    ) -> Result<WallId, Error> {
+        if !(normal.norm() > 0.0) || !point_m.iter().all(|x| x.is_finite()) {
+            return Err(Error::InvalidParameter {
+                field: "plane.normal".into(),
+                value: normal.norm(),
+                reason: "must be a finite non-zero vector".into(),
+            });
+        }
+        self.push_wall(
+            WallShape::Plane(Plane {
+                point_m,
+                normal: Unit::new_normalize(normal),
+            }),
+            material,
+        )
+    }
+
+    /// Adds a cylinder wall (particles inside).
+    pub fn add_cylinder(
+        &mut self,
+        point_m: V3,
+        axis: V3,
+        radius_m: f64,
+        material: MaterialId,
+    ) -> Result<WallId, Error> {
+        if !(axis.norm() > 0.0 && radius_m > 0.0) {
+            return Err(Error::InvalidParameter {
+                field: "cylinder.radius_m".into(),
+                value: radius_m,
+                reason: "needs radius > 0 and a non-zero axis".into(),
+            });
+        }
+        self.push_wall(
+            WallShape::Cylinder(Cylinder {
+                point_m,
+                axis: Unit::new_normalize(axis),
+                radius_m,
+            }),
+            material,
+        )
+    }
+
+    /// Adds the five (open top) or six planes of an axis-aligned box, normals inward.
+    pub fn add_box_planes(
+        &mut self,
+        min: V3,
+        max: V3,
+        material: MaterialId,
+        closed_top: bool,
+    ) -> Result<Vec<WallId>, Error> {
+        let mut ids = vec![];
+        for k in 0..3 {
+            let mut n = V3::zeros();
+            n[k] = 1.0;
+            ids.push(self.add_plane(min, n, material)?);
+            if k < 2 || closed_top {
+                ids.push(self.add_plane(max, -n, material)?);
+            }
+        }
+        Ok(ids)
+    }
+
+    /// Adds a triangle mesh wall.
+    pub fn add_mesh(&mut self, mesh: TriMesh, material: MaterialId) -> Result<WallId, Error> {
+        if mesh.triangles.is_empty() {
+            return Err(Error::Mesh("mesh without triangles".into()));
+        }
+        let (lo, hi) = mesh.bounds();
+        let id = self.push_wall(WallShape::Mesh(mesh), material)?;
+        self.walls[id.0 as usize].torque_ref = (lo + hi) * 0.5;
+        Ok(id)
+    }
+
+    fn wall_mut(&mut self, id: WallId) -> Result<&mut Wall, Error> {
+        self.walls
+            .get_mut(id.0 as usize)
+            .ok_or(Error::UnknownWall(id.0))
+    }
+
+    fn wall(&self, id: WallId) -> Result<&Wall, Error> {
+        self.walls
+            .get(id.0 as usize)
+            .ok_or(Error::UnknownWall(id.0))
+    }
+
+    /// Sets the prescribed motion of a mesh wall (can change every step).
+    pub fn set_wall_motion(&mut self, id: WallId, motion: MeshMotion) -> Result<(), Error> {
+        let w = self.wall_mut(id)?;
+        if !matches!(w.shape, WallShape::Mesh(_)) {
+            return Err(Error::InvalidParameter {
+                field: format!("wall {}.motion", id.0),
+                value: 0.0,
+                reason: "only mesh walls move; use a mesh for a moving plane".into(),
+            });
+        }
+        w.motion = motion;
+        Ok(())
+    }
+
+    /// Sets the conveyor surface velocity of a wall \[m/s\]: material in contact is dragged
+    /// as if the surface moved with `v` (its component in each contact's tangent plane),
+    /// while the geometry stays put. Can be changed every step (the drive model's belt speed).
+    pub fn set_conveyor_velocity(&mut self, id: WallId, v_m_s: V3) -> Result<(), Error> {
+        if !v_m_s.iter().all(|x| x.is_finite()) {
+            return Err(Error::InvalidParameter {
+                field: format!("wall {}.conveyor_velocity", id.0),
+                value: f64::NAN,
+                reason: "must be finite".into(),
+            });
+        }
+        self.wall_mut(id)?.conveyor_m_s = v_m_s;
+        Ok(())
+    }
+
+    /// Enables or disables a wall (a disabled wall has no contacts; e.g. lifting the
+    /// cylinder of an angle-of-repose test).
+    pub fn set_wall_enabled(&mut self, id: WallId, enabled: bool) -> Result<(), Error> {
+        self.wall_mut(id)?.enabled = enabled;
+        self.need_rebuild = true;
+        Ok(())
+    }
+
+    /// Reference point for a wall's torque \[m\] (default: mesh bounding-box centre, origin
+    /// for planes and cylinders).
+    pub fn set_torque_reference(&mut self, id: WallId, point_m: V3) -> Result<(), Error> {
+        self.wall_mut(id)?.torque_ref = point_m;
+        Ok(())
+    }
+
+    /// Total force the particles exert on a wall in the last step \[N\] (e.g. the belt's
+    /// horizontal shear force is its component along the belt).
+    pub fn wall_force(&self, id: WallId) -> Result<V3, Error> {
+        Ok(self.wall(id)?.force)
+    }
+
+    /// Same as [`World::wall_force`] (name used by the feeder).
+    pub fn mesh_force(&self, id: WallId) -> Result<V3, Error> {
+        self.wall_force(id)
+    }
+
+    /// Torque of the particle forces on a wall about its reference point \[N m\].
+    pub fn wall_torque(&self, id: WallId) -> Result<V3, Error> {
+        Ok(self.wall(id)?.torque)
+    }
+
+    /// Current geometry of a wall (meshes move with their motion).
+    pub fn wall_shape(&self, id: WallId) -> Result<&WallShape, Error> {
+        Ok(&self.wall(id)?.shape)
+    }
+
+    /// Number of walls.
+    pub fn wall_count(&self) -> usize {
+        self.walls.len()
+    }
+
+    // ----------------------------------------------------------------- discharge
+
+    /// Adds a discharge region: particles (clumps: their centre of mass) entering the box
+    /// are deleted and their mass counted.
+    pub fn add_discharge_region(&mut self, min: V3, max: V3) -> DischargeId {
+        self.discharges.push(Discharge {
+            min,
+            max,
+            count: 0,
+            mass_kg: 0.0,
+        });
+        DischargeId(self.discharges.len() - 1)
+    }
+
+    /// What left through a discharge region so far.
+    pub fn discharged(&self, id: DischargeId) -> Result<Discharged, Error> {
+        let d = self.discharges.get(id.0).ok_or(Error::InvalidParameter {
+            field: "discharge id".into(),
+            value: id.0 as f64,
+            reason: "unknown".into(),
+        })?;
+        Ok(Discharged {
+            count: d.count,
+            mass_kg: d.mass_kg,
+        })
+    }
+
+    // ----------------------------------------------------------------- access
+
+    /// Number of spheres (clump members included).
+    pub fn sphere_count(&self) -> usize {
+        self.p.len()
+    }
+
+    /// Number of clump bodies.
+    pub fn body_count(&self) -> usize {
+        self.bodies.len()
+    }
+
+    /// Sphere centres \[m\] (storage order changes at re-sorting; use [`World::ids`]).
+    pub fn positions(&self) -> &[V3] {
+        &self.p.x
+    }
+    /// Sphere velocities \[m/s\].
+    pub fn velocities(&self) -> &[V3] {
+        &self.p.v
+    }
+    /// Sphere angular velocities \[rad/s\].
+    pub fn angular_velocities(&self) -> &[V3] {
+        &self.p.w
+    }
+    /// Contact forces on each sphere in the last step \[N\] (gravity excluded).
+    pub fn forces(&self) -> &[V3] {
+        &self.p.f
+    }
+    /// Contact torques on each sphere \[N m\].
+    pub fn torques(&self) -> &[V3] {
+        &self.p.t
+    }
+    /// Sphere radii \[m\].
+    pub fn radii(&self) -> &[f64] {
+        &self.p.r
+    }
+    /// Persistent sphere ids.
+    pub fn ids(&self) -> &[u64] {
+        &self.p.id
+    }
+    /// Material index of each sphere.
+    pub fn material_indices(&self) -> &[u16] {
+        &self.p.mat
+    }
+    /// Clump body id of each sphere (`None` for free spheres).
+    pub fn body_of(&self, index: usize) -> Option<BodyId> {
+        self.p
+            .body
+            .get(index)
+            .and_then(|&b| (b != NO_BODY).then(|| BodyId(self.bodies[b as usize].id)))
+    }
+
+    /// Current storage index of a sphere id.
+    pub fn index_of(&self, id: u64) -> Result<usize, Error> {
+        self.p
+            .id
+            .iter()
+            .position(|&x| x == id)
+            .ok_or(Error::UnknownParticle(id))
+    }
+
+    /// Mass of a sphere (free) or of its clump \[kg\].
+    pub fn mass_of(&self, index: usize) -> f64 {
+        self.p.m.get(index).copied().unwrap_or(0.0)
+    }
+
+    /// Sets a free sphere's velocity and angular velocity (clump members: the body's).
+    pub fn set_velocity(&mut self, id: u64, v: V3, w: V3) -> Result<(), Error> {
+        let i = self.index_of(id)?;
+        let b = self.p.body[i];
+        if b == NO_BODY {
+            self.p.v[i] = v;
+            self.p.w[i] = w;
+        } else {
+            let body = &mut self.bodies[b as usize];
+            body.v = v;
+            let lb = body.q.inverse() * w;
+            body.l = body.q * lb.component_mul(&body.inertia);
+            body.w = w;
+            self.update_members(b as usize);
+        }
+        Ok(())
+    }
+
+    /// Clump state: centre of mass \[m\], velocity \[m/s\], orientation, angular velocity
+    /// \[rad/s\], mass \[kg\], principal inertia \[kg m²\].
+    #[allow(clippy::type_complexity)]
+    pub fn body_state(
+        &self,
+        id: BodyId,
+    ) -> Result<(V3, V3, UnitQuaternion<f64>, V3, f64, V3), Error> {
+        let b = self
+            .bodies
+            .iter()
+            .find(|b| b.id == id.0)
+            .ok_or(Error::UnknownParticle(id.0))?;
+        Ok((b.x, b.v, b.q, b.w, b.mass, b.inertia))
+    }
+
+    /// Total particle mass in the world \[kg\].
+    pub fn total_mass_kg(&self) -> f64 {
+        let free: f64 = (0..self.p.len())
+            .filter(|&i| self.p.body[i] == NO_BODY)
+            .map(|i| self.p.m[i])
+            .sum();
+        free + self.bodies.iter().map(|b| b.mass).sum::<f64>()
+    }
+
+    /// Marks a sphere (or its whole clump) for deletion at the next step.
+    pub fn remove_particle(&mut self, id: u64) -> Result<(), Error> {
+        let i = self.index_of(id)?;
+        self.mark_remove(i);
+        self.need_rebuild = true;
+        Ok(())
+    }
+
+    pub(crate) fn mark_remove(&mut self, i: usize) {
+        if self.remove.len() < self.p.len() {
+            self.remove.resize(self.p.len(), false);
+        }
+        let b = self.p.body[i];
+        if b == NO_BODY {
+            self.remove[i] = true;
+        } else {
+            for &k in &self.bodies[b as usize].members {
+                self.remove[k as usize] = true;
+            }
+        }
+    }
+
+    // ----------------------------------------------------------------- stepping
+
+    /// Advances the world by one time step (velocity Verlet).
+    ///
+    /// Order: half kick + drift, mesh motion, discharge/domain deletion, sources, Verlet
+    /// list rebuild if needed, contact forces, half kick, wall force reduction.
+    pub fn step(&mut self) {
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| self.step_inner()),
+            None => self.step_inner(),
+        }
+    }
+
+    /// Runs `n` steps.
+    pub fn run(&mut self, n: u64) {
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| {
+                for _ in 0..n {
+                    self.step_inner()
+                }
+            }),
+            None => {
+                for _ in 0..n {
+                    self.step_inner()
+                }
+            }
+        }
+    }
+
+    fn step_inner(&mut self) {
+        let dt = self.cfg.time_step_s;
+        if !self.forces_valid {
+            self.apply_removals_and_sources(false);
+            self.rebuild();
+            self.compute_forces();
+            self.forces_valid = true;
+        }
+        self.kick(0.5 * dt, true);
+        for w in self.walls.iter_mut() {
+            if let WallShape::Mesh(m) = &mut w.shape {
+                if !w.motion.is_static() {
+                    let d = w.motion.advance(&mut m.vertices, dt);
+                    w.disp_since_rebuild += d;
+                    self.grid.tri_valid = false;
+                }
+            }
+        }
+        self.time_s += dt;
+        self.steps += 1;
+        self.steps_since_sort += 1;
+        self.apply_removals_and_sources(true);
+        if self.need_rebuild || self.displacement_exceeds_skin() {
+            self.rebuild();
+        }
+        self.compute_forces();
+        self.kick(0.5 * dt, false);
+    }
+
+    fn displacement_exceeds_skin(&self) -> bool {
+        use rayon::prelude::*;
+        let wall_d = self
+            .walls
+            .iter()
+            .map(|w| w.disp_since_rebuild)
+            .fold(0.0, f64::max);
+        let half = 0.5 * self.cfg.skin_m - wall_d;
+        if half <= 0.0 {
+            return true;
+        }
+        let lim = half * half;
+        self.p
+            .x
+            .par_iter()
+            .zip(self.ref_x.par_iter())
+            .with_min_len(4096)
+            .any(|(x, r)| (x - r).norm_squared() > lim)
+    }
+
+    /// Velocity Verlet half kick (and drift when `drift`).
+    fn kick(&mut self, h: f64, drift: bool) {
+        use rayon::prelude::*;
+        let g = self.cfg.gravity_m_s2;
+        let dt = self.cfg.time_step_s;
+        let p = &mut self.p;
+        p.x.par_iter_mut()
+            .zip(p.v.par_iter_mut())
+            .zip(p.w.par_iter_mut())
+            .zip(p.f.par_iter().zip(p.t.par_iter()))
+            .zip(p.inv_m.par_iter().zip(p.inv_i.par_iter()))
+            .with_min_len(2048)
+            .for_each(|((((x, v), w), (f, t)), (&im, &ii))| {
+                if im > 0.0 {
+                    *v += (f * im + g) * h;
+                    *w += t * (ii * h);
+                    if drift {
+                        *x += *v * dt;
+                    }
+                }
+            });
+        if self.bodies.is_empty() {
+            return;
+        }
+        let bodies = &mut self.bodies;
+        bodies.par_iter_mut().with_min_len(256).for_each(|b| {
+            b.v += (b.f / b.mass + g) * h;
+            b.l += b.t * h;
+            b.w = b.omega_from_l();
+            if drift {
+                b.x += b.v * dt;
+                let rot = UnitQuaternion::from_scaled_axis(b.w * dt);
+                b.q = UnitQuaternion::new_normalize((rot * b.q).into_inner());
+                b.w = b.omega_from_l();
+            }
+        });
+        for k in 0..self.bodies.len() {
+            self.update_members(k);
+        }
+    }
+
+    /// Sets member sphere positions and velocities from their body.
+    pub(crate) fn update_members(&mut self, k: usize) {
+        let b = &self.bodies[k];
+        let t = &self.templates[b.template as usize];
+        for (m, &i) in b.members.iter().enumerate() {
+            let i = i as usize;
+            let off = b.q * (t.offsets_m[m] * b.scale);
+            self.p.x[i] = b.x + off;
+            self.p.v[i] = b.v + b.w.cross(&off);
+            self.p.w[i] = b.w;
+        }
+    }
+
+    // ----------------------------------------------------------------- diagnostics
+
+    /// Kinetic, gravitational and elastic energies.
+    pub fn energy(&self) -> Energy {
+        let g = self.cfg.gravity_m_s2;
+        let mut e = Energy::default();
+        for i in 0..self.p.len() {
+            if self.p.body[i] == NO_BODY {
+                let m = self.p.m[i];
+                e.kinetic_translational_j += 0.5 * m * self.p.v[i].norm_squared();
+                e.kinetic_rotational_j += 0.5 * self.p.w[i].norm_squared() / self.p.inv_i[i];
+                e.potential_gravity_j -= m * g.dot(&self.p.x[i]);
+            }
+        }
+        for b in &self.bodies {
+            e.kinetic_translational_j += 0.5 * b.mass * b.v.norm_squared();
+            e.kinetic_rotational_j += 0.5 * b.w.dot(&b.l);
+            e.potential_gravity_j -= b.mass * g.dot(&b.x);
+        }
+        for k in 0..self.nl.i.len() {
+            let (i, j) = (self.nl.i[k] as usize, self.nl.j[k] as usize);
+            let d = (self.p.x[i] - self.p.x[j]).norm();
+            let delta = self.p.r[i] + self.p.r[j] - d;
+            if delta > 0.0 {
+                let c = &self.pc[self.p.mat[i] as usize * self.nm + self.p.mat[j] as usize];
+                let reff = self.p.r[i] * self.p.r[j] / (self.p.r[i] + self.p.r[j]);
+                e.elastic_normal_j += hertz_energy(c, reff, delta);
+                let st = c.c_st * (reff * delta).sqrt();
+                e.elastic_tangential_j += 0.5 * st * self.nl.hist[k].norm_squared();
+            }
+        }
+        for i in 0..self.p.len() {
+            let r = self.p.r[i];
+            for k in self.wc.start[i] as usize..self.wc.start[i + 1] as usize {
+                if let Some((delta, _, _)) = self.wall_geometry(i, k) {
+                    let w = &self.walls[self.wc.wall[k] as usize];
+                    let c = &self.pc[self.p.mat[i] as usize * self.nm + w.material as usize];
+                    if self.wc.fw[k] != V3::zeros() {
+                        e.elastic_normal_j += hertz_energy(c, r, delta);
+                        let st = c.c_st * (r * delta).sqrt();
+                        e.elastic_tangential_j += 0.5 * st * self.wc.hist[k].norm_squared();
+                    }
+                }
+            }
+        }
+        e
+    }
+
+    /// Contact statistics of the current state.
+    pub fn contact_stats(&self) -> ContactStats {
+        let mut s = self.stats;
+        s.spheres = self.p.len();
+        s.bodies = self.bodies.len();
+        s.neighbor_pairs = self.nl.i.len();
+        s.pair_contacts = 0;
+        s.max_overlap_ratio = 0.0;
+        for k in 0..self.nl.i.len() {
+            let (i, j) = (self.nl.i[k] as usize, self.nl.j[k] as usize);
+            let d = (self.p.x[i] - self.p.x[j]).norm();
+            let delta = self.p.r[i] + self.p.r[j] - d;
+            if delta > 0.0 {
+                s.pair_contacts += 1;
+                s.max_overlap_ratio = s
+                    .max_overlap_ratio
+                    .max(delta / self.p.r[i].min(self.p.r[j]));
+            }
+        }
+        s.wall_contacts = self.wc.fw.iter().filter(|f| **f != V3::zeros()).count();
+        s.coordination = if s.spheres > 0 {
+            2.0 * s.pair_contacts as f64 / s.spheres as f64
+        } else {
+            0.0
+        };
+        s
+    }
+
+    /// Bytes of particle, neighbour and wall-contact storage per sphere (a measured
+    /// figure, from the lengths and capacities of the arrays).
+    pub fn memory_per_sphere_bytes(&self) -> f64 {
+        let n = self.p.len().max(1) as f64;
+        let v3 = std::mem::size_of::<V3>();
+        let p = &self.p;
+        let part = p.x.capacity() * v3 * 5
+            + (p.r.capacity() + p.m.capacity() + p.inv_m.capacity() + p.inv_i.capacity()) * 8
+            + p.mat.capacity() * 2
+            + p.id.capacity() * 8
+            + p.body.capacity() * 4
+            + self.ref_x.capacity() * v3
+            + self.remove.capacity();
+        let nl = &self.nl;
+        let pairs = (nl.i.capacity() + nl.j.capacity()) * 4
+            + nl.hist.capacity() * v3
+            + nl.out.capacity() * std::mem::size_of::<PairOut>()
+            + (nl.row_start.capacity() + nl.inc_start.capacity() + nl.inc.capacity()) * 4;
+        let wc = &self.wc;
+        let walls = (wc.start.capacity() + wc.wall.capacity() + wc.tri.capacity()) * 4
+            + (wc.hist.capacity() + wc.fw.capacity() + wc.tw.capacity()) * v3;
+        (part + pairs + walls) as f64 / n
+    }
+
+    // ----------------------------------------------------------------- checkpoint
+
+    /// Serialises the complete state (particles, clumps, walls, contact history, neighbour
+    /// lists, sources with their RNG state) so that a restarted run continues bit for bit.
+    pub fn save_checkpoint(&self) -> Result<Vec<u8>, Error> {
+        let mut out = CHECKPOINT_MAGIC.to_vec();
+        let body = bincode::serialize(self).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        out.extend_from_slice(&body);
+        Ok(out)
+    }
+
+    /// Restores a world written by [`World::save_checkpoint`] (single-threaded pool unless
+    /// [`World::set_num_threads`] is called).
+    pub fn load_checkpoint(bytes: &[u8]) -> Result<Self, Error> {
+        if bytes.len() < 8 || &bytes[..8] != CHECKPOINT_MAGIC {
+            return Err(Error::Checkpoint(
+                "not a dem checkpoint (bad magic or version)".into(),
+            ));
+        }
+        let w: World =
+            bincode::deserialize(&bytes[8..]).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        if w.pc.len() != w.nm * w.nm || w.ref_x.len() != w.p.len() && w.forces_valid {
+            return Err(Error::Checkpoint("inconsistent checkpoint".into()));
+        }
+        Ok(w)
+    }
+}

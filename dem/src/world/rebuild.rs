@@ -1,0 +1,522 @@
+//! Verlet list rebuild: deletion, cell sorting, linked-cell neighbour search, contact
+//! history transfer, wall candidates.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use super::{NO_BODY, PairList, PairOut, WallCands, WallShape, World};
+use crate::geometry::dist2_to_triangle;
+
+type V3 = Vector3<f64>;
+
+const CHUNK: usize = 1024;
+const MAX_CELLS: usize = 1 << 25;
+
+fn permute<T: Copy + Send + Sync>(v: &[T], order: &[u32]) -> Vec<T> {
+    order
+        .par_iter()
+        .with_min_len(4096)
+        .map(|&o| v[o as usize])
+        .collect()
+}
+
+impl World {
+    fn cell_coords(&self, x: &V3) -> [usize; 3] {
+        let g = &self.grid;
+        let mut c = [0usize; 3];
+        for k in 0..3 {
+            let f = ((x[k] - g.origin[k]) / g.cell).floor();
+            c[k] = if f <= 0.0 {
+                0
+            } else {
+                (f as usize).min(g.dims[k] - 1)
+            };
+        }
+        c
+    }
+
+    fn cell_index(&self, x: &V3) -> usize {
+        let c = self.cell_coords(x);
+        (c[2] * self.grid.dims[1] + c[1]) * self.grid.dims[0] + c[0]
+    }
+
+    fn setup_grid(&mut self) {
+        let n = self.p.len();
+        let (mut rmin, mut rmax) = (f64::INFINITY, 0.0f64);
+        for i in 0..n {
+            rmin = rmin.min(self.p.r[i]);
+            rmax = rmax.max(self.p.r[i]);
+        }
+        if n == 0 {
+            rmin = 0.05;
+            rmax = 0.05;
+        }
+        let ext = self.cfg.domain_max_m - self.cfg.domain_min_m;
+        let mut cell = self.cfg.cell_size_m.unwrap_or(2.0 * rmin + self.cfg.skin_m);
+        loop {
+            let d: Vec<usize> = (0..3)
+                .map(|k| ((ext[k] / cell).ceil() as usize).max(1))
+                .collect();
+            if d[0] * d[1] * d[2] <= MAX_CELLS {
+                break;
+            }
+            cell *= 1.25;
+        }
+        let dims = [
+            ((ext.x / cell).ceil() as usize).max(1),
+            ((ext.y / cell).ceil() as usize).max(1),
+            ((ext.z / cell).ceil() as usize).max(1),
+        ];
+        let changed = self.grid.cell != cell || self.grid.dims != dims || rmax > self.grid.r_max;
+        if changed {
+            self.grid.tri_valid = false;
+        }
+        self.grid.origin = self.cfg.domain_min_m;
+        self.grid.cell = cell;
+        self.grid.dims = dims;
+        // keep the triangle margin if r_max shrinks (still valid, just conservative)
+        if rmax > self.grid.r_max || !self.grid.tri_valid {
+            self.grid.r_max = rmax;
+        }
+    }
+
+    /// Counting sort of particles into cells: (cell_start, items) with items ascending.
+    fn bin(&self) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
+        let nc = self.grid.dims.iter().product::<usize>();
+        let cells: Vec<u32> = self
+            .p
+            .x
+            .par_iter()
+            .with_min_len(4096)
+            .map(|x| self.cell_index(x) as u32)
+            .collect();
+        let mut start = vec![0u32; nc + 1];
+        for &c in &cells {
+            start[c as usize + 1] += 1;
+        }
+        for k in 0..nc {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; cells.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            items[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        (start, items, cells)
+    }
+
+    fn build_tri_grid(&mut self) {
+        let g = &self.grid;
+        let nc = g.dims.iter().product::<usize>();
+        let half_diag = 0.5 * 3f64.sqrt() * g.cell;
+        let margin = half_diag + g.r_max + self.cfg.skin_m;
+        let mut entries: Vec<(u32, u32, u32)> = vec![];
+        for (wi, w) in self.walls.iter().enumerate() {
+            let WallShape::Mesh(m) = &w.shape else {
+                continue;
+            };
+            let tri_entries: Vec<Vec<(u32, u32, u32)>> = m
+                .triangles
+                .par_iter()
+                .enumerate()
+                .map(|(ti, t)| {
+                    let (a, b, c) = (
+                        m.vertices[t[0] as usize],
+                        m.vertices[t[1] as usize],
+                        m.vertices[t[2] as usize],
+                    );
+                    let lo = a.inf(&b).inf(&c) - V3::repeat(margin);
+                    let hi = a.sup(&b).sup(&c) + V3::repeat(margin);
+                    let mut out = vec![];
+                    let mut rng = [[0usize; 2]; 3];
+                    for k in 0..3 {
+                        let f0 = ((lo[k] - g.origin[k]) / g.cell).floor();
+                        let f1 = ((hi[k] - g.origin[k]) / g.cell).floor();
+                        if f1 < 0.0 || f0 >= g.dims[k] as f64 {
+                            return out;
+                        }
+                        rng[k] = [f0.max(0.0) as usize, (f1 as usize).min(g.dims[k] - 1)];
+                    }
+                    for cz in rng[2][0]..=rng[2][1] {
+                        for cy in rng[1][0]..=rng[1][1] {
+                            for cx in rng[0][0]..=rng[0][1] {
+                                let centre = g.origin
+                                    + V3::new(cx as f64 + 0.5, cy as f64 + 0.5, cz as f64 + 0.5)
+                                        * g.cell;
+                                if dist2_to_triangle(centre, a, b, c) <= margin * margin {
+                                    let ci = (cz * g.dims[1] + cy) * g.dims[0] + cx;
+                                    out.push((ci as u32, wi as u32, ti as u32));
+                                }
+                            }
+                        }
+                    }
+                    out
+                })
+                .collect();
+            for v in tri_entries {
+                entries.extend(v);
+            }
+        }
+        entries.sort_unstable();
+        let mut start = vec![0u32; if entries.is_empty() { 1 } else { nc + 1 }];
+        if !entries.is_empty() {
+            for e in &entries {
+                start[e.0 as usize + 1] += 1;
+            }
+            for k in 0..nc {
+                start[k + 1] += start[k];
+            }
+        }
+        self.grid.tri_items = entries.iter().map(|e| (e.1, e.2)).collect();
+        self.grid.tri_start = start;
+        self.grid.tri_valid = true;
+    }
+
+    /// Rebuilds everything derived from positions: deletes marked particles, re-sorts when
+    /// due, rebuilds the half Verlet list and the wall candidates, and carries the contact
+    /// histories over.
+    pub(crate) fn rebuild(&mut self) {
+        self.stats.rebuilds += 1;
+        let n_old = self.p.len();
+        self.remove.resize(n_old, false);
+        // --- 1. survivors & order
+        self.setup_grid();
+        let keep: Vec<u32> = (0..n_old as u32)
+            .filter(|&i| !self.remove[i as usize])
+            .collect();
+        let sort_now = self.steps_since_sort >= self.cfg.sort_interval_steps || self.steps == 0;
+        let order: Vec<u32> = if sort_now {
+            self.steps_since_sort = 0;
+            let (_, items, _) = self.bin();
+            items
+                .into_iter()
+                .filter(|&i| !self.remove[i as usize])
+                .collect()
+        } else {
+            keep
+        };
+        let mut new_of_old = vec![u32::MAX; n_old];
+        for (k, &o) in order.iter().enumerate() {
+            new_of_old[o as usize] = k as u32;
+        }
+        let identity =
+            order.len() == n_old && order.iter().enumerate().all(|(k, &o)| k as u32 == o);
+        if !identity {
+            let p = &mut self.p;
+            p.x = permute(&p.x, &order);
+            p.v = permute(&p.v, &order);
+            p.w = permute(&p.w, &order);
+            p.f = permute(&p.f, &order);
+            p.t = permute(&p.t, &order);
+            p.r = permute(&p.r, &order);
+            p.m = permute(&p.m, &order);
+            p.inv_m = permute(&p.inv_m, &order);
+            p.inv_i = permute(&p.inv_i, &order);
+            p.mat = permute(&p.mat, &order);
+            p.id = permute(&p.id, &order);
+            p.body = permute(&p.body, &order);
+            // bodies: drop removed ones, remap members and body indices
+            let mut new_body_of_old = vec![u32::MAX; self.bodies.len()];
+            let mut bodies = Vec::with_capacity(self.bodies.len());
+            for (bi, mut b) in std::mem::take(&mut self.bodies).into_iter().enumerate() {
+                if b.members
+                    .iter()
+                    .any(|&m| new_of_old[m as usize] == u32::MAX)
+                {
+                    continue;
+                }
+                for m in b.members.iter_mut() {
+                    *m = new_of_old[*m as usize];
+                }
+                new_body_of_old[bi] = bodies.len() as u32;
+                bodies.push(b);
+            }
+            self.bodies = bodies;
+            for b in self.p.body.iter_mut() {
+                if *b != NO_BODY {
+                    *b = new_body_of_old[*b as usize];
+                }
+            }
+        }
+        let n = self.p.len();
+        self.remove = vec![false; n];
+        // --- 2. cells
+        let (cell_start, cell_items, cells) = self.bin();
+        if !self.grid.tri_valid {
+            self.build_tri_grid();
+        }
+        // --- 3. old contacts with history, bucketed by new first index
+        let old = std::mem::take(&mut self.nl);
+        let mut olds: Vec<(u32, u32, V3)> = vec![];
+        for k in 0..old.i.len() {
+            let h = old.hist[k];
+            if h == V3::zeros() {
+                continue;
+            }
+            let (a, b) = (new_of_old[old.i[k] as usize], new_of_old[old.j[k] as usize]);
+            if a == u32::MAX || b == u32::MAX {
+                continue;
+            }
+            if a < b {
+                olds.push((a, b, h));
+            } else {
+                olds.push((b, a, -h));
+            }
+        }
+        let (ostart, olist) = bucket(n, &olds, |e| e.0);
+        // --- 4. half neighbour list (rows in parallel, fixed chunks, fixed cell order)
+        let skin = self.cfg.skin_m;
+        let rmax = self.grid.r_max;
+        let g = &self.grid;
+        let p = &self.p;
+        let chunks: Vec<(Vec<u32>, Vec<u32>, Vec<V3>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut lens = Vec::with_capacity(CHUNK);
+                let mut js = Vec::with_capacity(CHUNK * 4);
+                let mut hs = Vec::with_capacity(CHUNK * 4);
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let before = js.len();
+                    let xi = p.x[i];
+                    let ri = p.r[i];
+                    let bi = p.body[i];
+                    let reach = ri + rmax + skin;
+                    let kr = (reach / g.cell).ceil() as isize;
+                    let ci = cells[i] as usize;
+                    let cx = (ci % g.dims[0]) as isize;
+                    let cy = ((ci / g.dims[0]) % g.dims[1]) as isize;
+                    let cz = (ci / (g.dims[0] * g.dims[1])) as isize;
+                    for dz in -kr..=kr {
+                        let z = cz + dz;
+                        if z < 0 || z >= g.dims[2] as isize {
+                            continue;
+                        }
+                        for dy in -kr..=kr {
+                            let y = cy + dy;
+                            if y < 0 || y >= g.dims[1] as isize {
+                                continue;
+                            }
+                            let x0 = (cx - kr).max(0) as usize;
+                            let x1 = ((cx + kr) as usize).min(g.dims[0] - 1);
+                            let row = (z as usize * g.dims[1] + y as usize) * g.dims[0];
+                            // cells x0..=x1 of one row are contiguous in the CSR
+                            let s = cell_start[row + x0] as usize;
+                            let e = cell_start[row + x1 + 1] as usize;
+                            for &j in &cell_items[s..e] {
+                                let j = j as usize;
+                                if j <= i || (bi != NO_BODY && p.body[j] == bi) {
+                                    continue;
+                                }
+                                let cut = ri + p.r[j] + skin;
+                                if (xi - p.x[j]).norm_squared() < cut * cut {
+                                    js.push(j as u32);
+                                }
+                            }
+                        }
+                    }
+                    // stored sorted by j: deterministic and cache friendly
+                    js[before..].sort_unstable();
+                    for &j in &js[before..] {
+                        let mut h = V3::zeros();
+                        for e in &olist[ostart[i] as usize..ostart[i + 1] as usize] {
+                            if e.1 == j {
+                                h = e.2;
+                                break;
+                            }
+                        }
+                        hs.push(h);
+                    }
+                    lens.push((js.len() - before) as u32);
+                }
+                (lens, js, hs)
+            })
+            .collect();
+        let total: usize = chunks.iter().map(|c| c.1.len()).sum();
+        let mut nl = PairList {
+            i: Vec::with_capacity(total),
+            j: Vec::with_capacity(total),
+            hist: Vec::with_capacity(total),
+            out: vec![PairOut::default(); total],
+            row_start: Vec::with_capacity(n + 1),
+            inc_start: vec![0; n + 1],
+            inc: vec![0; total],
+        };
+        nl.row_start.push(0);
+        let mut i = 0u32;
+        for (lens, js, hs) in chunks {
+            let mut off = 0usize;
+            for l in lens {
+                for _ in 0..l {
+                    nl.i.push(i);
+                }
+                off += l as usize;
+                nl.row_start.push(nl.i.len() as u32);
+                i += 1;
+            }
+            debug_assert_eq!(off, js.len());
+            nl.j.extend(js);
+            nl.hist.extend(hs);
+        }
+        for &j in &nl.j {
+            nl.inc_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            nl.inc_start[k + 1] += nl.inc_start[k];
+        }
+        let mut fill = nl.inc_start.clone();
+        for (k, &j) in nl.j.iter().enumerate() {
+            nl.inc[fill[j as usize] as usize] = k as u32;
+            fill[j as usize] += 1;
+        }
+        self.nl = nl;
+        // --- 5. wall candidates
+        self.build_wall_candidates(&new_of_old, &cells);
+        self.ref_x = self.p.x.clone();
+        for w in self.walls.iter_mut() {
+            w.disp_since_rebuild = 0.0;
+        }
+        self.need_rebuild = false;
+    }
+
+    fn build_wall_candidates(&mut self, new_of_old: &[u32], cells: &[u32]) {
+        let n = self.p.len();
+        let old = std::mem::take(&mut self.wc);
+        let mut olds: Vec<(u32, u32, u32, V3)> = vec![];
+        if !old.start.is_empty() {
+            for i in 0..old.start.len() - 1 {
+                let ni = new_of_old.get(i).copied().unwrap_or(u32::MAX);
+                if ni == u32::MAX {
+                    continue;
+                }
+                for k in old.start[i] as usize..old.start[i + 1] as usize {
+                    if old.hist[k] != V3::zeros() {
+                        olds.push((ni, old.wall[k], old.tri[k], old.hist[k]));
+                    }
+                }
+            }
+        }
+        let (ostart, olist) = bucket(n, &olds, |e| e.0);
+        let skin = self.cfg.skin_m;
+        let walls = &self.walls;
+        let grid = &self.grid;
+        let p = &self.p;
+        let chunks: Vec<(Vec<u32>, Vec<(u32, u32, V3)>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut lens = vec![];
+                let mut items: Vec<(u32, u32, V3)> = vec![];
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let before = items.len();
+                    let x = p.x[i];
+                    let reach = p.r[i] + skin;
+                    let push = |wi: u32, ti: u32, items: &mut Vec<(u32, u32, V3)>| {
+                        let mut h = V3::zeros();
+                        for e in &olist[ostart[i] as usize..ostart[i + 1] as usize] {
+                            if e.1 == wi && e.2 == ti {
+                                h = e.3;
+                                break;
+                            }
+                        }
+                        items.push((wi, ti, h));
+                    };
+                    for (wi, w) in walls.iter().enumerate() {
+                        if !w.enabled {
+                            continue;
+                        }
+                        match &w.shape {
+                            WallShape::Plane(pl) => {
+                                let d = (x - pl.point_m).dot(&pl.normal);
+                                if d < reach && d > -p.r[i] {
+                                    push(wi as u32, 0, &mut items);
+                                }
+                            }
+                            WallShape::Cylinder(cy) => {
+                                let rel = x - cy.point_m;
+                                let q = rel - cy.axis.into_inner() * rel.dot(&cy.axis);
+                                let rho = q.norm();
+                                if rho > cy.radius_m - reach && rho < cy.radius_m + p.r[i] {
+                                    push(wi as u32, 0, &mut items);
+                                }
+                            }
+                            WallShape::Mesh(_) => {}
+                        }
+                    }
+                    if grid.tri_start.len() > 1 {
+                        let ci = cells[i] as usize;
+                        let (s, e) = (grid.tri_start[ci] as usize, grid.tri_start[ci + 1] as usize);
+                        for &(wi, ti) in &grid.tri_items[s..e] {
+                            let wl = &walls[wi as usize];
+                            let WallShape::Mesh(m) = &wl.shape else {
+                                continue;
+                            };
+                            if !wl.enabled {
+                                continue;
+                            }
+                            let t = m.triangles[ti as usize];
+                            let d2 = dist2_to_triangle(
+                                x,
+                                m.vertices[t[0] as usize],
+                                m.vertices[t[1] as usize],
+                                m.vertices[t[2] as usize],
+                            );
+                            if d2 < reach * reach {
+                                push(wi, ti, &mut items);
+                            }
+                        }
+                    }
+                    items[before..].sort_by_key(|e| (e.0, e.1));
+                    lens.push((items.len() - before) as u32);
+                }
+                (lens, items)
+            })
+            .collect();
+        let total: usize = chunks.iter().map(|c| c.1.len()).sum();
+        let mut wc = WallCands {
+            start: Vec::with_capacity(n + 1),
+            wall: Vec::with_capacity(total),
+            tri: Vec::with_capacity(total),
+            hist: Vec::with_capacity(total),
+            fw: vec![V3::zeros(); total],
+            tw: vec![V3::zeros(); total],
+        };
+        wc.start.push(0);
+        for (lens, items) in chunks {
+            let mut acc = *wc.start.last().unwrap_or(&0);
+            for l in lens {
+                acc += l;
+                wc.start.push(acc);
+            }
+            for (w, t, h) in items {
+                wc.wall.push(w);
+                wc.tri.push(t);
+                wc.hist.push(h);
+            }
+        }
+        self.wc = wc;
+    }
+}
+
+/// Groups items by a key in 0..n (stable): returns (start offsets, items).
+fn bucket<T: Copy>(n: usize, items: &[T], key: impl Fn(&T) -> u32) -> (Vec<u32>, Vec<T>) {
+    let mut start = vec![0u32; n + 1];
+    for e in items {
+        start[key(e) as usize + 1] += 1;
+    }
+    for k in 0..n {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut out: Vec<T> = Vec::with_capacity(items.len());
+    // stable placement via index array
+    let mut idx = vec![0usize; items.len()];
+    for (k, e) in items.iter().enumerate() {
+        let b = key(e) as usize;
+        idx[fill[b] as usize] = k;
+        fill[b] += 1;
+    }
+    for &k in &idx {
+        out.push(items[k]);
+    }
+    (start, out)
+}
