@@ -484,7 +484,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
     }
     // model sampling: the recording's resolution (a few model points per sample), at
     // least one supply cycle (the model's RMS is per cycle)
-    let dt_sim_s = (interval / 4.0).clamp(0.02, 0.25);
+    let dt_sim_s = (interval / 10.0).clamp(0.005, 0.05);
     let mut ctx = Ctx {
         model,
         t,

@@ -16,9 +16,12 @@
 //! 5. **Unexplained** — what remains above the noise is characterised (periodic with its
 //!    frequency, step, drift) and never forced onto a catalogue name.
 
+pub mod drive;
 pub mod fit;
+pub mod generate;
 pub mod method;
 pub mod model;
+pub mod output;
 pub mod signal;
 
 pub use method::{
