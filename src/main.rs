@@ -22,7 +22,8 @@ enum Command {
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
-        /// Use the seed's literal formulas where they are wrong (hs added as metres).
+        /// Present the case study's own chain as selected (Method 2 with hs added as metres,
+        /// ηT as printed). Both chains are always computed; the default selects the corrected one.
         #[arg(long)]
         seed_literal: bool,
     },
@@ -110,6 +111,7 @@ fn main() -> Result<()> {
 fn run_calc(scenario: Option<PathBuf>, json: bool, seed_literal: bool) -> Result<()> {
     use feeder::calc::{CalcOptions, Chain, run};
     use feeder::scenario::Scenario;
+    use std::io::Write;
     let sc = match &scenario {
         Some(p) => Scenario::load(p)?,
         None => Scenario::default_builtin()?,
@@ -122,16 +124,22 @@ fn run_calc(scenario: Option<PathBuf>, json: bool, seed_literal: bool) -> Result
         },
     };
     let report = run(&sc, &options)?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&report.to_json())?);
+    let text = if json {
+        format!("{}\n", serde_json::to_string_pretty(&report.to_json())?)
     } else {
+        let mut t = String::new();
         if scenario.is_none() {
-            println!(
-                "(no SCENARIO given: using the built-in default {})\n",
+            t.push_str(&format!(
+                "(no SCENARIO given: using the default, {})\n\n",
                 sc.file()
-            );
+            ));
         }
-        print!("{}", report.table());
+        t.push_str(&report.table().to_string());
+        t
+    };
+    // A closed pipe (`feeder calc | head`) is not an error.
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
     }
-    Ok(())
 }
