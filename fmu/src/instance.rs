@@ -670,14 +670,20 @@ mod tests {
         assert_eq!(i.enter_initialization_mode(), Status::Error);
         // a fixed parameter after initialization
         assert_eq!(i.set_real(&[vr::ACCEL_FILTER_TIME], &[0.5]), Status::Error);
-        assert_eq!(i.set_boolean(&[vr::USE_ACCELERATION], &[false]), Status::Error);
+        assert_eq!(
+            i.set_boolean(&[vr::USE_ACCELERATION], &[false]),
+            Status::Error
+        );
         // an output is never settable
         assert_eq!(i.set_real(&[vr::SHEAR_FORCE], &[1.0]), Status::Error);
         // the tunable one is
         assert_eq!(i.set_real(&[vr::SCALE], &[2.0]), Status::Ok);
         assert_eq!(i.phase(), Phase::Step);
         let msgs: Vec<String> = log.borrow().iter().map(|m| m.1.clone()).collect();
-        assert!(msgs.iter().any(|m| m.contains("accel_filter_time_s")), "{msgs:?}");
+        assert!(
+            msgs.iter().any(|m| m.contains("accel_filter_time_s")),
+            "{msgs:?}"
+        );
         assert!(msgs.iter().all(|m| !m.is_empty()));
     }
 
@@ -687,25 +693,42 @@ mod tests {
         to_step(&mut i);
         let mut f = [0.0];
         assert_eq!(i.get_real(&[999], &mut f), Status::Error);
-        assert_eq!(i.get_boolean(&[vr::SHEAR_FORCE], &mut [false]), Status::Error);
+        assert_eq!(
+            i.get_boolean(&[vr::SHEAR_FORCE], &mut [false]),
+            Status::Error
+        );
         for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e3] {
             assert_eq!(i.set_real(&[vr::BELT_SPEED], &[x]), Status::Error, "{x}");
         }
         // atomic: nothing applied when one value of the call is bad
-        assert_eq!(i.set_real(&[vr::BELT_SPEED, 999], &[0.7, 1.0]), Status::Error);
+        assert_eq!(
+            i.set_real(&[vr::BELT_SPEED, 999], &[0.7, 1.0]),
+            Status::Error
+        );
         assert_eq!(i.get_real(&[vr::SHEAR_FORCE], &mut f), Status::Ok);
-        assert!((f[0] - 1.25 * 90.89e3).abs() < 1.0, "speed stayed 0: {}", f[0]);
+        assert!(
+            (f[0] - 1.25 * 90.89e3).abs() < 1.0,
+            "speed stayed 0: {}",
+            f[0]
+        );
         for h in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             assert_eq!(i.do_step(0.0, h), Status::Error, "h = {h}");
         }
         assert_eq!(i.do_step(f64::NAN, 0.1), Status::Error);
         assert_eq!(i.do_step(0.5, 0.1), Status::Error, "time mismatch");
-        assert_eq!(i.get_or_set_string("fmi2GetString", &[vr::SCALE]), Status::Error);
+        assert_eq!(
+            i.get_or_set_string("fmi2GetString", &[vr::SCALE]),
+            Status::Error
+        );
         assert_eq!(i.get_or_set_string("fmi2GetString", &[]), Status::Ok);
         assert_eq!(i.phase(), Phase::Step);
         assert_eq!(i.do_step(0.0, 0.1), Status::Ok, "still usable");
         assert!(log.borrow().iter().all(|(s, _)| *s == Status::Error));
-        assert!(log.borrow().iter().any(|(_, m)| m.contains("unknown value reference 999")));
+        assert!(
+            log.borrow()
+                .iter()
+                .any(|(_, m)| m.contains("unknown value reference 999"))
+        );
     }
 
     #[test]

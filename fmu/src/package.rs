@@ -9,7 +9,7 @@ use std::process::Command;
 
 use crate::Error;
 use crate::model::{CoSimModel, ModelInfo};
-use crate::models::LoadSurrogate;
+use crate::models::{DriveModel, LoadSurrogate};
 use crate::xml::{model_description_fmi2, model_description_fmi3};
 
 /// FMI version of an archive.
@@ -72,11 +72,14 @@ impl FmuTarget {
 
 /// Every FMU this project ships.
 pub fn targets() -> Vec<FmuTarget> {
-    vec![FmuTarget::new::<LoadSurrogate>(
-        "FeederLoadSurrogate.fmu",
-        "feeder_load_surrogate",
-        FmiVersion::V2,
-    )]
+    vec![
+        FmuTarget::new::<LoadSurrogate>(
+            "FeederLoadSurrogate.fmu",
+            "feeder_load_surrogate",
+            FmiVersion::V2,
+        ),
+        FmuTarget::new::<DriveModel>("FeederDrive.fmu", "feeder_drive", FmiVersion::V2),
+    ]
 }
 
 /// The workspace root this crate was built in (the parent of `fmu/`).

@@ -112,7 +112,14 @@ pub enum Access<M> {
 impl<M> Clone for Access<M> {
     fn clone(&self) -> Self {
         match self {
-            Access::Real { get, set, start, unit, min, max } => Access::Real {
+            Access::Real {
+                get,
+                set,
+                start,
+                unit,
+                min,
+                max,
+            } => Access::Real {
                 get: get.clone(),
                 set: set.clone(),
                 start: *start,
@@ -120,7 +127,13 @@ impl<M> Clone for Access<M> {
                 min: *min,
                 max: *max,
             },
-            Access::Integer { get, set, start, min, max } => Access::Integer {
+            Access::Integer {
+                get,
+                set,
+                start,
+                min,
+                max,
+            } => Access::Integer {
                 get: get.clone(),
                 set: set.clone(),
                 start: *start,

@@ -329,16 +329,30 @@ mod tests {
         let vars = LoadSurrogate::variables();
         assert!(x.contains(&format!("guid=\"{}\"", LoadSurrogate::INFO.guid)));
         // no empty lists
-        for tag in ["Outputs", "InitialUnknowns", "Derivatives", "ModelVariables"] {
+        for tag in [
+            "Outputs",
+            "InitialUnknowns",
+            "Derivatives",
+            "ModelVariables",
+        ] {
             assert!(!x.contains(&format!("<{tag}/>")), "empty {tag}");
-            assert!(!x.contains(&format!("<{tag}>\n    </{tag}>")), "empty {tag}");
+            assert!(
+                !x.contains(&format!("<{tag}>\n    </{tag}>")),
+                "empty {tag}"
+            );
         }
         // ScalarVariables in table order; initial rules
-        let sv: Vec<&str> = x.lines().filter(|l| l.contains("<ScalarVariable ")).collect();
+        let sv: Vec<&str> = x
+            .lines()
+            .filter(|l| l.contains("<ScalarVariable "))
+            .collect();
         assert_eq!(sv.len(), vars.len());
         for (line, v) in sv.iter().zip(&vars) {
             assert_eq!(attr(line, "name"), Some(v.name));
-            assert_eq!(attr(line, "valueReference"), Some(v.vr.to_string().as_str()));
+            assert_eq!(
+                attr(line, "valueReference"),
+                Some(v.vr.to_string().as_str())
+            );
             match v.causality {
                 Causality::Input => assert_eq!(attr(line, "initial"), None),
                 Causality::Parameter => assert_eq!(attr(line, "initial"), Some("exact")),
@@ -353,7 +367,10 @@ mod tests {
             .take_while(|l| !l.contains("</Outputs>"))
             .filter(|l| l.contains("<Unknown "))
             .collect();
-        let n_out = vars.iter().filter(|v| v.causality == Causality::Output).count();
+        let n_out = vars
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .count();
         assert_eq!(outs.len(), n_out);
         for line in outs {
             let idx: usize = attr(line, "index").unwrap().parse().unwrap();
@@ -381,7 +398,10 @@ mod tests {
     fn fmi3_description_has_time_and_token() {
         let x = model_description_fmi3::<LoadSurrogate>();
         assert!(x.contains("fmiVersion=\"3.0\""));
-        assert!(x.contains(&format!("instantiationToken=\"{}\"", LoadSurrogate::INFO.guid)));
+        assert!(x.contains(&format!(
+            "instantiationToken=\"{}\"",
+            LoadSurrogate::INFO.guid
+        )));
         assert!(x.contains("causality=\"independent\""));
         assert!(LoadSurrogate::variables().iter().all(|v| v.vr != TIME_VR));
     }

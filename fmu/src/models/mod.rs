@@ -1,5 +1,7 @@
 //! The models exported as FMUs.
 
+pub mod drive;
 pub mod load_surrogate;
 
+pub use drive::DriveModel;
 pub use load_surrogate::LoadSurrogate;
