@@ -408,6 +408,10 @@ pub struct SeedFigures {
     pub site_empty_force_kn: Option<f64>,
     /// Site shear by difference, kN.
     pub site_shear_kn: Option<f64>,
+    /// Table 16 "conveyor resistances, site", kN.
+    pub table16_site_resistance_kn: Option<f64>,
+    /// Table 16 "site total", kN.
+    pub table16_site_total_kn: Option<f64>,
     /// Plug-flow capacity estimate (SPEC §5), t/h.
     pub capacity_estimate_tph: Option<f64>,
 }

@@ -402,3 +402,13 @@ fn cv404_has_only_the_capacity_case() {
         "{err}"
     );
 }
+
+#[test]
+fn table16_site_figures_mix_the_design_and_site_efficiencies() {
+    // SPEC §4: Table 16 conveyor resistances site 46.53 kN, site total 137.42 kN.
+    let r = calc::run(&cv014(), &CalcOptions::default()).unwrap();
+    let (res, total) = r.table16.unwrap();
+    close("Table 16 site resistance", res / 1e3, 46.53, TOL);
+    close("Table 16 site total", total / 1e3, 137.42, TOL);
+    close("formula", res, 34.98e3 * 0.96 * 0.97 / 0.7, 1e-9);
+}

@@ -51,6 +51,9 @@ pub struct CalcReport {
     pub fe_max_din22101_n: Option<f64>,
     /// Site back-calculation.
     pub site: Option<SiteBackCalc>,
+    /// The seed's Table 16 site figures reconstructed: (empty-running force from the printed
+    /// power with the *design* efficiencies ηc·ηg of 8.5, that force + the site shear), N.
+    pub table16: Option<(f64, f64)>,
     /// This scenario's capacity case.
     pub own_capacity: CapacityCase,
     /// The three built-in site cases (SPEC §5 order), preceded by this scenario's case if it
@@ -108,6 +111,19 @@ pub fn run(scenario: &Scenario, options: &CalcOptions) -> Result<CalcReport> {
             None
         }
     };
+    // Table 16 lists a site resistance of 46.53 kN and a site total of 137.42 kN, not the
+    // 47.01 / 137.91 kN of 9.4: the printed empty power times the design efficiencies
+    // (coupling 0.96 of 8.5 instead of 0.97), plus the 9.4 shear.
+    let table16 = match (&scenario.design, &scenario.site, &site) {
+        (Some(d), Some(s), Some(b)) => match (s.printed_empty_power_w, b.printed_shear_n) {
+            (Some(pe), Some(sh)) => {
+                let f = pe * d.coupling_efficiency * d.gearbox_efficiency / s.belt_speed_m_s;
+                Some((f, f + sh))
+            }
+            _ => None,
+        },
+        _ => None,
+    };
     let own = capacity_case(scenario);
     let mut capacity: Vec<CapacityCase> = Scenario::builtins()?.iter().map(capacity_case).collect();
     if !capacity.iter().any(|c| c.case == own.case) {
@@ -125,6 +141,7 @@ pub fn run(scenario: &Scenario, options: &CalcOptions) -> Result<CalcReport> {
         corrected_chain,
         fe_max_din22101_n: fe_din,
         site,
+        table16,
         own_capacity: own,
         capacity,
         seed: scenario.seed.clone(),
@@ -250,6 +267,10 @@ pub struct CalcJson {
     pub site_shear_seed_kn: Option<f64>,
     /// Shear by difference from √3·V·I·cos φ, kN.
     pub site_shear_recomputed_kn: Option<f64>,
+    /// Table 16 site resistance reconstructed (printed empty power × design ηc·ηg / v), kN.
+    pub site_table16_resistance_kn: Option<f64>,
+    /// Table 16 site total reconstructed (that + the site shear), kN.
+    pub site_table16_total_kn: Option<f64>,
     /// Capacity cases.
     pub capacity: Vec<CapacityJson>,
     /// Method 2 seed-literal intermediates (SI).
@@ -350,6 +371,8 @@ impl CalcReport {
             site_force_empty_recomputed_kn: site.map(|s| kn(s.empty_force_n)),
             site_shear_seed_kn: site.and_then(|s| s.printed_shear_n.map(kn)),
             site_shear_recomputed_kn: site.map(|s| kn(s.shear_n)),
+            site_table16_resistance_kn: self.table16.map(|t| kn(t.0)),
+            site_table16_total_kn: self.table16.map(|t| kn(t.1)),
             capacity: self
                 .capacity
                 .iter()
@@ -630,6 +653,19 @@ impl CalcReport {
                 Row::new("shear by difference (recomputed P)", "kN", kn(site.shear_n))
                     .seed(seed.site_shear_kn),
             );
+            if let Some((res, total)) = self.table16 {
+                s.push(
+                    Row::new("Table 16 site resistance (design ηc·ηg)", "kN", kn(res))
+                        .seed(seed.table16_site_resistance_kn)
+                        .note("printed empty power × 0.96 × 0.97 / v"),
+                );
+                s.push(
+                    Row::new("Table 16 site total", "kN", kn(total))
+                        .seed(seed.table16_site_total_kn)
+                        .note("Table 16 resistance + shear by difference"),
+                );
+                s.note("Table 16's site figures (46.53 / 137.42 kN) differ from 9.4's (47.01 / 137.91 kN): they take the empty-running power with the design coupling efficiency 0.96 of 8.5 instead of the 0.97 of 9.4, and add the 9.4 shear — the two efficiency sets are mixed.");
+            }
             if let (Some(a), Some(b)) = (site.printed_startup_excess, site.printed_empty_excess) {
                 s.note(format!(
                     "the printed powers are {:.2} % / {:.2} % above √3·V·I·cosφ.",
@@ -655,7 +691,10 @@ impl CalcReport {
             )
             .seed(c.measured_kg_s.map(|m| m * 3.6))
             .decimals(0)
-            .note("seed column: measured capacity"),
+            .note(match seed.capacity_estimate_tph {
+                Some(x) => format!("seed column: measured capacity; SPEC §5 estimate {x:.0}"),
+                None => "seed column: measured capacity".to_string(),
+            }),
         );
         if let Some(r) = c.ratio {
             s.push(Row::new("estimate / measured", "", r).decimals(3));
