@@ -30,7 +30,7 @@
 //! the bound for the parameters in use, and [`crate::drive::Drive::new`] caps the sub-step
 //! at 0.5/|λ|_max if a different motor is faster.
 
-use nalgebra::{Complex, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::motor::{C64, Motor};
@@ -102,10 +102,8 @@ impl DqModel {
 
     /// Currents from fluxes, i = Γ ψ.
     pub fn currents(&self, psi: &[C64; 3]) -> [C64; 3] {
-        let p = Vector3::new(psi[0], psi[1], psi[2]);
-        let g = self.gamma.map(|x| Complex::new(x, 0.0));
-        let i = g * p;
-        [i[0], i[1], i[2]]
+        let g = &self.gamma;
+        std::array::from_fn(|r| psi[0] * g[(r, 0)] + psi[1] * g[(r, 1)] + psi[2] * g[(r, 2)])
     }
 
     /// Right-hand side at fluxes `psi`, source voltage `v_src` (synchronous frame phasor,

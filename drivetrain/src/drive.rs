@@ -536,11 +536,12 @@ impl Drive {
         let (f_fric, a_p, a_b, f_drive, f_spring, t_in, stuck);
         if !elastic {
             let m_tot = self.m_p + self.m_b;
-            let mut eta_e = eta_of(t_c);
+            // one fixed-point pass for the power-flow direction: η from T_c, then from T_in
             let mut acc = 0.0;
             let mut ff = 0.0;
             let mut st = false;
-            for _ in 0..2 {
+            let mut eta_e = eta_of(t_c);
+            for pass in 0..2 {
                 let f_app = eta_e * ir * t_c;
                 let m_eq = m_tot + eta_e * ir * ir * self.j2;
                 if v_p.abs() < v_eps && f_app.abs() <= f_c {
@@ -556,12 +557,17 @@ impl Drive {
                     acc = (f_app - ff) / m_eq;
                     st = false;
                 }
-                let tin = t_c - self.j2 * ir * acc;
-                eta_e = eta_of(tin);
+                if pass == 0 {
+                    let e2 = eta_of(t_c - self.j2 * ir * acc);
+                    if e2 == eta_e {
+                        break;
+                    }
+                    eta_e = e2;
+                }
             }
-            let tin = t_c - self.j2 * ir * acc;
-            t_in = tin;
-            f_drive = eta_of(tin) * ir * tin;
+            // T_in and F_d from the same equations that gave the acceleration (energy-consistent)
+            t_in = t_c - self.j2 * ir * acc;
+            f_drive = m_tot * acc + ff;
             f_fric = ff;
             a_p = acc;
             a_b = acc;
@@ -576,9 +582,8 @@ impl Drive {
                 acc = (eta_e * ir * t_c - fs) / m_eq;
                 eta_e = eta_of(t_c - self.j2 * ir * acc);
             }
-            let tin = t_c - self.j2 * ir * acc;
-            t_in = tin;
-            f_drive = eta_of(tin) * ir * tin;
+            t_in = t_c - self.j2 * ir * acc;
+            f_drive = self.m_p * acc + fs;
             let (ff, ab, st) = if v_b.abs() < v_eps && fs.abs() <= f_c {
                 (fs, 0.0, true)
             } else {
