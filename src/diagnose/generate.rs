@@ -250,7 +250,8 @@ fn simulate_eccentric(
 
 /// Generate the recording of a case (in memory; [`Recording::to_csv`] writes it).
 pub fn generate(model: &DriveModel, case: &Case) -> Result<Recording, String> {
-    let dt = 0.005;
+    // finer than the diagnosis (5 ms): the data are not made at the model's resolution
+    let dt = 0.002;
     let t_model_end = case.t_first_s + case.duration_s - case.switch_on_s + 0.5;
     let out = match case.foreign {
         Some(Foreign::EccentricPulley { amplitude }) => {

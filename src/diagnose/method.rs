@@ -209,7 +209,8 @@ struct Ctx<'a, M: StartModel + ?Sized> {
     model: &'a M,
     t: &'a [f64],
     y: Vec<f64>,
-    sigma: f64,
+    /// Per-sample σ of the current: noise and timing (see [`sample_sigma`]).
+    sig: Vec<f64>,
     /// Other channels fitted beside the current: (channel, data, σ).
     others: Vec<(Channel, Vec<f64>, f64)>,
     averaging: Averaging,
@@ -248,7 +249,7 @@ impl<M: StartModel + ?Sized> Ctx<'_, M> {
         let m = self.resample(run, Channel::IMotorA, levels, offset);
         let mut r: Vec<f64> = idx
             .iter()
-            .map(|&k| (m[k] - self.y[k]) / self.sigma)
+            .map(|&k| (m[k] - self.y[k]) / self.sig[k])
             .collect();
         for (ch, data, s) in &self.others {
             if run.channels.contains_key(ch) {
@@ -265,6 +266,8 @@ impl<M: StartModel + ?Sized> Ctx<'_, M> {
 struct Layout {
     free_levels: Vec<usize>,
     effects: Vec<usize>,
+    /// Start of the effect parameters (skips the scan), e.g. from the single fits.
+    start: Option<Vec<f64>>,
 }
 
 struct FitOut {
@@ -341,31 +344,94 @@ fn fit_model<M: StartModel + ?Sized>(
         let run = &c.as_ref()?.1;
         Some(ctx.residuals(run, &levels, off, idx))
     };
-    // coarse start for the effect parameters: try the default and the 20 %/80 % points of
-    // each parameter's range (one at a time), keep the best
+    // coarse starts for the effect parameters (their misfit is multimodal, e.g. the phase
+    // of a belt oscillation): scan each parameter over 13 points of its range — log-spaced
+    // where the range spans more than a decade — one at a time (twice for two or more),
+    // then run LM from the best scan point and from the best one at least two grid steps
+    // away from it; keep the better fit
     let n_eff_params: usize = specs.len() - 1 - layout.free_levels.len();
-    if n_eff_params > 0 {
+    let mut starts: Vec<Vec<f64>> = vec![specs.iter().map(|s| s.start).collect()];
+    if let Some(st) = &layout.start {
         let first = 1 + layout.free_levels.len();
-        let mut best_start: Vec<f64> = specs.iter().map(|s| s.start).collect();
+        for (k, v) in st.iter().enumerate() {
+            if let Some(x) = starts[0].get_mut(first + k) {
+                *x = *v;
+            }
+        }
+    } else if n_eff_params > 0 {
+        let first = 1 + layout.free_levels.len();
+        const Q: usize = 13;
+        let grid = |j: usize, q: usize| -> f64 {
+            let (lo, hi) = (specs[j].lo, specs[j].hi);
+            let x = (q as f64 + 0.5) / Q as f64;
+            if lo > 0.0 && hi / lo > 10.0 {
+                lo * (hi / lo).powf(x)
+            } else {
+                lo + x * (hi - lo)
+            }
+        };
         let sse = |p: &[f64]| f(p).map(|r| r.iter().map(|v| v * v).sum::<f64>());
+        let mut best_start = starts[0].clone();
         let mut best = sse(&best_start).unwrap_or(f64::INFINITY);
-        for j in first..specs.len() {
-            for q in [0.2, 0.8] {
-                let mut p = best_start.clone();
-                p[j] = specs[j].lo + q * (specs[j].hi - specs[j].lo);
-                if let Some(e) = sse(&p)
-                    && e < best
-                {
-                    best = e;
-                    best_start = p;
+        // (sse, point, parameter index, grid index) of every scanned point
+        let mut seen: Vec<(f64, Vec<f64>, usize, usize)> = Vec::new();
+        for _ in 0..1 {
+            for j in first..specs.len() {
+                let base = best_start.clone();
+                for q in 0..Q {
+                    let mut p = base.clone();
+                    p[j] = grid(j, q);
+                    if let Some(e) = sse(&p) {
+                        seen.push((e, p.clone(), j, q));
+                        if e < best {
+                            best = e;
+                            best_start = p;
+                        }
+                    }
                 }
             }
         }
-        for (s, v) in specs.iter_mut().zip(best_start) {
-            s.start = v;
+        starts = vec![best_start.clone()];
+        // the best point of the scans that is far from the best start in its own parameter
+        let far = |p: &Vec<f64>, j: usize, q: usize| -> bool {
+            let _ = p;
+            let bq = (0..Q)
+                .min_by(|&a, &b| {
+                    (grid(j, a) - best_start[j])
+                        .abs()
+                        .total_cmp(&(grid(j, b) - best_start[j]).abs())
+                })
+                .unwrap_or(0);
+            q.abs_diff(bq) >= 2
+        };
+        if let Some(second) = seen
+            .iter()
+            .filter(|(_, p, j, q)| far(p, *j, *q))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+        {
+            starts.push(second.1.clone());
         }
     }
-    let fit = fit_bounded(&f, &specs, max_evals)?;
+    let mut fit: Option<FitResult> = None;
+    for st in &starts {
+        let sp: Vec<ParamSpec> = specs
+            .iter()
+            .zip(st)
+            .map(|(s, &v)| {
+                let w = s.hi - s.lo;
+                ParamSpec {
+                    start: v.clamp(s.lo + 1e-6 * w, s.hi - 1e-6 * w),
+                    ..s.clone()
+                }
+            })
+            .collect();
+        if let Some(r) = fit_bounded(&f, &sp, max_evals)
+            && fit.as_ref().is_none_or(|b| r.sse < b.sse)
+        {
+            fit = Some(r);
+        }
+    }
+    let fit = fit?;
     let (offset, levels, effects) = split(&fit.params);
     Some(FitOut {
         offset,
@@ -443,6 +509,29 @@ fn phases_of(run: &Run) -> Vec<(&'static str, f64, f64)> {
     out
 }
 
+/// Timing uncertainty of a sample, s: the model's output resolution and the recorder's
+/// clock jitter (1 ms). Where the current changes fast (inrush) this, not the noise,
+/// bounds how well any model can match a sample.
+pub const TIMING_S: f64 = 1e-3;
+
+/// Per-sample σ: `√(σ² + (δt·dy/dt)²)` with `dy/dt` from central differences of the
+/// recording and δt = [`TIMING_S`].
+pub fn sample_sigma(t: &[f64], y: &[f64], sigma: f64) -> Vec<f64> {
+    let n = y.len();
+    (0..n)
+        .map(|k| {
+            let a = k.saturating_sub(1);
+            let b = (k + 1).min(n - 1);
+            let slope = if b > a {
+                (y[b] - y[a]) / (t[b] - t[a])
+            } else {
+                0.0
+            };
+            (sigma * sigma + (TIMING_S * slope).powi(2)).sqrt()
+        })
+        .collect()
+}
+
 /// Diagnose a recording against a drive model. See the module docs for the method.
 pub fn diagnose<M: StartModel + ?Sized>(
     rec: &Recording,
@@ -469,6 +558,8 @@ pub fn diagnose<M: StartModel + ?Sized>(
     // the model's own error; a clamp meter is a 1–2 % instrument)
     let level = signal::median(&y).abs();
     let sigma = signal::noise_sigma(&y).max(0.005 * level).max(1e-3);
+    let sig = sample_sigma(t, &y, sigma);
+    let rn = |r: &[f64]| -> Vec<f64> { r.iter().zip(&sig).map(|(a, s)| a / s).collect() };
     let mut others = Vec::new();
     for ch in [
         Channel::VLineV,
@@ -484,12 +575,12 @@ pub fn diagnose<M: StartModel + ?Sized>(
     }
     // model sampling: the recording's resolution (a few model points per sample), at
     // least one supply cycle (the model's RMS is per cycle)
-    let dt_sim_s = (interval / 10.0).clamp(0.005, 0.05);
+    let dt_sim_s = 0.005;
     let mut ctx = Ctx {
         model,
         t,
         y: y.clone(),
-        sigma,
+        sig: sig.clone(),
         others,
         averaging,
         window_s,
@@ -605,6 +696,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
         &Layout {
             free_levels: free_levels.clone(),
             effects: vec![],
+            start: None,
         },
         &cal_idx,
         opts.max_evals,
@@ -656,7 +748,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
     // --- 3. locate ------------------------------------------------------------------------
     let smooth_s = (3.0 * interval).max(0.5);
     let min_samples = if interval > 0.5 { 2 } else { 3 };
-    let wins = signal::excess_windows(t, &r_cal, sigma, smooth_s, 1.0, min_samples);
+    let wins = signal::excess_windows(t, &rn(&r_cal), 1.0, smooth_s, 1.0, min_samples);
     let windows: Vec<ResidualWindow> = wins
         .iter()
         .map(|w| ResidualWindow {
@@ -684,6 +776,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
             &Layout {
                 free_levels: free_levels.clone(),
                 effects: vec![],
+                start: None,
             },
             &even,
             opts.max_evals,
@@ -706,12 +799,14 @@ pub fn diagnose<M: StartModel + ?Sized>(
             score(&base).ok_or_else(|| DiagnoseError::Model("baseline failed".into()))?;
         let k_base = base.specs.len();
         let bic_base = bic(chi_base, k_base, n_res);
-        let explained_in_windows = |cur: &[f64]| -> f64 {
+        // the largest fraction of a window's excess χ² (over the reference residual) that a
+        // model removes
+        let explained_vs = |cur: &[f64], r_ref: &[f64], wins: &[Window]| -> f64 {
             wins.iter()
                 .map(|w| {
-                    let before: f64 = (w.i0..w.i1).map(|k| (r_cal[k] / sigma).powi(2)).sum();
+                    let before: f64 = (w.i0..w.i1).map(|k| (r_ref[k] / sig[k]).powi(2)).sum();
                     let after: f64 = (w.i0..w.i1)
-                        .map(|k| ((y[k] - cur[k]) / sigma).powi(2))
+                        .map(|k| ((y[k] - cur[k]) / sig[k]).powi(2))
                         .sum();
                     let nw = w.len() as f64;
                     let excess = (before - nw).max(1e-9);
@@ -728,7 +823,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
             cur: Vec<f64>,
             chi: f64,
         }
-        let try_set = |set: Vec<usize>| -> Option<Scored> {
+        let try_set = |set: Vec<usize>, start: Option<Vec<f64>>| -> Option<Scored> {
             let fo = fit_model(
                 &ctx,
                 &cat,
@@ -739,6 +834,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
                 &Layout {
                     free_levels: free_levels.clone(),
                     effects: set.clone(),
+                    start,
                 },
                 &even,
                 opts.max_evals,
@@ -748,7 +844,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
             Some(Scored {
                 effects: set,
                 heldout: chi_odd - chi_base_odd,
-                explained: explained_in_windows(&cur),
+                explained: explained_vs(&cur, &r_cal, &wins),
                 fo,
                 delta_bic,
                 cur,
@@ -758,7 +854,10 @@ pub fn diagnose<M: StartModel + ?Sized>(
         let valid: Vec<usize> = (0..cat.len())
             .filter(|&e| cat[e].modes.contains(&mode))
             .collect();
-        let mut singles: Vec<Scored> = valid.par_iter().filter_map(|&e| try_set(vec![e])).collect();
+        let mut singles: Vec<Scored> = valid
+            .par_iter()
+            .filter_map(|&e| try_set(vec![e], None))
+            .collect();
         singles.sort_by(|a, b| a.delta_bic.total_cmp(&b.delta_bic));
         let ln_odd = (odd.len().max(2) as f64).ln();
         let passes = |s: &Scored, ref_bic: f64, ref_heldout: f64, ref_chi: f64, k_extra: usize| {
@@ -778,27 +877,37 @@ pub fn diagnose<M: StartModel + ?Sized>(
             .position(|s| accepted_flags.iter().any(|(e, ok)| *ok && *e == s.effects));
         let mut pair_scored: Vec<Scored> = Vec::new();
         if let Some(b) = best_single {
-            let first = singles[b].effects[0];
-            if opts.pairs {
-                let partners: Vec<usize> = singles
+            let s1 = &singles[b];
+            let first = s1.effects[0];
+            // smallest set: a second effect only for what the first leaves above the noise
+            let r1: Vec<f64> = s1.cur.iter().zip(&y).map(|(m, d)| d - m).collect();
+            let wins1 = signal::excess_windows(t, &rn(&r1), 1.0, smooth_s, 1.0, min_samples);
+            if opts.pairs && !wins1.is_empty() {
+                let partners: Vec<(usize, Vec<f64>)> = singles
                     .iter()
                     .filter(|s| s.effects[0] != first && s.delta_bic < 0.0)
-                    .take(3)
-                    .map(|s| s.effects[0])
+                    .map(|s| (s.effects[0], s.fo.effects[0].params.clone()))
                     .collect();
+                let p1 = s1.fo.effects[0].params.clone();
                 pair_scored = partners
                     .par_iter()
-                    .filter_map(|&p| try_set(vec![first, p]))
+                    .filter_map(|(p, pp)| {
+                        let st: Vec<f64> = p1.iter().chain(pp).copied().collect();
+                        try_set(vec![first, *p], Some(st))
+                    })
                     .collect();
+                for p in pair_scored.iter_mut() {
+                    p.explained = explained_vs(&p.cur, &r1, &wins1);
+                }
                 pair_scored.sort_by(|a, b| a.delta_bic.total_cmp(&b.delta_bic));
             }
-            let s1 = &singles[b];
             let mut best_pair = None;
             for (k, p) in pair_scored.iter().enumerate() {
                 let extra = cat[p.effects[1]].params.len();
-                // the partner must add evidence beyond the single and explain more
+                // the partner must add evidence beyond the single and explain most of what
+                // the single leaves
                 let ok = passes(p, s1.delta_bic, s1.heldout, s1.chi, extra)
-                    && p.explained >= s1.explained.min(opts.min_explained);
+                    && p.explained >= opts.min_explained;
                 accepted_flags.push((p.effects.clone(), ok));
                 if ok && best_pair.is_none() {
                     best_pair = Some(k);
@@ -854,7 +963,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
                 let k_wo = c.fo.specs.len() - info.params.len();
                 let delta_bic = bic(c.chi, c.fo.specs.len(), n_res) - bic(chi_wo, k_wo, n_res);
                 let acts: Vec<usize> = (0..n)
-                    .filter(|&k| (improved_a[k] - cur_wo[k]).abs() > sigma)
+                    .filter(|&k| (improved_a[k] - cur_wo[k]).abs() > sig[k])
                     .collect();
                 let (a, b) = match (acts.first(), acts.last()) {
                     (Some(&a), Some(&b)) => (a, b),
@@ -906,7 +1015,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
     // --- 5. what nothing explains ---------------------------------------------------------
     let mut unexplained = Vec::new();
     if !wins.is_empty() {
-        for w in signal::excess_windows(t, &r_imp, sigma, smooth_s, 1.0, min_samples) {
+        for w in signal::excess_windows(t, &rn(&r_imp), 1.0, smooth_s, 1.0, min_samples) {
             let c = signal::characterise(&t[w.i0..w.i1], &r_imp[w.i0..w.i1], sigma);
             unexplained.push(Unexplained {
                 window_s: [w.t0_s, w.t1_s],
