@@ -92,17 +92,17 @@ pub struct Component<M: CoSimModel> {
     states: HashSet<usize>,
 }
 
-/// Live component addresses of every model in this library, with the model type, so that a
-/// stale or foreign pointer is refused instead of dereferenced.
+/// Live instance addresses of every model in this library (FMI 2 and FMI 3), with the type of
+/// the instance object, so that a stale or foreign pointer is refused instead of dereferenced.
 static LIVE: Mutex<Option<HashMap<usize, TypeId>>> = Mutex::new(None);
 
-fn registry_insert<M: 'static>(addr: usize) {
+pub(crate) fn registry_insert<M: 'static>(addr: usize) {
     let mut g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
     g.get_or_insert_with(HashMap::new)
         .insert(addr, TypeId::of::<M>());
 }
 
-fn registry_remove<M: 'static>(addr: usize) -> bool {
+pub(crate) fn registry_remove<M: 'static>(addr: usize) -> bool {
     let mut g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
     let map = g.get_or_insert_with(HashMap::new);
     if map.get(&addr) == Some(&TypeId::of::<M>()) {
@@ -113,7 +113,7 @@ fn registry_remove<M: 'static>(addr: usize) -> bool {
     }
 }
 
-fn registry_contains<M: 'static>(addr: usize) -> bool {
+pub(crate) fn registry_contains<M: 'static>(addr: usize) -> bool {
     let g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
     g.as_ref()
         .is_some_and(|m| m.get(&addr) == Some(&TypeId::of::<M>()))
@@ -155,7 +155,7 @@ fn sink(logger: Logger) -> LogSink {
 ///
 /// # Safety
 /// `p` is null or points to a NUL-terminated string valid for the duration of the call.
-unsafe fn c_str<'a>(p: fmi2String) -> Option<&'a str> {
+pub(crate) unsafe fn c_str<'a>(p: fmi2String) -> Option<&'a str> {
     if p.is_null() {
         return None;
     }
@@ -168,7 +168,7 @@ unsafe fn c_str<'a>(p: fmi2String) -> Option<&'a str> {
 /// # Safety
 /// The importer does not use the same component from two threads at once (FMI 2.0 §2.1.3).
 unsafe fn component<'a, M: CoSimModel>(c: fmi2Component) -> Option<&'a mut Component<M>> {
-    if c.is_null() || !registry_contains::<M>(c as usize) {
+    if c.is_null() || !registry_contains::<Component<M>>(c as usize) {
         return None;
     }
     // SAFETY: the address is registered for type `M`, so it came from `Box::into_raw` of a
@@ -202,7 +202,7 @@ unsafe fn with<M: CoSimModel>(
 ///
 /// # Safety
 /// If non-null, `p` points to `n` initialised elements valid for the call.
-unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
     if n == 0 {
         Some(&[])
     } else if p.is_null() {
@@ -217,7 +217,7 @@ unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
 ///
 /// # Safety
 /// If non-null, `p` points to `n` writable elements valid for the call.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+pub(crate) unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
     if n == 0 {
         Some(&mut [])
     } else if p.is_null() {
@@ -315,7 +315,7 @@ pub unsafe fn instantiate<M: CoSimModel>(
                     states: HashSet::new(),
                 });
                 let p = Box::into_raw(b);
-                registry_insert::<M>(p as usize);
+                registry_insert::<Component<M>>(p as usize);
                 p as fmi2Component
             }
             Err(_) => std::ptr::null_mut(), // already logged
@@ -328,7 +328,7 @@ pub unsafe fn instantiate<M: CoSimModel>(
 /// `c` is null or a value returned by `instantiate` (a stale one is refused).
 pub unsafe fn free_instance<M: CoSimModel>(c: fmi2Component) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        if c.is_null() || !registry_remove::<M>(c as usize) {
+        if c.is_null() || !registry_remove::<Component<M>>(c as usize) {
             return;
         }
         // SAFETY: the address was registered (so it is a live `Box<Component<M>>`) and is now

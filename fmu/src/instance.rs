@@ -66,6 +66,7 @@ pub struct Instance<M: CoSimModel> {
     debug: bool,
     log: LogSink,
     resources: Option<PathBuf>,
+    time_vr: Option<u32>,
 }
 
 /// Relative tolerance with which `currentCommunicationPoint` must equal the instance time.
@@ -112,6 +113,7 @@ impl<M: CoSimModel> Instance<M> {
             debug,
             log,
             resources: resources.map(Path::to_path_buf),
+            time_vr: None,
         };
         let msg = format!(
             "instantiated {} '{}' (resources: {})",
@@ -124,6 +126,11 @@ impl<M: CoSimModel> Instance<M> {
         );
         inst.debug_log(&msg);
         Ok(inst)
+    }
+
+    /// Makes `vr` read the simulation time (FMI 3's independent variable `time`).
+    pub fn expose_time(&mut self, vr: u32) {
+        self.time_vr = Some(vr);
     }
 
     /// Instance name given at instantiation.
@@ -268,6 +275,13 @@ impl<M: CoSimModel> Instance<M> {
                 "doStep: communicationStepSize {h_s} must be finite and > 0"
             ));
         }
+        if h_s > M::INFO.max_step_s {
+            return self.error(&format!(
+                "doStep: communicationStepSize {h_s} s exceeds the maximum {} s of {}",
+                M::INFO.max_step_s,
+                M::INFO.model_identifier
+            ));
+        }
         let tol = TIME_TOLERANCE * t_s.abs().max(1.0);
         if (t_s - self.time_s).abs() > tol {
             let msg = format!(
@@ -396,14 +410,23 @@ impl<M: CoSimModel> Instance<M> {
         }
         let mut idx = Vec::with_capacity(vrs.len());
         for &vr in vrs {
+            if Some(vr) == self.time_vr {
+                idx.push(None);
+                continue;
+            }
             match self.lookup("getReal", vr, VarType::Real) {
-                Ok(i) => idx.push(i),
+                Ok(i) => idx.push(Some(i)),
                 Err(s) => return s,
             }
         }
         for (o, i) in out.iter_mut().zip(idx) {
-            if let Access::Real { get, .. } = &self.vars[i].access {
-                *o = get(&self.model);
+            match i {
+                None => *o = self.time_s,
+                Some(i) => {
+                    if let Access::Real { get, .. } = &self.vars[i].access {
+                        *o = get(&self.model);
+                    }
+                }
             }
         }
         Status::Ok
@@ -449,7 +472,8 @@ impl<M: CoSimModel> Instance<M> {
         Status::Ok
     }
 
-    /// The models have no string variables: any value reference is unknown.
+    /// The models have no variables of this type (String; FMI 3 Float32, Int8 …, Binary,
+    /// Clock): any value reference is refused, naming its actual type if it exists.
     pub fn get_or_set_string(&mut self, call: &str, vrs: &[u32]) -> Status {
         if let Some(s) = self.fatal_guard(call) {
             return s;
@@ -459,10 +483,13 @@ impl<M: CoSimModel> Instance<M> {
             Some(&vr) => {
                 let msg = match self.index.get(&vr) {
                     Some(&i) => format!(
-                        "{call}: value reference {vr} ({}) is a {}, not a String",
+                        "{call}: value reference {vr} ({}) is a {}, not of the type of this call",
                         self.vars[i].name,
                         self.vars[i].var_type()
                     ),
+                    None if Some(vr) == self.time_vr => {
+                        format!("{call}: value reference {vr} (time) is a Float64")
+                    }
                     None => format!("{call}: unknown value reference {vr}"),
                 };
                 self.error(&msg)

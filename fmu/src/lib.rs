@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod fmi2;
+pub mod fmi3;
 pub mod instance;
 pub mod model;
 pub mod models;

@@ -19,6 +19,10 @@ pub struct ModelInfo {
     pub default_stop_time_s: f64,
     /// `DefaultExperiment` step size [s] (the communication step the model is tested with).
     pub default_step_s: f64,
+    /// Longest communication step accepted [s]: a longer `doStep` is refused with an error
+    /// instead of running (the drive sub-steps at ≤ 1 ms, so an absurd step would hang the
+    /// importer).
+    pub max_step_s: f64,
     /// Files of `models/` copied into the FMU's `resources/` folder.
     pub resource_files: &'static [&'static str],
 }

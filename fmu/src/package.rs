@@ -79,6 +79,7 @@ pub fn targets() -> Vec<FmuTarget> {
             FmiVersion::V2,
         ),
         FmuTarget::new::<DriveModel>("FeederDrive.fmu", "feeder_drive", FmiVersion::V2),
+        FmuTarget::new::<DriveModel>("FeederDrive_fmi3.fmu", "feeder_drive", FmiVersion::V3),
     ]
 }
 

@@ -733,6 +733,7 @@ impl CoSimModel for DriveModel {
         guid: "{c0f7e3a2-5b8d-4c61-8e9f-2a4d6b1c3e70}",
         default_stop_time_s: 20.0,
         default_step_s: 1e-3,
+        max_step_s: 100.0,
         resource_files: &[DRIVE_FILE, COUPLING_FILE],
     };
 

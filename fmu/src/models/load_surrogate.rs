@@ -228,6 +228,7 @@ impl CoSimModel for LoadSurrogate {
         guid: "{6b1f2c0e-3d7a-4e55-9a41-5c2f0d8e7a11}",
         default_stop_time_s: 10.0,
         default_step_s: 1e-3,
+        max_step_s: 1e9,
         resource_files: &[TABLE_FILE],
     };
 
