@@ -138,6 +138,12 @@ pub struct PairConstants {
 }
 
 impl PairConstants {
+    /// 2√(5/6)|β|·√(2E*·m*): the normal damping coefficient is γn = gamma_coef·(R*δn)^¼.
+    #[inline]
+    pub fn gamma_coef(&self, m_eff_kg: f64) -> f64 {
+        self.damp * (self.c_sn * m_eff_kg).sqrt()
+    }
+
     /// Mixes two materials and their interaction (SPEC.md §6):
     /// 1/E* = (1−ν1²)/E1 + (1−ν2²)/E2, 1/G* = 2(2−ν1)(1+ν1)/E1 + 2(2−ν2)(1+ν2)/E2.
     pub fn mix(a: &Material, b: &Material, inter: &Interaction) -> Self {
@@ -187,7 +193,8 @@ pub(crate) struct CoreOut {
 /// Normal + damping + tangential + cohesion for one touching contact.
 ///
 /// `vrel` = vi − vj (translational), `wsum` = Ri ωi + Rj ωj (walls: Ri ωi), so the contact
-/// point slip velocity is vt = vrel − (vrel·n)n − wsum × n. `coh_a2` is a² of the overlap
+/// point slip velocity is vt = vrel − (vrel·n)n − wsum × n. `gamma_coef` =
+/// [`PairConstants::gamma_coef`] of the pair's m*. `coh_a2` is a² of the overlap
 /// circle (m²). `hist` is the tangential spring δt, updated in place.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -196,7 +203,7 @@ pub(crate) fn contact_core(
     n: V3,
     delta: f64,
     r_eff: f64,
-    m_eff: f64,
+    gamma_coef: f64,
     vrel: V3,
     wsum: V3,
     coh_a2: f64,
@@ -206,8 +213,9 @@ pub(crate) fn contact_core(
     let sq = (r_eff * delta).sqrt();
     let fn_el = c.c_fn * sq * delta;
     let vn = vrel.dot(&n);
-    // γn = 2√(5/6)|β|√(Sn m*); vn < 0 on approach, so −γn vn pushes the pair apart.
-    let gamma_n = c.damp * (c.c_sn * sq * m_eff).sqrt();
+    // γn = 2√(5/6)|β|√(Sn m*) = gamma_coef·(R*δ)^¼ with gamma_coef = 2√(5/6)|β|√(2E* m*)
+    // precomputed per pair; vn < 0 on approach, so −γn vn pushes the pair apart.
+    let gamma_n = gamma_coef * sq.sqrt();
     let fn_contact = fn_el - gamma_n * vn;
     let fn_total = fn_contact - c.coh_pi_k * coh_a2;
     let mut force = n * fn_total;
@@ -260,12 +268,13 @@ pub(crate) fn rolling_torque(
         return V3::zeros();
     }
     let wm = w2.sqrt();
-    let mut c = mu_r * fn_el;
-    let cmax = wm / (dt * inv_lever);
-    if c > cmax {
-        c = cmax;
+    let c = mu_r * fn_el;
+    // limit: c·Δt·inv_lever ≤ |ω| (cannot reverse the relative rotation within a step)
+    if c * dt * inv_lever > wm {
+        w * (1.0 / (dt * inv_lever))
+    } else {
+        w * (c / wm)
     }
-    w * (c / wm)
 }
 
 /// Hertz normal elastic energy 8/15·E*√R*·δ^(5/2) = 0.4·Fn_el·δ \[J\].

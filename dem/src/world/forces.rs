@@ -49,66 +49,107 @@ impl World {
     pub(crate) fn compute_forces(&mut self) {
         let dt = self.cfg.time_step_s;
         let nm = self.nm;
-        // --- 1. pair kernel
-        {
-            let p = &self.p;
-            let pc = &self.pc;
-            let nl = &mut self.nl;
-            let (pi, pj) = (&nl.i, &nl.j);
-            nl.hist
-                .par_iter_mut()
-                .zip(nl.out.par_iter_mut())
-                .enumerate()
-                .with_min_len(2048)
-                .for_each(|(k, (hist, out))| {
-                    let i = pi[k] as usize;
-                    let j = pj[k] as usize;
-                    let d = p.x[i] - p.x[j];
-                    let rs = p.r[i] + p.r[j];
-                    let d2 = d.norm_squared();
-                    if d2 >= rs * rs {
-                        *hist = V3::zeros();
-                        *out = PairOut::default();
-                        return;
-                    }
-                    let c = &pc[p.mat[i] as usize * nm + p.mat[j] as usize];
-                    let dist = d2.sqrt();
-                    let n = d / dist;
-                    let delta = rs - dist;
-                    let (ri, rj) = (p.r[i], p.r[j]);
-                    let r_eff = ri * rj / rs;
-                    let (mi, mj) = (p.m[i], p.m[j]);
-                    let m_eff = mi * mj / (mi + mj);
-                    let vrel = p.v[i] - p.v[j];
-                    let wsum = p.w[i] * ri + p.w[j] * rj;
-                    let coh_a2 = if c.coh_pi_k > 0.0 {
-                        let a = (d2 + ri * ri - rj * rj) / (2.0 * dist);
-                        (ri * ri - a * a).max(0.0)
-                    } else {
-                        0.0
-                    };
-                    let o = contact_core(c, n, delta, r_eff, m_eff, vrel, wsum, coh_a2, hist, dt);
-                    let nxft = n.cross(&o.ft);
-                    let mut ti = -nxft * ri;
-                    let mut tj = -nxft * rj;
-                    if c.mu_r > 0.0 {
-                        let (rhi, rhj) = if c.rolling_effective {
-                            (r_eff, r_eff)
-                        } else {
-                            (ri, rj)
-                        };
-                        let lever = rhi * p.inv_i[i] + rhj * p.inv_i[j];
-                        let u = rolling_torque(c.mu_r, o.fn_el, n, p.w[i] - p.w[j], lever, dt);
-                        ti -= u * rhi;
-                        tj += u * rhj;
-                    }
-                    *out = PairOut { f: o.force, ti, tj };
-                });
-        }
-        // --- 2. per-particle gather + wall contacts, in fixed particle chunks
+        let t0 = std::time::Instant::now();
         let n = self.p.len();
         let nchunks = n.div_ceil(PCHUNK);
         let part_off: Vec<usize> = (0..=nchunks).map(|c| (c * PCHUNK).min(n)).collect();
+        // --- 1. pair kernel, by rows: particle i sums its own row in list order; the
+        // j side goes to the per-pair buffer for the gather
+        {
+            let pair_off: Vec<usize> = part_off
+                .iter()
+                .map(|&i| self.nl.row_start[i] as usize)
+                .collect();
+            let p = &mut self.p;
+            let pc = &self.pc;
+            let nl = &mut self.nl;
+            let (pj, ps) = (&nl.j, &nl.stat);
+            let h_chunks = split_at_offsets(&mut nl.hist, &pair_off);
+            let o_chunks = split_at_offsets(&mut nl.out, &pair_off);
+            let f_chunks = split_at_offsets(&mut p.f, &part_off);
+            let t_chunks = split_at_offsets(&mut p.t, &part_off);
+            let (x, v, w, r, inv_i) = (&p.x, &p.v, &p.w, &p.r, &p.inv_i);
+            let row_start = &nl.row_start;
+            h_chunks
+                .into_par_iter()
+                .zip(o_chunks)
+                .zip(f_chunks.into_par_iter().zip(t_chunks))
+                .enumerate()
+                .for_each(|(c, ((hc, oc), (fc, tc)))| {
+                    let i0 = part_off[c];
+                    let q0 = pair_off[c];
+                    for li in 0..fc.len() {
+                        let i = i0 + li;
+                        let (xi, vi, wi, ri, iii) = (x[i], v[i], w[i], r[i], inv_i[i]);
+                        let mut fi = V3::zeros();
+                        let mut ti = V3::zeros();
+                        for q in row_start[i] as usize..row_start[i + 1] as usize {
+                            let lq = q - q0;
+                            let j = pj[q] as usize;
+                            let rj = r[j];
+                            let d = xi - x[j];
+                            let rs = ri + rj;
+                            let d2 = d.norm_squared();
+                            if d2 >= rs * rs {
+                                hc[lq] = V3::zeros();
+                                oc[lq] = PairOut::default();
+                                continue;
+                            }
+                            let st = &ps[q];
+                            let cst = &pc[st.cidx as usize];
+                            let inv = 1.0 / d2.sqrt();
+                            let nrm = d * inv;
+                            let delta = rs - d2 * inv;
+                            let r_eff = st.r_eff;
+                            let wj = w[j];
+                            let vrel = vi - v[j];
+                            let wsum = wi * ri + wj * rj;
+                            let coh_a2 = if cst.coh_pi_k > 0.0 {
+                                let a = (d2 + ri * ri - rj * rj) * (0.5 * inv);
+                                (ri * ri - a * a).max(0.0)
+                            } else {
+                                0.0
+                            };
+                            let o = contact_core(
+                                cst,
+                                nrm,
+                                delta,
+                                r_eff,
+                                st.gamma_coef,
+                                vrel,
+                                wsum,
+                                coh_a2,
+                                &mut hc[lq],
+                                dt,
+                            );
+                            let nxft = nrm.cross(&o.ft);
+                            let mut tqi = -nxft * ri;
+                            let mut tqj = -nxft * rj;
+                            if cst.mu_r > 0.0 {
+                                let (rhi, rhj) = if cst.rolling_effective {
+                                    (r_eff, r_eff)
+                                } else {
+                                    (ri, rj)
+                                };
+                                let lever = rhi * iii + rhj * inv_i[j];
+                                let u = rolling_torque(cst.mu_r, o.fn_el, nrm, wi - wj, lever, dt);
+                                tqi -= u * rhi;
+                                tqj += u * rhj;
+                            }
+                            fi += o.force;
+                            ti += tqi;
+                            oc[lq] = PairOut {
+                                f: o.force,
+                                tj: tqj,
+                            };
+                        }
+                        fc[li] = fi;
+                        tc[li] = ti;
+                    }
+                });
+        }
+        let t1 = std::time::Instant::now();
+        // --- 2. per-particle gather (j side) + wall contacts, in fixed particle chunks
         let cand_off: Vec<usize> = part_off
             .iter()
             .map(|&i| self.wc.start[i] as usize)
@@ -138,13 +179,8 @@ impl World {
                     let mut old_h: Vec<V3> = Vec::new();
                     for li in 0..fc.len() {
                         let i = i0 + li;
-                        let mut f = V3::zeros();
-                        let mut t = V3::zeros();
-                        for q in nl.row_start[i] as usize..nl.row_start[i + 1] as usize {
-                            let o = &nl.out[q];
-                            f += o.f;
-                            t += o.ti;
-                        }
+                        let mut f = fc[li];
+                        let mut t = tc[li];
                         for &q in &nl.inc[nl.inc_start[i] as usize..nl.inc_start[i + 1] as usize] {
                             let o = &nl.out[q as usize];
                             f -= o.f;
@@ -195,7 +231,7 @@ impl World {
                                     h.n,
                                     h.delta,
                                     ri,
-                                    m[i],
+                                    cc.gamma_coef(m[i]),
                                     v[i] - vw,
                                     w[i] * ri,
                                     h.delta * (2.0 * ri - h.delta),
@@ -228,6 +264,7 @@ impl World {
                     }
                 });
         }
+        let t2 = std::time::Instant::now();
         // --- 3. clump sums (member order fixed)
         if !self.bodies.is_empty() {
             let p = &self.p;
@@ -273,6 +310,10 @@ impl World {
                 }
             }
         }
+        let t3 = std::time::Instant::now();
+        self.timings.pairs_s += (t1 - t0).as_secs_f64();
+        self.timings.gather_walls_s += (t2 - t1).as_secs_f64();
+        self.timings.reduce_s += (t3 - t2).as_secs_f64();
         debug_assert!(
             self.p
                 .body

@@ -189,9 +189,21 @@ impl Body {
 /// Per-pair output of the pair kernel.
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub(crate) struct PairOut {
+    /// Force on i (−f acts on j) \[N\].
     pub f: V3,
-    pub ti: V3,
+    /// Torque on j \[N m\].
     pub tj: V3,
+}
+
+/// Per-pair constants fixed between list rebuilds.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub(crate) struct PairStat {
+    /// R* = RiRj/(Ri+Rj) \[m\].
+    pub r_eff: f64,
+    /// [`PairConstants::gamma_coef`] for m* of the pair.
+    pub gamma_coef: f64,
+    /// Index into the pair-constant table.
+    pub cidx: u32,
 }
 
 /// Half Verlet list: pairs (i, j), j > i, grouped by i.
@@ -199,6 +211,7 @@ pub(crate) struct PairOut {
 pub(crate) struct PairList {
     pub i: Vec<u32>,
     pub j: Vec<u32>,
+    pub stat: Vec<PairStat>,
     pub hist: Vec<V3>,
     pub out: Vec<PairOut>,
     /// Row offsets (n + 1): pairs of particle i as first are row_start\[i\]..row_start\[i+1\].
@@ -310,6 +323,24 @@ pub struct ContactStats {
     pub lost_count: u64,
 }
 
+/// Wall-clock time spent in each phase of [`World::step`] since the world was created or
+/// loaded \[s\] (for profiling; not part of checkpoints).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Timings {
+    /// Velocity Verlet kicks and drift.
+    pub integrate_s: f64,
+    /// Skin check, deletion checks and sources.
+    pub checks_s: f64,
+    /// Verlet list rebuilds (incl. sorting and wall candidates).
+    pub rebuild_s: f64,
+    /// Pair kernel.
+    pub pairs_s: f64,
+    /// Per-particle gather and wall contacts.
+    pub gather_walls_s: f64,
+    /// Clump sums and per-wall reduction.
+    pub reduce_s: f64,
+}
+
 /// Why the time step may be unsafe (returned, never printed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum TimeStepWarning {
@@ -371,6 +402,8 @@ pub struct World {
     pub(crate) stats: ContactStats,
     #[serde(skip)]
     pub(crate) pool: Option<Arc<rayon::ThreadPool>>,
+    #[serde(skip)]
+    pub(crate) timings: Timings,
 }
 
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT1";
@@ -411,6 +444,7 @@ impl World {
             steps_since_sort: 0,
             stats: ContactStats::default(),
             pool: None,
+            timings: Timings::default(),
         };
         w.set_materials(materials)?;
         Ok(w)
@@ -952,6 +986,7 @@ impl World {
             self.compute_forces();
             self.forces_valid = true;
         }
+        let t0 = std::time::Instant::now();
         self.kick(0.5 * dt, true);
         for w in self.walls.iter_mut() {
             if let WallShape::Mesh(m) = &mut w.shape {
@@ -965,12 +1000,27 @@ impl World {
         self.time_s += dt;
         self.steps += 1;
         self.steps_since_sort += 1;
+        let t1 = std::time::Instant::now();
         self.apply_removals_and_sources(true);
-        if self.need_rebuild || self.displacement_exceeds_skin() {
+        let rebuild = self.need_rebuild || self.displacement_exceeds_skin();
+        let t2 = std::time::Instant::now();
+        if rebuild {
             self.rebuild();
         }
+        let t3 = std::time::Instant::now();
         self.compute_forces();
+        let t4 = std::time::Instant::now();
         self.kick(0.5 * dt, false);
+        let t5 = std::time::Instant::now();
+        let tm = &mut self.timings;
+        tm.integrate_s += (t1 - t0).as_secs_f64() + (t5 - t4).as_secs_f64();
+        tm.checks_s += (t2 - t1).as_secs_f64();
+        tm.rebuild_s += (t3 - t2).as_secs_f64();
+    }
+
+    /// Time spent per phase so far.
+    pub fn timings(&self) -> Timings {
+        self.timings
     }
 
     fn displacement_exceeds_skin(&self) -> bool {

@@ -247,46 +247,62 @@ impl World {
             self.build_tri_grid();
         }
         // --- 3. old contacts with history, bucketed by new first index
-        let old = std::mem::take(&mut self.nl);
-        let mut olds: Vec<(u32, u32, V3)> = vec![];
-        for k in 0..old.i.len() {
-            let h = old.hist[k];
-            if h == V3::zeros() {
-                continue;
-            }
-            let (a, b) = (new_of_old[old.i[k] as usize], new_of_old[old.j[k] as usize]);
-            if a == u32::MAX || b == u32::MAX {
-                continue;
-            }
-            if a < b {
-                olds.push((a, b, h));
-            } else {
-                olds.push((b, a, -h));
-            }
-        }
+        let mut old = std::mem::take(&mut self.nl);
+        let olds: Vec<(u32, u32, V3)> = old
+            .i
+            .par_iter()
+            .zip(old.j.par_iter())
+            .zip(old.hist.par_iter())
+            .with_min_len(4096)
+            .filter_map(|((&i, &j), &h)| {
+                if h == V3::zeros() {
+                    return None;
+                }
+                let (a, b) = (new_of_old[i as usize], new_of_old[j as usize]);
+                if a == u32::MAX || b == u32::MAX {
+                    None
+                } else if a < b {
+                    Some((a, b, h))
+                } else {
+                    Some((b, a, -h))
+                }
+            })
+            .collect();
         let (ostart, olist) = bucket(n, &olds, |e| e.0);
+        // packed (x, y, z, r) in cell order: the candidate loop streams through memory
+        let cpos: Vec<[f64; 4]> = cell_items
+            .par_iter()
+            .with_min_len(4096)
+            .map(|&j| {
+                let x = self.p.x[j as usize];
+                [x.x, x.y, x.z, self.p.r[j as usize]]
+            })
+            .collect();
         // --- 4. half neighbour list (rows in parallel, fixed chunks, fixed cell order)
         let skin = self.cfg.skin_m;
         let rmax = self.grid.r_max;
         let g = &self.grid;
         let p = &self.p;
+        let has_bodies = !self.bodies.is_empty();
         let chunks: Vec<(Vec<u32>, Vec<u32>, Vec<V3>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut lens = Vec::with_capacity(CHUNK);
-                let mut js = Vec::with_capacity(CHUNK * 4);
-                let mut hs = Vec::with_capacity(CHUNK * 4);
+                let mut js = Vec::with_capacity(CHUNK * 5);
+                let mut hs = Vec::with_capacity(CHUNK * 5);
                 for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let before = js.len();
                     let xi = p.x[i];
                     let ri = p.r[i];
                     let bi = p.body[i];
                     let reach = ri + rmax + skin;
-                    let kr = (reach / g.cell).ceil() as isize;
+                    // (1e-9: 0.09/0.09 must not round up to two cell layers)
+                    let kr = ((reach / g.cell - 1e-9).ceil() as isize).max(1);
                     let ci = cells[i] as usize;
                     let cx = (ci % g.dims[0]) as isize;
                     let cy = ((ci / g.dims[0]) % g.dims[1]) as isize;
                     let cz = (ci / (g.dims[0] * g.dims[1])) as isize;
+                    let rs0 = ri + skin;
                     for dz in -kr..=kr {
                         let z = cz + dz;
                         if z < 0 || z >= g.dims[2] as isize {
@@ -303,13 +319,15 @@ impl World {
                             // cells x0..=x1 of one row are contiguous in the CSR
                             let s = cell_start[row + x0] as usize;
                             let e = cell_start[row + x1 + 1] as usize;
-                            for &j in &cell_items[s..e] {
-                                let j = j as usize;
-                                if j <= i || (bi != NO_BODY && p.body[j] == bi) {
-                                    continue;
-                                }
-                                let cut = ri + p.r[j] + skin;
-                                if (xi - p.x[j]).norm_squared() < cut * cut {
+                            for k in s..e {
+                                let q = cpos[k];
+                                let (dx, dy, dz) = (xi.x - q[0], xi.y - q[1], xi.z - q[2]);
+                                let cut = rs0 + q[3];
+                                if dx * dx + dy * dy + dz * dz < cut * cut {
+                                    let j = cell_items[k] as usize;
+                                    if j <= i || (has_bodies && bi != NO_BODY && p.body[j] == bi) {
+                                        continue;
+                                    }
                                     js.push(j as u32);
                                 }
                             }
@@ -317,9 +335,10 @@ impl World {
                     }
                     // stored sorted by j: deterministic and cache friendly
                     js[before..].sort_unstable();
+                    let ob = &olist[ostart[i] as usize..ostart[i + 1] as usize];
                     for &j in &js[before..] {
                         let mut h = V3::zeros();
-                        for e in &olist[ostart[i] as usize..ostart[i + 1] as usize] {
+                        for e in ob {
                             if e.1 == j {
                                 h = e.2;
                                 break;
@@ -333,31 +352,49 @@ impl World {
             })
             .collect();
         let total: usize = chunks.iter().map(|c| c.1.len()).sum();
+        // reuse the old buffers (no fresh pages every rebuild)
         let mut nl = PairList {
-            i: Vec::with_capacity(total),
-            j: Vec::with_capacity(total),
-            hist: Vec::with_capacity(total),
-            out: vec![PairOut::default(); total],
-            row_start: Vec::with_capacity(n + 1),
-            inc_start: vec![0; n + 1],
-            inc: vec![0; total],
+            i: std::mem::take(&mut old.i),
+            j: std::mem::take(&mut old.j),
+            stat: std::mem::take(&mut old.stat),
+            hist: std::mem::take(&mut old.hist),
+            out: std::mem::take(&mut old.out),
+            row_start: std::mem::take(&mut old.row_start),
+            inc_start: std::mem::take(&mut old.inc_start),
+            inc: std::mem::take(&mut old.inc),
         };
+        nl.row_start.clear();
+        nl.row_start.reserve(n + 1);
         nl.row_start.push(0);
-        let mut i = 0u32;
-        for (lens, js, hs) in chunks {
-            let mut off = 0usize;
-            for l in lens {
-                for _ in 0..l {
-                    nl.i.push(i);
-                }
-                off += l as usize;
-                nl.row_start.push(nl.i.len() as u32);
-                i += 1;
+        let mut acc = 0u32;
+        for (lens, _, _) in &chunks {
+            for &l in lens {
+                acc += l;
+                nl.row_start.push(acc);
             }
-            debug_assert_eq!(off, js.len());
-            nl.j.extend(js);
-            nl.hist.extend(hs);
         }
+        nl.j.clear();
+        nl.hist.clear();
+        nl.j.reserve(total);
+        nl.hist.reserve(total);
+        for (_, js, hs) in &chunks {
+            nl.j.extend_from_slice(js);
+            nl.hist.extend_from_slice(hs);
+        }
+        let rs = &nl.row_start;
+        let mut iv = std::mem::take(&mut nl.i);
+        iv.clear();
+        iv.par_extend(
+            (0..n)
+                .into_par_iter()
+                .with_min_len(1024)
+                .flat_map_iter(|i| std::iter::repeat_n(i as u32, (rs[i + 1] - rs[i]) as usize)),
+        );
+        nl.i = iv;
+        nl.out.clear();
+        nl.out.resize(total, PairOut::default());
+        nl.inc_start.clear();
+        nl.inc_start.resize(n + 1, 0);
         for &j in &nl.j {
             nl.inc_start[j as usize + 1] += 1;
         }
@@ -365,10 +402,30 @@ impl World {
             nl.inc_start[k + 1] += nl.inc_start[k];
         }
         let mut fill = nl.inc_start.clone();
+        nl.inc.clear();
+        nl.inc.resize(total, 0);
         for (k, &j) in nl.j.iter().enumerate() {
             nl.inc[fill[j as usize] as usize] = k as u32;
             fill[j as usize] += 1;
         }
+        // per-pair constants
+        let (pc, nm, p) = (&self.pc, self.nm, &self.p);
+        let mut stat = std::mem::take(&mut nl.stat);
+        nl.i.par_iter()
+            .zip(nl.j.par_iter())
+            .with_min_len(4096)
+            .map(|(&i, &j)| {
+                let (i, j) = (i as usize, j as usize);
+                let cidx = p.mat[i] as usize * nm + p.mat[j] as usize;
+                let m_eff = p.m[i] * p.m[j] / (p.m[i] + p.m[j]);
+                super::PairStat {
+                    r_eff: p.r[i] * p.r[j] / (p.r[i] + p.r[j]),
+                    gamma_coef: pc[cidx].gamma_coef(m_eff),
+                    cidx: cidx as u32,
+                }
+            })
+            .collect_into_vec(&mut stat);
+        nl.stat = stat;
         self.nl = nl;
         // --- 5. wall candidates
         self.build_wall_candidates(&new_of_old, &cells);
