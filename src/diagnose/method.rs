@@ -266,8 +266,10 @@ impl<M: StartModel + ?Sized> Ctx<'_, M> {
 struct Layout {
     free_levels: Vec<usize>,
     effects: Vec<usize>,
-    /// Start of the effect parameters (skips the scan), e.g. from the single fits.
+    /// Start of the effect parameters, e.g. from the single fits.
     start: Option<Vec<f64>>,
+    /// Effect parameters before this index keep their start; the scan covers the rest.
+    scan_from: usize,
 }
 
 struct FitOut {
@@ -358,8 +360,9 @@ fn fit_model<M: StartModel + ?Sized>(
                 *x = *v;
             }
         }
-    } else if n_eff_params > 0 {
-        let first = 1 + layout.free_levels.len();
+    }
+    if n_eff_params > layout.scan_from {
+        let first = 1 + layout.free_levels.len() + layout.scan_from;
         const Q: usize = 13;
         let grid = |j: usize, q: usize| -> f64 {
             let (lo, hi) = (specs[j].lo, specs[j].hi);
@@ -514,8 +517,12 @@ fn phases_of(run: &Run) -> Vec<(&'static str, f64, f64)> {
 /// bounds how well any model can match a sample.
 pub const TIMING_S: f64 = 1e-3;
 
-/// Per-sample σ: `√(σ² + (δt·dy/dt)²)` with `dy/dt` from central differences of the
-/// recording and δt = [`TIMING_S`].
+/// Relative accuracy of the model's current (1 %): what a model fitted to a data sheet
+/// can promise at best, and the accuracy class of a good clamp meter.
+pub const MODEL_REL: f64 = 0.01;
+
+/// Per-sample σ: `√(σ² + (δt·dy/dt)² + (ε·y)²)` with `dy/dt` from central differences of
+/// the recording, δt = [`TIMING_S`] and ε = [`MODEL_REL`].
 pub fn sample_sigma(t: &[f64], y: &[f64], sigma: f64) -> Vec<f64> {
     let n = y.len();
     (0..n)
@@ -527,7 +534,7 @@ pub fn sample_sigma(t: &[f64], y: &[f64], sigma: f64) -> Vec<f64> {
             } else {
                 0.0
             };
-            (sigma * sigma + (TIMING_S * slope).powi(2)).sqrt()
+            (sigma * sigma + (TIMING_S * slope).powi(2) + (MODEL_REL * y[k]).powi(2)).sqrt()
         })
         .collect()
 }
@@ -556,8 +563,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
     let interval = rec.mean_interval_s();
     // noise: high-pass MAD, floored at 0.5 % of the running level (instrument accuracy and
     // the model's own error; a clamp meter is a 1–2 % instrument)
-    let level = signal::median(&y).abs();
-    let sigma = signal::noise_sigma(&y).max(0.005 * level).max(1e-3);
+    let sigma = signal::noise_sigma(&y).max(1e-3);
     let sig = sample_sigma(t, &y, sigma);
     let rn = |r: &[f64]| -> Vec<f64> { r.iter().zip(&sig).map(|(a, s)| a / s).collect() };
     let mut others = Vec::new();
@@ -697,6 +703,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
             free_levels: free_levels.clone(),
             effects: vec![],
             start: None,
+            scan_from: 0,
         },
         &cal_idx,
         opts.max_evals,
@@ -777,6 +784,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
                 free_levels: free_levels.clone(),
                 effects: vec![],
                 start: None,
+                scan_from: 0,
             },
             &even,
             opts.max_evals,
@@ -823,40 +831,42 @@ pub fn diagnose<M: StartModel + ?Sized>(
             cur: Vec<f64>,
             chi: f64,
         }
-        let try_set = |set: Vec<usize>, start: Option<Vec<f64>>| -> Option<Scored> {
-            let fo = fit_model(
-                &ctx,
-                &cat,
-                &unknowns,
-                &cal_levels,
-                switch_on_s,
-                hw,
-                &Layout {
-                    free_levels: free_levels.clone(),
-                    effects: set.clone(),
-                    start,
-                },
-                &even,
-                opts.max_evals,
-            )?;
-            let (chi, chi_odd, cur) = score(&fo)?;
-            let delta_bic = bic(chi, fo.specs.len(), n_res) - bic_base;
-            Some(Scored {
-                effects: set,
-                heldout: chi_odd - chi_base_odd,
-                explained: explained_vs(&cur, &r_cal, &wins),
-                fo,
-                delta_bic,
-                cur,
-                chi,
-            })
-        };
+        let try_set =
+            |set: Vec<usize>, start: Option<Vec<f64>>, scan_from: usize| -> Option<Scored> {
+                let fo = fit_model(
+                    &ctx,
+                    &cat,
+                    &unknowns,
+                    &cal_levels,
+                    switch_on_s,
+                    hw,
+                    &Layout {
+                        free_levels: free_levels.clone(),
+                        effects: set.clone(),
+                        start,
+                        scan_from,
+                    },
+                    &even,
+                    opts.max_evals,
+                )?;
+                let (chi, chi_odd, cur) = score(&fo)?;
+                let delta_bic = bic(chi, fo.specs.len(), n_res) - bic_base;
+                Some(Scored {
+                    effects: set,
+                    heldout: chi_odd - chi_base_odd,
+                    explained: explained_vs(&cur, &r_cal, &wins),
+                    fo,
+                    delta_bic,
+                    cur,
+                    chi,
+                })
+            };
         let valid: Vec<usize> = (0..cat.len())
             .filter(|&e| cat[e].modes.contains(&mode))
             .collect();
         let mut singles: Vec<Scored> = valid
             .par_iter()
-            .filter_map(|&e| try_set(vec![e], None))
+            .filter_map(|&e| try_set(vec![e], None, 0))
             .collect();
         singles.sort_by(|a, b| a.delta_bic.total_cmp(&b.delta_bic));
         let ln_odd = (odd.len().max(2) as f64).ln();
@@ -883,17 +893,23 @@ pub fn diagnose<M: StartModel + ?Sized>(
             let r1: Vec<f64> = s1.cur.iter().zip(&y).map(|(m, d)| d - m).collect();
             let wins1 = signal::excess_windows(t, &rn(&r1), 1.0, smooth_s, 1.0, min_samples);
             if opts.pairs && !wins1.is_empty() {
-                let partners: Vec<(usize, Vec<f64>)> = singles
+                // the first effect starts at its fit, the partner's parameters are scanned
+                // with it in place (its single fit saw the first effect's residual)
+                let partners: Vec<usize> = singles
                     .iter()
                     .filter(|s| s.effects[0] != first && s.delta_bic < 0.0)
-                    .map(|s| (s.effects[0], s.fo.effects[0].params.clone()))
+                    .map(|s| s.effects[0])
                     .collect();
                 let p1 = s1.fo.effects[0].params.clone();
                 pair_scored = partners
                     .par_iter()
-                    .filter_map(|(p, pp)| {
-                        let st: Vec<f64> = p1.iter().chain(pp).copied().collect();
-                        try_set(vec![first, *p], Some(st))
+                    .filter_map(|&p| {
+                        let st: Vec<f64> = p1
+                            .iter()
+                            .copied()
+                            .chain(cat[p].params.iter().map(|s| s.start))
+                            .collect();
+                        try_set(vec![first, p], Some(st), p1.len())
                     })
                     .collect();
                 for p in pair_scored.iter_mut() {
