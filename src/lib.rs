@@ -5,6 +5,7 @@
 
 pub mod calc;
 pub mod diagnose;
+pub mod drive;
 pub mod recording;
 pub mod report;
 pub mod scenario;

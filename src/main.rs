@@ -28,7 +28,31 @@ enum Command {
         seed_literal: bool,
     },
     /// Direct-on-line start of the drive with a given belt load.
-    Drive,
+    Drive {
+        /// Scenario TOML (default: the built-in CV014 after alteration).
+        scenario: Option<PathBuf>,
+        /// Hopper shear force [kN] (default: the site's 90.89 kN).
+        #[arg(long, conflicts_with = "empty")]
+        shear_kn: Option<f64>,
+        /// Empty belt: no shear, resistance = the seed's site figure 47.01 kN unless --resistance-kn.
+        #[arg(long)]
+        empty: bool,
+        /// Conveyor resistance [kN] (default: the scenario's, 45.82 kN for CV014).
+        #[arg(long)]
+        resistance_kn: Option<f64>,
+        /// Simulated time after switch-on [s].
+        #[arg(long, default_value_t = 30.0)]
+        t_end: f64,
+        /// Output sample interval [s].
+        #[arg(long, default_value_t = 0.01)]
+        dt: f64,
+        /// Write the samples as CSV (SPEC §7 columns + internal states).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write a PNG plot of current and belt speed.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
     /// Run the DEM feeder model.
     Dem,
     /// Coupled DEM <-> drive start-up prediction (the main job).
@@ -96,7 +120,25 @@ fn main() -> Result<()> {
             json,
             seed_literal,
         } => run_calc(scenario, json, seed_literal),
-        Command::Drive => bail!("`feeder drive` is not implemented yet (issue 3)"),
+        Command::Drive {
+            scenario,
+            shear_kn,
+            empty,
+            resistance_kn,
+            t_end,
+            dt,
+            out,
+            plot,
+        } => run_drive(
+            scenario,
+            shear_kn,
+            empty,
+            resistance_kn,
+            t_end,
+            dt,
+            out,
+            plot,
+        ),
         Command::Dem => bail!("`feeder dem` is not implemented yet (issue 5)"),
         Command::Startup => bail!("`feeder startup` is not implemented yet (issue 7)"),
         Command::Fmu { action } => run_fmu(action),
@@ -142,4 +184,44 @@ fn run_calc(scenario: Option<PathBuf>, json: bool, seed_literal: bool) -> Result
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         r => Ok(r?),
     }
+}
+
+/// `feeder drive`: simulate a DOL start, print the figures beside the site's, write CSV/PNG.
+#[allow(clippy::too_many_arguments)]
+fn run_drive(
+    scenario: Option<PathBuf>,
+    shear_kn: Option<f64>,
+    empty: bool,
+    resistance_kn: Option<f64>,
+    t_end: f64,
+    dt: f64,
+    out: Option<PathBuf>,
+    plot: Option<PathBuf>,
+) -> Result<()> {
+    use feeder::scenario::Scenario;
+    let sc = match &scenario {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::default_builtin()?,
+    };
+    let opts = feeder::drive::DriveOptions {
+        shear_kn,
+        empty,
+        resistance_kn,
+        t_end_s: t_end,
+        dt_out_s: dt,
+    };
+    let run = feeder::drive::run(&sc, &opts)?;
+    if scenario.is_none() {
+        println!("(no SCENARIO given: using the default, {})\n", sc.file());
+    }
+    print!("{}", feeder::drive::table(&run));
+    if let Some(p) = &out {
+        feeder::drive::write_csv(p, &run.samples)?;
+        println!("wrote {}", p.display());
+    }
+    if let Some(p) = &plot {
+        feeder::drive::plot(p, &run)?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
 }
