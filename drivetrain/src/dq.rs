@@ -20,10 +20,12 @@
 //! # Step size (why RK4 at 1 ms is safe)
 //! The system is linear in the fluxes at a given speed: dψ/dt = A(ω_m) ψ + b. For the fitted
 //! 110 kW circuit the eigenvalues of A (computed in the tests over 0 ≤ ω_m ≤ ω_syn) have
-//! |λ| ≤ 377 s⁻¹ (the stator transient rotating at −jω_e = −314j in this frame, with the
-//! leakage modes' real parts of −40…−200 s⁻¹; the running-cage flux mode is τ ≈ 1 s).
-//! Classical RK4 is stable for |λ h| ≲ 2.8 and its local error is ≈ (λh)⁵/120; with
-//! h = 1 ms, |λh| ≤ 0.38, local error ≤ 7·10⁻⁵ of the fastest mode per step — which itself decays within a few
+//! |λ| ≤ 377 s⁻¹: real parts −0.5 … −208 s⁻¹ (fastest: the stator/outer-cage leakage
+//! mode at standstill, τ ≈ 4.8 ms), imaginary parts up to −314 s⁻¹ (the stator DC-offset
+//! transient rotates at −jω_e in this frame). `cargo run --release -p drivetrain --example
+//! eigen` prints them. Classical RK4 is stable for |λ h| ≲ 2.8 and its local error is
+//! ≈ (λh)⁵/120; with h = 1 ms, |λh| ≤ 0.38, local error ≤ 7·10⁻⁵ of the fastest mode per
+//! step — which itself decays within a few
 //! ms. During the first 0.1 s after switch-on (the asymmetric inrush whose peak we report)
 //! the drive uses h = 50 µs so the sampled instantaneous peak is within 0.02 % of the true
 //! one (phase error ω_e·h/2 = 7.9 mrad). The test `dq_eigenvalues_bound_step` recomputes

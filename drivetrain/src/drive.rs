@@ -15,8 +15,11 @@
 //!
 //! # Integration
 //! Classical RK4 on all states together, fixed sub-steps (1 ms, 50 µs during the first
-//! 0.1 s after switch-on; see [`crate::dq`] for the eigenvalue argument). Energies are
-//! integrated as states, so the balance closes to the integration error.
+//! 0.1 s after switch-on; see [`crate::dq`] for the eigenvalue argument). The mechanical
+//! modes are slower: the motor's torque–speed slope near rated speed, ≈ T_N/(s_N·ω_syn) ≈
+//! 670 N·m·s over J₁ = 3 kg·m², gives 220 s⁻¹; the coupling's ∂T/∂ω_t ≈ 130 N·m·s over the
+//! turbine-side inertia ≈ 1.5 kg·m² gives ≈ 85 s⁻¹; the elastic belt mode is ≈ 10 rad/s.
+//! Energies are integrated as states, so the balance closes to the integration error.
 
 use std::collections::VecDeque;
 
@@ -1341,5 +1344,42 @@ mod tests {
         let s = simulate_start(&p, &LoadSpec::full_hopper(), 8.0, 0.01).unwrap();
         let f_max = s.iter().map(|o| o.f_belt_n).fold(0.0, f64::max);
         assert!(f_max > 1.05 * 136.71e3, "{f_max}");
+    }
+
+    #[test]
+    fn elastic_belt_oscillates_at_the_two_mass_frequency() {
+        let mut p = params();
+        let k = 1.9e6;
+        p.set_effect(Effect::BeltElasticity {
+            stiffness_n_m: k,
+            damping_ratio: 0.02,
+        });
+        let s = simulate_start(&p, &LoadSpec::full_hopper(), 12.0, 0.002).unwrap();
+        // The drive side does not swing freely: at running slip the coupling's ∂T/∂ω_t
+        // (≈ 130 N·m·s, ≈ 6.5e6 N·s/m at the pulley) ties it to the motor, and the motor's
+        // torque–speed slope (≈ 670 N·m·s, ≈ 3.3e7 N·s/m at the pulley) ties the motor to the
+        // grid; both corner frequencies (c/m ≈ 120 and 220 rad/s) are far above the belt mode,
+        // so the pulley is effectively held at constant speed and the belt + load swings on
+        // the spring alone: f = √(k/m_b)/2π (SPEC §8: ≈ 1.5 Hz with the load).
+        let m_b = 60.0 * 36.0 + 1190.0 * 16.0;
+        let f_hand = (k / m_b).sqrt() / (2.0 * std::f64::consts::PI);
+        // zero crossings of the relative speed after the belt reached full speed
+        let rel: Vec<(f64, f64)> = s
+            .iter()
+            .filter(|o| o.t_s > 6.0)
+            .map(|o| (o.t_s, o.v_pulley_mps - o.v_belt_mps))
+            .collect();
+        let mut cross = Vec::new();
+        for w in rel.windows(2) {
+            if w[0].1 < 0.0 && w[1].1 >= 0.0 {
+                cross.push(w[0].0 - w[0].1 * (w[1].0 - w[0].0) / (w[1].1 - w[0].1));
+            }
+        }
+        assert!(cross.len() >= 4, "{} crossings", cross.len());
+        let f = (cross.len() - 1) as f64 / (cross[cross.len() - 1] - cross[0]);
+        assert!(
+            (f / f_hand - 1.0).abs() < 0.05,
+            "f = {f:.3} Hz, hand {f_hand:.3} Hz"
+        );
     }
 }
