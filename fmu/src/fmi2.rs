@@ -1034,3 +1034,144 @@ macro_rules! export_fmi2 {
         }
     };
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::load_surrogate::vr;
+    use crate::models::{DriveModel, LoadSurrogate};
+
+    fn callbacks() -> fmi2CallbackFunctions {
+        fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        }
+    }
+
+    fn guid() -> CString {
+        CString::new(LoadSurrogate::INFO.guid).unwrap()
+    }
+
+    // SAFETY (whole test module): every pointer passed is either null (which the layer must
+    // refuse) or points to live local data for the duration of the call.
+
+    #[test]
+    fn instantiate_refuses_bad_arguments() {
+        let cb = callbacks();
+        let (name, g, bad) = (c"i", guid(), c"{not-the-guid}");
+        unsafe {
+            let n = std::ptr::null();
+            assert!(
+                instantiate::<LoadSurrogate>(
+                    name.as_ptr(),
+                    1,
+                    g.as_ptr(),
+                    n,
+                    std::ptr::null(),
+                    0,
+                    0
+                )
+                .is_null()
+            );
+            assert!(
+                instantiate::<LoadSurrogate>(name.as_ptr(), 1, bad.as_ptr(), n, &cb, 0, 0)
+                    .is_null()
+            );
+            assert!(
+                instantiate::<LoadSurrogate>(name.as_ptr(), 0, g.as_ptr(), n, &cb, 0, 0).is_null()
+            );
+            assert!(instantiate::<LoadSurrogate>(n, 1, g.as_ptr(), n, &cb, 0, 0).is_null());
+            assert!(
+                instantiate::<LoadSurrogate>(
+                    name.as_ptr(),
+                    1,
+                    g.as_ptr(),
+                    c"http://x".as_ptr(),
+                    &cb,
+                    0,
+                    0
+                )
+                .is_null()
+            );
+            let c = instantiate::<LoadSurrogate>(name.as_ptr(), 1, g.as_ptr(), n, &cb, 0, 0);
+            assert!(!c.is_null());
+            free_instance::<LoadSurrogate>(c);
+        }
+    }
+
+    #[test]
+    fn pointers_are_checked() {
+        let cb = callbacks();
+        let g = guid();
+        unsafe {
+            let c = instantiate::<LoadSurrogate>(
+                c"i".as_ptr(),
+                1,
+                g.as_ptr(),
+                std::ptr::null(),
+                &cb,
+                0,
+                0,
+            );
+            assert_eq!(
+                do_step::<LoadSurrogate>(c, 0.0, 0.1, 1),
+                fmi2Error,
+                "before init"
+            );
+            assert_eq!(
+                setup_experiment::<LoadSurrogate>(c, 0, 0.0, 0.0, 0, 0.0),
+                fmi2OK
+            );
+            assert_eq!(enter_initialization_mode::<LoadSurrogate>(c), fmi2OK);
+            assert_eq!(exit_initialization_mode::<LoadSurrogate>(c), fmi2OK);
+            let vrs = [vr::SHEAR_FORCE];
+            let mut out = [0.0];
+            assert_eq!(
+                get_real::<LoadSurrogate>(c, std::ptr::null(), 1, out.as_mut_ptr()),
+                fmi2Error
+            );
+            assert_eq!(
+                get_real::<LoadSurrogate>(c, vrs.as_ptr(), 1, std::ptr::null_mut()),
+                fmi2Error
+            );
+            assert_eq!(
+                get_real::<LoadSurrogate>(c, std::ptr::null(), 0, std::ptr::null_mut()),
+                fmi2OK
+            );
+            assert_eq!(
+                get_real::<LoadSurrogate>(c, vrs.as_ptr(), 1, out.as_mut_ptr()),
+                fmi2OK
+            );
+            assert!((out[0] - 1.25 * 90.89e3).abs() < 1.0);
+            // the component of another model type is refused, not reinterpreted
+            assert_eq!(do_step::<DriveModel>(c, 0.0, 0.1, 1), fmi2Error);
+            // FMU state
+            let mut s: fmi2FMUstate = std::ptr::null_mut();
+            assert_eq!(get_fmu_state::<LoadSurrogate>(c, &mut s), fmi2OK);
+            assert!(!s.is_null());
+            assert_eq!(
+                set_fmu_state::<LoadSurrogate>(c, 0x10 as fmi2FMUstate),
+                fmi2Error
+            );
+            assert_eq!(set_fmu_state::<LoadSurrogate>(c, s), fmi2OK);
+            assert_eq!(free_fmu_state::<LoadSurrogate>(c, &mut s), fmi2OK);
+            assert!(s.is_null());
+            assert_eq!(
+                get_fmu_state::<LoadSurrogate>(c, std::ptr::null_mut()),
+                fmi2Error
+            );
+            // a state left allocated is freed with the instance
+            let mut s2: fmi2FMUstate = std::ptr::null_mut();
+            assert_eq!(get_fmu_state::<LoadSurrogate>(c, &mut s2), fmi2OK);
+            free_instance::<LoadSurrogate>(c);
+            // after free: refused, and a second free is harmless
+            assert_eq!(do_step::<LoadSurrogate>(c, 0.0, 0.1, 1), fmi2Error);
+            assert_eq!(reset::<LoadSurrogate>(c), fmi2Error);
+            free_instance::<LoadSurrogate>(c);
+            assert_eq!(terminate::<LoadSurrogate>(std::ptr::null_mut()), fmi2Error);
+        }
+    }
+}
