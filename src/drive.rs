@@ -207,6 +207,8 @@ pub struct DriveRun {
     pub no_load_current_a: f64,
     /// DIN 22101 empty-belt resistance of the scenario [N], if it has `[resistance]`.
     pub din_empty_n: Option<f64>,
+    /// Steady current with the DIN 22101 empty-belt resistance [A].
+    pub din_empty_current_a: Option<f64>,
     /// Note on where the resistance came from.
     pub resistance_source: String,
 }
@@ -361,6 +363,11 @@ pub fn run(sc: &Scenario, opts: &DriveOptions) -> Result<DriveRun> {
         resistance_for_45a_n: resistance_for_current(&params, SITE_EMPTY_CURRENT_A),
         no_load_current_a,
         din_empty_n: calc.as_ref().map(|c| c.empty_belt_n),
+        din_empty_current_a: calc.as_ref().and_then(|c| {
+            let mut q = params.clone();
+            q.load = LoadSpec::empty(c.empty_belt_n);
+            steady_running(&q, 0.0).ok().map(|st| st.motor.current_a)
+        }),
         params,
         params_file,
         scenario_file: sc.file(),
@@ -500,7 +507,15 @@ pub fn table(r: &DriveRun) -> Table {
     if let Some(d) = r.din_empty_n {
         phys.push(
             Row::new("DIN 22101 empty-belt resistance", "kN", d / 1e3)
-                .note("crate::calc, no material"),
+                .seed(Some(47.01))
+                .note("crate::calc, no material; seed: site back-calculation"),
+        );
+    }
+    if let Some(i) = r.din_empty_current_a {
+        phys.push(
+            Row::new("steady current with that resistance", "A", i)
+                .seed(Some(SITE_EMPTY_CURRENT_A))
+                .note("site empty running"),
         );
     }
     phys.notes.push("the seed's constant cos phi = 0.85 overstates the light-load power: at 45 A this motor's current is mostly magnetizing".into());
