@@ -6,6 +6,7 @@
 pub mod calc;
 pub mod diagnose;
 pub mod drive;
+pub mod feeder_dem;
 pub mod recording;
 pub mod report;
 pub mod scenario;

@@ -136,6 +136,8 @@ pub struct RawScenario {
     pub site: Option<RawSite>,
     /// `[seed]`.
     pub seed: Option<SeedFigures>,
+    /// `[dem]`: DEM feeder model settings (issue 5), see [`crate::feeder_dem::DemTable`].
+    pub dem: Option<crate::feeder_dem::DemTable>,
 }
 
 /// `[meta]`.
@@ -696,6 +698,8 @@ pub struct Scenario {
     /// Drivetrain data sheet: for a file, resolved relative to the scenario's directory; for a
     /// built-in, relative to the repository (`models/drive_110kw.toml`). Not parsed here.
     pub drive_file: PathBuf,
+    /// `[dem]` (range-checked; defaults resolved by [`crate::feeder_dem::DemSettings`]).
+    pub dem: Option<crate::feeder_dem::DemTable>,
 }
 
 // ------------------------------------------------------------------------------------------
@@ -890,6 +894,9 @@ impl RawScenario {
         let resistance = self.resistance.map(|r| r.validate(&c)).transpose()?;
         let design = self.design.map(|d| d.validate(&c)).transpose()?;
         let site = self.site.map(|s| s.validate(&c)).transpose()?;
+        if let Some(d) = &self.dem {
+            d.check().map_err(|e| c.err(&e.key, e.value, &e.reason))?;
+        }
 
         if let (Some(f), Some(h)) = (&feeder, &hopper)
             && h.length_m > f.length_m
@@ -948,6 +955,7 @@ impl RawScenario {
             site,
             seed: self.seed.unwrap_or_default(),
             drive_file,
+            dem: self.dem,
         })
     }
 }

@@ -1,0 +1,193 @@
+//! Text reports of `feeder dem SCENARIO` and `feeder calibrate` (the binary only parses
+//! options and calls these).
+
+use std::path::{Path, PathBuf};
+
+use super::FeederDemError;
+use super::run::{RunOptions, RunSummary, run_startup};
+use crate::scenario::Scenario;
+
+/// Loads a scenario file, or the built-in default (CV014 after alteration).
+pub fn load_scenario(path: Option<&Path>) -> Result<Scenario, FeederDemError> {
+    Ok(match path {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::default_builtin()?,
+    })
+}
+
+/// Default output folder of a scenario run: `out/dem-<file stem>`.
+pub fn default_out_dir(path: Option<&Path>) -> PathBuf {
+    let stem = path
+        .and_then(|p| p.file_stem())
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "cv014".into());
+    PathBuf::from(format!("out/dem-{stem}"))
+}
+
+fn diff(model: f64, site: f64) -> String {
+    format!("{:+.1} %", 100.0 * (model - site) / site)
+}
+
+/// Prints the summary of a start-up run.
+pub fn print_summary(
+    s: &Scenario,
+    r: &RunSummary,
+    out: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "DEM start-up: {} (fidelity {})",
+        r.scenario, r.fidelity
+    )?;
+    writeln!(
+        out,
+        "  particles {} ({:.2} t), time step {:.3e} s = {:.0} % of the Rayleigh time",
+        r.particles,
+        r.inserted_t,
+        r.time_step_s,
+        100.0 * r.time_step_fraction
+    )?;
+    writeln!(
+        out,
+        "  wall time: fill {:.0} s{}, ramp + steady {:.0} s",
+        r.wall_fill_s,
+        if r.fill_from_cache {
+            " (from checkpoint)"
+        } else {
+            ""
+        },
+        r.wall_run_s
+    )?;
+    writeln!(
+        out,
+        "  friction: μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3} ({})",
+        r.friction.mu_s_coal_coal,
+        r.friction.mu_s_coal_steel,
+        r.friction.mu_s_coal_rubber,
+        r.friction.mu_r,
+        r.friction_source
+    )?;
+    if let Some(p) = r.pvod_kpa {
+        writeln!(
+            out,
+            "  overburden: Roberts pvod at the outlet {p:.2} kPa; lid at rest {:.2} kPa",
+            r.lid_pressure_kpa
+        )?;
+    }
+    writeln!(
+        out,
+        "  {:<44} {:>10} {:>10} {:>9}",
+        "quantity", "DEM", "site", "diff"
+    )?;
+    let site_shear = s.seed.site_shear_kn;
+    let row = |out: &mut dyn std::io::Write,
+               name: &str,
+               v: f64,
+               site: Option<f64>|
+     -> std::io::Result<()> {
+        match site {
+            Some(x) => writeln!(out, "  {name:<44} {v:>10.2} {x:>10.2} {:>9}", diff(v, x)),
+            None => writeln!(out, "  {name:<44} {v:>10.2} {:>10} {:>9}", "-", "-"),
+        }
+    };
+    row(out, "shear force at rest [kN]", r.shear_at_rest_kn, None)?;
+    row(
+        out,
+        "shear force, peak during the ramp [kN]",
+        r.shear_peak_kn,
+        site_shear,
+    )?;
+    row(
+        out,
+        "shear force, steady running [kN]",
+        r.shear_steady_kn,
+        site_shear,
+    )?;
+    row(
+        out,
+        "Fx on liners + skirts + gate, steady [kN]",
+        r.liners_steady_kn,
+        None,
+    )?;
+    row(
+        out,
+        "vertical load on the belt, steady [kN]",
+        r.belt_load_steady_kn,
+        None,
+    )?;
+    let cap = s.outlet.measured_capacity_kg_s.map(|q| q * 3.6);
+    row(out, "capacity through the gate [t/h]", r.capacity_tph, cap)?;
+    row(
+        out,
+        "capacity into the discharge region [t/h]",
+        r.capacity_discharge_tph,
+        cap,
+    )?;
+    if let Some(q) = s.seed.capacity_estimate_tph {
+        row(out, "plug-flow estimate (SPEC §5) [t/h]", q, cap)?;
+    }
+    writeln!(
+        out,
+        "  steady window {:.1}–{:.1} s; seed Fig 29 DEM: 96.03 kN (Table 16: 94.59 kN)",
+        r.steady_window_s.0, r.steady_window_s.1
+    )?;
+    let (a, b, c) = r.mass_balance_kg;
+    writeln!(
+        out,
+        "  mass: {:.1} kg inserted = {:.1} in system + {:.1} discharged + {:.1} lost",
+        r.inserted_t * 1e3,
+        a,
+        b,
+        c
+    )?;
+    for w in &r.warnings {
+        writeln!(out, "  warning: {w}")?;
+    }
+    for f in r
+        .files
+        .iter()
+        .filter(|f| !f.to_string_lossy().contains("particles_"))
+    {
+        writeln!(out, "  wrote {}", f.display())?;
+    }
+    let n_vtk = r
+        .files
+        .iter()
+        .filter(|f| f.to_string_lossy().contains("particles_"))
+        .count();
+    if n_vtk > 0 {
+        writeln!(
+            out,
+            "  wrote {n_vtk} VTK particle snapshots in vtk/ (ParaView; geometry in geometry/*.vtk)"
+        )?;
+    }
+    Ok(())
+}
+
+/// `feeder dem [SCENARIO]`.
+pub fn dem(
+    scenario: Option<&Path>,
+    out_dir: Option<PathBuf>,
+    threads: usize,
+    no_cache: bool,
+    no_vtk: bool,
+    steady_time_s: Option<f64>,
+) -> Result<(), FeederDemError> {
+    let mut s = load_scenario(scenario)?;
+    if threads > 0 {
+        let mut d = s.dem.clone().unwrap_or_default();
+        d.threads = Some(threads);
+        s.dem = Some(d);
+    }
+    let opts = RunOptions {
+        out_dir: out_dir.unwrap_or_else(|| default_out_dir(scenario)),
+        use_cache: !no_cache,
+        progress: true,
+        write_vtk: !no_vtk,
+        steady_time_s,
+    };
+    let r = run_startup(&s, &opts)?;
+    print_summary(&s, &r, &mut std::io::stdout())
+        .map_err(|e| super::io_err(Path::new("stdout"), e))?;
+    Ok(())
+}

@@ -1,0 +1,303 @@
+//! The `[dem]` table of a scenario file and the fidelity presets.
+//!
+//! Every key is optional; a missing key takes the documented default below. The shipped
+//! scenarios write every key with a comment saying where its value comes from (most are
+//! assumptions: no CAD of the hopper exists, SPEC §1, §2, §5 give only the main dimensions).
+
+use serde::{Deserialize, Serialize};
+
+/// `[dem]` as written in the scenario file (all keys optional, SI units in the names).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemTable {
+    /// Fidelity preset: "standard" (default, ≤ 10 min on 2 cores) or "high".
+    pub fidelity: Option<String>,
+    /// Hopper outlet length along the belt Lh \[m\] (default: `hopper.length_m`, else 8.72).
+    pub hopper_length_m: Option<f64>,
+    /// Hopper wall half-angle α \[deg\] (default: `hopper.half_angle_deg`, else 30).
+    pub half_angle_deg: Option<f64>,
+    /// Belt length modelled \[m\] (default: `feeder.length_m`, else 16).
+    pub belt_length_m: Option<f64>,
+    /// Belt width \[m\] (default: `feeder.belt_width_m`, else 2.5).
+    pub belt_width_m: Option<f64>,
+    /// Belt from the tail end to the hopper back wall \[m\] (default 1.0, assumed).
+    pub tail_clearance_m: Option<f64>,
+    /// Height of the hopper side-wall bottom edge to the belt outside the modified zone \[m\]
+    /// (default: `outlet.side_height_m`).
+    pub unmodified_side_height_m: Option<f64>,
+    /// Length of the seed 9.2 modification (hopper cut from the front edge backwards) \[m\]
+    /// (default 0: no modification). In the modified zone the side edge is at
+    /// `outlet.side_height_m`.
+    pub modification_length_m: Option<f64>,
+    /// Height of the skirt plates downstream of the front gate \[m\] (default front height + 0.3).
+    pub downstream_skirt_height_m: Option<f64>,
+    /// Distance from the front gate to the discharge measurement plane \[m\] (default 2.5).
+    pub discharge_distance_m: Option<f64>,
+    /// Height of material modelled above the hopper outlet (the slice under the overburden
+    /// boundary) \[m\] (default 1.0).
+    pub slice_height_m: Option<f64>,
+    /// Thickness of the fine-particle layer above the hopper outlet \[m\] (default 0.3).
+    pub fine_layer_m: Option<f64>,
+    /// Radius of the fine particles (shear zone) \[m\] (standard 0.05, high 0.04).
+    pub fine_radius_m: Option<f64>,
+    /// Radius of the coarse particles above them (seed 10.4) \[m\] (standard 0.08, high 0.06).
+    pub coarse_radius_m: Option<f64>,
+    /// Relative spread of the radii (uniform ±) (default 0.1).
+    pub radius_spread: Option<f64>,
+    /// Overburden on the slice: "roberts" (Roberts/AS 3774 corrected pressure at the lid
+    /// level, default), "roberts-seed-literal", "none".
+    pub overburden: Option<String>,
+    /// Multiplier on the overburden pressure (default 1).
+    pub overburden_factor: Option<f64>,
+    /// Time step as a fraction of the Rayleigh time of the fine particles (default 0.15).
+    pub time_step_fraction: Option<f64>,
+    /// Fill and settle time \[s\] (seed: 10).
+    pub fill_time_s: Option<f64>,
+    /// Belt ramp time 0 → full speed \[s\] (seed: 4).
+    pub ramp_time_s: Option<f64>,
+    /// Steady running after the ramp \[s\] (default 6).
+    pub steady_time_s: Option<f64>,
+    /// Coal–coal static friction μs (default 0.55; calibrated value in the calibration file).
+    pub mu_s_coal_coal: Option<f64>,
+    /// Coal–steel static friction μs (default 0.45).
+    pub mu_s_coal_steel: Option<f64>,
+    /// Coal–rubber static friction μs (default 0.6).
+    pub mu_s_coal_rubber: Option<f64>,
+    /// Rolling friction μr, all coal pairs (default 0.15).
+    pub mu_r: Option<f64>,
+    /// Calibration file (relative to the scenario) whose friction values override the ones
+    /// above when it exists (default "dem_calibration.toml"; "" to disable).
+    pub calibration_file: Option<String>,
+    /// Write a VTK snapshot every this many seconds of simulated time (default 0.5; 0 = off).
+    pub vtk_interval_s: Option<f64>,
+    /// Output sample interval \[s\] (default 0.01).
+    pub sample_interval_s: Option<f64>,
+    /// Worker threads (default 2; 0 = rayon's global pool).
+    pub threads: Option<usize>,
+}
+
+/// Which overburden boundary is applied at the top of the modelled slice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Overburden {
+    /// Servo lid at the Roberts / AS 3774 vertical pressure (corrected surcharge).
+    Roberts,
+    /// Same with the seed's literal surcharge formula (hs added as metres).
+    RobertsSeedLiteral,
+    /// No lid: the slice's own weight only.
+    None,
+}
+
+/// Fully resolved DEM settings (SI, radians).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DemSettings {
+    /// Preset name.
+    pub fidelity: String,
+    /// Lh \[m\].
+    pub hopper_length_m: f64,
+    /// α \[rad\].
+    pub half_angle_rad: f64,
+    /// Belt length \[m\].
+    pub belt_length_m: f64,
+    /// Belt width \[m\].
+    pub belt_width_m: f64,
+    /// Tail clearance \[m\].
+    pub tail_clearance_m: f64,
+    /// Hopper outlet width inside liners \[m\].
+    pub outlet_width_m: f64,
+    /// Skirt width inside liners \[m\].
+    pub skirt_width_m: f64,
+    /// Front gate height above the belt \[m\].
+    pub front_height_m: f64,
+    /// Side height in the modified zone (or everywhere without modification) \[m\].
+    pub side_height_m: f64,
+    /// Side height outside the modified zone \[m\].
+    pub unmodified_side_height_m: f64,
+    /// Modified zone length \[m\].
+    pub modification_length_m: f64,
+    /// Downstream skirt height \[m\].
+    pub downstream_skirt_height_m: f64,
+    /// Gate → discharge plane \[m\].
+    pub discharge_distance_m: f64,
+    /// Slice height above the outlet \[m\].
+    pub slice_height_m: f64,
+    /// Fine layer thickness \[m\].
+    pub fine_layer_m: f64,
+    /// Fine radius \[m\].
+    pub fine_radius_m: f64,
+    /// Coarse radius \[m\].
+    pub coarse_radius_m: f64,
+    /// Radius spread (±fraction).
+    pub radius_spread: f64,
+    /// Overburden boundary.
+    pub overburden: Overburden,
+    /// Overburden multiplier.
+    pub overburden_factor: f64,
+    /// Δt / T_R.
+    pub time_step_fraction: f64,
+    /// Fill time \[s\].
+    pub fill_time_s: f64,
+    /// Ramp time \[s\].
+    pub ramp_time_s: f64,
+    /// Steady time \[s\].
+    pub steady_time_s: f64,
+    /// Full belt speed \[m/s\].
+    pub belt_speed_m_s: f64,
+    /// Friction values.
+    pub friction: Friction,
+    /// Where the friction values come from.
+    pub friction_source: String,
+    /// VTK interval \[s\].
+    pub vtk_interval_s: f64,
+    /// Sample interval \[s\].
+    pub sample_interval_s: f64,
+    /// Threads.
+    pub threads: usize,
+}
+
+/// The four calibrated friction coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Friction {
+    /// Coal–coal μs.
+    pub mu_s_coal_coal: f64,
+    /// Coal–steel μs.
+    pub mu_s_coal_steel: f64,
+    /// Coal–rubber μs.
+    pub mu_s_coal_rubber: f64,
+    /// Rolling friction μr (all coal pairs).
+    pub mu_r: f64,
+}
+
+impl Default for Friction {
+    fn default() -> Self {
+        Self {
+            mu_s_coal_coal: 0.55,
+            mu_s_coal_steel: 0.45,
+            mu_s_coal_rubber: 0.6,
+            mu_r: 0.15,
+        }
+    }
+}
+
+/// Errors in the `[dem]` table: (key, value, reason).
+#[derive(Debug, Clone)]
+pub struct DemKeyError {
+    /// Key path, e.g. `dem.fine_radius_m`.
+    pub key: String,
+    /// Value as text.
+    pub value: String,
+    /// What is required.
+    pub reason: String,
+}
+
+impl DemTable {
+    /// Range checks of the keys that are present (called by the scenario validation).
+    pub fn check(&self) -> Result<(), DemKeyError> {
+        let pos = [
+            ("hopper_length_m", self.hopper_length_m),
+            ("belt_length_m", self.belt_length_m),
+            ("belt_width_m", self.belt_width_m),
+            ("unmodified_side_height_m", self.unmodified_side_height_m),
+            ("downstream_skirt_height_m", self.downstream_skirt_height_m),
+            ("discharge_distance_m", self.discharge_distance_m),
+            ("slice_height_m", self.slice_height_m),
+            ("fine_radius_m", self.fine_radius_m),
+            ("coarse_radius_m", self.coarse_radius_m),
+            ("time_step_fraction", self.time_step_fraction),
+            ("fill_time_s", self.fill_time_s),
+            ("ramp_time_s", self.ramp_time_s),
+            ("sample_interval_s", self.sample_interval_s),
+        ];
+        for (k, v) in pos {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(err(k, v, "must be > 0"));
+            }
+        }
+        let nonneg = [
+            ("tail_clearance_m", self.tail_clearance_m),
+            ("modification_length_m", self.modification_length_m),
+            ("fine_layer_m", self.fine_layer_m),
+            ("radius_spread", self.radius_spread),
+            ("overburden_factor", self.overburden_factor),
+            ("steady_time_s", self.steady_time_s),
+            ("mu_s_coal_coal", self.mu_s_coal_coal),
+            ("mu_s_coal_steel", self.mu_s_coal_steel),
+            ("mu_s_coal_rubber", self.mu_s_coal_rubber),
+            ("mu_r", self.mu_r),
+            ("vtk_interval_s", self.vtk_interval_s),
+        ];
+        for (k, v) in nonneg {
+            if let Some(v) = v
+                && !(v.is_finite() && v >= 0.0)
+            {
+                return Err(err(k, v, "must be ≥ 0"));
+            }
+        }
+        if let Some(a) = self.half_angle_deg
+            && !(a > 0.0 && a < 60.0)
+        {
+            return Err(err("half_angle_deg", a, "must be in (0°, 60°)"));
+        }
+        if let Some(s) = self.radius_spread
+            && s >= 0.5
+        {
+            return Err(err("radius_spread", s, "must be < 0.5"));
+        }
+        if let Some(f) = self.time_step_fraction
+            && f > 0.5
+        {
+            return Err(err(
+                "time_step_fraction",
+                f,
+                "must be ≤ 0.5 of the Rayleigh time (10–20 % advised, seed 10.2.3)",
+            ));
+        }
+        if let (Some(f), Some(c)) = (self.fine_radius_m, self.coarse_radius_m)
+            && c < f
+        {
+            return Err(err(
+                "coarse_radius_m",
+                c,
+                "must be ≥ dem.fine_radius_m (coarse particles go on top, seed 10.4)",
+            ));
+        }
+        if let Some(o) = &self.overburden
+            && parse_overburden(o).is_none()
+        {
+            return Err(DemKeyError {
+                key: "dem.overburden".into(),
+                value: format!("{o:?}"),
+                reason: "must be \"roberts\", \"roberts-seed-literal\" or \"none\"".into(),
+            });
+        }
+        if let Some(f) = &self.fidelity
+            && !matches!(f.as_str(), "standard" | "high")
+        {
+            return Err(DemKeyError {
+                key: "dem.fidelity".into(),
+                value: format!("{f:?}"),
+                reason: "must be \"standard\" or \"high\"".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+fn err(k: &str, v: f64, r: &str) -> DemKeyError {
+    DemKeyError {
+        key: format!("dem.{k}"),
+        value: v.to_string(),
+        reason: r.into(),
+    }
+}
+
+/// Parses the `overburden` key.
+pub fn parse_overburden(s: &str) -> Option<Overburden> {
+    match s {
+        "roberts" => Some(Overburden::Roberts),
+        "roberts-seed-literal" => Some(Overburden::RobertsSeedLiteral),
+        "none" => Some(Overburden::None),
+        _ => None,
+    }
+}

@@ -1,0 +1,398 @@
+//! The start-up run of `feeder dem SCENARIO`: fill and settle (cached by a checkpoint keyed
+//! by a hash of the settings), belt ramp 0 → v over `ramp_time_s`, steady running; samples,
+//! CSV, PNG, VTK snapshots, progress bar.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use super::output::{self, Row};
+use super::{
+    DemSettings, FeederDem, FeederDemError, RobertsPressure, fnv1a, io_err, overburden_law,
+};
+use crate::scenario::Scenario;
+
+/// Options of a start-up run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output folder (CSV, PNG, VTK, geometry, fill checkpoint).
+    pub out_dir: PathBuf,
+    /// Reuse the fill checkpoint when the settings are unchanged.
+    pub use_cache: bool,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Write VTK particle snapshots.
+    pub write_vtk: bool,
+    /// Override the steady running time \[s\].
+    pub steady_time_s: Option<f64>,
+}
+
+/// What a start-up run measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Fidelity preset.
+    pub fidelity: String,
+    /// Particles after the fill.
+    pub particles: usize,
+    /// Mass inserted \[t\].
+    pub inserted_t: f64,
+    /// DEM time step \[s\].
+    pub time_step_s: f64,
+    /// Δt / T_R of the smallest particle.
+    pub time_step_fraction: f64,
+    /// Whether the fill came from the checkpoint.
+    pub fill_from_cache: bool,
+    /// Wall time of the fill \[s\] (0 from cache).
+    pub wall_fill_s: f64,
+    /// Wall time of ramp + steady \[s\].
+    pub wall_run_s: f64,
+    /// Overburden pressure at the outlet (Roberts pvod, this geometry's outlet width) \[kPa\].
+    pub pvod_kpa: Option<f64>,
+    /// Mean lid pressure at the end of the fill \[kPa\].
+    pub lid_pressure_kpa: f64,
+    /// Shear force at rest at the end of the fill \[kN\].
+    pub shear_at_rest_kn: f64,
+    /// Peak shear force during the ramp (breakaway) \[kN\].
+    pub shear_peak_kn: f64,
+    /// Mean shear force over the steady window \[kN\].
+    pub shear_steady_kn: f64,
+    /// Mean x-force on liners + skirts + gate over the steady window \[kN\].
+    pub liners_steady_kn: f64,
+    /// Mean vertical load on the belt over the steady window \[kN\].
+    pub belt_load_steady_kn: f64,
+    /// Mean mass flow through the gate over the steady window \[t/h\].
+    pub capacity_tph: f64,
+    /// Mean mass flow into the discharge region over the steady window \[t/h\].
+    pub capacity_discharge_tph: f64,
+    /// Steady window \[s\].
+    pub steady_window_s: (f64, f64),
+    /// Mass balance at the end: in the system, discharged, lost \[kg\].
+    pub mass_balance_kg: (f64, f64, f64),
+    /// Friction used.
+    pub friction: super::Friction,
+    /// Where it came from.
+    pub friction_source: String,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Warnings (time step, depleted slice).
+    pub warnings: Vec<String>,
+}
+
+/// Cache key of the fill: the settings that change the filled state.
+pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
+    let mut s = settings.clone();
+    s.steady_time_s = 0.0;
+    s.ramp_time_s = 0.0;
+    s.vtk_interval_s = 0.0;
+    s.sample_interval_s = 0.0;
+    s.threads = 0;
+    s.friction_source = String::new();
+    let text = format!("{}|{:?}|{:?}", env!("CARGO_PKG_VERSION"), s, law);
+    fnv1a(text.as_bytes())
+}
+
+/// Mass flow through the plane just past the gate: Σ m·vx over the slab
+/// x ∈ [x_gate + 0.3, x_gate + 0.8] divided by its width \[kg/s\].
+pub fn gate_flow_kg_s(m: &FeederDem) -> f64 {
+    let xa = m.geometry.x_front_m + 0.3;
+    let w = &m.world;
+    let mut q = 0.0;
+    for (i, (p, v)) in w.positions().iter().zip(w.velocities()).enumerate() {
+        if p.x > xa && p.x < xa + 0.5 {
+            q += w.mass_of(i) * v.x;
+        }
+    }
+    q / 0.5
+}
+
+/// Builds and fills the model, or loads the fill from the checkpoint in `out_dir`.
+/// Returns the model, whether it came from the cache, the fill rows and the fill wall time.
+pub fn prepare(
+    settings: &DemSettings,
+    law: Option<RobertsPressure>,
+    out_dir: &Path,
+    use_cache: bool,
+    bar: Option<&ProgressBar>,
+) -> Result<(FeederDem, bool, Vec<Row>, f64), FeederDemError> {
+    std::fs::create_dir_all(out_dir).map_err(|e| io_err(out_dir, e))?;
+    let key = fill_key(settings, law.as_ref());
+    let ckpt = out_dir.join(format!("fill-{key:016x}.ckpt"));
+    if use_cache && ckpt.exists() {
+        let bytes = std::fs::read(&ckpt).map_err(|e| io_err(&ckpt, e))?;
+        if let Ok(m) = FeederDem::load(&bytes, settings, law) {
+            return Ok((m, true, vec![], 0.0));
+        }
+    }
+    let t0 = Instant::now();
+    let mut m = FeederDem::new(settings, law)?;
+    m.set_belt_speed(0.0)?;
+    let mut rows = vec![];
+    let dt_out = settings.sample_interval_s;
+    while m.time_s() < settings.fill_time_s - 0.5 * m.time_step_s() {
+        m.advance(dt_out.min(settings.fill_time_s - m.time_s()))?;
+        let s = m.take_sample()?;
+        let q = gate_flow_kg_s(&m) * 3.6;
+        rows.push(Row {
+            s,
+            stage: "fill",
+            gate_flow_tph: q,
+            discharge_flow_tph: 0.0,
+        });
+        if let Some(b) = bar {
+            b.set_position((s.t_s * 1000.0) as u64);
+            b.set_message(format!(
+                "fill/settle · {} particles · shear {:.1} kN · lid {:.1}/{:.1} kPa",
+                s.particles,
+                s.shear_belt_n / 1e3,
+                s.lid_pressure_pa / 1e3,
+                s.lid_target_pa / 1e3
+            ));
+        }
+    }
+    let bytes = m.save()?;
+    std::fs::write(&ckpt, bytes).map_err(|e| io_err(&ckpt, e))?;
+    Ok((m, false, rows, t0.elapsed().as_secs_f64()))
+}
+
+/// Belt speed of the start-up ramp at simulated time t (linear 0 → v over the ramp).
+pub fn ramp_speed(settings: &DemSettings, t_s: f64) -> f64 {
+    let t = t_s - settings.fill_time_s;
+    if t <= 0.0 {
+        0.0
+    } else if t >= settings.ramp_time_s {
+        settings.belt_speed_m_s
+    } else {
+        settings.belt_speed_m_s * t / settings.ramp_time_s
+    }
+}
+
+/// Runs the belt from the current state to `t_end_s` with the ramp, sampling every
+/// `sample_interval_s`; fills the discharge flow with a 1 s window. Writes VTK snapshots if
+/// `vtk_dir` is given.
+pub fn run_belt(
+    m: &mut FeederDem,
+    t_end_s: f64,
+    rows: &mut Vec<Row>,
+    vtk_dir: Option<&Path>,
+    bar: Option<&ProgressBar>,
+    files: &mut Vec<PathBuf>,
+) -> Result<(), FeederDemError> {
+    let st = m.settings.clone();
+    let dt_out = st.sample_interval_s;
+    let mut next_vtk = m.time_s();
+    let mut hist: Vec<(f64, f64)> = rows.iter().map(|r| (r.s.t_s, r.s.discharged_kg)).collect();
+    while m.time_s() < t_end_s - 0.5 * m.time_step_s() {
+        let v = ramp_speed(&st, m.time_s() + 0.5 * dt_out);
+        m.set_belt_speed(v)?;
+        m.advance(dt_out.min(t_end_s - m.time_s()))?;
+        let s = m.take_sample()?;
+        hist.push((s.t_s, s.discharged_kg));
+        let t_win = s.t_s - 1.0;
+        let old = hist
+            .iter()
+            .rev()
+            .find(|(t, _)| *t <= t_win)
+            .copied()
+            .unwrap_or(hist[0]);
+        let dq = if s.t_s - old.0 > 0.05 {
+            (s.discharged_kg - old.1) / (s.t_s - old.0) * 3.6
+        } else {
+            0.0
+        };
+        let stage = if s.t_s <= st.fill_time_s {
+            "fill"
+        } else if s.t_s <= st.fill_time_s + st.ramp_time_s {
+            "ramp"
+        } else {
+            "steady"
+        };
+        rows.push(Row {
+            s,
+            stage,
+            gate_flow_tph: gate_flow_kg_s(m) * 3.6,
+            discharge_flow_tph: dq,
+        });
+        if let Some(dir) = vtk_dir
+            && st.vtk_interval_s > 0.0
+            && s.t_s >= next_vtk - 1e-9
+        {
+            let p = dir.join(format!(
+                "particles_{:06}.vtk",
+                (s.t_s * 1000.0).round() as u64
+            ));
+            std::fs::write(&p, output::particles_vtk(&m.world)).map_err(|e| io_err(&p, e))?;
+            files.push(p);
+            next_vtk += st.vtk_interval_s;
+        }
+        if let Some(b) = bar {
+            b.set_position((s.t_s * 1000.0) as u64);
+            b.set_message(format!(
+                "{stage} · v {:.3} m/s · {} particles · shear {:.1} kN · gate flow {:.0} t/h",
+                s.belt_speed_m_s,
+                s.particles,
+                s.shear_belt_n / 1e3,
+                gate_flow_kg_s(m) * 3.6
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Means of (shear, liners, belt load, gate flow, discharge flow) over rows with t in \[a, b\].
+pub fn window_means(rows: &[Row], a: f64, b: f64) -> [f64; 5] {
+    let sel: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.s.t_s >= a && r.s.t_s <= b)
+        .collect();
+    let n = sel.len().max(1) as f64;
+    let mut out = [0.0; 5];
+    for r in sel {
+        out[0] += r.s.shear_belt_n / 1e3;
+        out[1] += (r.s.fx_hopper_n + r.s.fx_skirts_n + r.s.fx_gate_n) / 1e3;
+        out[2] += r.s.fz_belt_n / 1e3;
+        out[3] += r.gate_flow_tph;
+        out[4] += r.discharge_flow_tph;
+    }
+    out.map(|x| x / n)
+}
+
+/// A progress bar over simulated time (ms) with stage, particles and ETA.
+pub fn progress_bar(total_s: f64, show: bool) -> Option<ProgressBar> {
+    if !show {
+        return None;
+    }
+    let b = ProgressBar::new((total_s * 1000.0) as u64);
+    b.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] sim {pos:>6}/{len} ms  ETA {eta}  {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    Some(b)
+}
+
+/// `feeder dem SCENARIO`: the whole start-up with outputs.
+pub fn run_startup(scenario: &Scenario, opts: &RunOptions) -> Result<RunSummary, FeederDemError> {
+    let mut settings = DemSettings::from_scenario(scenario)?;
+    if let Some(t) = opts.steady_time_s {
+        settings.steady_time_s = t;
+    }
+    let law = overburden_law(scenario, &settings)?;
+    let out = &opts.out_dir;
+    std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
+    let mut files = output::write_geometry(
+        &super::geometry::generate(&settings)?,
+        &out.join("geometry"),
+    )?;
+    let t_end = settings.fill_time_s + settings.ramp_time_s + settings.steady_time_s;
+    let bar = progress_bar(t_end, opts.progress);
+    let (mut m, cached, mut rows, wall_fill) = prepare(
+        &settings,
+        law.as_ref().map(|l| l.0),
+        out,
+        opts.use_cache,
+        bar.as_ref(),
+    )?;
+    let at_rest = m.take_sample()?;
+    let rest = rows.last().map(|r| r.s).unwrap_or(at_rest);
+    let vtk_dir = out.join("vtk");
+    if opts.write_vtk {
+        std::fs::create_dir_all(&vtk_dir).map_err(|e| io_err(&vtk_dir, e))?;
+    }
+    let t0 = Instant::now();
+    run_belt(
+        &mut m,
+        t_end,
+        &mut rows,
+        opts.write_vtk.then_some(vtk_dir.as_path()),
+        bar.as_ref(),
+        &mut files,
+    )?;
+    let wall_run = t0.elapsed().as_secs_f64();
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let t_ramp_end = settings.fill_time_s + settings.ramp_time_s;
+    let win = (
+        t_ramp_end + 1.0_f64.min(0.5 * settings.steady_time_s),
+        t_end,
+    );
+    let means = window_means(&rows, win.0, win.1);
+    let peak = rows
+        .iter()
+        .filter(|r| r.s.t_s > settings.fill_time_s && r.s.t_s <= t_ramp_end)
+        .map(|r| r.s.shear_belt_n / 1e3)
+        .fold(0.0, f64::max);
+    let mut warnings = vec![];
+    for w in m.world.check_time_step() {
+        warnings.push(format!("time step: {w:?}"));
+    }
+    let zmin = m
+        .lid_heights_m()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    if zmin.is_finite() && zmin < m.geometry.h0_m.max(m.geometry.h1_m) + settings.fine_layer_m {
+        warnings.push(format!(
+            "a lid segment reached z = {zmin:.2} m, inside the fine layer: the slice is depleted; \
+             raise dem.slice_height_m or shorten dem.steady_time_s"
+        ));
+    }
+    let csv = out.join("feeder_dem.csv");
+    output::write_csv(&csv, &rows)?;
+    files.push(csv);
+    let png = out.join("shear_force.png");
+    output::plot(
+        &png,
+        &rows,
+        &format!(
+            "{}: DEM start-up (fill {:.0} s, ramp 0 → {} m/s over {:.0} s)",
+            scenario.meta.name, settings.fill_time_s, settings.belt_speed_m_s, settings.ramp_time_s
+        ),
+        scenario.seed.site_shear_kn,
+        scenario.outlet.measured_capacity_kg_s.map(|q| q * 3.6),
+    )?;
+    files.push(png);
+    let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
+    let tr = dem::Material::coal_optimised().rayleigh_time_s(r_min);
+    let summary = RunSummary {
+        scenario: scenario.meta.name.clone(),
+        fidelity: settings.fidelity.clone(),
+        particles: m.inserted_count,
+        inserted_t: m.inserted_kg / 1e3,
+        time_step_s: m.time_step_s(),
+        time_step_fraction: m.time_step_s() / tr,
+        fill_from_cache: cached,
+        wall_fill_s: wall_fill,
+        wall_run_s: wall_run,
+        pvod_kpa: law
+            .as_ref()
+            .map(|l| l.0.pressure_pa(settings.outlet_width_m) / 1e3),
+        lid_pressure_kpa: rest.lid_pressure_pa / 1e3,
+        shear_at_rest_kn: rest.shear_belt_n / 1e3,
+        shear_peak_kn: peak,
+        shear_steady_kn: means[0],
+        liners_steady_kn: means[1],
+        belt_load_steady_kn: means[2],
+        capacity_tph: means[3],
+        capacity_discharge_tph: means[4],
+        steady_window_s: win,
+        mass_balance_kg: m.mass_balance_kg()?,
+        friction: settings.friction,
+        friction_source: settings.friction_source.clone(),
+        files,
+        warnings,
+    };
+    let js = out.join("summary.json");
+    std::fs::write(
+        &js,
+        serde_json::to_string_pretty(&summary).map_err(|e| io_err(&js, e))?,
+    )
+    .map_err(|e| io_err(&js, e))?;
+    Ok(summary)
+}
