@@ -128,6 +128,22 @@ def main():
     def exit_init():
         record("fmi2ExitInitializationMode", L.fmi2ExitInitializationMode(pick()))
 
+    @op(4)
+    def legal_initialization():
+        # a well-behaved importer's sequence on a random instance, so that step mode is
+        # reached often and the random calls below also hit running instances
+        if not live:
+            return
+        c = rng.choice(live)
+        for name, st in (
+            ("fmi2SetupExperiment", L.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0)),
+            ("fmi2EnterInitializationMode", L.fmi2EnterInitializationMode(c)),
+            ("fmi2ExitInitializationMode", L.fmi2ExitInitializationMode(c)),
+        ):
+            record(name, st)
+            if name == "fmi2SetupExperiment" and st == OK:
+                times[c] = 0.0
+
     @op(10)
     def do_step():
         c = pick()
