@@ -4,9 +4,11 @@
 #![warn(missing_docs)]
 
 pub mod calc;
+pub mod cosim;
 pub mod diagnose;
 pub mod drive;
 pub mod feeder_dem;
 pub mod recording;
 pub mod report;
 pub mod scenario;
+pub mod startup;
