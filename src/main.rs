@@ -56,7 +56,7 @@ enum Command {
     /// Run the DEM feeder model.
     Dem,
     /// Coupled DEM <-> drive start-up prediction (the main job).
-    Startup(feeder::startup::StartupArgs),
+    Startup,
     /// Build and check the FMUs.
     Fmu {
         #[command(subcommand)]
@@ -65,7 +65,7 @@ enum Command {
     /// Calibrate DEM friction to the site shear force.
     Calibrate,
     /// Compare a recording with the model and name the missing physics.
-    Diagnose,
+    Diagnose(feeder::diagnose::cli::DiagnoseArgs),
     /// Benchmarks against peer tools.
     Bench,
 }
@@ -140,10 +140,10 @@ fn main() -> Result<()> {
             plot,
         ),
         Command::Dem => bail!("`feeder dem` is not implemented yet (issue 5)"),
-        Command::Startup(a) => feeder::startup::cli(&a).map_err(|e| anyhow::anyhow!(e)),
+        Command::Startup => bail!("`feeder startup` is not implemented yet (issue 7)"),
         Command::Fmu { action } => run_fmu(action),
         Command::Calibrate => bail!("`feeder calibrate` is not implemented yet (issue 5)"),
-        Command::Diagnose => bail!("`feeder diagnose` is not implemented yet (issue 8)"),
+        Command::Diagnose(args) => feeder::diagnose::cli::run(&args),
         Command::Bench => bail!("`feeder bench` is not implemented yet (issue 4)"),
     }
 }

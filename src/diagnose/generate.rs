@@ -199,7 +199,7 @@ impl Gauss {
         ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
     /// The next standard normal number.
-    pub fn next(&mut self) -> f64 {
+    pub fn sample(&mut self) -> f64 {
         let (a, b) = (self.uniform(), self.uniform());
         (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
     }
@@ -302,7 +302,7 @@ pub fn generate(model: &DriveModel, case: &Case) -> Result<Recording, String> {
         };
         let noisy: Vec<f64> = clean
             .iter()
-            .map(|x| ((x + sigma * g.next()) * 100.0).round() / 100.0)
+            .map(|x| ((x + sigma * g.sample()) * 100.0).round() / 100.0)
             .collect();
         channels.insert(ch, noisy);
     }

@@ -16,6 +16,7 @@
 //! 5. **Unexplained** — what remains above the noise is characterised (periodic with its
 //!    frequency, step, drift) and never forced onto a catalogue name.
 
+pub mod cli;
 pub mod drive;
 pub mod fit;
 pub mod generate;
@@ -23,6 +24,7 @@ pub mod method;
 pub mod model;
 pub mod output;
 pub mod signal;
+pub mod site;
 
 pub use method::{
     Candidate, DiagnoseError, Diagnosis, Finding, Options, Phase, ResidualWindow, Traces,
