@@ -56,7 +56,7 @@ enum Command {
     /// Run the DEM feeder model.
     Dem,
     /// Coupled DEM <-> drive start-up prediction (the main job).
-    Startup,
+    Startup(feeder::startup::StartupArgs),
     /// Build and check the FMUs.
     Fmu {
         #[command(subcommand)]
@@ -140,7 +140,7 @@ fn main() -> Result<()> {
             plot,
         ),
         Command::Dem => bail!("`feeder dem` is not implemented yet (issue 5)"),
-        Command::Startup => bail!("`feeder startup` is not implemented yet (issue 7)"),
+        Command::Startup(a) => feeder::startup::cli(&a).map_err(|e| anyhow::anyhow!(e)),
         Command::Fmu { action } => run_fmu(action),
         Command::Calibrate => bail!("`feeder calibrate` is not implemented yet (issue 5)"),
         Command::Diagnose(args) => feeder::diagnose::cli::run(&args),
