@@ -3,12 +3,15 @@
 //! The physics lives in the `dem` and `drivetrain` crates; this crate does the I/O.
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod calc;
 pub mod cosim;
 pub mod diagnose;
+pub mod dem_cli;
 pub mod drive;
 pub mod feeder_dem;
 pub mod recording;
 pub mod report;
 pub mod scenario;
 pub mod startup;
+pub mod vtk;

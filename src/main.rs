@@ -53,8 +53,8 @@ enum Command {
         #[arg(long)]
         plot: Option<PathBuf>,
     },
-    /// Run the DEM feeder model.
-    Dem,
+    /// Run the DEM feeder model (for now: `feeder dem --example belt-heap [--out DIR]`).
+    Dem(DemArgs),
     /// Coupled DEM <-> drive start-up prediction (the main job).
     Startup(feeder::startup::StartupArgs),
     /// Build and check the FMUs.
@@ -67,7 +67,103 @@ enum Command {
     /// Compare a recording with the model and name the missing physics.
     Diagnose(feeder::diagnose::cli::DiagnoseArgs),
     /// Benchmarks against peer tools.
-    Bench,
+    Bench {
+        #[command(subcommand)]
+        target: BenchTarget,
+    },
+}
+
+/// `feeder dem` options.
+#[derive(clap::Args)]
+struct DemArgs {
+    /// Scenario TOML (the feeder-scale DEM, issue 5).
+    scenario: Option<PathBuf>,
+    /// Run a built-in engine example instead: `belt-heap` (a heap poured onto a belt that
+    /// then starts; VTK frames for ParaView).
+    #[arg(long, value_name = "NAME")]
+    example: Option<String>,
+    /// Output folder of the example.
+    #[arg(long, default_value = "out/belt-heap")]
+    out: PathBuf,
+    /// Write a VTK frame every N steps.
+    #[arg(long, default_value_t = 200)]
+    every: u64,
+    /// Simulated time [s].
+    #[arg(long, default_value_t = 4.0)]
+    time: f64,
+    /// Threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
+/// `feeder bench …` targets.
+#[derive(Subcommand)]
+enum BenchTarget {
+    /// Our DEM engine vs LIGGGHTS on the shared deck bench_box.in (same case, back to back).
+    Dem {
+        /// Particle counts, comma separated (multiples of 20).
+        #[arg(long, value_delimiter = ',', default_values_t = [10_000usize, 50_000])]
+        n: Vec<usize>,
+        /// Thread counts (LIGGGHTS: MPI ranks), comma separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
+        threads: Vec<usize>,
+        /// Steps per phase (settle and bed); the deck uses 3000.
+        #[arg(long, default_value_t = 3000)]
+        steps: u64,
+        /// Do not run LIGGGHTS even when it is installed.
+        #[arg(long)]
+        no_peer: bool,
+        /// Use another LIGGGHTS deck than the shipped copy of bench_box.in.
+        #[arg(long)]
+        deck: Option<PathBuf>,
+    },
+}
+
+fn run_dem(a: DemArgs) -> Result<()> {
+    match (a.example.as_deref(), &a.scenario) {
+        (Some("belt-heap"), _) => {
+            let opts = feeder::dem_cli::BeltHeapOptions {
+                out: a.out,
+                every: a.every,
+                t_end_s: a.time,
+                threads: a.threads,
+                ..Default::default()
+            };
+            let files = feeder::dem_cli::run_belt_heap(&opts, &mut std::io::stdout())?;
+            println!(
+                "wrote {} files; ParaView: open {}",
+                files.len(),
+                opts.out.join("particles.pvd").display()
+            );
+            Ok(())
+        }
+        (Some(other), _) => bail!("unknown example {other:?}; available: belt-heap"),
+        (None, _) => bail!(
+            "`feeder dem SCENARIO` (the feeder-scale DEM) is issue 5; try `feeder dem --example belt-heap`"
+        ),
+    }
+}
+
+fn run_bench(t: BenchTarget) -> Result<()> {
+    match t {
+        BenchTarget::Dem {
+            n,
+            threads,
+            steps,
+            no_peer,
+            deck,
+        } => {
+            let opts = feeder::bench::BenchOptions {
+                n,
+                threads,
+                settle_steps: steps,
+                bed_steps: steps,
+                peer: !no_peer,
+                deck,
+            };
+            feeder::bench::run(&opts, &mut std::io::stdout())
+        }
+    }
 }
 
 /// `feeder fmu …` actions.
@@ -139,12 +235,12 @@ fn main() -> Result<()> {
             out,
             plot,
         ),
-        Command::Dem => bail!("`feeder dem` is not implemented yet (issue 5)"),
+        Command::Dem(a) => run_dem(a),
         Command::Startup(a) => feeder::startup::cli(&a).map_err(|e| anyhow::anyhow!(e)),
         Command::Fmu { action } => run_fmu(action),
         Command::Calibrate => bail!("`feeder calibrate` is not implemented yet (issue 5)"),
         Command::Diagnose(args) => feeder::diagnose::cli::run(&args),
-        Command::Bench => bail!("`feeder bench` is not implemented yet (issue 4)"),
+        Command::Bench { target } => run_bench(target),
     }
 }
 

@@ -1,0 +1,486 @@
+//! `feeder bench dem`: the shared LIGGGHTS 3.8 deck `bench_box.in` (a settling bed of
+//! monodisperse coal spheres in a steel box) run in our engine and, when installed, in
+//! LIGGGHTS itself, back to back, with particle-steps per second, the ratio, the 1 → 2
+//! thread speed-up and the memory per particle.
+//!
+//! The case (deck defaults): spheres R 0.04 m, ρ 1357 kg/m³, G 1e6 Pa, ν 0.2 (E 2.4e6 Pa);
+//! steel walls E 2e11 Pa, ν 0.3; every pair e 0.25, μs 0.5, μr 0.3 with LIGGGHTS' CDT rolling
+//! (R* lever arm); Hertz–Mindlin with tangential history; lattice 0.1 m, ±6 mm jitter in x
+//! and y; dt = 0.15·T_R = 7.637e-4 s; skin 0.01 m; 3000 "settle" + 3000 "bed" steps.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use dem::{ContactModel, Interaction, Material, MaterialTable, Vec3, World, WorldConfig};
+use rand::{Rng, SeedableRng};
+
+/// The deck, shipped with the repository (a copy of the shared one).
+pub const BENCH_DECK: &str = include_str!("../dem/bench/bench_box.in");
+
+/// Options of `feeder bench dem`.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Particle counts (multiples of 20: NZ = 20 layers).
+    pub n: Vec<usize>,
+    /// Thread counts (our engine: rayon threads; LIGGGHTS: MPI ranks).
+    pub threads: Vec<usize>,
+    /// Settle steps.
+    pub settle_steps: u64,
+    /// Bed steps.
+    pub bed_steps: u64,
+    /// Run LIGGGHTS too when installed.
+    pub peer: bool,
+    /// Another deck than the shipped copy.
+    pub deck: Option<PathBuf>,
+}
+
+/// One phase's throughput.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PhaseRate {
+    /// Wall-clock seconds.
+    pub wall_s: f64,
+    /// Particle-steps per second (wall clock).
+    pub rate: f64,
+    /// CPU time / (wall × threads), when known.
+    pub cpu_frac: Option<f64>,
+}
+
+/// Result of one engine run.
+#[derive(Debug, Clone, Default)]
+pub struct RunResult {
+    /// Settle phase.
+    pub settle: PhaseRate,
+    /// Bed phase.
+    pub bed: PhaseRate,
+    /// Particle–particle contacts at the end.
+    pub contacts: Option<f64>,
+    /// Bytes per particle (our arrays).
+    pub mem_per_particle: Option<f64>,
+}
+
+/// NX, NY, NZ of the lattice for N particles: NZ = 20 and NX/NY as close to 5:4 as the
+/// divisors allow (10 000 → 25 × 20 × 20, 50 000 → 50 × 50 × 20, as in the deck's notes).
+pub fn lattice_dims(n: usize) -> Result<(usize, usize, usize)> {
+    if n == 0 || n % 20 != 0 {
+        bail!("--n {n}: must be a positive multiple of 20 (20 lattice layers)");
+    }
+    let nxy = n / 20;
+    let mut best = (nxy, 1);
+    let mut score = f64::INFINITY;
+    for ny in 1..=nxy {
+        if nxy % ny == 0 {
+            let nx = nxy / ny;
+            let s = (nx as f64 / ny as f64 - 1.25).abs();
+            if nx >= ny && s < score {
+                score = s;
+                best = (nx, ny);
+            }
+        }
+    }
+    Ok((best.0, best.1, 20))
+}
+
+/// The bench deck as a world of our engine.
+pub fn bench_world(nx: usize, ny: usize, nz: usize, threads: usize) -> Result<World> {
+    let r = 0.04;
+    let mut t = MaterialTable::new();
+    let coal = t.add_material(Material::new("coal", 0.2, 1e6, 1357.0))?;
+    // E 2e11, ν 0.3 → G = E / 2.6
+    let steel = t.add_material(Material::new("steel", 0.3, 2e11 / 2.6, 7850.0))?;
+    for (p, q) in [(coal, coal), (coal, steel), (steel, steel)] {
+        t.set_interaction(
+            p,
+            q,
+            Interaction::new(0.25, 0.5, 0.3).with_model(ContactModel::liggghts_cdt()),
+        )?;
+    }
+    let dt = 0.15 * t.material(coal)?.rayleigh_time_s(r);
+    let (lx, ly, hf) = (nx as f64 * 0.1, ny as f64 * 0.1, nz as f64 * 0.1);
+    let cfg = WorldConfig::new(
+        Vec3::new(-0.05, -0.05, -0.05),
+        Vec3::new(lx + 0.05, ly + 0.05, hf + 0.5),
+        dt,
+    );
+    let mut w = World::new(cfg, t)?;
+    w.set_num_threads(threads)?;
+    w.add_box_planes(Vec3::zeros(), Vec3::new(lx, ly, hf + 0.5), steel, false)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15_485_863);
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let x = Vec3::new(
+                    (i as f64 + 0.5) * 0.1 + rng.random_range(-0.006..0.006),
+                    (j as f64 + 0.5) * 0.1 + rng.random_range(-0.006..0.006),
+                    (k as f64 + 0.5) * 0.1,
+                );
+                w.add_sphere(x, Vec3::zeros(), Vec3::zeros(), r, coal)?;
+            }
+        }
+    }
+    Ok(w)
+}
+
+/// CPU seconds of this process (self = true) or of its waited-for children, from
+/// /proc/self/stat (Linux; None elsewhere). Assumes 100 clock ticks per second.
+fn cpu_seconds(children: bool) -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let rest = s.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // fields after the comm: state is index 0 → utime 11, stime 12, cutime 13, cstime 14
+    let (a, b) = if children { (13, 14) } else { (11, 12) };
+    let ticks: f64 = f.get(a)?.parse::<f64>().ok()? + f.get(b)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// Runs our engine on the deck.
+pub fn run_ours(n: usize, threads: usize, settle: u64, bed: u64) -> Result<RunResult> {
+    let (nx, ny, nz) = lattice_dims(n)?;
+    let mut w = bench_world(nx, ny, nz, threads)?;
+    let np = w.sphere_count() as f64;
+    let mut res = RunResult::default();
+    for (phase, steps) in [(0, settle), (1, bed)] {
+        let c0 = cpu_seconds(false);
+        let t0 = Instant::now();
+        w.run(steps);
+        let wall = t0.elapsed().as_secs_f64();
+        let cpu = match (c0, cpu_seconds(false)) {
+            (Some(a), Some(b)) => Some((b - a) / (wall * threads.max(1) as f64)),
+            _ => None,
+        };
+        let pr = PhaseRate {
+            wall_s: wall,
+            rate: np * steps as f64 / wall,
+            cpu_frac: cpu,
+        };
+        if phase == 0 {
+            res.settle = pr;
+        } else {
+            res.bed = pr;
+        }
+    }
+    res.contacts = Some(w.contact_stats().pair_contacts as f64);
+    res.mem_per_particle = Some(w.memory_per_sphere_bytes());
+    Ok(res)
+}
+
+/// Whether `liggghts` can be started.
+pub fn liggghts_available() -> bool {
+    Command::new("liggghts")
+        .arg("-h")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok()
+}
+
+/// LIGGGHTS output: the two "Loop time of X on P procs for S steps with N atoms" lines and
+/// the contact count (thermo column ncont) at the end of each run.
+/// One LIGGGHTS run: (loop seconds, steps, atoms).
+pub type LoopLine = (f64, u64, u64);
+
+/// Parses the loop lines and the final contact count.
+pub fn parse_liggghts(out: &str) -> Result<(Vec<LoopLine>, Option<f64>)> {
+    let mut loops = vec![];
+    let mut ncont_col = None;
+    let mut last_ncont = None;
+    for line in out.lines() {
+        let t: Vec<&str> = line.split_whitespace().collect();
+        if t.first() == Some(&"Step") {
+            ncont_col = t.iter().position(|c| *c == "v_ncont" || *c == "ncont");
+        } else if let (Some(c), Some(first)) = (ncont_col, t.first()) {
+            if first.parse::<u64>().is_ok() {
+                if let Some(v) = t.get(c).and_then(|v| v.parse::<f64>().ok()) {
+                    last_ncont = Some(v);
+                }
+            }
+        }
+        if line.starts_with("Loop time of") {
+            // Loop time of 11.68 on 1 procs for 3000 steps with 10000 atoms
+            let x: f64 = t
+                .get(3)
+                .and_then(|v| v.parse().ok())
+                .context("Loop time value")?;
+            let steps: u64 = t
+                .get(8)
+                .and_then(|v| v.parse().ok())
+                .context("Loop steps")?;
+            let atoms: u64 = t
+                .get(11)
+                .and_then(|v| v.parse().ok())
+                .context("Loop atoms")?;
+            loops.push((x, steps, atoms));
+            ncont_col = None;
+        }
+    }
+    Ok((loops, last_ncont))
+}
+
+/// Runs LIGGGHTS on the deck with `procs` MPI ranks.
+pub fn run_liggghts(
+    n: usize,
+    procs: usize,
+    settle: u64,
+    bed: u64,
+    deck: Option<&Path>,
+) -> Result<RunResult> {
+    let (nx, ny, nz) = lattice_dims(n)?;
+    let dir = std::env::temp_dir().join(format!("feeder-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let text = match deck {
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
+        }
+        None => BENCH_DECK.to_string(),
+    };
+    std::fs::write(dir.join("bench_box.in"), text)?;
+    let vars = [
+        ("NX", nx.to_string()),
+        ("NY", ny.to_string()),
+        ("NZ", nz.to_string()),
+        ("NSETTLE", settle.to_string()),
+        ("NBENCH", bed.to_string()),
+    ];
+    let mut cmd = if procs > 1 {
+        let mut c = Command::new("mpirun");
+        c.args([
+            "--allow-run-as-root",
+            "--oversubscribe",
+            "-np",
+            &procs.to_string(),
+            "liggghts",
+        ]);
+        c
+    } else {
+        Command::new("liggghts")
+    };
+    cmd.current_dir(&dir)
+        .args(["-in", "bench_box.in", "-log", "none"]);
+    for (k, v) in &vars {
+        cmd.args(["-var", k, v]);
+    }
+    let c0 = cpu_seconds(true);
+    let t0 = Instant::now();
+    let out = cmd.output().context("starting liggghts")?;
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu = match (c0, cpu_seconds(true)) {
+        (Some(a), Some(b)) => Some((b - a) / (wall * procs as f64)),
+        _ => None,
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        bail!(
+            "liggghts failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        );
+    }
+    let (loops, ncont) = parse_liggghts(&stdout)?;
+    if loops.len() < 2 {
+        bail!(
+            "liggghts output has {} 'Loop time' lines, expected 2",
+            loops.len()
+        );
+    }
+    let mk = |(x, steps, atoms): (f64, u64, u64)| PhaseRate {
+        wall_s: x,
+        rate: atoms as f64 * steps as f64 / x,
+        cpu_frac: cpu,
+    };
+    Ok(RunResult {
+        settle: mk(loops[0]),
+        bed: mk(loops[1]),
+        contacts: ncont,
+        mem_per_particle: None,
+    })
+}
+
+fn pct(x: Option<f64>) -> String {
+    x.map(|c| format!("{:>4.0}%", 100.0 * c.min(9.99)))
+        .unwrap_or_else(|| "   ?".into())
+}
+
+/// Runs the benchmark matrix and prints the table.
+pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
+    let peer = opts.peer && liggghts_available();
+    writeln!(
+        out,
+        "feeder bench dem: the shared LIGGGHTS deck bench_box.in, the same case in both engines"
+    )?;
+    writeln!(
+        out,
+        "case: spheres R 0.04 m, rho 1357, G 1e6 Pa (E 2.4e6), nu 0.2; steel walls E 2e11; e 0.25, mu 0.5, mu_r 0.3 (CDT);"
+    )?;
+    writeln!(
+        out,
+        "      dt = 0.15 T_R = 7.637e-4 s, skin 0.01 m, {} settle + {} bed steps",
+        opts.settle_steps, opts.bed_steps
+    )?;
+    if opts.peer && !peer {
+        writeln!(
+            out,
+            "LIGGGHTS not found: `apt-get install -y liggghts openmpi-bin` to compare (README)."
+        )?;
+    }
+    writeln!(
+        out,
+        "{:>7} {:>3} {:>6} | {:>12} {:>5} | {:>12} {:>5} | {:>6} | {:>7} | contacts ours / LIGGGHTS",
+        "N", "thr", "phase", "ours p-st/s", "CPU", "LIGGGHTS", "CPU", "ratio", "CPU-nrm"
+    )?;
+    let mut ours_rates: Vec<(usize, usize, f64, f64)> = vec![];
+    let mut peer_rates: Vec<(usize, usize, f64, f64)> = vec![];
+    let mut ratios1: Vec<f64> = vec![];
+    let mut mem = None;
+    for &n in &opts.n {
+        for &th in &opts.threads {
+            let ours = run_ours(n, th, opts.settle_steps, opts.bed_steps)?;
+            mem = ours.mem_per_particle.or(mem);
+            let lig = if peer {
+                match run_liggghts(
+                    n,
+                    th,
+                    opts.settle_steps,
+                    opts.bed_steps,
+                    opts.deck.as_deref(),
+                ) {
+                    Ok(r) => Some(r),
+                    Err(e) => {
+                        writeln!(out, "LIGGGHTS run failed: {e:#}")?;
+                        None
+                    }
+                }
+            } else {
+                None
+            };
+            ours_rates.push((n, th, ours.settle.rate, ours.bed.rate));
+            if let Some(l) = &lig {
+                peer_rates.push((n, th, l.settle.rate, l.bed.rate));
+            }
+            for (name, o, l) in [
+                ("settle", ours.settle, lig.as_ref().map(|l| l.settle)),
+                ("bed", ours.bed, lig.as_ref().map(|l| l.bed)),
+            ] {
+                let ratio = l.map(|l| o.rate / l.rate);
+                if th == 1 {
+                    if let Some(r) = ratio {
+                        ratios1.push(r);
+                    }
+                }
+                let contacts = if name == "bed" {
+                    format!(
+                        "{} / {}",
+                        ours.contacts.map(|c| format!("{c:.0}")).unwrap_or_default(),
+                        lig.as_ref()
+                            .and_then(|l| l.contacts)
+                            .map(|c| format!("{c:.0}"))
+                            .unwrap_or_else(|| "-".into())
+                    )
+                } else {
+                    String::new()
+                };
+                // ratio of particle-steps per CPU-second: fair when the machine is shared
+                let cpu_ratio = match (l, o.cpu_frac, l.and_then(|l| l.cpu_frac)) {
+                    (Some(l), Some(co), Some(cl)) if co > 0.0 && cl > 0.0 => {
+                        format!("{:.2}x", (o.rate / co) / (l.rate / cl))
+                    }
+                    _ => "-".into(),
+                };
+                writeln!(
+                    out,
+                    "{:>7} {:>3} {:>6} | {:>12.3e} {} | {:>12} {} | {:>6} | {:>7} | {}",
+                    n,
+                    th,
+                    name,
+                    o.rate,
+                    pct(o.cpu_frac),
+                    l.map(|l| format!("{:.3e}", l.rate))
+                        .unwrap_or_else(|| "-".into()),
+                    if l.is_some() {
+                        pct(l.and_then(|l| l.cpu_frac))
+                    } else {
+                        "     ".into()
+                    },
+                    ratio
+                        .map(|r| format!("{r:.2}x"))
+                        .unwrap_or_else(|| "-".into()),
+                    cpu_ratio,
+                    contacts
+                )?;
+            }
+        }
+    }
+    let speedups = |v: &[(usize, usize, f64, f64)]| -> Vec<String> {
+        let mut s = vec![];
+        for &(n, th, a, b) in v {
+            if th == 2 {
+                if let Some(&(_, _, a1, b1)) = v.iter().find(|e| e.0 == n && e.1 == 1) {
+                    s.push(format!("N {n}: settle {:.2}x, bed {:.2}x", a / a1, b / b1));
+                }
+            }
+        }
+        s
+    };
+    for (who, v) in [("ours", &ours_rates), ("LIGGGHTS", &peer_rates)] {
+        for line in speedups(v) {
+            writeln!(out, "speed-up 1 -> 2 threads ({who}): {line}")?;
+        }
+    }
+    if let Some(m) = mem {
+        writeln!(
+            out,
+            "memory per particle (ours, particle + neighbour-list + wall-contact arrays): {m:.0} bytes"
+        )?;
+    }
+    if !ratios1.is_empty() {
+        let worst = ratios1.iter().copied().fold(f64::INFINITY, f64::min);
+        writeln!(
+            out,
+            "target >= 1.5x LIGGGHTS on 1 thread: worst phase {worst:.2}x -> {}",
+            if worst >= 1.5 { "met" } else { "NOT met" }
+        )?;
+    }
+    writeln!(
+        out,
+        "CPU% = CPU time / (wall x threads); below ~95% other processes shared the cores. CPU-nrm = ratio of\n particle-steps per CPU-second (fairer on a shared machine); compare only rows run back to back."
+    )?;
+    writeln!(
+        out,
+        "reference (RESULTS.md, LIGGGHTS 3.8 on a free machine): 10k 1 core 4.09e6 / 4.57e6, 2 cores 7.98e6 / 8.5e6; 50k 1 core 3.46e6 / 3.98e6, 2 cores 6.76e6 / 7.92e6"
+    )?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lattice_dims_match_the_deck() {
+        assert_eq!(lattice_dims(10_000).unwrap(), (25, 20, 20));
+        assert_eq!(lattice_dims(50_000).unwrap(), (50, 50, 20));
+        assert!(lattice_dims(10_001).is_err());
+    }
+
+    #[test]
+    fn parses_liggghts_loop_lines() {
+        let s = "Step Atoms KinEng rke ncont CPU \n  0 10000 0 0 0 0 \n 3000 10000 1.2 0.1 25000 11.6 \nLoop time of 11.6865 on 1 procs for 3000 steps with 10000 atoms, finish time x\nStep Atoms KinEng c_rke v_ncont CPU \n 6000 10000 1.2 0.1 26500.5 9.7 \nLoop time of 9.70486 on 1 procs for 3000 steps with 10000 atoms\n";
+        let (l, c) = parse_liggghts(s).unwrap();
+        assert_eq!(l.len(), 2);
+        assert_eq!(l[0], (11.6865, 3000, 10000));
+        assert_eq!(c, Some(26500.5));
+    }
+
+    #[test]
+    fn bench_world_has_the_deck_time_step() {
+        let w = bench_world(5, 4, 2, 1).unwrap();
+        assert_eq!(w.sphere_count(), 40);
+        assert!((w.time_step_s() - 7.637e-4).abs() < 1e-7);
+        assert!(w.check_time_step().is_empty());
+    }
+}
