@@ -211,6 +211,8 @@ pub struct DriveRun {
     pub din_empty_current_a: Option<f64>,
     /// Note on where the resistance came from.
     pub resistance_source: String,
+    /// Data-sheet targets achieved by the motor circuit in use.
+    pub fit: Option<drivetrain::FitReport>,
 }
 
 /// Mean of `f` over the samples of the last `window_s`.
@@ -363,6 +365,10 @@ pub fn run(sc: &Scenario, opts: &DriveOptions) -> Result<DriveRun> {
         resistance_for_45a_n: resistance_for_current(&params, SITE_EMPTY_CURRENT_A),
         no_load_current_a,
         din_empty_n: calc.as_ref().map(|c| c.empty_belt_n),
+        fit: params
+            .motor
+            .circuit
+            .and_then(|c| drivetrain::evaluate_circuit(&params.motor.datasheet, c).ok()),
         din_empty_current_a: calc.as_ref().and_then(|c| {
             let mut q = params.clone();
             q.load = LoadSpec::empty(c.empty_belt_n);
@@ -520,6 +526,29 @@ pub fn table(r: &DriveRun) -> Table {
     }
     phys.notes.push("the seed's constant cos phi = 0.85 overstates the light-load power: at 45 A this motor's current is mostly magnetizing".into());
     t.push(phys);
+    if let Some(f) = &r.fit {
+        let mut fs = Section::new("Motor equivalent circuit vs data sheet (SPEC 8 estimates)");
+        for x in &f.targets {
+            let (unit, scale) = if x.name.ends_with("_a") {
+                ("A", 1.0)
+            } else if x.name.ends_with("_nm") {
+                ("N m", 1.0)
+            } else if x.name.ends_with("_rpm") {
+                ("rpm", 1.0)
+            } else {
+                ("%", 100.0)
+            };
+            fs.push(
+                Row::new(x.name.clone(), unit, x.achieved * scale).note(format!(
+                    "data sheet {:.4}, {:+.2} %",
+                    x.target * scale,
+                    100.0 * x.relative_error
+                )),
+            );
+        }
+        fs.notes.push("double-cage circuit fitted by Levenberg-Marquardt; no-load current and pf at 50 % pull against each other (a linear circuit cannot give both exactly)".into());
+        t.push(fs);
+    }
     t.header.push(format!(
         "drive parameters: {}; motor circuit fitted to the data sheet (SPEC 8 estimates)",
         r.params_file

@@ -24,7 +24,8 @@ pub use drive::{
 pub use effect::{Effect, ParamBound};
 pub use error::{Error, Result};
 pub use motor::{
-    FitReport, FitTarget, Motor, MotorCircuit, MotorDatasheet, OperatingPoint, fit_datasheet,
+    FitReport, FitTarget, Motor, MotorCircuit, MotorDatasheet, OperatingPoint, evaluate_circuit,
+    fit_datasheet,
 };
 pub use params::{
     ConveyorParams, DriveParams, GearboxParams, LoadSpec, MotorSpec, ShearSpec, SolverParams,

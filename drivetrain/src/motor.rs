@@ -702,12 +702,23 @@ pub fn fit_datasheet(ds: &MotorDatasheet) -> Result<FitReport> {
         .minimize(problem);
     let v: Vec<f64> = problem.x.iter().map(|l| l.exp()).collect();
     let circuit = MotorCircuit::from_slice(&v);
-    let ach = achieved_values(ds, circuit).map_err(|e| {
+    let mut rep = evaluate_circuit(ds, circuit).map_err(|e| {
         Error::FitFailed(format!(
             "fitted circuit unusable ({e}); {:?}",
             report.termination
         ))
     })?;
+    rep.objective = report.objective_function;
+    rep.evaluations = problem.evals.get();
+    Ok(rep)
+}
+
+/// The data-sheet targets achieved by a given circuit, without fitting (the report of a
+/// circuit given in a file, or of the fit's result).
+pub fn evaluate_circuit(ds: &MotorDatasheet, circuit: MotorCircuit) -> Result<FitReport> {
+    ds.validate("datasheet")?;
+    circuit.validate("circuit")?;
+    let ach = achieved_values(ds, circuit)?;
     let tgt = target_values(ds);
     let targets = TARGET_NAMES
         .iter()
@@ -722,8 +733,8 @@ pub fn fit_datasheet(ds: &MotorDatasheet) -> Result<FitReport> {
     Ok(FitReport {
         circuit,
         targets,
-        objective: report.objective_function,
-        evaluations: problem.evals.get(),
+        objective: 0.0,
+        evaluations: 0,
     })
 }
 
