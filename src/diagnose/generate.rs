@@ -300,9 +300,14 @@ pub fn generate(model: &DriveModel, case: &Case) -> Result<Recording, String> {
             Channel::PKw => 0.4,
             _ => 0.01,
         };
+        // RMS readings are never negative (a clamp meter shows its noise floor at 0 A)
+        let floor = match ch {
+            Channel::IMotorA | Channel::VLineV => 0.0,
+            _ => f64::NEG_INFINITY,
+        };
         let noisy: Vec<f64> = clean
             .iter()
-            .map(|x| ((x + sigma * g.sample()) * 100.0).round() / 100.0)
+            .map(|x| (((x + sigma * g.sample()) * 100.0).round() / 100.0).max(floor))
             .collect();
         channels.insert(ch, noisy);
     }

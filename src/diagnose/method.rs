@@ -433,6 +433,10 @@ fn fit_model<M: StartModel + ?Sized>(
         {
             fit = Some(r);
         }
+        // at the noise level already (χ²/n ≤ 1.3): another start cannot do materially better
+        if fit.as_ref().is_some_and(|b| b.sse <= 1.3 * b.n as f64) {
+            break;
+        }
     }
     let fit = fit?;
     let (offset, levels, effects) = split(&fit.params);

@@ -130,7 +130,9 @@ pub fn plot(d: &Diagnosis, path: &Path) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (top, bottom) = root.split_vertically(540);
     let (t0, t1) = (tr.t_s[0], *tr.t_s.last().unwrap_or(&1.0));
-    let ymax = tr
+    // the inrush (5–8 × the running current) would flatten the rest: cap the axis at
+    // 2.5 × the 90th percentile of the recording and say so in the caption
+    let peak = tr
         .recorded_a
         .iter()
         .chain(&tr.nominal_a)
@@ -138,9 +140,22 @@ pub fn plot(d: &Diagnosis, path: &Path) -> Result<(), String> {
         .cloned()
         .fold(1.0, f64::max)
         * 1.05;
+    let mut sorted = tr.recorded_a.clone();
+    sorted.sort_by(f64::total_cmp);
+    let p90 = sorted[(sorted.len() * 9 / 10).min(sorted.len() - 1)];
+    let ymax = peak.min(2.5 * p90.max(1.0));
+    let clipped = ymax < peak;
     let mut c = ChartBuilder::on(&top)
         .caption(
-            format!("feeder diagnose: {}", d.recording),
+            format!(
+                "feeder diagnose: {}{}",
+                d.recording,
+                if clipped {
+                    format!(" (inrush peak {peak:.0} A clipped)")
+                } else {
+                    String::new()
+                }
+            ),
             ("sans-serif", 20),
         )
         .margin(10)
@@ -165,10 +180,6 @@ pub fn plot(d: &Diagnosis, path: &Path) -> Result<(), String> {
     }
     let line =
         |v: &[f64]| -> Vec<(f64, f64)> { tr.t_s.iter().cloned().zip(v.iter().cloned()).collect() };
-    c.draw_series(LineSeries::new(line(&tr.recorded_a), BLACK.stroke_width(1)))
-        .map_err(|e| e.to_string())?
-        .label("recording")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     c.draw_series(LineSeries::new(line(&tr.nominal_a), BLUE.stroke_width(1)))
         .map_err(|e| e.to_string())?
         .label("nominal model")
@@ -177,6 +188,10 @@ pub fn plot(d: &Diagnosis, path: &Path) -> Result<(), String> {
         .map_err(|e| e.to_string())?
         .label("calibrated + findings")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    c.draw_series(LineSeries::new(line(&tr.recorded_a), BLACK.stroke_width(1)))
+        .map_err(|e| e.to_string())?
+        .label("recording")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     c.configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
