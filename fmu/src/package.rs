@@ -165,8 +165,16 @@ pub fn write_fmu(
 /// Builds the libraries and writes every archive of [`targets`] to `out_dir`
 /// (default `<root>/target/fmu`). Returns the archive paths.
 pub fn build_all(root: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, Error> {
-    let targets = targets();
-    cargo_build(root, &targets)?;
+    build_targets(root, &targets(), out_dir)
+}
+
+/// [`build_all`] for a given list of targets.
+pub fn build_targets(
+    root: &Path,
+    targets: &[FmuTarget],
+    out_dir: Option<&Path>,
+) -> Result<Vec<PathBuf>, Error> {
+    cargo_build(root, targets)?;
     let lib_dir = target_dir(root).join("release");
     let out_dir = out_dir
         .map(Path::to_path_buf)
@@ -176,4 +184,54 @@ pub fn build_all(root: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, Er
         .iter()
         .map(|t| write_fmu(t, &lib_dir, &models, &out_dir))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn archive_layout() {
+        let dir = tempfile::tempdir().unwrap();
+        let lib_dir = dir.path().join("lib");
+        std::fs::create_dir_all(&lib_dir).unwrap();
+        let models = default_workspace_root().join("models");
+        for t in targets() {
+            std::fs::write(lib_dir.join(t.cargo_library_name()), b"\x7fELF fake").unwrap();
+            let out = write_fmu(&t, &lib_dir, &models, &dir.path().join("out")).unwrap();
+            let mut z = zip::ZipArchive::new(File::open(&out).unwrap()).unwrap();
+            let names: Vec<String> = (0..z.len())
+                .map(|i| z.by_index(i).unwrap().name().unwrap().to_string())
+                .collect();
+            let bin = format!(
+                "binaries/{}/{}.so",
+                t.version.platform_dir(),
+                t.info.model_identifier
+            );
+            assert!(
+                names.contains(&"modelDescription.xml".to_owned()),
+                "{names:?}"
+            );
+            assert!(names.contains(&bin), "{names:?}");
+            for r in t.info.resource_files {
+                assert!(names.contains(&format!("resources/{r}")), "{names:?}");
+            }
+            let mut xml = String::new();
+            std::io::Read::read_to_string(
+                &mut z.by_name("modelDescription.xml").unwrap(),
+                &mut xml,
+            )
+            .unwrap();
+            assert_eq!(xml, t.model_description);
+            assert!(xml.contains(t.info.guid));
+        }
+    }
+
+    #[test]
+    fn missing_library_is_an_error_naming_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let t = &targets()[0];
+        let e = write_fmu(t, dir.path(), dir.path(), dir.path()).unwrap_err();
+        assert!(e.to_string().contains(&t.cargo_library_name()), "{e}");
+    }
 }
