@@ -1,7 +1,8 @@
 """fmpy as the co-simulation master of FeederDrive.fmu + FeederLoadSurrogate.fmu
 (tests/python/cosim.py). Physics checks, independent of the code: at running speed the
 surrogate gives the site shear, so the running current equals that of the drive alone under
-a constant 90.89 kN; the breakaway level (1.25 × at standstill) holds the belt longer."""
+a constant 90.89 kN; the breakaway level (1.25 × at standstill) holds the belt longer.
+The comparison with the Rust master (`feeder startup`) is test_cosim_fmpy.py."""
 
 import numpy as np
 import fmpy
@@ -37,33 +38,3 @@ def test_fmpy_master_drive_plus_surrogate(fmu_dir):
     assert tb_c < tb_co < T_END, (tb_c, tb_co)
     assert co["v_mps"][-1] > 0.6
 
-
-def test_fmpy_master_reproduces_feeder_startup(fmu_dir, tmp_path):
-    """Issue 6/7: the same co-simulation with fmpy as master agrees with the Rust master
-    (`feeder startup --fidelity surrogate --drive fmu`, same FMUs, same 2 ms macro step)
-    within 1 % on the current trace."""
-    import csv
-    import os
-    import subprocess
-
-    from conftest import ROOT
-
-    exe = [os.environ["FEEDER_BIN"]] if os.environ.get("FEEDER_BIN") else [
-        "cargo", "run", "--release", "--quiet", "--"]
-    r = subprocess.run(
-        exe + ["startup", "--fidelity", "surrogate", "--drive", "fmu", "--fmu-dir", str(fmu_dir),
-               "--macro-step", "0.002", "--t-end", str(T_END), "--t-end-empty", "3",
-               "--out", str(tmp_path)],
-        cwd=ROOT, capture_output=True, text=True,
-    )
-    assert r.returncode == 0, f"feeder startup failed:\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}"
-    with open(tmp_path / "startup.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    t = np.array([float(x["t_s"]) for x in rows])
-    i_rust = np.array([float(x["i_motor_a"]) for x in rows])
-    co = run_cosim(fmu_dir, t_end=T_END, h=2e-3)
-    i_py = np.interp(t, co["t"], co["i_a"])
-    m = t >= 0.02
-    rel = np.abs(i_py[m] - i_rust[m]) / np.maximum(i_rust[m], 1.0)
-    assert rel.max() <= 0.01, f"max deviation {rel.max():.3%} at t = {t[m][rel.argmax()]:.3f} s"
-    assert i_rust.max() > 4 * 147.0  # a real DOL start, not two traces of zeros
