@@ -3,71 +3,12 @@ bad arguments, the independent variable `time`, reset, FMU state; and fmpy's FMU
 
 import ctypes as C
 import math
-import tempfile
-import xml.etree.ElementTree as ET
-import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
 from conftest import fmu_or_skip
-
-OK, ERROR = 0, 3
-Log = C.CFUNCTYPE(None, C.c_void_p, C.c_int, C.c_char_p, C.c_char_p)
-
-
-class Fmu3:
-    def __init__(self, path):
-        d = Path(tempfile.mkdtemp(prefix="fmu3_"))
-        with zipfile.ZipFile(path) as z:
-            z.extractall(d)
-        root = ET.parse(d / "modelDescription.xml").getroot()
-        self.token = root.get("instantiationToken").encode()
-        self.vr = {v.get("name"): int(v.get("valueReference")) for v in root.find("ModelVariables")}
-        self.res = str(d / "resources").encode()
-        self.L = C.CDLL(str(d / "binaries" / "x86_64-linux" / "FeederDrive.so"))
-        self.messages = []
-        self._log = Log(lambda env, st, cat, msg: self.messages.append((st, msg.decode())))
-        L, vp, sz, b, d_ = self.L, C.c_void_p, C.c_size_t, C.c_bool, C.c_double
-        L.fmi3InstantiateCoSimulation.restype = vp
-        L.fmi3InstantiateCoSimulation.argtypes = [C.c_char_p, C.c_char_p, C.c_char_p, b, b, b, b,
-                                                  C.POINTER(C.c_uint32), sz, vp, Log, vp]
-        L.fmi3InstantiateModelExchange.restype = vp
-        L.fmi3InstantiateModelExchange.argtypes = [C.c_char_p, C.c_char_p, C.c_char_p, b, b, vp, Log]
-        L.fmi3FreeInstance.argtypes = [vp]
-        L.fmi3EnterInitializationMode.argtypes = [vp, b, d_, d_, b, d_]
-        for f in ("fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3EnterEventMode",
-                  "fmi3EnterStepMode"):
-            getattr(L, f).argtypes = [vp]
-        L.fmi3DoStep.argtypes = [vp, d_, d_, b, C.POINTER(b), C.POINTER(b), C.POINTER(b), C.POINTER(d_)]
-        L.fmi3GetFloat64.argtypes = [vp, C.POINTER(C.c_uint32), sz, C.POINTER(d_), sz]
-        L.fmi3SetFloat64.argtypes = [vp, C.POINTER(C.c_uint32), sz, C.POINTER(d_), sz]
-        L.fmi3GetFloat32.argtypes = [vp, C.POINTER(C.c_uint32), sz, C.POINTER(C.c_float), sz]
-        L.fmi3GetFMUState.argtypes = [vp, C.POINTER(vp)]
-        L.fmi3SetFMUState.argtypes = [vp, vp]
-        L.fmi3FreeFMUState.argtypes = [vp, C.POINTER(vp)]
-
-    def instantiate(self, token=None):
-        return self.L.fmi3InstantiateCoSimulation(b"d", token or self.token, self.res, False, False,
-                                                  False, False, None, 0, None, self._log, None)
-
-    def get(self, c, *names):
-        vrs = (C.c_uint32 * len(names))(*[self.vr[n] for n in names])
-        out = (C.c_double * len(names))()
-        st = self.L.fmi3GetFloat64(c, vrs, len(names), out, len(names))
-        return st, list(out)
-
-    def set(self, c, **kw):
-        vrs = (C.c_uint32 * len(kw))(*[self.vr[n] for n in kw])
-        vals = (C.c_double * len(kw))(*kw.values())
-        return self.L.fmi3SetFloat64(c, vrs, len(kw), vals, len(kw))
-
-    def step(self, c, t, h):
-        flags = [C.c_bool(True) for _ in range(3)]
-        last = C.c_double(-1)
-        st = self.L.fmi3DoStep(c, t, h, True, *[C.byref(f) for f in flags], C.byref(last))
-        return st, [f.value for f in flags], last.value
+from fmi3_ctypes import ERROR, OK, Fmu3
 
 
 @pytest.fixture
@@ -135,3 +76,21 @@ def test_fmpy_reads_and_simulates_fmi3(fmu_dir):
     # 1 s after a direct-on-line start the motor runs close to synchronous speed (1500 rpm)
     # while the coupling is still filling (the belt is held): within 1 % of it
     assert abs(r["motor_speed_rpm"][-1] - 1500.0) < 15.0
+
+
+@pytest.mark.parametrize("seed", [1, 2026])
+def test_fmi3_random_call_sequences_never_crash(fmu_dir, seed):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    path = fmu_or_skip(fmu_dir, "FeederDrive_fmi3.fmu")
+    r = subprocess.run([sys.executable, str(here / "fmi3_fuzz.py"), str(path), str(seed), "10000"],
+                       capture_output=True, text=True, timeout=600, cwd=here)
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stderr[-4000:]}"
+    s = json.loads(r.stdout.strip().splitlines()[-1])
+    assert s["calls"] >= 10_000
+    assert s["counts"]["fmi3DoStep"].get("0", 0) > 50
+    assert all("4" not in v for v in s["counts"].values()), s["counts"]
