@@ -15,33 +15,33 @@ use crate::error::{Error, Result, check_range};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CouplingParams {
-    /// Profile diameter D [m] (size 487 → 0.487 m).
+    /// Profile diameter D \[m\] (size 487 → 0.487 m).
     pub diameter_m: f64,
-    /// Oil density [kg/m³] (mineral oil ISO VG 32, ≈ 870 kg/m³ at 40 °C).
+    /// Oil density \[kg/m³\] (mineral oil ISO VG 32, ≈ 870 kg/m³ at 40 °C).
     pub oil_density_kg_m3: f64,
-    /// Slip points of the λ table [-] (ascending, from 0 to 1).
+    /// Slip points of the λ table \[-\] (ascending, from 0 to 1).
     pub lambda_slip: Vec<f64>,
-    /// λ_full at those slips [-] (λ ≈ 1.2e-3 at the nominal slip 3 %).
+    /// λ_full at those slips \[-\] (λ ≈ 1.2e-3 at the nominal slip 3 %).
     pub lambda_value: Vec<f64>,
-    /// Exponent n of the fill law λ ∝ f^n [-] (2, range 1.5–2.5).
+    /// Exponent n of the fill law λ ∝ f^n \[-\] (2, range 1.5–2.5).
     pub fill_exponent: f64,
-    /// Working-circuit fill fraction at standstill, the rest is in the delay chamber [-]
+    /// Working-circuit fill fraction at standstill, the rest is in the delay chamber \[-\]
     /// (0.5, range 0.3–0.8).
     pub initial_fill: f64,
-    /// Delay-chamber drain time constant at full speed [s] (3 s, range 1–10 s).
+    /// Delay-chamber drain time constant at full speed \[s\] (3 s, range 1–10 s).
     pub delay_tau_s: f64,
-    /// Primary (pump, motor side) inertia [kg·m²] (1.2, range 1.0–1.5).
+    /// Primary (pump, motor side) inertia \[kg·m²\] (1.2, range 1.0–1.5).
     pub primary_inertia_kgm2: f64,
-    /// Secondary (turbine, gearbox side) inertia [kg·m²] (0.8, range 0.5–1.0).
+    /// Secondary (turbine, gearbox side) inertia \[kg·m²\] (0.8, range 0.5–1.0).
     pub secondary_inertia_kgm2: f64,
-    /// Heat capacity of oil + housing [J/K] (≈ 65 kJ/K: 13 L oil ≈ 22 kJ/K + ≈ 48 kg of
+    /// Heat capacity of oil + housing \[J/K\] (≈ 65 kJ/K: 13 L oil ≈ 22 kJ/K + ≈ 48 kg of
     /// aluminium housing ≈ 43 kJ/K).
     pub heat_capacity_j_k: f64,
-    /// Heat transfer to ambient [W/K] (110 W/K, range 60–200, finned rotating housing).
+    /// Heat transfer to ambient \[W/K\] (110 W/K, range 60–200, finned rotating housing).
     pub cooling_w_k: f64,
-    /// Ambient (and initial oil) temperature [°C].
+    /// Ambient (and initial oil) temperature \[°C\].
     pub ambient_c: f64,
-    /// Fusible plug melting temperature [°C] (140 °C; Voith offers 110/125/140/160 °C).
+    /// Fusible plug melting temperature \[°C\] (140 °C; Voith offers 110/125/140/160 °C).
     pub fusible_plug_c: f64,
 }
 
@@ -133,12 +133,12 @@ impl CouplingParams {
         Ok(())
     }
 
-    /// `D⁵ · ρ` [kg·m²].
+    /// `D⁵ · ρ` \[kg·m²\].
     pub fn rho_d5(&self) -> f64 {
         self.oil_density_kg_m3 * self.diameter_m.powi(5)
     }
 
-    /// λ_full(s) by linear interpolation, s clamped to [0, 1].
+    /// λ_full(s) by linear interpolation, s clamped to \[0, 1\].
     pub fn lambda_full(&self, s: f64) -> f64 {
         let s = s.clamp(0.0, 1.0);
         let xs = &self.lambda_slip;
@@ -148,8 +148,8 @@ impl CouplingParams {
         y0 + (y1 - y0) * (s - x0) / (x1 - x0)
     }
 
-    /// Transmitted torque [N·m] (positive from pump to turbine) at pump speed `w_p`, turbine
-    /// speed `w_t` [rad/s], working fill `fill` and torque multiplier `k` (cold oil).
+    /// Transmitted torque \[N·m\] (positive from pump to turbine) at pump speed `w_p`, turbine
+    /// speed `w_t` \[rad/s\], working fill `fill` and torque multiplier `k` (cold oil).
     /// Overrun (ω_t > ω_p) gives negative torque by odd symmetry in the slip.
     pub fn torque_nm(&self, w_p: f64, w_t: f64, fill: f64) -> f64 {
         let wp = w_p.abs().max(1e-9);

@@ -40,21 +40,21 @@ use crate::motor::{C64, Motor};
 /// Constant matrices of the dq model for one parameter set.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DqModel {
-    /// Inverse inductance matrix Γ = L⁻¹ [1/H] (i = Γ ψ).
+    /// Inverse inductance matrix Γ = L⁻¹ \[1/H\] (i = Γ ψ).
     pub gamma: Matrix3<f64>,
-    /// Inductance matrix L [H].
+    /// Inductance matrix L \[H\].
     pub l: Matrix3<f64>,
-    /// Stator resistance + source resistance [Ω].
+    /// Stator resistance + source resistance \[Ω\].
     pub r_s_total_ohm: f64,
-    /// Source resistance [Ω].
+    /// Source resistance \[Ω\].
     pub r_src_ohm: f64,
-    /// Source inductance [H].
+    /// Source inductance \[H\].
     pub l_src_h: f64,
-    /// Cage resistances [Ω].
+    /// Cage resistances \[Ω\].
     pub r_cage_ohm: [f64; 2],
-    /// Iron-loss resistance [Ω].
+    /// Iron-loss resistance \[Ω\].
     pub rfe_ohm: f64,
-    /// Electrical angular frequency of the supply [rad/s].
+    /// Electrical angular frequency of the supply \[rad/s\].
     pub omega_e: f64,
     /// Pole pairs.
     pub pole_pairs: f64,
@@ -63,15 +63,15 @@ pub struct DqModel {
 /// Everything the dq model gives at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DqEval {
-    /// d/dt of [ψ_s, ψ_1, ψ_2].
+    /// d/dt of \[ψ_s, ψ_1, ψ_2\].
     pub dpsi: [C64; 3],
-    /// Currents [i_s, i_1, i_2] (peak phase values) [A].
+    /// Currents \[i_s, i_1, i_2\] (peak phase values) \[A\].
     pub i: [C64; 3],
-    /// Line current including the iron-loss branch [A].
+    /// Line current including the iron-loss branch \[A\].
     pub i_line: C64,
-    /// Terminal phase voltage space vector [V].
+    /// Terminal phase voltage space vector \[V\].
     pub v_t: C64,
-    /// Electromagnetic torque [N·m].
+    /// Electromagnetic torque \[N·m\].
     pub torque_nm: f64,
 }
 
@@ -109,7 +109,7 @@ impl DqModel {
     }
 
     /// Right-hand side at fluxes `psi`, source voltage `v_src` (synchronous frame phasor,
-    /// peak phase volts) and mechanical speed `omega_m` [rad/s].
+    /// peak phase volts) and mechanical speed `omega_m` \[rad/s\].
     pub fn eval(&self, psi: &[C64; 3], v_src: C64, omega_m: f64) -> DqEval {
         let i = self.currents(psi);
         let j = C64::new(0.0, 1.0);
@@ -137,7 +137,7 @@ impl DqModel {
         }
     }
 
-    /// Magnetic energy stored in the motor (source inductance excluded) [J]:
+    /// Magnetic energy stored in the motor (source inductance excluded) \[J\]:
     /// W = 3/2 · ½ · Re(Σ ψ_k* i_k) − 3/4 · L_src |i_s|².
     pub fn magnetic_energy_j(&self, psi: &[C64; 3]) -> f64 {
         let i = self.currents(psi);
@@ -169,7 +169,7 @@ impl DqModel {
         a
     }
 
-    /// Largest |eigenvalue| of A over the speed range 0..=ω_syn [1/s] (sets the sub-step).
+    /// Largest |eigenvalue| of A over the speed range 0..=ω_syn \[1/s\] (sets the sub-step).
     pub fn max_eigen_magnitude(&self) -> f64 {
         let ws = self.omega_e / self.pole_pairs;
         (0..=10)

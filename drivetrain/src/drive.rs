@@ -60,12 +60,12 @@ const E_SRC: usize = 27;
 /// Inputs set by the user / co-simulation master before a step (held constant over it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Inputs {
-    /// Hopper shear force [N]; `Some` overrides the load's shear spec, required for
+    /// Hopper shear force \[N\]; `Some` overrides the load's shear spec, required for
     /// `ShearSpec::External` (else 0).
     pub shear_force_n: Option<f64>,
-    /// Conveyor resistance override [N].
+    /// Conveyor resistance override \[N\].
     pub resistance_n: Option<f64>,
-    /// Supply voltage scale [-] (1 = rated; 0..=1.5).
+    /// Supply voltage scale \[-\] (1 = rated; 0..=1.5).
     pub voltage_scale: f64,
     /// Main contactor closed (motor connected to the supply).
     pub contactor_closed: bool,
@@ -82,7 +82,7 @@ impl Default for Inputs {
     }
 }
 
-/// Energy accounts since t = 0 [J].
+/// Energy accounts since t = 0 \[J\].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EnergyAccount {
     /// Electrical energy delivered at the motor terminals.
@@ -122,7 +122,7 @@ pub struct EnergyAccount {
 }
 
 impl EnergyAccount {
-    /// Electrical energy in − (losses + load work + stored energy) [J]; ≈ 0.
+    /// Electrical energy in − (losses + load work + stored energy) \[J\]; ≈ 0.
     pub fn balance_error_j(&self) -> f64 {
         self.electrical_in_j
             - (self.stator_copper_j
@@ -144,55 +144,55 @@ impl EnergyAccount {
 /// [`simulate_start`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Outputs {
-    /// Time since t = 0 [s].
+    /// Time since t = 0 \[s\].
     pub t_s: f64,
-    /// Reported RMS line current [A]: sliding window of one mains cycle (three-phase mean
+    /// Reported RMS line current \[A\]: sliding window of one mains cycle (three-phase mean
     /// square), or the meter window with [`crate::Effect::MeterLag`].
     pub i_rms_a: f64,
-    /// RMS over the last mains cycle, regardless of meter lag [A].
+    /// RMS over the last mains cycle, regardless of meter lag \[A\].
     pub i_rms_cycle_a: f64,
-    /// Instantaneous phase-a line current [A].
+    /// Instantaneous phase-a line current \[A\].
     pub i_phase_a_a: f64,
-    /// Largest instantaneous |phase current| of any phase seen so far [A] (inrush peak).
+    /// Largest instantaneous |phase current| of any phase seen so far \[A\] (inrush peak).
     pub i_peak_a: f64,
-    /// Terminal line-line RMS voltage [V].
+    /// Terminal line-line RMS voltage \[V\].
     pub v_line_v: f64,
-    /// Active power at the terminals [W].
+    /// Active power at the terminals \[W\].
     pub p_w: f64,
-    /// Reactive power at the terminals [var].
+    /// Reactive power at the terminals \[var\].
     pub q_var: f64,
-    /// Power factor P/S [-].
+    /// Power factor P/S \[-\].
     pub power_factor: f64,
-    /// Motor speed [rpm].
+    /// Motor speed \[rpm\].
     pub n_motor_rpm: f64,
-    /// Electromagnetic torque [N·m].
+    /// Electromagnetic torque \[N·m\].
     pub torque_em_nm: f64,
-    /// Coupling torque [N·m].
+    /// Coupling torque \[N·m\].
     pub torque_coupling_nm: f64,
-    /// Coupling slip (ω_p − ω_t)/ω_p [-] (1 at standstill of the turbine).
+    /// Coupling slip (ω_p − ω_t)/ω_p \[-\] (1 at standstill of the turbine).
     pub coupling_slip: f64,
-    /// Working-circuit fill fraction [-].
+    /// Working-circuit fill fraction \[-\].
     pub coupling_fill: f64,
-    /// Coupling oil temperature [°C].
+    /// Coupling oil temperature \[°C\].
     pub oil_temp_c: f64,
     /// Oil above the fusible-plug temperature.
     pub oil_overtemp: bool,
-    /// Turbine (gearbox input) speed [rpm].
+    /// Turbine (gearbox input) speed \[rpm\].
     pub n_turbine_rpm: f64,
-    /// Belt (load) speed [m/s].
+    /// Belt (load) speed \[m/s\].
     pub v_belt_mps: f64,
-    /// Belt position (travel since t = 0) [m].
+    /// Belt position (travel since t = 0) \[m\].
     pub x_belt_m: f64,
-    /// Pulley surface speed [m/s].
+    /// Pulley surface speed \[m/s\].
     pub v_pulley_mps: f64,
     /// Hopper shear force acting (incl. breakaway/drawdown factors; at standstill the
-    /// holding share) [N].
+    /// holding share) \[N\].
     pub f_shear_n: f64,
-    /// Conveyor resistance acting [N].
+    /// Conveyor resistance acting \[N\].
     pub f_resistance_n: f64,
-    /// Drive force at the pulley F_d [N].
+    /// Drive force at the pulley F_d \[N\].
     pub f_drive_n: f64,
-    /// Belt spring force (elastic belt; = drive force when rigid) [N].
+    /// Belt spring force (elastic belt; = drive force when rigid) \[N\].
     pub f_belt_n: f64,
     /// Belt held by static friction.
     pub stuck: bool,
@@ -361,7 +361,7 @@ impl Drive {
         &self.motor
     }
 
-    /// Current simulated time [s].
+    /// Current simulated time \[s\].
     pub fn time_s(&self) -> f64 {
         self.t
     }
@@ -678,7 +678,7 @@ impl Drive {
         o
     }
 
-    /// Advance by `h_s` [s] with internal RK4 sub-steps (≤ 1 ms, 50 µs in the inrush window).
+    /// Advance by `h_s` \[s\] with internal RK4 sub-steps (≤ 1 ms, 50 µs in the inrush window).
     pub fn step(&mut self, h_s: f64) -> Result<()> {
         check_input("h_s", h_s)?;
         if h_s < 0.0 {
@@ -902,23 +902,23 @@ pub fn simulate_start(
 pub struct SteadyPoint {
     /// Motor operating point (equivalent circuit).
     pub motor: crate::motor::OperatingPoint,
-    /// Coupling slip [-].
+    /// Coupling slip \[-\].
     pub coupling_slip: f64,
-    /// Coupling torque [N·m].
+    /// Coupling torque \[N·m\].
     pub coupling_torque_nm: f64,
-    /// Coupling slip loss [W].
+    /// Coupling slip loss \[W\].
     pub coupling_loss_w: f64,
-    /// Gearbox loss [W].
+    /// Gearbox loss \[W\].
     pub gearbox_loss_w: f64,
-    /// Belt speed [m/s].
+    /// Belt speed \[m/s\].
     pub belt_speed_mps: f64,
-    /// Total belt force (resistance + shear) [N].
+    /// Total belt force (resistance + shear) \[N\].
     pub belt_force_n: f64,
-    /// Power delivered to the belt F·v [W].
+    /// Power delivered to the belt F·v \[W\].
     pub belt_power_w: f64,
 }
 
-/// Steady running with shear `shear_n` [N] and the resistance of `params.load` (equivalent
+/// Steady running with shear `shear_n` \[N\] and the resistance of `params.load` (equivalent
 /// circuit + coupling table + gearbox; effects: supply sag and magnetizing are applied).
 pub fn steady_running(params: &DriveParams, shear_n: f64) -> Result<SteadyPoint> {
     check_input("shear_n", shear_n)?;
@@ -1000,7 +1000,7 @@ mod tests {
         m.at_slip(m.slip_for_output(110e3).unwrap()).current_a
     }
 
-    /// time at which the belt first reaches `v` [s]
+    /// time at which the belt first reaches `v` \[s\]
     fn time_to(s: &[Outputs], v: f64) -> Option<f64> {
         s.iter().find(|o| o.v_belt_mps >= v).map(|o| o.t_s)
     }

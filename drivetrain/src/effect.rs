@@ -13,58 +13,58 @@ pub enum Effect {
     /// Source impedance of the supply (transformer + cable) per phase: the terminal voltage
     /// sags during the inrush, `v_t = v_src − (R + jX)·i`.
     SupplyVoltageSag {
-        /// Source resistance per phase [Ω] (0–0.2).
+        /// Source resistance per phase \[Ω\] (0–0.2).
         source_r_ohm: f64,
-        /// Source reactance per phase at 50 Hz [Ω] (0–0.3; 1 MVA 6 % transformer ≈ 0.017 Ω).
+        /// Source reactance per phase at 50 Hz \[Ω\] (0–0.3; 1 MVA 6 % transformer ≈ 0.017 Ω).
         source_x_ohm: f64,
     },
     /// Delay-chamber fill dynamics differ from the data: working fill starts at
     /// `initial_fill` and approaches 1 with time constant `tau_s`.
     CouplingFillDelay {
-        /// Delay-chamber drain time constant [s] (0.3–20).
+        /// Delay-chamber drain time constant \[s\] (0.3–20).
         tau_s: f64,
-        /// Working-circuit fill at standstill [-] (0.2–1).
+        /// Working-circuit fill at standstill \[-\] (0.2–1).
         initial_fill: f64,
     },
     /// Static hopper shear above the dynamic one over the first belt travel (bulk solid
     /// breakaway): `F_shear · (1 + (k − 1)·exp(−x/x_b))`.
     BreakawayFriction {
-        /// Static/dynamic ratio k [-] (1–2).
+        /// Static/dynamic ratio k \[-\] (1–2).
         static_factor: f64,
-        /// Decay travel x_b [m] (0.01–2).
+        /// Decay travel x_b \[m\] (0.01–2).
         travel_m: f64,
     },
     /// Belt/take-up compliance between the drive pulley and the belt+load mass.
     BeltElasticity {
-        /// Spring stiffness [N/m] (2e5–2e7; EA 31 MN over ≈ 16 m ≈ 1.9e6 N/m).
+        /// Spring stiffness \[N/m\] (2e5–2e7; EA 31 MN over ≈ 16 m ≈ 1.9e6 N/m).
         stiffness_n_m: f64,
-        /// Damping ratio of the belt mode [-] (0.01–0.5).
+        /// Damping ratio of the belt mode \[-\] (0.01–0.5).
         damping_ratio: f64,
     },
     /// The reported current is the RMS over a sliding window of `window_s` (clamp meter)
     /// instead of one mains cycle.
     MeterLag {
-        /// RMS window [s] (0.02–3).
+        /// RMS window \[s\] (0.02–3).
         window_s: f64,
     },
     /// Hopper shear falls as the hopper empties: `F_shear · exp(−rate · x/v_nom)` with x the
     /// belt travel (x/v_nom = equivalent running time at nominal speed).
     HopperDrawdown {
-        /// Relative fall rate per second of full-speed running [1/s] (0–0.05).
+        /// Relative fall rate per second of full-speed running \[1/s\] (0–0.05).
         rate_per_s: f64,
     },
     /// Cold oil: extra viscous drag on the coupling primary, fading with warm-up:
     /// `T_drag = extra_drag · T_N · (ω_p/ω_syn)² · exp(−t/τ_w)` (heat goes to the oil).
     ColdCouplingOil {
-        /// Extra drag at synchronous speed as a fraction of motor rated torque [-] (0–0.2).
+        /// Extra drag at synchronous speed as a fraction of motor rated torque \[-\] (0–0.2).
         extra_drag: f64,
-        /// Warm-up time constant [s] (5–1800).
+        /// Warm-up time constant \[s\] (5–1800).
         warmup_tau_s: f64,
     },
     /// Magnetizing reactance differs from the data-sheet fit: `X_m · scale` (no-load current
     /// ∝ 1/scale, light-load power factor changes).
     MotorMagnetizing {
-        /// Scale of X_m [-] (0.6–1.6).
+        /// Scale of X_m \[-\] (0.6–1.6).
         scale: f64,
     },
 }

@@ -37,7 +37,7 @@ pub enum Error {
     /// The simulation state became non-finite (should not happen with valid parameters).
     #[error("simulation diverged at t = {t_s} s: {what}")]
     Diverged {
-        /// Simulated time [s].
+        /// Simulated time \[s\].
         t_s: f64,
         /// Which quantity became non-finite.
         what: String,

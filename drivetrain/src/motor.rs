@@ -31,34 +31,34 @@ pub type C64 = Complex<f64>;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotorDatasheet {
-    /// Rated shaft output power [W] (110 kW).
+    /// Rated shaft output power \[W\] (110 kW).
     pub rated_power_w: f64,
-    /// Rated line-line voltage [V] (525 V).
+    /// Rated line-line voltage \[V\] (525 V).
     pub line_voltage_v: f64,
-    /// Supply frequency [Hz] (50 Hz).
+    /// Supply frequency \[Hz\] (50 Hz).
     pub frequency_hz: f64,
     /// Number of poles (4).
     pub poles: u32,
-    /// Rated speed [rpm] (1490 rpm, SPEC.md §8: 705 N·m at 1490 rpm).
+    /// Rated speed \[rpm\] (1490 rpm, SPEC.md §8: 705 N·m at 1490 rpm).
     pub rated_speed_rpm: f64,
-    /// Rated line current [A] (≈ 147 A at 525 V, range 142–152 A).
+    /// Rated line current \[A\] (≈ 147 A at 525 V, range 142–152 A).
     pub rated_current_a: f64,
-    /// Efficiency at 100 %, 75 % and 50 % of rated output [-] (0.955, 0.956, 0.950).
+    /// Efficiency at 100 %, 75 % and 50 % of rated output \[-\] (0.955, 0.956, 0.950).
     pub efficiency: [f64; 3],
-    /// Power factor at 100 %, 75 % and 50 % of rated output [-] (0.86, 0.83, 0.75).
+    /// Power factor at 100 %, 75 % and 50 % of rated output \[-\] (0.86, 0.83, 0.75).
     pub power_factor: [f64; 3],
-    /// No-load current / rated current [-] (0.30, range 0.25–0.35).
+    /// No-load current / rated current \[-\] (0.30, range 0.25–0.35).
     pub no_load_current_ratio: f64,
-    /// Locked-rotor current / rated current [-] (7.0, range 6.5–7.8).
+    /// Locked-rotor current / rated current \[-\] (7.0, range 6.5–7.8).
     pub locked_rotor_current_ratio: f64,
-    /// Locked-rotor torque / rated torque [-] (2.4, range 2.0–2.8).
+    /// Locked-rotor torque / rated torque \[-\] (2.4, range 2.0–2.8).
     pub locked_rotor_torque_ratio: f64,
-    /// Breakdown torque / rated torque [-] (2.8, range 2.5–3.2).
+    /// Breakdown torque / rated torque \[-\] (2.8, range 2.5–3.2).
     pub breakdown_torque_ratio: f64,
-    /// Friction and windage loss at rated speed [W]. Not separable from core loss by the
+    /// Friction and windage loss at rated speed \[W\]. Not separable from core loss by the
     /// data-sheet points, so it is given (estimate 0.6 % of P_N = 660 W, range 0.4–1 %).
     pub friction_windage_w: f64,
-    /// Rotor moment of inertia [kg·m²] (1.8, range 1.5–2.2).
+    /// Rotor moment of inertia \[kg·m²\] (1.8, range 1.5–2.2).
     pub inertia_kgm2: f64,
 }
 
@@ -158,17 +158,17 @@ impl MotorDatasheet {
         Ok(())
     }
 
-    /// Synchronous speed [rpm] = 120 f / p.
+    /// Synchronous speed \[rpm\] = 120 f / p.
     pub fn synchronous_speed_rpm(&self) -> f64 {
         120.0 * self.frequency_hz / self.poles as f64
     }
 
-    /// Rated torque [N·m] = P_N / ω_N.
+    /// Rated torque \[N·m\] = P_N / ω_N.
     pub fn rated_torque_nm(&self) -> f64 {
         self.rated_power_w / (self.rated_speed_rpm * std::f64::consts::PI / 30.0)
     }
 
-    /// Rated slip [-].
+    /// Rated slip \[-\].
     pub fn rated_slip(&self) -> f64 {
         1.0 - self.rated_speed_rpm / self.synchronous_speed_rpm()
     }
@@ -179,21 +179,21 @@ impl MotorDatasheet {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotorCircuit {
-    /// Stator resistance (effective, includes stray-load loss) [Ω].
+    /// Stator resistance (effective, includes stray-load loss) \[Ω\].
     pub rs_ohm: f64,
-    /// Stator leakage reactance [Ω].
+    /// Stator leakage reactance \[Ω\].
     pub xls_ohm: f64,
-    /// Magnetizing reactance [Ω].
+    /// Magnetizing reactance \[Ω\].
     pub xm_ohm: f64,
-    /// Iron-loss resistance across the terminals [Ω].
+    /// Iron-loss resistance across the terminals \[Ω\].
     pub rfe_ohm: f64,
-    /// Outer (starting) cage resistance [Ω].
+    /// Outer (starting) cage resistance \[Ω\].
     pub r1_ohm: f64,
-    /// Outer (starting) cage leakage reactance [Ω].
+    /// Outer (starting) cage leakage reactance \[Ω\].
     pub x1_ohm: f64,
-    /// Inner (running) cage resistance [Ω].
+    /// Inner (running) cage resistance \[Ω\].
     pub r2_ohm: f64,
-    /// Inner (running) cage leakage reactance [Ω].
+    /// Inner (running) cage leakage reactance \[Ω\].
     pub x2_ohm: f64,
 }
 
@@ -244,48 +244,48 @@ pub struct Motor {
     pub circuit: MotorCircuit,
     /// Number of poles.
     pub poles: u32,
-    /// Supply frequency [Hz].
+    /// Supply frequency \[Hz\].
     pub frequency_hz: f64,
-    /// Rated line-line voltage [V].
+    /// Rated line-line voltage \[V\].
     pub line_voltage_v: f64,
-    /// Friction and windage at synchronous speed [W] (viscous law, see module docs).
+    /// Friction and windage at synchronous speed \[W\] (viscous law, see module docs).
     pub friction_windage_w: f64,
-    /// Rotor inertia [kg·m²].
+    /// Rotor inertia \[kg·m²\].
     pub inertia_kgm2: f64,
 }
 
 /// Steady operating point of the motor at a slip.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OperatingPoint {
-    /// Slip [-].
+    /// Slip \[-\].
     pub slip: f64,
-    /// Shaft speed [rpm].
+    /// Shaft speed \[rpm\].
     pub speed_rpm: f64,
-    /// Line current RMS [A].
+    /// Line current RMS \[A\].
     pub current_a: f64,
-    /// Terminal line-line voltage RMS [V].
+    /// Terminal line-line voltage RMS \[V\].
     pub terminal_voltage_v: f64,
-    /// Electromagnetic (air-gap) torque [N·m].
+    /// Electromagnetic (air-gap) torque \[N·m\].
     pub torque_em_nm: f64,
-    /// Shaft torque = electromagnetic − friction/windage [N·m].
+    /// Shaft torque = electromagnetic − friction/windage \[N·m\].
     pub torque_shaft_nm: f64,
-    /// Electrical input power at the terminals [W].
+    /// Electrical input power at the terminals \[W\].
     pub p_in_w: f64,
-    /// Reactive input power at the terminals [var].
+    /// Reactive input power at the terminals \[var\].
     pub q_in_var: f64,
-    /// Power factor P/S [-].
+    /// Power factor P/S \[-\].
     pub power_factor: f64,
-    /// Shaft output power [W].
+    /// Shaft output power \[W\].
     pub p_out_w: f64,
-    /// Efficiency P_out/P_in [-] (0 when P_out < 0).
+    /// Efficiency P_out/P_in \[-\] (0 when P_out < 0).
     pub efficiency: f64,
-    /// Stator copper loss [W].
+    /// Stator copper loss \[W\].
     pub loss_stator_cu_w: f64,
-    /// Rotor copper loss (both cages) [W].
+    /// Rotor copper loss (both cages) \[W\].
     pub loss_rotor_cu_w: f64,
-    /// Iron loss [W].
+    /// Iron loss \[W\].
     pub loss_iron_w: f64,
-    /// Friction and windage [W].
+    /// Friction and windage \[W\].
     pub loss_fw_w: f64,
 }
 
@@ -307,19 +307,19 @@ impl Motor {
         self.poles as f64 / 2.0
     }
 
-    /// Synchronous mechanical speed [rad/s] = 2π f / p_p.
+    /// Synchronous mechanical speed \[rad/s\] = 2π f / p_p.
     pub fn omega_sync(&self) -> f64 {
         2.0 * std::f64::consts::PI * self.frequency_hz / self.pole_pairs()
     }
 
-    /// Friction + windage torque [N·m] at mechanical speed ω [rad/s]: `P_fw/ω_syn · ω/ω_syn`.
+    /// Friction + windage torque \[N·m\] at mechanical speed ω \[rad/s\]: `P_fw/ω_syn · ω/ω_syn`.
     pub fn friction_torque_nm(&self, omega: f64) -> f64 {
         let ws = self.omega_sync();
         self.friction_windage_w / ws * omega / ws
     }
 
     /// Steady operating point at slip `s` with supply voltage scale `v_scale` and a
-    /// source impedance `z_src` [Ω per phase] in front of the terminals.
+    /// source impedance `z_src` \[Ω per phase\] in front of the terminals.
     pub fn operating_point(&self, s: f64, v_scale: f64, z_src: C64) -> OperatingPoint {
         let c = &self.circuit;
         let v_src = C64::new(self.line_voltage_v / 3f64.sqrt() * v_scale, 0.0);

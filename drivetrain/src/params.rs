@@ -11,11 +11,11 @@ use crate::motor::{FitReport, MotorCircuit, MotorDatasheet, fit_datasheet};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SupplyParams {
-    /// Line-line RMS voltage [V] (525 V, SPEC §1).
+    /// Line-line RMS voltage \[V\] (525 V, SPEC §1).
     pub line_voltage_v: f64,
-    /// Frequency [Hz] (50 Hz).
+    /// Frequency \[Hz\] (50 Hz).
     pub frequency_hz: f64,
-    /// Phase-a voltage angle at switch-on [deg]: `v_a = V̂ cos(ω t + φ₀)`. 90° closes at the
+    /// Phase-a voltage angle at switch-on \[deg\]: `v_a = V̂ cos(ω t + φ₀)`. 90° closes at the
     /// phase-a voltage zero crossing, the largest DC offset in phase a (worst case for a
     /// clamp meter on that phase).
     pub switch_angle_deg: f64,
@@ -46,13 +46,13 @@ pub struct MotorSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GearboxParams {
-    /// Ratio input/output speed [-] (91.57, SPEC §1).
+    /// Ratio input/output speed \[-\] (91.57, SPEC §1).
     pub ratio: f64,
-    /// Efficiency in the direction power flows [-] (0.97).
+    /// Efficiency in the direction power flows \[-\] (0.97).
     pub efficiency: f64,
-    /// Inertia at the input shaft [kg·m²] (0.3, range 0.1–0.5).
+    /// Inertia at the input shaft \[kg·m²\] (0.3, range 0.1–0.5).
     pub input_inertia_kgm2: f64,
-    /// Torque scale of the smooth forward/backward switch of the efficiency [N·m]:
+    /// Torque scale of the smooth forward/backward switch of the efficiency \[N·m\]:
     /// `η_eff = η^tanh(T_in/T_ε)` — smooth at zero power, no chattering (1 N·m).
     pub smoothing_torque_nm: f64,
 }
@@ -72,19 +72,19 @@ impl Default for GearboxParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConveyorParams {
-    /// Drive pulley diameter [m] (0.820).
+    /// Drive pulley diameter \[m\] (0.820).
     pub pulley_diameter_m: f64,
-    /// Pulley inertia incl. shaft and coupling hub [kg·m²] (220, range 150–300).
+    /// Pulley inertia incl. shaft and coupling hub \[kg·m²\] (220, range 150–300).
     pub pulley_inertia_kgm2: f64,
-    /// Belt mass per metre [kg/m] (60, EP1250/5 2.5 m wide, range 50–70).
+    /// Belt mass per metre \[kg/m\] (60, EP1250/5 2.5 m wide, range 50–70).
     pub belt_mass_kg_m: f64,
-    /// Belt loop length [m] (36: 2 × 16 m + wraps).
+    /// Belt loop length \[m\] (36: 2 × 16 m + wraps).
     pub belt_loop_m: f64,
-    /// Bulk load on the belt per metre [kg/m] (1190: 3000 t/h at 0.7 m/s).
+    /// Bulk load on the belt per metre \[kg/m\] (1190: 3000 t/h at 0.7 m/s).
     pub load_mass_kg_m: f64,
-    /// Loaded length [m] (16).
+    /// Loaded length \[m\] (16).
     pub load_length_m: f64,
-    /// Nominal belt speed [m/s] (0.70, SPEC §1), used by [`Effect::HopperDrawdown`] and to
+    /// Nominal belt speed \[m/s\] (0.70, SPEC §1), used by [`Effect::HopperDrawdown`] and to
     /// report time to full speed.
     pub nominal_speed_mps: f64,
 }
@@ -104,7 +104,7 @@ impl Default for ConveyorParams {
 }
 
 impl ConveyorParams {
-    /// Belt + load mass [kg].
+    /// Belt + load mass \[kg\].
     pub fn belt_and_load_kg(&self) -> f64 {
         self.belt_mass_kg_m * self.belt_loop_m + self.load_mass_kg_m * self.load_length_m
     }
@@ -114,16 +114,16 @@ impl ConveyorParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ShearSpec {
-    /// Constant force [N] (90.89 kN site figure, SPEC §4).
+    /// Constant force \[N\] (90.89 kN site figure, SPEC §4).
     Constant {
-        /// Force [N].
+        /// Force \[N\].
         force_n: f64,
     },
     /// Force against belt speed, linear interpolation, clamped at the ends.
     Table {
-        /// Belt speeds [m/s], ascending.
+        /// Belt speeds \[m/s\], ascending.
         speed_mps: Vec<f64>,
-        /// Forces [N].
+        /// Forces \[N\].
         force_n: Vec<f64>,
     },
     /// Set every step with [`crate::Inputs::shear_force_n`] (co-simulation, FMU). Starts at 0.
@@ -135,7 +135,7 @@ pub enum ShearSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
-    /// Conveyor resistance without the hopper shear [N] (45.82 kN calc / 46.53 kN site, SPEC §4).
+    /// Conveyor resistance without the hopper shear \[N\] (45.82 kN calc / 46.53 kN site, SPEC §4).
     pub resistance_n: f64,
     /// Hopper shear.
     pub shear: ShearSpec,
@@ -156,7 +156,7 @@ impl LoadSpec {
         Self::default()
     }
 
-    /// Empty belt with the given resistance [N] and no shear.
+    /// Empty belt with the given resistance \[N\] and no shear.
     pub fn empty(resistance_n: f64) -> Self {
         Self {
             resistance_n,
@@ -197,7 +197,7 @@ impl LoadSpec {
         Ok(())
     }
 
-    /// Shear force [N] at belt speed `v` (External → `external`).
+    /// Shear force \[N\] at belt speed `v` (External → `external`).
     pub fn shear_at(&self, v: f64, external: f64) -> f64 {
         match &self.shear {
             ShearSpec::Constant { force_n } => *force_n,
@@ -222,15 +222,15 @@ impl LoadSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverParams {
-    /// Largest RK4 sub-step [s] (1 ms; see [`crate::dq`] for the eigenvalue argument).
+    /// Largest RK4 sub-step \[s\] (1 ms; see [`crate::dq`] for the eigenvalue argument).
     pub max_substep_s: f64,
-    /// Sub-step during the inrush window after switch-on [s] (50 µs).
+    /// Sub-step during the inrush window after switch-on \[s\] (50 µs).
     pub inrush_substep_s: f64,
-    /// Length of the inrush window [s] (0.1 s).
+    /// Length of the inrush window \[s\] (0.1 s).
     pub inrush_window_s: f64,
-    /// Window of the reported RMS current [s] (0.02 = one mains cycle, sliding).
+    /// Window of the reported RMS current \[s\] (0.02 = one mains cycle, sliding).
     pub rms_window_s: f64,
-    /// Stick band of the Coulomb load [m/s] (Karnopp model, 1e-4).
+    /// Stick band of the Coulomb load \[m/s\] (Karnopp model, 1e-4).
     pub stick_velocity_mps: f64,
 }
 
