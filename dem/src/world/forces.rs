@@ -83,19 +83,23 @@ impl World {
                         let (xi, vi, wi, ri, iii) = (x[i], v[i], w[i], r[i], inv_i[i]);
                         let mut fi = V3::zeros();
                         let mut ti = V3::zeros();
-                        for q in row_start[i] as usize..row_start[i + 1] as usize {
-                            let lq = q - q0;
-                            let j = pj[q] as usize;
+                        let (qs, qe) = (row_start[i] as usize, row_start[i + 1] as usize);
+                        for (((&j, st), hq), oq) in pj[qs..qe]
+                            .iter()
+                            .zip(&ps[qs..qe])
+                            .zip(hc[qs - q0..qe - q0].iter_mut())
+                            .zip(oc[qs - q0..qe - q0].iter_mut())
+                        {
+                            let j = j as usize;
                             let rj = r[j];
                             let d = xi - x[j];
                             let rs = ri + rj;
                             let d2 = d.norm_squared();
                             if d2 >= rs * rs {
-                                hc[lq] = V3::zeros();
-                                oc[lq] = PairOut::default();
+                                *hq = V3::zeros();
+                                *oq = PairOut::default();
                                 continue;
                             }
-                            let st = &ps[q];
                             let cst = &pc[st.cidx as usize];
                             let inv = 1.0 / d2.sqrt();
                             let nrm = d * inv;
@@ -119,7 +123,7 @@ impl World {
                                 vrel,
                                 wsum,
                                 coh_a2,
-                                &mut hc[lq],
+                                hq,
                                 dt,
                             );
                             let nxft = nrm.cross(&o.ft);
@@ -138,7 +142,7 @@ impl World {
                             }
                             fi += o.force;
                             ti += tqi;
-                            oc[lq] = PairOut {
+                            *oq = PairOut {
                                 f: o.force,
                                 tj: tqj,
                             };

@@ -987,7 +987,7 @@ impl World {
             self.forces_valid = true;
         }
         let t0 = std::time::Instant::now();
-        self.kick(0.5 * dt, true);
+        let max_disp2 = self.kick(0.5 * dt, true);
         for w in self.walls.iter_mut() {
             if let WallShape::Mesh(m) = &mut w.shape {
                 if !w.motion.is_static() {
@@ -1002,7 +1002,7 @@ impl World {
         self.steps_since_sort += 1;
         let t1 = std::time::Instant::now();
         self.apply_removals_and_sources(true);
-        let rebuild = self.need_rebuild || self.displacement_exceeds_skin();
+        let rebuild = self.need_rebuild || self.displacement_exceeds_skin(max_disp2);
         let t2 = std::time::Instant::now();
         if rebuild {
             self.rebuild();
@@ -1023,49 +1023,52 @@ impl World {
         self.timings
     }
 
-    fn displacement_exceeds_skin(&self) -> bool {
-        use rayon::prelude::*;
+    /// Whether the Verlet list may miss a contact: largest particle displacement since the
+    /// last rebuild (`max_disp2`, squared, from the drift) plus the largest wall displacement
+    /// exceeds skin/2.
+    fn displacement_exceeds_skin(&self, max_disp2: f64) -> bool {
         let wall_d = self
             .walls
             .iter()
             .map(|w| w.disp_since_rebuild)
             .fold(0.0, f64::max);
         let half = 0.5 * self.cfg.skin_m - wall_d;
-        if half <= 0.0 {
-            return true;
-        }
-        let lim = half * half;
-        self.p
-            .x
-            .par_iter()
-            .zip(self.ref_x.par_iter())
-            .with_min_len(4096)
-            .any(|(x, r)| (x - r).norm_squared() > lim)
+        half <= 0.0 || max_disp2 > half * half || self.ref_x.len() != self.p.len()
     }
 
-    /// Velocity Verlet half kick (and drift when `drift`).
-    fn kick(&mut self, h: f64, drift: bool) {
+    /// Velocity Verlet half kick (and drift when `drift`); returns the largest squared
+    /// displacement of a free sphere since the last list rebuild (after the drift).
+    fn kick(&mut self, h: f64, drift: bool) -> f64 {
         use rayon::prelude::*;
         let g = self.cfg.gravity_m_s2;
         let dt = self.cfg.time_step_s;
         let p = &mut self.p;
-        p.x.par_iter_mut()
-            .zip(p.v.par_iter_mut())
-            .zip(p.w.par_iter_mut())
-            .zip(p.f.par_iter().zip(p.t.par_iter()))
-            .zip(p.inv_m.par_iter().zip(p.inv_i.par_iter()))
-            .with_min_len(2048)
-            .for_each(|((((x, v), w), (f, t)), (&im, &ii))| {
-                if im > 0.0 {
-                    *v += (f * im + g) * h;
-                    *w += t * (ii * h);
-                    if drift {
-                        *x += *v * dt;
+        let have_ref = self.ref_x.len() == p.x.len();
+        let refx = &self.ref_x;
+        let mut maxd2 =
+            p.x.par_iter_mut()
+                .zip(p.v.par_iter_mut())
+                .zip(p.w.par_iter_mut())
+                .zip(p.f.par_iter().zip(p.t.par_iter()))
+                .zip(p.inv_m.par_iter().zip(p.inv_i.par_iter()))
+                .enumerate()
+                .with_min_len(2048)
+                .map(|(k, ((((x, v), w), (f, t)), (&im, &ii)))| {
+                    if im > 0.0 {
+                        *v += (f * im + g) * h;
+                        *w += t * (ii * h);
+                        if drift {
+                            *x += *v * dt;
+                            if have_ref {
+                                return (*x - refx[k]).norm_squared();
+                            }
+                        }
                     }
-                }
-            });
+                    0.0
+                })
+                .reduce(|| 0.0, f64::max);
         if self.bodies.is_empty() {
-            return;
+            return maxd2;
         }
         let bodies = &mut self.bodies;
         bodies.par_iter_mut().with_min_len(256).for_each(|b| {
@@ -1082,6 +1085,15 @@ impl World {
         for k in 0..self.bodies.len() {
             self.update_members(k);
         }
+        if drift && have_ref {
+            for b in &self.bodies {
+                for &m in &b.members {
+                    let m = m as usize;
+                    maxd2 = maxd2.max((self.p.x[m] - self.ref_x[m]).norm_squared());
+                }
+            }
+        }
+        maxd2
     }
 
     /// Sets member sphere positions and velocities from their body.

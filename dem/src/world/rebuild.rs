@@ -284,73 +284,94 @@ impl World {
         let g = &self.grid;
         let p = &self.p;
         let has_bodies = !self.bodies.is_empty();
-        let chunks: Vec<(Vec<u32>, Vec<u32>, Vec<V3>)> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let mut lens = Vec::with_capacity(CHUNK);
-                let mut js = Vec::with_capacity(CHUNK * 5);
-                let mut hs = Vec::with_capacity(CHUNK * 5);
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let before = js.len();
-                    let xi = p.x[i];
-                    let ri = p.r[i];
-                    let bi = p.body[i];
-                    let reach = ri + rmax + skin;
-                    // (1e-9: 0.09/0.09 must not round up to two cell layers)
-                    let kr = ((reach / g.cell - 1e-9).ceil() as isize).max(1);
-                    let ci = cells[i] as usize;
-                    let cx = (ci % g.dims[0]) as isize;
-                    let cy = ((ci / g.dims[0]) % g.dims[1]) as isize;
-                    let cz = (ci / (g.dims[0] * g.dims[1])) as isize;
-                    let rs0 = ri + skin;
-                    for dz in -kr..=kr {
-                        let z = cz + dz;
-                        if z < 0 || z >= g.dims[2] as isize {
-                            continue;
-                        }
-                        for dy in -kr..=kr {
-                            let y = cy + dy;
-                            if y < 0 || y >= g.dims[1] as isize {
+        // one cell layer suffices for every pair when 2 r_max + skin <= cell: then the
+        // half-shell search (own cell + 13 forward cells) finds each pair exactly once
+        let half_shell = 2.0 * rmax + skin <= g.cell * (1.0 + 1e-9);
+        let chunks: Vec<(Vec<u32>, Vec<u32>, Vec<V3>)> = if half_shell {
+            half_shell_pairs(
+                n,
+                g,
+                &cells,
+                &cell_start,
+                &cell_items,
+                &cpos,
+                p,
+                has_bodies,
+                skin,
+                &ostart,
+                &olist,
+            )
+        } else {
+            (0..n.div_ceil(CHUNK))
+                .into_par_iter()
+                .map(|c| {
+                    let mut lens = Vec::with_capacity(CHUNK);
+                    let mut js = Vec::with_capacity(CHUNK * 5);
+                    let mut hs = Vec::with_capacity(CHUNK * 5);
+                    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                        let before = js.len();
+                        let xi = p.x[i];
+                        let ri = p.r[i];
+                        let bi = p.body[i];
+                        let reach = ri + rmax + skin;
+                        // (1e-9: 0.09/0.09 must not round up to two cell layers)
+                        let kr = ((reach / g.cell - 1e-9).ceil() as isize).max(1);
+                        let ci = cells[i] as usize;
+                        let cx = (ci % g.dims[0]) as isize;
+                        let cy = ((ci / g.dims[0]) % g.dims[1]) as isize;
+                        let cz = (ci / (g.dims[0] * g.dims[1])) as isize;
+                        let rs0 = ri + skin;
+                        for dz in -kr..=kr {
+                            let z = cz + dz;
+                            if z < 0 || z >= g.dims[2] as isize {
                                 continue;
                             }
-                            let x0 = (cx - kr).max(0) as usize;
-                            let x1 = ((cx + kr) as usize).min(g.dims[0] - 1);
-                            let row = (z as usize * g.dims[1] + y as usize) * g.dims[0];
-                            // cells x0..=x1 of one row are contiguous in the CSR
-                            let s = cell_start[row + x0] as usize;
-                            let e = cell_start[row + x1 + 1] as usize;
-                            for k in s..e {
-                                let q = cpos[k];
-                                let (dx, dy, dz) = (xi.x - q[0], xi.y - q[1], xi.z - q[2]);
-                                let cut = rs0 + q[3];
-                                if dx * dx + dy * dy + dz * dz < cut * cut {
-                                    let j = cell_items[k] as usize;
-                                    if j <= i || (has_bodies && bi != NO_BODY && p.body[j] == bi) {
-                                        continue;
+                            for dy in -kr..=kr {
+                                let y = cy + dy;
+                                if y < 0 || y >= g.dims[1] as isize {
+                                    continue;
+                                }
+                                let x0 = (cx - kr).max(0) as usize;
+                                let x1 = ((cx + kr) as usize).min(g.dims[0] - 1);
+                                let row = (z as usize * g.dims[1] + y as usize) * g.dims[0];
+                                // cells x0..=x1 of one row are contiguous in the CSR
+                                let s = cell_start[row + x0] as usize;
+                                let e = cell_start[row + x1 + 1] as usize;
+                                for k in s..e {
+                                    let q = cpos[k];
+                                    let (dx, dy, dz) = (xi.x - q[0], xi.y - q[1], xi.z - q[2]);
+                                    let cut = rs0 + q[3];
+                                    if dx * dx + dy * dy + dz * dz < cut * cut {
+                                        let j = cell_items[k] as usize;
+                                        if j <= i
+                                            || (has_bodies && bi != NO_BODY && p.body[j] == bi)
+                                        {
+                                            continue;
+                                        }
+                                        js.push(j as u32);
                                     }
-                                    js.push(j as u32);
                                 }
                             }
                         }
-                    }
-                    // stored sorted by j: deterministic and cache friendly
-                    js[before..].sort_unstable();
-                    let ob = &olist[ostart[i] as usize..ostart[i + 1] as usize];
-                    for &j in &js[before..] {
-                        let mut h = V3::zeros();
-                        for e in ob {
-                            if e.1 == j {
-                                h = e.2;
-                                break;
+                        // stored sorted by j: deterministic and cache friendly
+                        js[before..].sort_unstable();
+                        let ob = &olist[ostart[i] as usize..ostart[i + 1] as usize];
+                        for &j in &js[before..] {
+                            let mut h = V3::zeros();
+                            for e in ob {
+                                if e.1 == j {
+                                    h = e.2;
+                                    break;
+                                }
                             }
+                            hs.push(h);
                         }
-                        hs.push(h);
+                        lens.push((js.len() - before) as u32);
                     }
-                    lens.push((js.len() - before) as u32);
-                }
-                (lens, js, hs)
-            })
-            .collect();
+                    (lens, js, hs)
+                })
+                .collect()
+        };
         let total: usize = chunks.iter().map(|c| c.1.len()).sum();
         // reuse the old buffers (no fresh pages every rebuild)
         let mut nl = PairList {
@@ -576,4 +597,147 @@ fn bucket<T: Copy>(n: usize, items: &[T], key: impl Fn(&T) -> u32) -> (Vec<u32>,
         out.push(items[k]);
     }
     (start, out)
+}
+
+/// Half-shell linked-cell search (each pair once: own cell with j after i, plus the 13
+/// forward neighbour cells), then rows by first index, sorted by j, with the old history.
+/// Returns rows in the same (lens, js, hist) chunk format as the full search.
+#[allow(clippy::too_many_arguments)]
+fn half_shell_pairs(
+    n: usize,
+    g: &super::Grid,
+    cells: &[u32],
+    cell_start: &[u32],
+    cell_items: &[u32],
+    cpos: &[[f64; 4]],
+    p: &super::Particles,
+    has_bodies: bool,
+    skin: f64,
+    ostart: &[u32],
+    olist: &[(u32, u32, V3)],
+) -> Vec<(Vec<u32>, Vec<u32>, Vec<V3>)> {
+    let (nx, ny, nz) = (g.dims[0] as isize, g.dims[1] as isize, g.dims[2] as isize);
+    // forward cells as (dz, dy, x0 offset, x1 offset)
+    const FWD: [(isize, isize, isize, isize); 5] = [
+        (0, 0, 1, 1),
+        (0, 1, -1, 1),
+        (1, -1, -1, 1),
+        (1, 0, -1, 1),
+        (1, 1, -1, 1),
+    ];
+    let found: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut out = Vec::with_capacity(CHUNK * 4);
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let xi = p.x[i];
+                let ri = p.r[i];
+                let bi = p.body[i];
+                let rs0 = ri + skin;
+                let ci = cells[i] as usize;
+                let cx = (ci % g.dims[0]) as isize;
+                let cy = ((ci / g.dims[0]) % g.dims[1]) as isize;
+                let cz = (ci / (g.dims[0] * g.dims[1])) as isize;
+                let test = |k: usize, out: &mut Vec<(u32, u32)>| {
+                    let q = cpos[k];
+                    let (dx, dy, dz) = (xi.x - q[0], xi.y - q[1], xi.z - q[2]);
+                    let cut = rs0 + q[3];
+                    if dx * dx + dy * dy + dz * dz < cut * cut {
+                        let j = cell_items[k] as usize;
+                        if has_bodies && bi != NO_BODY && p.body[j] == bi {
+                            return;
+                        }
+                        out.push(if i < j {
+                            (i as u32, j as u32)
+                        } else {
+                            (j as u32, i as u32)
+                        });
+                    }
+                };
+                // own cell: items are ascending by index, take those after i
+                for k in cell_start[ci] as usize..cell_start[ci + 1] as usize {
+                    if cell_items[k] as usize > i {
+                        test(k, &mut out);
+                    }
+                }
+                for &(dz, dy, x0, x1) in &FWD {
+                    let (z, y) = (cz + dz, cy + dy);
+                    if z < 0 || z >= nz || y < 0 || y >= ny {
+                        continue;
+                    }
+                    let xa = (cx + x0).max(0);
+                    let xb = (cx + x1).min(nx - 1);
+                    if xa > xb {
+                        continue;
+                    }
+                    let row = (z as usize * g.dims[1] + y as usize) * g.dims[0];
+                    let s = cell_start[row + xa as usize] as usize;
+                    let e = cell_start[row + xb as usize + 1] as usize;
+                    for k in s..e {
+                        test(k, &mut out);
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    // rows by first index (stable counting sort), then each row sorted by j
+    let mut start = vec![0u32; n + 1];
+    for v in &found {
+        for &(a, _) in v {
+            start[a as usize + 1] += 1;
+        }
+    }
+    for k in 0..n {
+        start[k + 1] += start[k];
+    }
+    let total = start[n] as usize;
+    let mut js = vec![0u32; total];
+    let mut fill = start.clone();
+    for v in &found {
+        for &(a, b) in v {
+            js[fill[a as usize] as usize] = b;
+            fill[a as usize] += 1;
+        }
+    }
+    let nchunks = n.div_ceil(CHUNK);
+    let offs: Vec<usize> = (0..=nchunks)
+        .map(|c| start[(c * CHUNK).min(n)] as usize)
+        .collect();
+    let mut parts: Vec<&mut [u32]> = Vec::with_capacity(nchunks);
+    let mut rest: &mut [u32] = &mut js;
+    for w in offs.windows(2) {
+        let (a, b) = rest.split_at_mut(w[1] - w[0]);
+        parts.push(a);
+        rest = b;
+    }
+    parts
+        .into_par_iter()
+        .enumerate()
+        .map(|(c, part)| {
+            let i0 = c * CHUNK;
+            let i1 = ((c + 1) * CHUNK).min(n);
+            let base = start[i0] as usize;
+            let mut lens = Vec::with_capacity(i1 - i0);
+            let mut hs = Vec::with_capacity(part.len());
+            for i in i0..i1 {
+                let (a, b) = (start[i] as usize - base, start[i + 1] as usize - base);
+                let row = &mut part[a..b];
+                row.sort_unstable();
+                let ob = &olist[ostart[i] as usize..ostart[i + 1] as usize];
+                for &j in row.iter() {
+                    let mut h = V3::zeros();
+                    for e in ob {
+                        if e.1 == j {
+                            h = e.2;
+                            break;
+                        }
+                    }
+                    hs.push(h);
+                }
+                lens.push((b - a) as u32);
+            }
+            (lens, part.to_vec(), hs)
+        })
+        .collect()
 }
