@@ -599,6 +599,7 @@ fn bucket<T: Copy>(n: usize, items: &[T], key: impl Fn(&T) -> u32) -> (Vec<u32>,
     (start, out)
 }
 
+#[allow(clippy::needless_range_loop)]
 /// Half-shell linked-cell search (each pair once: own cell with j after i, plus the 13
 /// forward neighbour cells), then rows by first index, sorted by j, with the old history.
 /// Returns rows in the same (lens, js, hist) chunk format as the full search.
