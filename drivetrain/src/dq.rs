@@ -32,7 +32,7 @@
 //! the bound for the parameters in use, and [`crate::drive::Drive::new`] caps the sub-step
 //! at 0.5/|λ|_max if a different motor is faster.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix2, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::motor::{C64, Motor};
@@ -58,6 +58,10 @@ pub struct DqModel {
     pub omega_e: f64,
     /// Pole pairs.
     pub pole_pairs: f64,
+    /// Inverse of the rotor-only inductance matrix (stator open, i_s = 0) \[1/H\].
+    pub gamma_rotor: Matrix2<f64>,
+    /// Magnetizing inductance \[H\].
+    pub lm_h: f64,
 }
 
 /// Everything the dq model gives at one instant.
@@ -89,7 +93,11 @@ impl DqModel {
         let l = Matrix3::new(lls + l_src + lm, lm, lm, lm, lm + l1, lm, lm, lm, lm + l2);
         // L is symmetric positive definite for positive leakages: always invertible.
         let gamma = l.try_inverse().unwrap_or_else(Matrix3::identity);
+        let lr = Matrix2::new(lm + l1, lm, lm, lm + l2);
+        let gamma_rotor = lr.try_inverse().unwrap_or_else(Matrix2::identity);
         Self {
+            gamma_rotor,
+            lm_h: lm,
             gamma,
             l,
             r_s_total_ohm: c.rs_ohm + r_src_ohm,
@@ -134,6 +142,40 @@ impl DqModel {
             i_line,
             v_t,
             torque_nm,
+        }
+    }
+
+    /// Stator flux that makes the stator current zero for the given rotor fluxes
+    /// (ψ_s = L_m (i_1 + i_2) with i from the rotor-only inductances): the state right after
+    /// the contactor opens.
+    pub fn open_stator_flux(&self, psi: &[C64; 3]) -> C64 {
+        let g = &self.gamma_rotor;
+        let i1 = psi[1] * g[(0, 0)] + psi[2] * g[(0, 1)];
+        let i2 = psi[1] * g[(1, 0)] + psi[2] * g[(1, 1)];
+        (i1 + i2) * self.lm_h
+    }
+
+    /// Right-hand side with the contactor open (i_s = 0): the rotor fluxes decay through
+    /// the cages, ψ_s follows L_m (i_1 + i_2), the terminals show the back-EMF
+    /// v_t = dψ_s/dt + jω_e ψ_s, no torque.
+    pub fn eval_open(&self, psi: &[C64; 3], omega_m: f64) -> DqEval {
+        let g = &self.gamma_rotor;
+        let i1 = psi[1] * g[(0, 0)] + psi[2] * g[(0, 1)];
+        let i2 = psi[1] * g[(1, 0)] + psi[2] * g[(1, 1)];
+        let j = C64::new(0.0, 1.0);
+        let w_slip = self.omega_e - self.pole_pairs * omega_m;
+        let d1 = -i1 * self.r_cage_ohm[0] - j * w_slip * psi[1];
+        let d2 = -i2 * self.r_cage_ohm[1] - j * w_slip * psi[2];
+        let di1 = d1 * g[(0, 0)] + d2 * g[(0, 1)];
+        let di2 = d1 * g[(1, 0)] + d2 * g[(1, 1)];
+        let ds = (di1 + di2) * self.lm_h;
+        let zero = C64::new(0.0, 0.0);
+        DqEval {
+            dpsi: [ds, d1, d2],
+            i: [zero, i1, i2],
+            i_line: zero,
+            v_t: ds + j * self.omega_e * psi[0],
+            torque_nm: 0.0,
         }
     }
 

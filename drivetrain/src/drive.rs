@@ -32,7 +32,7 @@ use crate::error::{Error, Result, check_input};
 use crate::motor::{C64, Motor};
 use crate::params::{DriveParams, LoadSpec};
 
-const NS: usize = 28;
+const NS: usize = 29;
 // state indices
 const W_M: usize = 6;
 const V_P: usize = 7;
@@ -56,6 +56,12 @@ const E_DAMP: usize = 24;
 const E_COOL: usize = 25;
 const E_SHEAR: usize = 26;
 const E_SRC: usize = 27;
+const E_SWITCH: usize = 28;
+
+/// Iron-loss power drawn at the terminals while connected \[W\].
+fn d_fe_src(on: bool, v_t: C64, rfe: f64) -> f64 {
+    if on { 1.5 * v_t.norm_sqr() / rfe } else { 0.0 }
+}
 
 /// Inputs set by the user / co-simulation master before a step (held constant over it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -67,7 +73,9 @@ pub struct Inputs {
     pub resistance_n: Option<f64>,
     /// Supply voltage scale \[-\] (1 = rated; 0..=1.5).
     pub voltage_scale: f64,
-    /// Main contactor closed (motor connected to the supply).
+    /// Main contactor closed (motor connected to the supply). Opening it cuts the stator
+    /// current (i_s = 0, the rotor flux decays, the terminals show the back-EMF); closing it
+    /// again is a new DOL start (the 50 µs inrush sub-step is used again).
     pub contactor_closed: bool,
 }
 
@@ -113,6 +121,8 @@ pub struct EnergyAccount {
     pub belt_damping_j: f64,
     /// Heat from the coupling to ambient.
     pub coupling_cooling_j: f64,
+    /// Magnetic energy lost when the contactor opens (arc; the stator current is cut).
+    pub switching_j: f64,
     /// Kinetic energy now (all rotating and moving masses).
     pub kinetic_j: f64,
     /// Magnetic energy now (motor).
@@ -134,6 +144,7 @@ impl EnergyAccount {
                 + self.gearbox_j
                 + self.load_work_j
                 + self.belt_damping_j
+                + self.switching_j
                 + self.kinetic_j
                 + self.magnetic_j
                 + self.spring_j)
@@ -399,6 +410,21 @@ impl Drive {
         if inp.contactor_closed && !self.inputs.contactor_closed {
             self.t_switch = Some(self.t);
         }
+        if !inp.contactor_closed && self.inputs.contactor_closed {
+            // the stator current is cut: ψ_s jumps to L_m(i_1 + i_2), the rotor fluxes are
+            // continuous; the magnetic energy released goes into the arc
+            let psi = [
+                C64::new(self.y[0], self.y[1]),
+                C64::new(self.y[2], self.y[3]),
+                C64::new(self.y[4], self.y[5]),
+            ];
+            let w0 = self.dq.magnetic_energy_j(&psi);
+            let ps = self.dq.open_stator_flux(&psi);
+            let psi2 = [ps, psi[1], psi[2]];
+            self.y[0] = ps.re;
+            self.y[1] = ps.im;
+            self.y[E_SWITCH] += w0 - self.dq.magnetic_energy_j(&psi2);
+        }
         if !inp.contactor_closed {
             self.t_switch = None;
         }
@@ -485,7 +511,11 @@ impl Drive {
         } else {
             C64::new(0.0, 0.0)
         };
-        let e = self.dq.eval(&psi, v_src, w_m);
+        let e = if on {
+            self.dq.eval(&psi, v_src, w_m)
+        } else {
+            self.dq.eval_open(&psi, w_m)
+        };
         for k in 0..3 {
             d[2 * k] = e.dpsi[k].re;
             d[2 * k + 1] = e.dpsi[k].im;
@@ -635,12 +665,16 @@ impl Drive {
         let i = e.i;
         d[Q_I2] = 0.5 * e.i_line.norm_sqr();
         d[E_TERM] = 1.5 * (e.v_t * e.i_line.conj()).re;
-        d[E_SRC] = 1.5 * (v_src * i[0].conj()).re + 1.5 * e.v_t.norm_sqr() / self.dq.rfe_ohm;
+        d[E_SRC] = 1.5 * (v_src * i[0].conj()).re + d_fe_src(on, e.v_t, self.dq.rfe_ohm);
         d[E_SRC_LOSS] = 1.5 * self.dq.r_src_ohm * i[0].norm_sqr();
         d[E_CU_S] = 1.5 * (self.dq.r_s_total_ohm - self.dq.r_src_ohm) * i[0].norm_sqr();
         d[E_CU_R] = 1.5
             * (self.dq.r_cage_ohm[0] * i[1].norm_sqr() + self.dq.r_cage_ohm[1] * i[2].norm_sqr());
-        d[E_FE] = 1.5 * e.v_t.norm_sqr() / self.dq.rfe_ohm;
+        d[E_FE] = if on {
+            1.5 * e.v_t.norm_sqr() / self.dq.rfe_ohm
+        } else {
+            0.0
+        };
         d[E_FW] = t_fw * w_m;
         d[E_SLIP] = p_slip;
         d[E_DRAG] = p_drag;
@@ -825,6 +859,7 @@ impl Drive {
             shear_work_j: y[E_SHEAR],
             belt_damping_j: y[E_DAMP],
             coupling_cooling_j: y[E_COOL],
+            switching_j: y[E_SWITCH],
             kinetic_j: ke,
             magnetic_j: self.dq.magnetic_energy_j(&psi),
             spring_j: spring,
@@ -1381,5 +1416,44 @@ mod tests {
             (f / f_hand - 1.0).abs() < 0.05,
             "f = {f:.3} Hz, hand {f_hand:.3} Hz"
         );
+    }
+
+    #[test]
+    fn contactor_open_cuts_the_current_and_the_belt_stops() {
+        let mut d = Drive::new(&params()).unwrap();
+        for _ in 0..800 {
+            d.step(0.01).unwrap();
+        }
+        assert!(d.outputs().v_belt_mps > 0.6);
+        let open = Inputs {
+            contactor_closed: false,
+            ..Default::default()
+        };
+        d.set_inputs(&open).unwrap();
+        d.step(0.001).unwrap();
+        let o = d.outputs();
+        assert_eq!(o.i_phase_a_a, 0.0);
+        assert_eq!(o.torque_em_nm, 0.0);
+        // back-EMF right after opening: close to the supply voltage, then decaying
+        assert!(
+            o.v_line_v > 0.7 * 525.0 && o.v_line_v < 1.05 * 525.0,
+            "{}",
+            o.v_line_v
+        );
+        for _ in 0..600 {
+            d.step(0.01).unwrap();
+        }
+        let o = d.outputs();
+        // 137 kN against ≈ 2e5 kg equivalent: the belt stops within a fraction of a second
+        // and is held (no backward motion)
+        assert_eq!(o.v_belt_mps, 0.0);
+        assert!(o.v_line_v < 50.0, "residual voltage {}", o.v_line_v);
+        let e = o.energy;
+        assert!(e.switching_j > 0.0);
+        assert!(e.balance_error_j().abs() / e.electrical_in_j < 0.005);
+        // closing again is a new inrush
+        d.set_inputs(&Inputs::default()).unwrap();
+        d.step(0.02).unwrap();
+        assert!(d.outputs().i_rms_cycle_a > 5.0 * 147.0);
     }
 }
