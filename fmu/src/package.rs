@@ -201,7 +201,7 @@ mod tests {
             let out = write_fmu(&t, &lib_dir, &models, &dir.path().join("out")).unwrap();
             let mut z = zip::ZipArchive::new(File::open(&out).unwrap()).unwrap();
             let names: Vec<String> = (0..z.len())
-                .map(|i| z.by_index(i).unwrap().name().unwrap().to_string())
+                .map(|i| z.by_index(i).unwrap().name().to_string())
                 .collect();
             let bin = format!(
                 "binaries/{}/{}.so",

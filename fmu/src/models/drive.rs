@@ -193,59 +193,12 @@ impl DriveModel {
         }
     }
 
-    fn o(&self) -> Outputs {
-        // Before initialization nothing is read (the layer refuses gets), so the zero
-        // fallback is never observed.
-        self.out.unwrap_or(ZERO_OUTPUTS)
+    /// `f` of the outputs at the last communication point; 0 before initialization (never
+    /// observed: the layer refuses gets before initialization mode).
+    fn o<T: Default>(&self, f: impl Fn(&Outputs) -> T) -> T {
+        self.out.as_ref().map(f).unwrap_or_default()
     }
 }
-
-const ZERO_OUTPUTS: Outputs = Outputs {
-    t_s: 0.0,
-    i_rms_a: 0.0,
-    i_rms_cycle_a: 0.0,
-    i_phase_a_a: 0.0,
-    i_peak_a: 0.0,
-    v_line_v: 0.0,
-    p_w: 0.0,
-    q_var: 0.0,
-    power_factor: 0.0,
-    n_motor_rpm: 0.0,
-    torque_em_nm: 0.0,
-    torque_coupling_nm: 0.0,
-    coupling_slip: 0.0,
-    coupling_fill: 0.0,
-    oil_temp_c: 0.0,
-    oil_overtemp: false,
-    n_turbine_rpm: 0.0,
-    v_belt_mps: 0.0,
-    x_belt_m: 0.0,
-    v_pulley_mps: 0.0,
-    f_shear_n: 0.0,
-    f_resistance_n: 0.0,
-    f_drive_n: 0.0,
-    f_belt_n: 0.0,
-    stuck: false,
-    energy: drivetrain::EnergyAccount {
-        electrical_in_j: 0.0,
-        source_j: 0.0,
-        source_loss_j: 0.0,
-        stator_copper_j: 0.0,
-        rotor_copper_j: 0.0,
-        iron_j: 0.0,
-        friction_windage_j: 0.0,
-        coupling_slip_j: 0.0,
-        coupling_drag_j: 0.0,
-        gearbox_j: 0.0,
-        load_work_j: 0.0,
-        shear_work_j: 0.0,
-        belt_damping_j: 0.0,
-        coupling_cooling_j: 0.0,
-        kinetic_j: 0.0,
-        magnetic_j: 0.0,
-        spring_j: 0.0,
-    },
-};
 
 type PGet = fn(&DriveParams) -> f64;
 type PSet = fn(&mut DriveParams, f64);
@@ -715,14 +668,7 @@ fn out(
     desc: &'static str,
     get: fn(&Outputs) -> f64,
 ) -> Variable<DriveModel> {
-    real_output(
-        name,
-        vr,
-        unit,
-        desc,
-        move |m: &DriveModel| get(&m.o()),
-        vec![],
-    )
+    real_output(name, vr, unit, desc, move |m: &DriveModel| m.o(get), vec![])
 }
 
 impl CoSimModel for DriveModel {
@@ -904,7 +850,7 @@ impl CoSimModel for DriveModel {
                 "oil_overtemperature",
                 vr::OIL_OVERTEMP,
                 "Oil at or above the fusible-plug temperature",
-                |m: &Self| m.o().oil_overtemp,
+                |m: &Self| m.o(|o| o.oil_overtemp),
             ),
             out(
                 "turbine_speed_rpm",
@@ -966,7 +912,7 @@ impl CoSimModel for DriveModel {
                 "belt_stuck",
                 vr::BELT_STUCK,
                 "Belt held by static friction",
-                |m: &Self| m.o().stuck,
+                |m: &Self| m.o(|o| o.stuck),
             ),
             out(
                 "energy.electrical_in_j",
