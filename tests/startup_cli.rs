@@ -1,0 +1,126 @@
+//! `feeder startup` from the command line: the report (site figures beside ours, the
+//! inconsistency statement), `startup.csv` with the SPEC §7 columns, `startup.png`; the DEM
+//! fidelity says it is not available; bad options are errors naming the option.
+//! Targets from issue 7 / SPEC §4: loaded current within ± 5 % of 132 A without tuning.
+
+use std::process::Command;
+
+fn feeder() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_feeder"))
+}
+
+#[test]
+fn startup_writes_csv_png_and_prints_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = feeder()
+        .args(["startup", "--drive", "inprocess", "--quiet", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for needle in [
+        "loaded running current",
+        "empty running current",
+        "power factor, loaded",
+        "power factor, empty",
+        "inrush peak",
+        "belt breakaway",
+        "time to full speed",
+        "hopper shear force",
+        "132.00",
+        "45.000",
+        "90.890",
+        "INCONSISTENT",
+        "interface energy",
+        "wall time",
+    ] {
+        assert!(text.contains(needle), "missing {needle:?} in\n{text}");
+    }
+    // the loaded running current row: ours, 132.00, diff within ± 5 %
+    let row = text
+        .lines()
+        .find(|l| l.contains("loaded running current"))
+        .unwrap();
+    let nums: Vec<f64> = row
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert!(nums.len() >= 3, "{row}");
+    assert_eq!(nums[1], 132.0);
+    assert!((nums[0] / 132.0 - 1.0).abs() < 0.05, "{row}");
+    // CSV: SPEC §7 columns first, monotonic time, physical values
+    let csv = std::fs::read_to_string(dir.path().join("startup.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(
+        header.starts_with("t_s,i_motor_a,v_line_v,n_motor_rpm,v_belt_mps,p_kw,f_shear_kn"),
+        "{header}"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert!(rows.len() > 1000);
+    assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]));
+    let last = rows.last().unwrap();
+    assert!(last[4] > 0.6 && last[4] < 0.70, "belt speed {}", last[4]);
+    assert!((last[6] - 90.89).abs() < 0.01, "running shear {}", last[6]);
+    assert!(dir.path().join("startup_empty.csv").exists());
+    // PNG: the signature and a plausible size
+    let png = std::fs::read(dir.path().join("startup.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(png.len() > 20_000, "{} bytes", png.len());
+}
+
+#[test]
+fn dem_fidelity_says_it_is_not_available() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = feeder()
+        .args(["startup", "--fidelity", "dem", "--quiet", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("not available yet"), "{err}");
+    assert!(err.contains("BeltLoad"), "{err}");
+}
+
+#[test]
+fn bad_options_are_errors_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    for (args, needle) in [
+        (vec!["--macro-step=-0.001"], "--macro-step"),
+        (vec!["--t-end", "1"], "--t-end"),
+        (vec!["--scheme", "newton"], "scheme"),
+        (vec!["--drive", "remote"], "drive"),
+    ] {
+        let out = feeder()
+            .args(["startup", "--drive", "inprocess", "--quiet", "--out"])
+            .arg(dir.path())
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // a missing scenario file is named
+    let out = feeder()
+        .args([
+            "startup",
+            "/nonexistent/cv.toml",
+            "--drive",
+            "inprocess",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/cv.toml"));
+}
