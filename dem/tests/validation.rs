@@ -829,7 +829,7 @@ fn discharge_counts_mass_and_conserves_it() {
 /// 6000 more steps. LIGGGHTS 3.8 (RESULTS.md): flank fit 16.8 deg, cone estimate 15.4 deg.
 /// Same contact model as LIGGGHTS (rolling radius R*). Slow: run with `--ignored`.
 #[test]
-#[ignore = "slow: about a minute in release (angle of repose vs LIGGGHTS)"]
+#[ignore = "slow in debug; a few seconds in release (angle of repose vs LIGGGHTS)"]
 fn angle_of_repose_matches_liggghts() {
     let mut t = MaterialTable::new();
     let coal = t
@@ -883,6 +883,10 @@ fn angle_of_repose_matches_liggghts() {
     w.set_wall_enabled(cyl, false).unwrap();
     w.run(6000);
     let angle = repose_flank_angle(w.positions(), w.radii());
+    eprintln!(
+        "angle of repose (flank fit): {angle:.1} deg, {} spheres; LIGGGHTS 16.8 deg",
+        w.sphere_count()
+    );
     // LIGGGHTS gives 16.8 deg (flank); dynamic heaps of ~1000 spheres scatter by a few degrees
     assert!(
         (angle - 16.8).abs() < 4.0,
@@ -929,4 +933,52 @@ pub fn repose_flank_angle(x: &[Vec3], r: &[f64]) -> f64 {
     let sxy = pts.iter().map(|p| p.0 * p.1).sum::<f64>();
     let slope = (m * sxy - sx * sy) / (m * sxx - sx * sx);
     (-slope).atan().to_degrees()
+}
+
+#[test]
+fn linear_cohesion_subtracts_k_times_overlap_area() {
+    // Two spheres at rest with overlap delta, no gravity, e = 1: the normal force is the
+    // Hertz force minus k*pi*a^2, a the radius of the circle where the spheres intersect.
+    let k = 2.0e5; // J/m^3
+    let delta = 2e-4;
+    let mut t = MaterialTable::new();
+    let coal = t
+        .add_material(Material::new("coal", 0.2, 1e6, RHO))
+        .unwrap();
+    t.set_interaction(coal, coal, Interaction::new(1.0, 0.0, 0.0).with_cohesion(k))
+        .unwrap();
+    let dt = 1e-3 * Material::new("c", 0.2, 1e6, RHO).rayleigh_time_s(R);
+    let mut cfg = WorldConfig::new(Vec3::repeat(-1.0), Vec3::repeat(1.0), dt);
+    cfg.gravity_m_s2 = Vec3::zeros();
+    let mut w = World::new(cfg, t).unwrap();
+    let d = 2.0 * R - delta;
+    let a = w
+        .add_sphere(
+            Vec3::new(-d / 2.0, 0.0, 0.0),
+            Vec3::zeros(),
+            Vec3::zeros(),
+            R,
+            coal,
+        )
+        .unwrap();
+    w.add_sphere(
+        Vec3::new(d / 2.0, 0.0, 0.0),
+        Vec3::zeros(),
+        Vec3::zeros(),
+        R,
+        coal,
+    )
+    .unwrap();
+    w.step();
+    let i = w.index_of(a).unwrap();
+    // geometry after the (tiny) first step
+    let dist = (w.positions()[1] - w.positions()[0]).norm();
+    let dl = 2.0 * R - dist;
+    let f_el = 4.0 / 3.0 * e_star(1e6, 0.2) * (R / 2.0).sqrt() * dl.powf(1.5);
+    let a2 = R * R - (dist / 2.0).powi(2);
+    let f_th = f_el - k * std::f64::consts::PI * a2;
+    // force on sphere a (at -x) along -x is the repulsion
+    let f = -w.forces()[i].x;
+    assert!(f_th < 0.0, "test must be cohesion dominated: {f_th}");
+    assert!(((f - f_th) / f_th).abs() < 1e-6, "force {f} vs {f_th}");
 }
