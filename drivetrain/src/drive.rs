@@ -564,7 +564,17 @@ impl Drive {
         let v_eps = self.params.solver.stick_velocity_mps;
         // gearbox efficiency in the power-flow direction, η^tanh(T_in/T_ε)
         let ln_eta = self.eta.ln();
-        let eta_of = |t_in: f64| (ln_eta * (t_in / self.t_eps).tanh()).exp();
+        // tanh(±19) rounds to ±1 in f64: the saturated branches are the same numbers, cheaper
+        let eta_of = |t_in: f64| {
+            let x = t_in / self.t_eps;
+            if x > 19.0 {
+                self.eta
+            } else if x < -19.0 {
+                1.0 / self.eta
+            } else {
+                (ln_eta * x.tanh()).exp()
+            }
+        };
         let elastic = self.fx.elastic.is_some();
         let (f_fric, a_p, a_b, f_drive, f_spring, t_in, stuck);
         if !elastic {
@@ -773,9 +783,12 @@ impl Drive {
                 }
             }
             k1 = kn;
-            let ip = self.phase_peak(a.i_line);
-            if ip > self.i_peak {
-                self.i_peak = ip;
+            // a phase peak never exceeds the space-vector magnitude: skip the trig otherwise
+            if a.i_line.norm() > self.i_peak {
+                let ip = self.phase_peak(a.i_line);
+                if ip > self.i_peak {
+                    self.i_peak = ip;
+                }
             }
             self.rms_hist.push_back((self.t, self.y[Q_I2]));
             while self.rms_hist.len() > 2 && self.rms_hist[1].0 <= self.t - w_keep {
