@@ -718,7 +718,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
     let cal_run = ctx
         .simulate(&cal_levels, &[])
         .map_err(DiagnoseError::Model)?;
-    let switch_on_s = if offset_known {
+    let mut switch_on_s = if offset_known {
         off_nominal
     } else {
         let cur = |off: f64| ctx.resample(&cal_run, Channel::IMotorA, &cal_levels, off);
@@ -963,6 +963,9 @@ pub fn diagnose<M: StartModel + ?Sized>(
 
         if let Some(c) = chosen {
             improved_a = c.cur.clone();
+            // the switch-on refitted with the effects (e.g. a meter lag delays the apparent
+            // onset that the nominal alignment saw)
+            switch_on_s = c.fo.offset;
             let r_imp: Vec<f64> = improved_a.iter().zip(&y).map(|(m, d)| d - m).collect();
             for (j, ae) in c.fo.effects.iter().enumerate() {
                 let info = &cat[ae.index];
