@@ -8,6 +8,7 @@
 //! delay chamber of the fluid coupling fills the working circuit while the belt is held by
 //! the static shear → breakaway → acceleration to full speed → steady flow.
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -66,7 +67,7 @@ pub enum Fidelity {
     /// The DEM-calibrated load curve `models/load_surrogate.toml` (seconds).
     #[default]
     Surrogate,
-    /// The coupled feeder DEM (issue 5; not available yet).
+    /// The coupled feeder DEM (`crate::feeder_dem`, issue 5), filled hopper cached.
     Dem,
 }
 
@@ -283,6 +284,8 @@ pub struct StartupReport {
     pub warnings: Vec<String>,
     /// Wall time of the whole command [s].
     pub wall_s: f64,
+    /// Belt-load fidelity used.
+    pub fidelity: Fidelity,
 }
 
 /// Where the .fmu files are looked for and built.
@@ -433,16 +436,6 @@ fn run_one(
 pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
     let wall = Instant::now();
     let mut warnings = Vec::new();
-    if opts.fidelity == Fidelity::Dem {
-        return Err(StartupError::Unavailable(
-            "--fidelity dem is not available yet: the feeder DEM (issue 5, src/feeder_dem/) has \
-             no stepping API for the co-simulation. The master takes any load behind the \
-             `feeder::cosim::BeltLoad` trait (initialize at t0 with the belt speed → shear \
-             force; step(t, h, v_belt) → shear force); run `--fidelity surrogate` (the \
-             default) meanwhile."
-                .into(),
-        ));
-    }
     if !(opts.empty_t_end_s.is_finite() && opts.empty_t_end_s > 2.0) {
         return Err(StartupError::CoSim(CoSimError::Option(format!(
             "empty-belt run length must be > 2 s, got {}",
@@ -490,8 +483,22 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         (_, None) => None,
     };
     let (sp, fallback) = surrogate_path(sc);
+    let dem_cache = crate::feeder_dem::cli::default_out_dir(match &sc.origin {
+        Origin::File(p) => Some(p.as_path()),
+        Origin::Builtin(_) => None,
+    });
     let make_load = |fmus: &Option<PathBuf>| -> Result<Box<dyn BeltLoad>> {
-        Ok(if opts.load_fmu {
+        Ok(if opts.fidelity == Fidelity::Dem {
+            eprintln!(
+                "feeder DEM: restoring or computing the filled hopper (cache {})…",
+                dem_cache.display()
+            );
+            Box::new(cosim::DemLoad::prepare(
+                sc,
+                &dem_cache,
+                opts.progress && std::io::stderr().is_terminal(),
+            )?)
+        } else if opts.load_fmu {
             let d = fmus.as_ref().ok_or_else(|| {
                 StartupError::Unavailable("FeederLoadSurrogate.fmu not available".into())
             })?;
@@ -522,10 +529,10 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
     if opts.check_step {
         total *= 2.0;
     }
-    if drive_fmu.is_some() {
+    if drive_fmu.is_some() && opts.fidelity == Fidelity::Surrogate {
         total += opts.master.t_end_s;
     }
-    use std::io::IsTerminal;
+
     let mut bar = Bar::new(opts.progress && std::io::stderr().is_terminal(), total);
 
     let mut load = make_load(&fmus)?;
@@ -553,7 +560,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
     let loaded_fig = figures(&loaded, i_n, v_nom);
     let empty_fig = figures(&empty, i_n, v_nom);
 
-    let fmu_vs_inprocess = if drive_fmu.is_some() {
+    let fmu_vs_inprocess = if drive_fmu.is_some() && opts.fidelity == Fidelity::Surrogate {
         let mut load = make_load(&fmus)?;
         let r = run_one(
             "in-process cross-check",
@@ -633,6 +640,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         consistency,
         warnings,
         wall_s: wall.elapsed().as_secs_f64(),
+        fidelity: opts.fidelity,
     })
 }
 
@@ -762,7 +770,12 @@ pub fn table(r: &StartupReport) -> Table {
     s.push(
         Row::new("  hopper shear force", "kN", l.shear_n / 1e3)
             .seed(Some(SITE_SHEAR_N / 1e3))
-            .note("the surrogate's running level = the DEM calibration target, not a prediction"),
+            .note(match r.fidelity {
+                Fidelity::Surrogate => {
+                    "the surrogate's running level = the DEM calibration target, not a prediction"
+                }
+                Fidelity::Dem => "feeder DEM, mean over the macro steps of the last 2 s",
+            }),
     );
     s.push(
         Row::new("  belt speed, loaded", "m/s", l.belt_speed_mps)
@@ -1253,7 +1266,7 @@ pub struct StartupArgs {
     /// Scenario TOML (default: the built-in CV014 after alteration, full hopper).
     pub scenario: Option<PathBuf>,
     /// Belt load: `surrogate` (the DEM-calibrated curve models/load_surrogate.toml, seconds)
-    /// or `dem` (the coupled feeder DEM; not available yet).
+    /// or `dem` (the feeder DEM stepped by the master; fill cached in out/dem-<scenario>).
     #[arg(long, default_value = "surrogate", value_parser = |s: &str| s.parse::<Fidelity>())]
     pub fidelity: Fidelity,
     /// Output folder for startup.csv, startup_empty.csv and startup.png.

@@ -1,6 +1,7 @@
 //! `feeder startup` from the command line: the report (site figures beside ours, the
 //! inconsistency statement), `startup.csv` with the SPEC §7 columns, `startup.png`; the DEM
-//! fidelity says it is not available; bad options are errors naming the option.
+//! fidelity runs the coupled feeder DEM (slow, ignored by default); bad options are errors
+//! naming the option.
 //! Targets from issue 7 / SPEC §4: loaded current within ± 5 % of 132 A without tuning.
 
 use std::process::Command;
@@ -76,18 +77,43 @@ fn startup_writes_csv_png_and_prints_the_report() {
     assert!(png.len() > 20_000, "{} bytes", png.len());
 }
 
+/// The coupled feeder DEM (minutes: fill and settle, then the start-up). Slow: run by
+/// `tests/run --slow`.
 #[test]
-fn dem_fidelity_says_it_is_not_available() {
+#[ignore = "DEM fidelity: minutes of wall time (tests/run --slow)"]
+fn dem_fidelity_couples_the_feeder_dem() {
     let dir = tempfile::tempdir().unwrap();
     let out = feeder()
-        .args(["startup", "--fidelity", "dem", "--quiet", "--out"])
+        .args([
+            "startup",
+            "--fidelity",
+            "dem",
+            "--drive",
+            "inprocess",
+            "--quiet",
+        ])
+        .args(["--t-end", "8", "--out"])
         .arg(dir.path())
         .output()
         .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("not available yet"), "{err}");
-    assert!(err.contains("BeltLoad"), "{err}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("feeder DEM in process"), "{text}");
+    // the belt moved against a DEM shear of the right order (tens of kN), energy consistent
+    let csv = std::fs::read_to_string(dir.path().join("startup.csv")).unwrap();
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!(last[4] > 0.3, "belt speed {}", last[4]);
+    assert!(last[6] > 10.0 && last[6] < 300.0, "shear {} kN", last[6]);
 }
 
 #[test]

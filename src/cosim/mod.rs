@@ -13,11 +13,13 @@
 //! the drive's new speed. Jacobi: both from the start-of-step values. Optional linear
 //! extrapolation of the force to the middle of the step.
 
+pub mod dem_load;
 pub mod drive;
 pub mod fmu_slave;
 pub mod load;
 pub mod master;
 
+pub use dem_load::DemLoad;
 pub use drive::{DriveSetup, DriveSide, DriveSignals, FmuDrive, InProcessDrive};
 pub use fmu_slave::FmuSlave;
 pub use load::{BeltLoad, ConstantLoad, FmuSurrogateLoad, SurrogateLoad};
