@@ -6,8 +6,8 @@
 pub mod bench;
 pub mod calc;
 pub mod cosim;
-pub mod diagnose;
 pub mod dem_cli;
+pub mod diagnose;
 pub mod drive;
 pub mod feeder_dem;
 pub mod recording;

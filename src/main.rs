@@ -1,6 +1,6 @@
 //! `feeder` command line. Each subcommand parses its options and calls one library function.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use clap::{Parser, Subcommand};
@@ -62,8 +62,25 @@ enum Command {
         #[command(subcommand)]
         action: FmuAction,
     },
-    /// Calibrate DEM friction to the site shear force.
-    Calibrate,
+    /// Calibrate DEM friction to the site shear force (CV014, 90.89 kN), write
+    /// models/dem_calibration.toml, then predict the three capacities without re-tuning.
+    Calibrate {
+        /// Scenario TOML (default: the built-in CV014 after alteration).
+        scenario: Option<PathBuf>,
+        /// Output folder (fills, runs, calibration.json).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Most search runs (each ≈ 3.5 s simulated from the cached fill).
+        #[arg(long, default_value_t = 6)]
+        max_runs: usize,
+        /// Skip the three blind capacity predictions.
+        #[arg(long)]
+        no_capacities: bool,
+        /// Also replace models/load_surrogate.toml with the DEM-calibrated curve (always
+        /// written to OUT/load_surrogate_dem.toml).
+        #[arg(long)]
+        write_surrogate: bool,
+    },
     /// Compare a recording with the model and name the missing physics.
     Diagnose(feeder::diagnose::cli::DiagnoseArgs),
     /// Benchmarks against peer tools.
@@ -91,9 +108,18 @@ struct DemArgs {
     /// Simulated time [s].
     #[arg(long, default_value_t = 4.0)]
     time: f64,
-    /// Threads (0 = all cores).
+    /// Threads (0 = all cores; scenario runs: the scenario's dem.threads, default 2).
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// Scenario runs: ignore the cached fill checkpoint (fill and settle again).
+    #[arg(long)]
+    no_cache: bool,
+    /// Scenario runs: no VTK particle snapshots.
+    #[arg(long)]
+    no_vtk: bool,
+    /// Scenario runs: steady running time after the ramp [s] (default: dem.steady_time_s).
+    #[arg(long)]
+    steady: Option<f64>,
 }
 
 /// `feeder bench …` targets.
@@ -138,9 +164,19 @@ fn run_dem(a: DemArgs) -> Result<()> {
             Ok(())
         }
         (Some(other), _) => bail!("unknown example {other:?}; available: belt-heap"),
-        (None, _) => bail!(
-            "`feeder dem SCENARIO` (the feeder-scale DEM) is issue 5; try `feeder dem --example belt-heap`"
-        ),
+        (None, scenario) => {
+            // the example's default folder is not used for scenario runs (out/dem-<stem>)
+            let out = (a.out != Path::new("out/belt-heap")).then_some(a.out);
+            feeder::feeder_dem::cli::dem(
+                scenario.as_deref(),
+                out,
+                a.threads,
+                a.no_cache,
+                a.no_vtk,
+                a.steady,
+            )?;
+            Ok(())
+        }
     }
 }
 
@@ -201,7 +237,11 @@ fn run_fmu(action: FmuAction) -> Result<()> {
                 }
                 None => bail!(
                     "unknown FMU {name:?}; known: {}",
-                    targets.iter().map(|t| t.file_name).collect::<Vec<_>>().join(", ")
+                    targets
+                        .iter()
+                        .map(|t| t.file_name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             }
         }
@@ -238,7 +278,20 @@ fn main() -> Result<()> {
         Command::Dem(a) => run_dem(a),
         Command::Startup(a) => feeder::startup::cli(&a).map_err(|e| anyhow::anyhow!(e)),
         Command::Fmu { action } => run_fmu(action),
-        Command::Calibrate => bail!("`feeder calibrate` is not implemented yet (issue 5)"),
+        Command::Calibrate {
+            scenario,
+            out,
+            max_runs,
+            no_capacities,
+            write_surrogate,
+        } => Ok(feeder::feeder_dem::calibrate::cli(
+            scenario.as_deref(),
+            out,
+            max_runs,
+            no_capacities,
+            write_surrogate,
+            &mut std::io::stdout(),
+        )?),
         Command::Diagnose(args) => feeder::diagnose::cli::run(&args),
         Command::Bench { target } => run_bench(target),
     }

@@ -141,9 +141,32 @@ impl FeederGeometry {
     }
 }
 
+impl FeederGeometry {
+    /// Whether a point lies where material can be: inside the hopper (see
+    /// [`FeederGeometry::inside_hopper`]) or in the skirt channel downstream of the gate.
+    pub fn in_material_space(&self, p: Vec3) -> bool {
+        self.inside_hopper(p, 0.0)
+            || (p.x > self.x_front_m
+                && p.x < self.belt_length_m
+                && p.y.abs() < self.skirt_half_width_m
+                && p.z > 0.0
+                && p.z < self.downstream_skirt_height_m)
+    }
+}
+
 fn quad(tris: &mut Vec<[Vec3; 3]>, a: Vec3, b: Vec3, c: Vec3, d: Vec3) {
     tris.push([a, b, c]);
     tris.push([a, c, d]);
+}
+
+/// A planar quad whose normal (right-hand winding) points along `toward` (the material
+/// side).
+fn quad_facing(tris: &mut Vec<[Vec3; 3]>, a: Vec3, b: Vec3, c: Vec3, d: Vec3, toward: Vec3) {
+    if (b - a).cross(&(c - a)).dot(&toward) >= 0.0 {
+        quad(tris, a, b, c, d);
+    } else {
+        quad(tris, a, d, c, b);
+    }
 }
 
 /// Subdivided axis-aligned rectangle (n × m quads).
@@ -204,73 +227,111 @@ pub fn generate(s: &DemSettings) -> Result<FeederGeometry, dem::Error> {
         for (xa, xb, h) in segs {
             if xb - xa > 1e-9 {
                 let n = ((xb - xa) / 0.5).ceil().max(1.0) as usize;
-                grid_quad(
-                    &mut skirts,
-                    v(xa, y, 0.0),
-                    v(xb - xa, 0.0, 0.0),
-                    v(0.0, 0.0, h),
-                    n,
-                    1,
-                );
+                let (o, u, w) = (v(xa, y, 0.0), v(xb - xa, 0.0, 0.0), v(0.0, 0.0, h));
+                // normal (u × w = −y at y > 0) toward the belt centre
+                if side > 0.0 {
+                    grid_quad(&mut skirts, o, u, w, n, 1);
+                } else {
+                    grid_quad(&mut skirts, o, w, u, 1, n);
+                }
             }
         }
     }
 
     // hopper liners: inclined walls from the ledge height to the top, ledges, back wall,
-    // modification step
+    // modification step; every face's normal points into the material
     let mut hopper = vec![];
     for side in [-1.0, 1.0] {
         for (xa, xb, h) in [(x0, xm, h0), (xm, xf, h1)] {
             if xb - xa <= 1e-9 {
                 continue;
             }
-            // inclined wall
-            quad(
+            quad_facing(
                 &mut hopper,
                 v(xa, side * a(h), h),
                 v(xb, side * a(h), h),
                 v(xb, side * a(z_top), z_top),
                 v(xa, side * a(z_top), z_top),
+                v(0.0, -side, ta),
             );
             // ledge (hopper support bottom) from the wall edge to the skirt
             if bs2 > a(h) + 1e-9 {
-                quad(
+                quad_facing(
                     &mut hopper,
                     v(xa, side * a(h), h),
                     v(xb, side * a(h), h),
                     v(xb, side * bs2, h),
                     v(xa, side * bs2, h),
+                    v(0.0, 0.0, -1.0),
                 );
             }
         }
-        // step between the unmodified and modified ledge heights
-        if xm > x0 + 1e-9 && xm < xf - 1e-9 && h1 > h0 + 1e-9 {
-            quad(
+        // step between the unmodified and modified ledge heights (material on the +x side)
+        if xm > x0 + 1e-9 && xm < xf - 1e-9 && h1 > h0 + 1e-9 && bs2 > a(h1) {
+            quad_facing(
                 &mut hopper,
                 v(xm, side * a(h0), h0),
                 v(xm, side * bs2, h0),
                 v(xm, side * bs2, h1),
                 v(xm, side * a(h1), h1),
+                v(1.0, 0.0, 0.0),
+            );
+        }
+        // front closure of the space above the ledges outside the hopper walls (material of
+        // the downstream heap on the +x side)
+        // (up to the downstream skirt height; nothing reaches higher past the gate)
+        if bs2 > a(h1) + 1e-9 && h_ds > h1 + 1e-9 {
+            quad_facing(
+                &mut hopper,
+                v(xf, side * a(h1), h1),
+                v(xf, side * bs2, h1),
+                v(xf, side * bs2, h_ds),
+                v(xf, side * a(h_ds), h_ds),
+                v(1.0, 0.0, 0.0),
             );
         }
     }
-    let ymax = bs2.max(a(z_top)) + 0.05;
-    quad(
+    // back wall: the channel under the ledges and the hopper cross-section
+    let hb = if xm <= x0 + 1e-9 { h1 } else { h0 };
+    quad_facing(
         &mut hopper,
-        v(x0, -ymax, 0.0),
-        v(x0, ymax, 0.0),
-        v(x0, ymax, z_top),
-        v(x0, -ymax, z_top),
+        v(x0, -bs2, 0.0),
+        v(x0, bs2, 0.0),
+        v(x0, bs2, hb),
+        v(x0, -bs2, hb),
+        v(1.0, 0.0, 0.0),
+    );
+    quad_facing(
+        &mut hopper,
+        v(x0, -a(hb), hb),
+        v(x0, a(hb), hb),
+        v(x0, a(z_top), z_top),
+        v(x0, -a(z_top), z_top),
+        v(1.0, 0.0, 0.0),
     );
 
-    // front wall and shear gate: from the front height up, across skirts and hopper
+    // front wall and shear gate: from the front height up, across the hopper cross-section
+    // (and across the skirts where the front height is below the side edge)
     let mut gate = vec![];
-    quad(
+    let fh = s.front_height_m;
+    if h1 > fh + 1e-9 {
+        quad_facing(
+            &mut gate,
+            v(xf, -bs2, fh),
+            v(xf, bs2, fh),
+            v(xf, bs2, h1),
+            v(xf, -bs2, h1),
+            v(-1.0, 0.0, 0.0),
+        );
+    }
+    let zg = fh.max(h1);
+    quad_facing(
         &mut gate,
-        v(xf, -ymax, s.front_height_m),
-        v(xf, ymax, s.front_height_m),
-        v(xf, ymax, z_top),
-        v(xf, -ymax, z_top),
+        v(xf, -a(zg), zg),
+        v(xf, a(zg), zg),
+        v(xf, a(z_top), z_top),
+        v(xf, -a(z_top), z_top),
+        v(-1.0, 0.0, 0.0),
     );
 
     let meshes = vec![

@@ -278,6 +278,14 @@ pub fn progress_bar(total_s: f64, show: bool) -> Option<ProgressBar> {
 
 /// `feeder dem SCENARIO`: the whole start-up with outputs.
 pub fn run_startup(scenario: &Scenario, opts: &RunOptions) -> Result<RunSummary, FeederDemError> {
+    Ok(run_startup_rows(scenario, opts)?.0)
+}
+
+/// Same as [`run_startup`], also returning the samples.
+pub fn run_startup_rows(
+    scenario: &Scenario,
+    opts: &RunOptions,
+) -> Result<(RunSummary, Vec<Row>), FeederDemError> {
     let mut settings = DemSettings::from_scenario(scenario)?;
     if let Some(t) = opts.steady_time_s {
         settings.steady_time_s = t;
@@ -394,5 +402,5 @@ pub fn run_startup(scenario: &Scenario, opts: &RunOptions) -> Result<RunSummary,
         serde_json::to_string_pretty(&summary).map_err(|e| io_err(&js, e))?,
     )
     .map_err(|e| io_err(&js, e))?;
-    Ok(summary)
+    Ok((summary, rows))
 }

@@ -1,0 +1,121 @@
+//! The DEM-calibrated belt-load surrogate: shear force against belt speed (and
+//! acceleration) tabulated from a calibrated start-up run, in the format of
+//! `models/load_surrogate.toml` read by `fmu::models::load_surrogate::ShearTable`.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::output::Row;
+use super::{FeederDemError, io_err};
+
+/// Speed axis of the table \[m/s\].
+pub const SPEED_AXIS_M_S: [f64; 10] = [0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.35, 0.5, 0.7, 1.0];
+/// Acceleration axis \[m/s²\] (the start-up ramp has one acceleration; see the file note).
+pub const ACCEL_AXIS_M_S2: [f64; 3] = [-1.0, 0.0, 1.0];
+
+/// The tabulated curve.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Surrogate {
+    /// Steady shear force at full speed \[kN\].
+    pub dynamic_shear_kn: f64,
+    /// Peak near standstill / steady.
+    pub breakaway_factor: f64,
+    /// Speed below which the breakaway level applies \[m/s\].
+    pub breakaway_speed_mps: f64,
+    /// Force per speed point \[kN\] (same for every acceleration column).
+    pub force_kn: Vec<f64>,
+    /// Ramp acceleration of the run \[m/s²\].
+    pub ramp_accel_mps2: f64,
+}
+
+/// Tabulates a start-up run: bins the ramp samples by belt speed (mean shear in each bin,
+/// ±25 % of the point or ±0.005 m/s), the steady samples at full speed; points beyond the
+/// run's speed take the steady value; the standstill point is the breakaway peak (largest
+/// shear while v < 0.02 m/s).
+pub fn tabulate(rows: &[Row], full_speed_m_s: f64, ramp_time_s: f64) -> Surrogate {
+    let moving: Vec<&Row> = rows.iter().filter(|r| r.stage != "fill").collect();
+    let steady: Vec<f64> = moving
+        .iter()
+        .filter(|r| r.stage == "steady")
+        .map(|r| r.s.shear_belt_n / 1e3)
+        .collect();
+    let dynamic = if steady.is_empty() {
+        moving.last().map(|r| r.s.shear_belt_n / 1e3).unwrap_or(0.0)
+    } else {
+        steady.iter().sum::<f64>() / steady.len() as f64
+    };
+    let bs = 0.02;
+    let peak = moving
+        .iter()
+        .filter(|r| r.s.belt_speed_m_s < bs)
+        .map(|r| r.s.shear_belt_n / 1e3)
+        .fold(dynamic, f64::max);
+    let mut force = vec![];
+    for &v in &SPEED_AXIS_M_S {
+        let f = if v < bs * 0.5 {
+            peak
+        } else if v >= full_speed_m_s * 0.999 {
+            dynamic
+        } else {
+            let w = (0.25 * v).max(0.005);
+            let sel: Vec<f64> = moving
+                .iter()
+                .filter(|r| r.stage == "ramp" && (r.s.belt_speed_m_s - v).abs() <= w)
+                .map(|r| r.s.shear_belt_n / 1e3)
+                .collect();
+            if sel.is_empty() {
+                dynamic
+            } else {
+                sel.iter().sum::<f64>() / sel.len() as f64
+            }
+        };
+        force.push(f.max(0.0));
+    }
+    Surrogate {
+        dynamic_shear_kn: dynamic.max(0.0),
+        breakaway_factor: if dynamic > 0.0 { peak / dynamic } else { 1.0 },
+        breakaway_speed_mps: bs,
+        force_kn: force,
+        ramp_accel_mps2: full_speed_m_s / ramp_time_s,
+    }
+}
+
+/// Writes the table in the `models/load_surrogate.toml` format (keys: label,
+/// dynamic_shear_kn, breakaway_factor, breakaway_speed_mps, speed_mps, accel_mps2, force_kn).
+pub fn write(path: &Path, s: &Surrogate, source: &str) -> Result<(), FeederDemError> {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# FeederLoadSurrogate: horizontal shear force of the hopper load on the feeder belt against\n\
+         # belt speed and belt acceleration, read by the FeederLoadSurrogate FMU (resources/) and by\n\
+         # in-process users of the `fmu` crate.\n#\n\
+         # STATUS: DEM-calibrated (issue 5), written by `feeder calibrate` from {source}.\n\
+         # Rows: mean DEM shear force on the belt in speed bins of the start-up ramp (0 → full speed\n\
+         # at {:.3} m/s²); the standstill row is the breakaway peak (largest shear while v < {} m/s);\n\
+         # speeds at and above full speed: the steady plateau. The DEM ran one ramp rate, so the\n\
+         # acceleration columns are equal (no acceleration dependence resolved; the accelerated\n\
+         # mass of the load belongs to the drivetrain's belt mass).\n#\n\
+         # Layout: force_kn[i][j] is the force at speed_mps[i] and accel_mps2[j]; bilinear\n\
+         # interpolation inside, constant beyond the end points. The force is a magnitude resisting\n\
+         # the belt motion (the drive applies its direction). |speed| is used for negative speeds.\n",
+        s.ramp_accel_mps2, s.breakaway_speed_mps
+    );
+    let _ = writeln!(t, "label = \"DEM-calibrated load curve ({source})\"");
+    let _ = writeln!(t, "dynamic_shear_kn = {:.3}", s.dynamic_shear_kn);
+    let _ = writeln!(t, "breakaway_factor = {:.4}", s.breakaway_factor);
+    let _ = writeln!(t, "breakaway_speed_mps = {}", s.breakaway_speed_mps);
+    let axis = |a: &[f64]| {
+        a.iter()
+            .map(|x| format!("{x}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let _ = writeln!(t, "\nspeed_mps = [{}]", axis(&SPEED_AXIS_M_S));
+    let _ = writeln!(t, "accel_mps2 = [{}]", axis(&ACCEL_AXIS_M_S2));
+    let _ = writeln!(t, "force_kn = [");
+    for (v, f) in SPEED_AXIS_M_S.iter().zip(&s.force_kn) {
+        let _ = writeln!(t, "  [{f:.3}, {f:.3}, {f:.3}],  # {v} m/s");
+    }
+    let _ = writeln!(t, "]");
+    std::fs::write(path, t).map_err(|e| io_err(path, e))
+}

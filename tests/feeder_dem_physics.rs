@@ -1,0 +1,142 @@
+//! Feeder DEM physics on small cases (issue 5): the overburden lid's pressure balance at rest
+//! and mass conservation with discharge. Small boxes so the tests run in seconds; the
+//! full-size runs are `feeder dem` / `feeder calibrate` (and the ignored test below).
+
+use feeder::feeder_dem::config::{DemSettings, Friction, Overburden};
+use feeder::feeder_dem::{FeederDem, Part, RobertsPressure};
+
+/// A 1 m × 0.6 m box-like hopper (outlet = skirt width, near-vertical walls, no ledges).
+fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
+    DemSettings {
+        fidelity: "test".into(),
+        hopper_length_m: 1.0,
+        half_angle_rad: 0.5f64.to_radians(),
+        belt_length_m: 3.0,
+        belt_width_m: 1.0,
+        tail_clearance_m: 0.2,
+        outlet_width_m: 0.6,
+        skirt_width_m: 0.6,
+        front_height_m,
+        side_height_m: 0.15,
+        unmodified_side_height_m: 0.15,
+        modification_length_m: 0.0,
+        downstream_skirt_height_m: 0.5,
+        discharge_distance_m: 0.6,
+        slice_height_m: 0.5,
+        fine_layer_m: 0.2,
+        fine_radius_m: 0.05,
+        coarse_radius_m: 0.05,
+        radius_spread: 0.1,
+        overburden: Overburden::Roberts,
+        overburden_factor: 1.0,
+        time_step_fraction: 0.15,
+        fill_time_s: 3.0,
+        ramp_time_s: 0.5,
+        steady_time_s: 1.0,
+        belt_speed_m_s: 0.7,
+        friction: Friction {
+            mu_s_coal_coal: 0.5,
+            mu_s_coal_steel: mu_wall,
+            mu_s_coal_rubber: 0.6,
+            mu_r: 0.1,
+        },
+        friction_source: "test".into(),
+        vtk_interval_s: 0.0,
+        sample_interval_s: 0.01,
+        threads: 1,
+    }
+}
+
+/// A constant pressure (γ = 0, j → 0 in the Roberts law: pv = kFm·ps).
+fn constant(p_pa: f64) -> RobertsPressure {
+    RobertsPressure {
+        kfm: 1.0,
+        j: 1e-12,
+        ps_pa: p_pa,
+        gamma_n_m3: 0.0,
+        d_m: 1.0,
+        tan_alpha: 0.5f64.to_radians().tan(),
+    }
+}
+
+#[test]
+fn lid_pressure_balance_at_rest() {
+    // closed gate (front height 2 mm), frictionless walls: at rest the belt carries the
+    // lid force plus the weight of the particles (vertical force balance of the bed), and
+    // the lid force is the applied pressure × the hopper cross-section
+    let p = 5000.0;
+    let st = small(0.002, 0.0);
+    let mut m = FeederDem::new(&st, Some(constant(p))).unwrap();
+    m.set_belt_speed(0.0).unwrap();
+    m.advance(3.5).unwrap();
+    let _ = m.take_sample().unwrap();
+    m.advance(0.5).unwrap();
+    let s = m.take_sample().unwrap();
+    let z = m.lid_heights_m()[0];
+    let area = m.geometry.hopper_area_m2(z);
+    let lid_force = s.lid_pressure_pa * area;
+    let expected_lid = p * area;
+    assert!(
+        (lid_force - expected_lid).abs() < 0.02 * expected_lid,
+        "lid {lid_force:.1} N vs p·A {expected_lid:.1} N"
+    );
+    let weight = m.world.total_mass_kg() * 9.81;
+    let expected = expected_lid + weight;
+    assert!(
+        (s.fz_belt_n - expected).abs() < 0.02 * expected,
+        "belt load {:.1} N vs p·A + W = {expected:.1} N (W {weight:.1} N)",
+        s.fz_belt_n
+    );
+    // nothing left the closed box
+    let (_, d, l) = m.mass_balance_kg().unwrap();
+    assert_eq!((d, l), (0.0, 0.0));
+}
+
+#[test]
+fn mass_is_conserved_with_discharge() {
+    // open front (0.3 m), belt running: every inserted kilogram is in the system, in the
+    // discharge region's count, or counted as lost
+    let st = small(0.3, 0.4);
+    let mut m = FeederDem::new(&st, Some(constant(2000.0))).unwrap();
+    let inserted = m.inserted_kg;
+    assert!(inserted > 100.0);
+    m.set_belt_speed(0.0).unwrap();
+    m.advance(1.0).unwrap();
+    m.set_belt_speed(0.7).unwrap();
+    m.advance(2.5).unwrap();
+    let (sys, dis, lost) = m.mass_balance_kg().unwrap();
+    assert!(
+        dis > 0.05 * inserted,
+        "the running belt discharged only {dis:.1} kg"
+    );
+    assert!(
+        (sys + dis + lost - inserted).abs() < 1e-9 * inserted,
+        "inserted {inserted} != {sys} + {dis} + {lost}"
+    );
+    let s = m.take_sample().unwrap();
+    assert!(s.shear_belt_n > 0.0, "the moving belt must be resisted");
+    let _ = Part::Belt;
+}
+
+/// Full default start-up of CV014 (≈ 3–5 min on 2 cores): the shear force must be
+/// positive and the flow must develop. Run with `tests/run --slow`.
+#[test]
+#[ignore = "heavy: full-size DEM start-up, run by tests/run --slow"]
+fn cv014_full_startup_runs() {
+    let s = feeder::scenario::Scenario::builtin("models/cv014.toml").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let r = feeder::feeder_dem::run::run_startup(
+        &s,
+        &feeder::feeder_dem::run::RunOptions {
+            out_dir: dir.path().to_path_buf(),
+            use_cache: false,
+            progress: false,
+            write_vtk: false,
+            steady_time_s: Some(2.0),
+        },
+    )
+    .unwrap();
+    assert!(r.shear_steady_kn > 0.0 && r.capacity_tph > 0.0);
+    let (a, b, c) = r.mass_balance_kg;
+    assert!((a + b + c - r.inserted_t * 1e3).abs() < 1e-6 * r.inserted_t * 1e3);
+}
