@@ -308,6 +308,12 @@ fn pct(x: Option<f64>) -> String {
 
 /// Runs the benchmark matrix and prints the table.
 pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
+    for &n in &opts.n {
+        lattice_dims(n)?;
+    }
+    if opts.threads.contains(&0) {
+        bail!("--threads: counts must be >= 1");
+    }
     let peer = opts.peer && liggghts_available();
     writeln!(
         out,
