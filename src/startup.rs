@@ -724,7 +724,8 @@ pub fn table(r: &StartupReport) -> Table {
                 .decimals(2)
                 .note(format!(
                     "coupling delay chamber fills until the drive force exceeds resistance + \
-                     static shear {:.1} kN",
+                     the load's shear at standstill {:.1} kN (largest shear {:.1} kN)",
+                    r.loaded.samples[0].f_load_n / 1e3,
                     l.shear_peak_n / 1e3
                 )),
         ),
