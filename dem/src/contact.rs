@@ -69,6 +69,9 @@ pub enum RollingModel {
     /// velocity within one step: |τ| ≤ |ωrel| / (Δt·(Ri/Ii + Rj/Ij)).
     #[default]
     ConstantTorque,
+    /// The same torque without the no-reversal limit (as LIGGGHTS 3.8 `rolling_friction
+    /// cdt`): a resting particle's torque flips sign every step.
+    ConstantTorqueUnlimited,
     /// No rolling resistance.
     None,
 }
@@ -133,6 +136,8 @@ pub struct PairConstants {
     pub tangential: bool,
     /// Rolling torque uses R* instead of the particle radius.
     pub rolling_effective: bool,
+    /// Rolling torque limited so it cannot reverse the relative rotation in one step.
+    pub rolling_limited: bool,
     /// E* \[Pa\] (for time-step checks).
     pub e_star: f64,
 }
@@ -174,6 +179,7 @@ impl PairConstants {
             coh_pi_k: std::f64::consts::PI * inter.cohesion_energy_density_j_m3,
             tangential: m.tangential == TangentialModel::MindlinHistory,
             rolling_effective: m.rolling_radius == RollingRadius::Effective,
+            rolling_limited: m.rolling != RollingModel::ConstantTorqueUnlimited,
             e_star,
         }
     }
@@ -269,7 +275,8 @@ pub(crate) fn rolling_torque(
     }
     let wm = w2.sqrt();
     let c = mu_r * fn_el;
-    // limit: c·Δt·inv_lever ≤ |ω| (cannot reverse the relative rotation within a step)
+    // limit: c·Δt·inv_lever ≤ |ω| (cannot reverse the relative rotation within a step);
+    // inv_lever = 0 switches the limit off
     if c * dt * inv_lever > wm {
         w * (1.0 / (dt * inv_lever))
     } else {

@@ -831,6 +831,26 @@ fn discharge_counts_mass_and_conserves_it() {
 #[test]
 #[ignore = "slow in debug; a few seconds in release (angle of repose vs LIGGGHTS)"]
 fn angle_of_repose_matches_liggghts() {
+    let limited = repose_angle(ContactModel::liggghts_cdt());
+    let unlimited = repose_angle(ContactModel {
+        rolling: dem::RollingModel::ConstantTorqueUnlimited,
+        ..ContactModel::liggghts_cdt()
+    });
+    eprintln!(
+        "angle of repose (flank fit): {limited:.1} deg (rolling torque limited), {unlimited:.1} deg (unlimited, as LIGGGHTS); LIGGGHTS 16.8 deg"
+    );
+    // LIGGGHTS gives 16.8 deg (flank); dynamic heaps of ~1000 spheres scatter by a few degrees
+    assert!(
+        (limited - 16.8).abs() < 4.0,
+        "repose {limited} deg vs LIGGGHTS 16.8"
+    );
+    assert!(
+        (unlimited - 16.8).abs() < 4.0,
+        "repose {unlimited} deg vs LIGGGHTS 16.8"
+    );
+}
+
+fn repose_angle(model: ContactModel) -> f64 {
     let mut t = MaterialTable::new();
     let coal = t
         .add_material(Material::new("coal", 0.2, 1e6, RHO))
@@ -839,12 +859,8 @@ fn angle_of_repose_matches_liggghts() {
         .add_material(Material::new("steel", 0.3, 2e11 / 2.6, 7850.0))
         .unwrap();
     for (a, b) in [(coal, coal), (coal, steel), (steel, steel)] {
-        t.set_interaction(
-            a,
-            b,
-            Interaction::new(0.25, 0.5, 0.3).with_model(ContactModel::liggghts_cdt()),
-        )
-        .unwrap();
+        t.set_interaction(a, b, Interaction::new(0.25, 0.5, 0.3).with_model(model))
+            .unwrap();
     }
     let dt = 0.15 * Material::new("c", 0.2, 1e6, RHO).rayleigh_time_s(R);
     let mut w = World::new(
@@ -878,20 +894,15 @@ fn angle_of_repose_matches_liggghts() {
             }
         }
     }
-    assert!(w.sphere_count() > 1000);
+    assert_eq!(
+        w.sphere_count(),
+        1056,
+        "same particle count as LIGGGHTS' val_repose.in"
+    );
     w.run(3000);
     w.set_wall_enabled(cyl, false).unwrap();
     w.run(6000);
-    let angle = repose_flank_angle(w.positions(), w.radii());
-    eprintln!(
-        "angle of repose (flank fit): {angle:.1} deg, {} spheres; LIGGGHTS 16.8 deg",
-        w.sphere_count()
-    );
-    // LIGGGHTS gives 16.8 deg (flank); dynamic heaps of ~1000 spheres scatter by a few degrees
-    assert!(
-        (angle - 16.8).abs() < 4.0,
-        "repose {angle} deg vs LIGGGHTS 16.8"
-    );
+    repose_flank_angle(w.positions(), w.radii())
 }
 
 /// The flank fit of /work/shared/bench/repose_angle.py: radial bins of 0.08 m, highest top in

@@ -135,7 +135,11 @@ impl World {
                                 } else {
                                     (ri, rj)
                                 };
-                                let lever = rhi * iii + rhj * inv_i[j];
+                                let lever = if cst.rolling_limited {
+                                    rhi * iii + rhj * inv_i[j]
+                                } else {
+                                    0.0
+                                };
                                 let u = rolling_torque(cst.mu_r, o.fn_el, nrm, wi - wj, lever, dt);
                                 tqi -= u * rhi;
                                 tqj += u * rhj;
@@ -251,7 +255,11 @@ impl World {
                                         o.fn_el,
                                         h.n,
                                         w[i] - wall.motion.angular_velocity_rad_s,
-                                        ri * inv_i[i],
+                                        if cc.rolling_limited {
+                                            ri * inv_i[i]
+                                        } else {
+                                            0.0
+                                        },
                                         dt,
                                     );
                                     tq -= u * ri;
