@@ -883,7 +883,7 @@ pub fn table(r: &StartupReport) -> Table {
                 "%",
                 100.0 * x,
             )
-            .decimals(3)
+            .decimals(5)
             .note("(drive-side - load-side)/load-side, full hopper; < 1 % required"),
         );
     }
