@@ -80,6 +80,10 @@ enum Command {
         /// written to OUT/load_surrogate_dem.toml).
         #[arg(long)]
         write_surrogate: bool,
+        /// Match the shear-force peak during the start-up ramp instead of the steady plateau
+        /// (seed 9.4 measured the start-up condition).
+        #[arg(long)]
+        peak: bool,
     },
     /// Compare a recording with the model and name the missing physics.
     Diagnose(feeder::diagnose::cli::DiagnoseArgs),
@@ -284,12 +288,14 @@ fn main() -> Result<()> {
             max_runs,
             no_capacities,
             write_surrogate,
+            peak,
         } => Ok(feeder::feeder_dem::calibrate::cli(
             scenario.as_deref(),
             out,
             max_runs,
             no_capacities,
             write_surrogate,
+            peak,
             &mut std::io::stdout(),
         )?),
         Command::Diagnose(args) => feeder::diagnose::cli::run(&args),

@@ -138,13 +138,15 @@ pub fn plateau_run(
 /// Result of `feeder calibrate`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Calibration {
+    /// Which simulated force was matched to the site value.
+    pub target: &'static str,
     /// Base friction vector (the scenario's `[dem]` values).
     pub base: Friction,
     /// Fitted scale on the base vector.
     pub scale: f64,
     /// Fitted friction.
     pub friction: Friction,
-    /// Shear force of the run at the fitted friction \[kN\].
+    /// Matched force (plateau or start-up peak) of the run at the fitted friction \[kN\].
     pub shear_kn: f64,
     /// Whether |shear − 90.89| ≤ 2 %.
     pub within_tolerance: bool,
@@ -162,8 +164,10 @@ pub fn calibrate(
     scenario: &Scenario,
     out_dir: &std::path::Path,
     max_runs: usize,
+    peak: bool,
     log: &mut dyn std::io::Write,
 ) -> Result<Calibration, FeederDemError> {
+    let measure = |r: &CalRun| if peak { r.peak_kn } else { r.shear_kn };
     let mut settings = DemSettings::from_scenario(scenario)?;
     // the base vector is the scenario's own, not an earlier calibration
     let mut plain = scenario.clone();
@@ -210,7 +214,7 @@ pub fn calibrate(
             r.wall_s
         );
         runs.push(r);
-        Ok(r.shear_kn)
+        Ok(measure(&r))
     };
     let (lo, hi) = SCALE_BOUNDS;
     let mut a = (1.0, eval(1.0, "search", &mut runs, log)?);
@@ -264,13 +268,18 @@ pub fn calibrate(
             log,
             "run {:>2} ({name} +0.1): shear {:.2} kN -> {:+.2} kN",
             runs.len() + 1,
-            r.shear_kn,
-            r.shear_kn - best.1
+            measure(&r),
+            measure(&r) - best.1
         );
-        sens[k] = r.shear_kn - best.1;
+        sens[k] = measure(&r) - best.1;
         runs.push(r);
     }
     Ok(Calibration {
+        target: if peak {
+            "start-up peak"
+        } else {
+            "steady plateau"
+        },
         base,
         scale: best.0,
         friction: fitted,
@@ -289,10 +298,11 @@ pub fn write_calibration(path: &std::path::Path, c: &Calibration) -> Result<(), 
         mu_s_coal_rubber: round4(c.friction.mu_s_coal_rubber),
         mu_r: round4(c.friction.mu_r),
         note: format!(
-            "feeder calibrate: CV014 after alteration, target {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4); \
+            "feeder calibrate: CV014 after alteration, {} matched to {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4); \
              path μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3}), s = {:.4}; shear at the fitted \
              point {:.2} kN ({:+.1} %, {}); short plateau runs from the cached fill (0.5 s settle, 1 s ramp, \
              2 s steady); sensitivity dF per +0.1 [kN]: μs cc {:+.2}, cs {:+.2}, cr {:+.2}, μr {:+.2}",
+            c.target,
             c.base.mu_s_coal_coal,
             c.base.mu_s_coal_steel,
             c.base.mu_s_coal_rubber,
@@ -347,6 +357,7 @@ pub fn cli(
     max_runs: usize,
     skip_capacities: bool,
     write_surrogate: bool,
+    peak: bool,
     out: &mut dyn std::io::Write,
 ) -> Result<(), FeederDemError> {
     let s = super::cli::load_scenario(scenario)?;
@@ -357,7 +368,16 @@ pub fn cli(
         "calibrating {} to the site shear force {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4)",
         s.meta.name
     );
-    let c = calibrate(&s, &dir.join("cv014"), max_runs, out)?;
+    let _ = writeln!(
+        out,
+        "matched quantity: {}",
+        if peak {
+            "the shear-force peak during the start-up ramp (seed 9.4: the site figure is the start-up condition)"
+        } else {
+            "the steady shear-force plateau after the ramp"
+        }
+    );
+    let c = calibrate(&s, &dir.join("cv014"), max_runs, peak, out)?;
     let path = super::scenario_relative(&s, super::CALIBRATION_FILE);
     write_calibration(&path, &c)?;
     let _ = writeln!(
