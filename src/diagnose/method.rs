@@ -963,9 +963,19 @@ pub fn diagnose<M: StartModel + ?Sized>(
 
         if let Some(c) = chosen {
             improved_a = c.cur.clone();
-            // the switch-on refitted with the effects (e.g. a meter lag delays the apparent
-            // onset that the nominal alignment saw)
-            switch_on_s = c.fo.offset;
+            // re-align with the effects in (e.g. a meter lag delays the apparent onset the
+            // nominal alignment saw), by the same unweighted least squares as step 1
+            if !offset_known && let Ok(run) = ctx.simulate(&c.fo.levels, &c.fo.effects) {
+                let cur = |off: f64| ctx.resample(&run, Channel::IMotorA, &c.fo.levels, off);
+                let (off, _) = signal::estimate_offset(
+                    |o| cur(o).iter().zip(&y).map(|(a, b)| (a - b).powi(2)).sum(),
+                    c.fo.offset - halfwidth,
+                    c.fo.offset + halfwidth,
+                    (interval / 2.0).clamp(0.01, 0.1),
+                );
+                switch_on_s = off;
+                improved_a = cur(off);
+            }
             let r_imp: Vec<f64> = improved_a.iter().zip(&y).map(|(m, d)| d - m).collect();
             for (j, ae) in c.fo.effects.iter().enumerate() {
                 let info = &cat[ae.index];
@@ -980,7 +990,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
                 let Ok(run_wo) = ctx.simulate(&c.fo.levels, &rest) else {
                     continue;
                 };
-                let cur_wo = ctx.resample(&run_wo, Channel::IMotorA, &c.fo.levels, c.fo.offset);
+                let cur_wo = ctx.resample(&run_wo, Channel::IMotorA, &c.fo.levels, switch_on_s);
                 let r_wo = ctx.residuals(&run_wo, &c.fo.levels, c.fo.offset, &all);
                 let chi_wo: f64 = r_wo.iter().map(|v| v * v).sum();
                 let k_wo = c.fo.specs.len() - info.params.len();
