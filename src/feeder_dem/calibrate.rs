@@ -236,7 +236,16 @@ pub fn calibrate(
         } else {
             (b.0 * 1.3).clamp(lo, hi)
         };
-        if (s - b.0).abs() < 1e-4 {
+        // a point already run (the bound again): the search cannot improve
+        let cand = scaled(&base, s);
+        if runs.iter().any(|r| {
+            let f = r.friction;
+            (f.mu_s_coal_coal - cand.mu_s_coal_coal).abs()
+                + (f.mu_s_coal_steel - cand.mu_s_coal_steel).abs()
+                + (f.mu_s_coal_rubber - cand.mu_s_coal_rubber).abs()
+                + (f.mu_r - cand.mu_r).abs()
+                < 1e-9
+        }) {
             break;
         }
         let f = eval(s, "search", &mut runs, log)?;
