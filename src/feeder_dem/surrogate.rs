@@ -49,7 +49,8 @@ pub fn tabulate(rows: &[Row], full_speed_m_s: f64, ramp_time_s: f64) -> Surrogat
         .iter()
         .filter(|r| r.s.belt_speed_m_s < bs)
         .map(|r| r.s.shear_belt_n / 1e3)
-        .fold(dynamic, f64::max);
+        .fold(f64::NEG_INFINITY, f64::max);
+    let peak = if peak.is_finite() { peak } else { dynamic };
     let mut force = vec![];
     for &v in &SPEED_AXIS_M_S {
         let f = if v < bs * 0.5 {
