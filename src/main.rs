@@ -53,7 +53,8 @@ enum Command {
         #[arg(long)]
         plot: Option<PathBuf>,
     },
-    /// Run the DEM feeder model (for now: `feeder dem --example belt-heap [--out DIR]`).
+    /// Run the DEM feeder model: `feeder dem SCENARIO` (fill, 4 s belt start-up, steady flow;
+    /// CSV, shear-force PNG, VTK) or the engine example `feeder dem --example belt-heap`.
     Dem(DemArgs),
     /// Coupled DEM <-> drive start-up prediction (the main job).
     Startup(feeder::startup::StartupArgs),
