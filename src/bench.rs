@@ -166,9 +166,11 @@ pub fn run_ours(n: usize, threads: usize, settle: u64, bed: u64) -> Result<RunRe
     Ok(res)
 }
 
-/// Whether `liggghts` can be started.
+/// Whether `liggghts` can be started (run in the temp dir: LIGGGHTS writes `log.liggghts`
+/// into its working directory).
 pub fn liggghts_available() -> bool {
     Command::new("liggghts")
+        .current_dir(std::env::temp_dir())
         .arg("-h")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
