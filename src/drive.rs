@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use drivetrain::{DriveParams, LoadSpec, Outputs, ShearSpec, simulate_start, steady_running};
 
+use crate::plot;
 use crate::report::{Row, Section, Table};
 use crate::scenario::{Origin, Scenario, ScenarioError};
 
@@ -647,85 +648,61 @@ pub fn plot(path: &Path, r: &DriveRun) -> Result<()> {
         .fold(1.0, f64::max)
         .min(2.5 * i_n)
         * 1.05;
-    let mut c = ChartBuilder::on(&top)
-        .caption(
-            format!(
-                "feeder drive: DOL start, {}",
-                if r.summary.empty {
-                    "empty belt"
-                } else {
-                    "full hopper"
-                }
-            ),
-            ("sans-serif", 20),
-        )
-        .margin(10)
-        .x_label_area_size(30)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t1, 0.0..i_max)
-        .map_err(|x| e(x.to_string()))?;
-    c.configure_mesh()
-        .y_desc("motor current RMS [A]")
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    c.draw_series(LineSeries::new(
+    let case = if r.summary.empty {
+        "empty belt"
+    } else {
+        "full hopper"
+    };
+    let (head, top) = top.split_vertically(30);
+    head.draw(&Text::new(
+        format!("feeder drive: DOL start, {case}"),
+        (12, 6),
+        ("sans-serif", 20).into_font(),
+    ))
+    .map_err(|x| e(x.to_string()))?;
+    let mut c = plot::time_chart(&top, t1, 0.0..i_max, "motor current RMS [A]", "").map_err(e)?;
+    plot::line(
+        &mut c,
         s.iter().map(|o| (o.t_s, o.i_rms_a.min(i_max))),
-        BLUE.stroke_width(2),
-    ))
-    .map_err(|x| e(x.to_string()))?
-    .label(format!(
-        "model (one-cycle RMS; inrush up to {:.0} A clipped)",
-        r.summary.inrush_rms_a
-    ))
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+        BLUE,
+        format!(
+            "model (one-cycle RMS; inrush up to {:.0} A clipped)",
+            r.summary.inrush_rms_a
+        ),
+    )
+    .map_err(e)?;
     let site = if r.summary.empty {
         SITE_EMPTY_CURRENT_A
     } else {
         SITE_LOADED_CURRENT_A
     };
-    c.draw_series(LineSeries::new(
-        [(0.0, site), (t1, site)],
-        RED.stroke_width(1),
-    ))
-    .map_err(|x| e(x.to_string()))?
-    .label(format!("site {site} A"))
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
+    plot::dashed(
+        &mut c,
+        (0.0, site),
+        (t1, site),
+        RED,
+        format!("site {site} A"),
+    )
+    .map_err(e)?;
+    plot::legend(&mut c, SeriesLabelPosition::UpperRight).map_err(e)?;
     let v_max = s.iter().map(|o| o.v_belt_mps).fold(0.75, f64::max) * 1.05;
-    let mut c2 = ChartBuilder::on(&bottom)
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t1, 0.0..v_max)
-        .map_err(|x| e(x.to_string()))?;
-    c2.configure_mesh()
-        .x_desc("time after switch-on [s]")
-        .y_desc("belt speed [m/s]")
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    c2.draw_series(LineSeries::new(
+    let mut c2 = plot::time_chart(
+        &bottom,
+        t1,
+        0.0..v_max,
+        "belt speed [m/s]",
+        "time after switch-on [s]",
+    )
+    .map_err(e)?;
+    plot::line(
+        &mut c2,
         s.iter().map(|o| (o.t_s, o.v_belt_mps)),
-        BLACK.stroke_width(2),
-    ))
-    .map_err(|x| e(x.to_string()))?
-    .label("belt speed")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    c2.draw_series(LineSeries::new(
-        [(0.0, 0.70), (t1, 0.70)],
-        RED.stroke_width(1),
-    ))
-    .map_err(|x| e(x.to_string()))?
-    .label("0.70 m/s (seed)")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    c2.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
+        BLACK,
+        "belt speed",
+    )
+    .map_err(e)?;
+    plot::dashed(&mut c2, (0.0, 0.70), (t1, 0.70), RED, "0.70 m/s (seed)").map_err(e)?;
+    plot::legend(&mut c2, SeriesLabelPosition::LowerRight).map_err(e)?;
     root.present().map_err(|x| e(x.to_string()))?;
     Ok(())
 }

@@ -11,6 +11,7 @@ pub mod diagnose;
 pub mod drive;
 pub mod feeder_dem;
 pub mod recording;
+pub mod plot;
 pub mod report;
 pub mod scenario;
 pub mod startup;

@@ -23,6 +23,7 @@ use crate::drive::{
     SITE_EMPTY_CURRENT_A, SITE_EMPTY_FORCE_N, SITE_LOADED_CURRENT_A, SITE_SHEAR_N,
     load_drive_params, resistance_for_current,
 };
+use crate::plot;
 use crate::report::{Row, Section, Table};
 use crate::scenario::{Origin, Scenario};
 
@@ -1066,7 +1067,6 @@ pub fn plot(path: &Path, r: &StartupReport) -> Result<()> {
         ("sans-serif", 26).into_font(),
     )));
     let areas = rest.split_evenly((3, 1));
-    let font = ("sans-serif", 18);
     let orange = RGBColor(230, 120, 0);
     let green = RGBColor(0, 140, 60);
     let events: Vec<(f64, &str)> = [
@@ -1079,96 +1079,72 @@ pub fn plot(path: &Path, r: &StartupReport) -> Result<()> {
 
     // current
     let i_top = 2.5 * i_n;
-    let mut c = t!(ChartBuilder::on(&areas[0])
-        .margin(12)
-        .x_label_area_size(35)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t1, 0.0..i_top));
-    t!(c.configure_mesh()
-        .y_desc("motor current, RMS [A]")
-        .x_desc("time after switch-on [s]")
-        .label_style(font)
-        .axis_desc_style(font)
-        .light_line_style(BLACK.mix(0.04))
-        .draw());
-    t!(c.draw_series(LineSeries::new(
+    let x_desc = "time after switch-on [s]";
+    let mut c = t!(plot::time_chart(
+        &areas[0],
+        t1,
+        0.0..i_top,
+        "motor current, RMS [A]",
+        x_desc
+    ));
+    t!(plot::line(
+        &mut c,
         em.iter().map(|x| (x.t_s, x.drive.i_rms_a.min(i_top))),
-        orange.stroke_width(2),
-    )))
-    .label("empty belt")
-    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], orange.stroke_width(2)));
-    t!(c.draw_series(LineSeries::new(
+        orange,
+        "empty belt"
+    ));
+    t!(plot::line(
+        &mut c,
         ld.iter().map(|x| (x.t_s, x.drive.i_rms_a.min(i_top))),
-        BLUE.stroke_width(2),
-    )))
-    .label(format!(
-        "full hopper (inrush {:.0} A RMS, clipped)",
-        r.loaded_fig.inrush_peak_rms_a
-    ))
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], BLUE.stroke_width(2)));
+        BLUE,
+        format!(
+            "full hopper (inrush {:.0} A RMS, clipped)",
+            r.loaded_fig.inrush_peak_rms_a
+        )
+    ));
     for (v, lab, col) in [
         (SITE_LOADED_CURRENT_A, "site 132 A (loaded)", RED),
         (SITE_EMPTY_CURRENT_A, "site 45 A (empty)", MAGENTA),
     ] {
-        t!(c.draw_series(DashedLineSeries::new(
-            [(0.0, v), (t1, v)],
-            10,
-            6,
-            col.stroke_width(2),
-        )))
-        .label(lab)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], col.stroke_width(2)));
+        t!(plot::dashed(&mut c, (0.0, v), (t1, v), col, lab));
     }
-    t!(c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(font)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw());
+    t!(plot::legend(&mut c, SeriesLabelPosition::UpperRight));
 
     // belt speed
-    let mut c = t!(ChartBuilder::on(&areas[1])
-        .margin(12)
-        .x_label_area_size(35)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t1, 0.0..0.8));
-    t!(c.configure_mesh()
-        .y_desc("belt speed [m/s]")
-        .x_desc("time after switch-on [s]")
-        .label_style(font)
-        .axis_desc_style(font)
-        .light_line_style(BLACK.mix(0.04))
-        .draw());
-    t!(c.draw_series(LineSeries::new(
+    let mut c = t!(plot::time_chart(
+        &areas[1],
+        t1,
+        0.0..0.8,
+        "belt speed [m/s]",
+        x_desc
+    ));
+    t!(plot::line(
+        &mut c,
         ld.iter().map(|x| (x.t_s, x.drive.v_belt_mps)),
-        BLUE.stroke_width(2),
-    )))
-    .label("full hopper")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], BLUE.stroke_width(2)));
-    t!(c.draw_series(LineSeries::new(
+        BLUE,
+        "full hopper"
+    ));
+    t!(plot::line(
+        &mut c,
         em.iter().map(|x| (x.t_s, x.drive.v_belt_mps)),
-        orange.stroke_width(2),
-    )))
-    .label("empty belt")
-    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], orange.stroke_width(2)));
-    t!(c.draw_series(DashedLineSeries::new(
-        [(0.0, 0.70), (t1, 0.70)],
-        10,
-        6,
-        RED.stroke_width(2),
-    )))
-    .label("0.70 m/s (seed)")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], RED.stroke_width(2)));
+        orange,
+        "empty belt"
+    ));
+    t!(plot::dashed(
+        &mut c,
+        (0.0, 0.70),
+        (t1, 0.70),
+        RED,
+        "0.70 m/s (seed)"
+    ));
     if let Some(b) = r.loaded_fig.breakaway_s {
-        let seed_end = b + SEED_FULL_SPEED_S;
-        t!(c.draw_series(DashedLineSeries::new(
-            [(b, 0.0), (seed_end, 0.70)],
-            6,
-            6,
-            green.stroke_width(2),
-        )))
-        .label("seed 10.4: 0 -> 0.70 m/s in 4 s")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], green.stroke_width(2)));
+        t!(plot::dashed(
+            &mut c,
+            (b, 0.0),
+            (b + SEED_FULL_SPEED_S, 0.70),
+            green,
+            "seed 10.4: 0 -> 0.70 m/s in 4 s"
+        ));
     }
     for (te, name) in &events {
         t!(c.draw_series(LineSeries::new(
@@ -1178,56 +1154,41 @@ pub fn plot(path: &Path, r: &StartupReport) -> Result<()> {
         t!(c.draw_series(std::iter::once(Text::new(
             name.to_string(),
             (*te + 0.05, 0.06),
-            font.into_font(),
+            plot::FONT.into_font(),
         ))));
     }
-    t!(c.configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .label_font(font)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw());
+    t!(plot::legend(&mut c, SeriesLabelPosition::LowerRight));
 
     // shear force
     let f_top = (r.loaded_fig.shear_peak_n / 1e3 * 1.15).max(110.0);
-    let mut c = t!(ChartBuilder::on(&areas[2])
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..t1, 0.0..f_top));
-    t!(c.configure_mesh()
-        .y_desc("hopper shear force [kN]")
-        .x_desc("time after switch-on [s]")
-        .label_style(font)
-        .axis_desc_style(font)
-        .light_line_style(BLACK.mix(0.04))
-        .draw());
-    t!(c.draw_series(LineSeries::new(
+    let mut c = t!(plot::time_chart(
+        &areas[2],
+        t1,
+        0.0..f_top,
+        "hopper shear force [kN]",
+        x_desc
+    ));
+    t!(plot::line(
+        &mut c,
         ld.iter().map(|x| (x.t_s, x.f_load_n / 1e3)),
-        green.stroke_width(2),
-    )))
-    .label("belt load output (static level while held)")
-    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], green.stroke_width(2)));
-    t!(c.draw_series(LineSeries::new(
+        green,
+        "belt load output (static level while held)"
+    ));
+    t!(plot::line(
+        &mut c,
         ld.iter().map(|x| (x.t_s, x.drive.f_shear_acting_n / 1e3)),
-        BLUE.stroke_width(2),
-    )))
-    .label("acting on the belt (holding share while stuck)")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], BLUE.stroke_width(2)));
-    t!(c.draw_series(DashedLineSeries::new(
-        [(0.0, SITE_SHEAR_N / 1e3), (t1, SITE_SHEAR_N / 1e3)],
-        10,
-        6,
-        RED.stroke_width(2),
-    )))
-    .label("site 90.89 kN")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 25, y)], RED.stroke_width(2)));
-    t!(c.configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .label_font(font)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw());
+        BLUE,
+        "acting on the belt (holding share while stuck)"
+    ));
+    let site_kn = SITE_SHEAR_N / 1e3;
+    t!(plot::dashed(
+        &mut c,
+        (0.0, site_kn),
+        (t1, site_kn),
+        RED,
+        "site 90.89 kN"
+    ));
+    t!(plot::legend(&mut c, SeriesLabelPosition::LowerRight));
     t!(root.present());
     Ok(())
 }
