@@ -212,6 +212,8 @@ fn run_bench(t: BenchTarget) -> Result<()> {
 enum FmuAction {
     /// Build every .fmu: `cargo build --release` of the FMU libraries, then zip them with the
     /// generated modelDescription.xml and the model TOMLs (default folder: target/fmu).
+    /// FeederLoadDEM.fmu also ships the settled DEM fill, computed once (minutes) into the
+    /// `feeder dem` cache out/dem-<scenario>/.
     Build {
         /// Output folder.
         #[arg(long)]
@@ -231,6 +233,11 @@ fn run_fmu(action: FmuAction) -> Result<()> {
             for p in fmu::package::build_all(&root, out.as_deref())? {
                 println!("{}", p.display());
             }
+            // FeederLoadDEM.fmu (ships the settled fill: computed once, then cached)
+            println!(
+                "{}",
+                fmu::package::build_dem(&root, out.as_deref())?.display()
+            );
             Ok(())
         }
         FmuAction::Describe { name } => {

@@ -45,7 +45,6 @@ pub enum Phase {
 pub type LogSink = Box<dyn FnMut(Status, &'static str, &str)>;
 
 /// A saved FMU state (`fmi2GetFMUstate`): the whole model plus the state machine.
-#[derive(Clone)]
 pub struct SavedState<M> {
     model: M,
     phase: Phase,
@@ -101,11 +100,18 @@ impl<M: CoSimModel> Instance<M> {
             log(Status::Error, "logStatusError", &e.to_string());
             return Err(e);
         }
+        let initial = match model.duplicate() {
+            Ok(m) => m,
+            Err(e) => {
+                log(Status::Error, "logStatusError", &e.to_string());
+                return Err(e);
+            }
+        };
         let mut inst = Instance {
             name: name.to_owned(),
             vars,
             index,
-            initial: model.clone(),
+            initial,
             model,
             phase: Phase::Instantiated,
             time_s: 0.0,
@@ -322,7 +328,10 @@ impl<M: CoSimModel> Instance<M> {
         if let Some(s) = self.fatal_guard("reset") {
             return s;
         }
-        self.model = self.initial.clone();
+        match self.initial.duplicate() {
+            Ok(m) => self.model = m,
+            Err(e) => return self.error(&format!("reset: {e}")),
+        }
         self.phase = Phase::Instantiated;
         self.time_s = 0.0;
         self.start_time_s = 0.0;
@@ -334,8 +343,12 @@ impl<M: CoSimModel> Instance<M> {
         if let Some(s) = self.fatal_guard("getFMUstate") {
             return Err(s);
         }
+        let model = match self.model.duplicate() {
+            Ok(m) => m,
+            Err(e) => return Err(self.error(&format!("getFMUstate: {e}"))),
+        };
         Ok(SavedState {
-            model: self.model.clone(),
+            model,
             phase: self.phase,
             time_s: self.time_s,
             start_time_s: self.start_time_s,
@@ -347,7 +360,10 @@ impl<M: CoSimModel> Instance<M> {
         if let Some(st) = self.fatal_guard("setFMUstate") {
             return st;
         }
-        self.model = s.model.clone();
+        match s.model.duplicate() {
+            Ok(m) => self.model = m,
+            Err(e) => return self.error(&format!("setFMUstate: {e}")),
+        }
         self.phase = s.phase;
         self.time_s = s.time_s;
         self.start_time_s = s.start_time_s;

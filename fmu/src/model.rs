@@ -33,8 +33,9 @@ pub struct ModelInfo {
 /// Life cycle seen by the model: [`CoSimModel::new`] → every start value of the variable
 /// table is set through its setter (so the XML start values are exactly the values used) →
 /// the importer's sets → [`CoSimModel::exit_initialization`] → [`CoSimModel::do_step`]…
-/// `fmi2Reset` repeats the cycle from `new`. FMU state save/restore is `Clone`.
-pub trait CoSimModel: Clone + Send + Sized + 'static {
+/// `fmi2Reset` repeats the cycle from `new`. FMU state save/restore, reset and the initial
+/// copy use [`CoSimModel::duplicate`].
+pub trait CoSimModel: Send + Sized + 'static {
     /// Identifiers and defaults.
     const INFO: ModelInfo;
 
@@ -48,6 +49,11 @@ pub trait CoSimModel: Clone + Send + Sized + 'static {
     /// End of initialization at time `start_time_s`: validate parameters, build the physics,
     /// compute the outputs at the start time.
     fn exit_initialization(&mut self, start_time_s: f64) -> Result<(), Error>;
+
+    /// An independent copy of the whole model state (FMU state save/restore, `reset`). Plain
+    /// data models return `Ok(self.clone())`; a model whose state cannot be cloned directly
+    /// (the DEM) goes through its checkpoint and may fail.
+    fn duplicate(&self) -> Result<Self, Error>;
 
     /// Advance from `t_s` to `t_s + h_s` with the inputs currently set (held constant).
     /// On error the instance goes to the FMI error state.

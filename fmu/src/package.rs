@@ -1,6 +1,12 @@
 //! Builds the `.fmu` archives: `cargo build --release -p <cdylib crates>`, then one zip per
 //! FMU with `modelDescription.xml` (generated here from the variable table),
 //! `binaries/<platform>/<modelIdentifier>.so` and `resources/` (the model TOMLs of `models/`).
+//!
+//! `FeederLoadDEM.fmu` is packaged by the binary [`DEM_PACKAGER`] of its own crate
+//! ([`DEM_CRATE`], `fmu/feeder_load_dem`): its model wraps the application's feeder DEM, and
+//! the application crate depends on this one, so its variable table is not visible here. It
+//! also ships the settled-fill checkpoint, computed (or taken from the `feeder dem` cache) at
+//! build time.
 
 use std::fs::File;
 use std::io::Write;
@@ -47,7 +53,8 @@ pub struct FmuTarget {
 }
 
 impl FmuTarget {
-    fn new<M: CoSimModel>(
+    /// The archive `file_name` of model `M` built from cargo package `crate_name`.
+    pub fn new<M: CoSimModel>(
         file_name: &'static str,
         crate_name: &'static str,
         v: FmiVersion,
@@ -99,12 +106,27 @@ pub fn target_dir(root: &Path) -> PathBuf {
         .unwrap_or_else(|| root.join("target"))
 }
 
+/// Cargo package of `FeederLoadDEM.fmu` (cdylib + the packaging binary).
+pub const DEM_CRATE: &str = "feeder_load_dem";
+/// Binary of [`DEM_CRATE`] that writes `FeederLoadDEM.fmu`
+/// (`feeder-load-dem-package --root ROOT --out DIR --lib LIBRARY`).
+pub const DEM_PACKAGER: &str = "feeder-load-dem-package";
+/// Archive name of the DEM load FMU.
+pub const DEM_FMU: &str = "FeederLoadDEM.fmu";
+
 /// Runs `cargo build --release -p …` for the cdylib crates of `targets`.
 pub fn cargo_build(root: &Path, targets: &[FmuTarget]) -> Result<(), Error> {
+    let crates: Vec<&str> = targets.iter().map(|t| t.crate_name).collect();
+    cargo_build_crates(root, &crates)
+}
+
+/// Runs `cargo build --release -p …` for the given packages.
+pub fn cargo_build_crates(root: &Path, crates: &[&str]) -> Result<(), Error> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
     cmd.current_dir(root).args(["build", "--release"]);
-    let mut crates: Vec<&str> = targets.iter().map(|t| t.crate_name).collect();
+    let mut crates = crates.to_vec();
+    crates.sort_unstable();
     crates.dedup();
     for c in crates {
         cmd.args(["-p", c]);
@@ -126,12 +148,33 @@ pub fn write_fmu(
     models_dir: &Path,
     out_dir: &Path,
 ) -> Result<PathBuf, Error> {
+    let resources: Vec<(String, PathBuf)> = t
+        .info
+        .resource_files
+        .iter()
+        .map(|r| (r.to_string(), models_dir.join(r)))
+        .collect();
+    write_fmu_with(
+        t,
+        &lib_dir.join(t.cargo_library_name()),
+        &resources,
+        out_dir,
+    )
+}
+
+/// Writes one archive to `out_dir` with the library `lib_path` and the `resources`
+/// (name inside `resources/`, file to copy). Returns the archive path.
+pub fn write_fmu_with(
+    t: &FmuTarget,
+    lib_path: &Path,
+    resources: &[(String, PathBuf)],
+    out_dir: &Path,
+) -> Result<PathBuf, Error> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |e: std::io::Error| Error::Io { path, source: e }
     };
-    let lib_path = lib_dir.join(t.cargo_library_name());
-    let lib = std::fs::read(&lib_path).map_err(io(&lib_path))?;
+    let lib = std::fs::read(lib_path).map_err(io(lib_path))?;
     std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
     let out = out_dir.join(t.file_name);
     let file = File::create(&out).map_err(io(&out))?;
@@ -153,9 +196,8 @@ pub fn write_fmu(
         ),
         &lib,
     )?;
-    for r in t.info.resource_files {
-        let p = models_dir.join(r);
-        let data = std::fs::read(&p).map_err(io(&p))?;
+    for (r, p) in resources {
+        let data = std::fs::read(p).map_err(io(p))?;
         add(&format!("resources/{r}"), &data)?;
     }
     zip.finish().map_err(zerr)?;
@@ -163,9 +205,63 @@ pub fn write_fmu(
 }
 
 /// Builds the libraries and writes every archive of [`targets`] to `out_dir`
-/// (default `<root>/target/fmu`). Returns the archive paths.
+/// (default `<root>/target/fmu`). Returns the archive paths. `FeederLoadDEM.fmu` is not among
+/// them (its first build computes the DEM fill): see [`build_dem`]; `feeder fmu build` runs
+/// both.
 pub fn build_all(root: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, Error> {
     build_targets(root, &targets(), out_dir)
+}
+
+/// Builds [`DEM_CRATE`] and writes `FeederLoadDEM.fmu` to `out_dir` (default
+/// `<root>/target/fmu`). The first build computes the settled fill (minutes); later builds
+/// take it from the cache that `feeder dem` and `feeder startup --fidelity dem` share.
+pub fn build_dem(root: &Path, out_dir: Option<&Path>) -> Result<PathBuf, Error> {
+    cargo_build_crates(root, &[DEM_CRATE])?;
+    let out = out_dir
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| target_dir(root).join("fmu"));
+    package_dem(root, &out)
+}
+
+/// Runs the (already built) [`DEM_PACKAGER`].
+fn package_dem(root: &Path, out_dir: &Path) -> Result<PathBuf, Error> {
+    let out_dir = std::path::absolute(out_dir).map_err(|e| Error::Io {
+        path: out_dir.to_path_buf(),
+        source: e,
+    })?;
+    let rel = target_dir(root).join("release");
+    let exe = rel.join(DEM_PACKAGER);
+    let lib = rel.join(format!("lib{DEM_CRATE}.so"));
+    let status = Command::new(&exe)
+        .current_dir(root)
+        .arg("--root")
+        .arg(root)
+        .arg("--out")
+        .arg(&out_dir)
+        .arg("--lib")
+        .arg(&lib)
+        .status()
+        .map_err(|e| Error::Package(format!("cannot run {}: {e}", exe.display())))?;
+    if !status.success() {
+        return Err(Error::Package(format!(
+            "{} failed ({status})",
+            exe.display()
+        )));
+    }
+    Ok(out_dir.join(DEM_FMU))
+}
+
+fn write_targets(
+    root: &Path,
+    targets: &[FmuTarget],
+    out_dir: &Path,
+) -> Result<Vec<PathBuf>, Error> {
+    let lib_dir = target_dir(root).join("release");
+    let models = root.join("models");
+    targets
+        .iter()
+        .map(|t| write_fmu(t, &lib_dir, &models, out_dir))
+        .collect()
 }
 
 /// [`build_all`] for a given list of targets.
@@ -175,15 +271,10 @@ pub fn build_targets(
     out_dir: Option<&Path>,
 ) -> Result<Vec<PathBuf>, Error> {
     cargo_build(root, targets)?;
-    let lib_dir = target_dir(root).join("release");
     let out_dir = out_dir
         .map(Path::to_path_buf)
         .unwrap_or_else(|| target_dir(root).join("fmu"));
-    let models = root.join("models");
-    targets
-        .iter()
-        .map(|t| write_fmu(t, &lib_dir, &models, &out_dir))
-        .collect()
+    write_targets(root, targets, &out_dir)
 }
 
 #[cfg(test)]

@@ -379,3 +379,56 @@ pub fn bool_output<M: 'static>(
         depends_on: Vec::new(),
     }
 }
+
+/// An integer parameter (fixed).
+#[allow(clippy::too_many_arguments)]
+pub fn int_param<M: 'static>(
+    name: &'static str,
+    vr: u32,
+    start: i32,
+    min: Option<i32>,
+    max: Option<i32>,
+    description: impl Into<String>,
+    get: impl Fn(&M) -> i32 + Send + Sync + 'static,
+    set: impl Fn(&mut M, i32) -> Result<(), String> + Send + Sync + 'static,
+) -> Variable<M> {
+    Variable {
+        name,
+        vr,
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        description: description.into(),
+        access: Access::Integer {
+            get: Arc::new(get),
+            set: Some(Arc::new(set)),
+            start: Some(start),
+            min,
+            max,
+        },
+        depends_on: Vec::new(),
+    }
+}
+
+/// An integer output (discrete, calculated; no direct feedthrough).
+pub fn int_output<M: 'static>(
+    name: &'static str,
+    vr: u32,
+    description: impl Into<String>,
+    get: impl Fn(&M) -> i32 + Send + Sync + 'static,
+) -> Variable<M> {
+    Variable {
+        name,
+        vr,
+        causality: Causality::Output,
+        variability: Variability::Discrete,
+        description: description.into(),
+        access: Access::Integer {
+            get: Arc::new(get),
+            set: None,
+            start: None,
+            min: None,
+            max: None,
+        },
+        depends_on: Vec::new(),
+    }
+}

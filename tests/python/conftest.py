@@ -15,6 +15,8 @@ sys.path.insert(0, str(HERE))
 
 FMI2_FMUS = ["FeederLoadSurrogate.fmu", "FeederDrive.fmu"]
 FMI3_FMUS = ["FeederDrive_fmi3.fmu"]
+# The DEM load (tests in test_load_dem_fmu.py only: its doStep runs the DEM).
+DEM_FMU = "FeederLoadDEM.fmu"
 
 
 @pytest.fixture(scope="session")

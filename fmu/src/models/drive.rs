@@ -1037,6 +1037,10 @@ impl CoSimModel for DriveModel {
         Ok(DriveModel::from_params(params))
     }
 
+    fn duplicate(&self) -> Result<Self, Error> {
+        Ok(self.clone())
+    }
+
     fn exit_initialization(&mut self, start_time_s: f64) -> Result<(), Error> {
         let mut p = self.params.clone();
         p.effects = self

@@ -326,6 +326,10 @@ impl CoSimModel for LoadSurrogate {
         }
     }
 
+    fn duplicate(&self) -> Result<Self, Error> {
+        Ok(self.clone())
+    }
+
     fn exit_initialization(&mut self, start_time_s: f64) -> Result<(), Error> {
         self.accel_mps2 = 0.0;
         self.prev_speed = Some((start_time_s, self.speed_mps));
