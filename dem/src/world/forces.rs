@@ -6,7 +6,8 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use super::{NO_BODY, PairOut, WallShape, World};
+use super::kernel::{Block, Inputs, KConst, pair_chunk};
+use super::{NO_BODY, WallShape, World};
 use crate::contact::{contact_core, rolling_torque};
 use crate::geometry::{Feature, closest_on_triangle};
 
@@ -61,99 +62,31 @@ impl World {
                 .map(|&i| self.nl.row_start[i] as usize)
                 .collect();
             let p = &mut self.p;
-            let pc = &self.pc;
+            let kc: Vec<KConst> = self.pc.iter().map(KConst::new).collect();
             let nl = &mut self.nl;
-            let (pj, ps) = (&nl.j, &nl.stat);
             let h_chunks = split_at_offsets(&mut nl.hist, &pair_off);
             let o_chunks = split_at_offsets(&mut nl.out, &pair_off);
             let f_chunks = split_at_offsets(&mut p.f, &part_off);
             let t_chunks = split_at_offsets(&mut p.t, &part_off);
-            let (x, v, w, r, inv_i) = (&p.x, &p.v, &p.w, &p.r, &p.inv_i);
-            let row_start = &nl.row_start;
+            let inp = Inputs {
+                x: &p.x,
+                v: &p.v,
+                w: &p.w,
+                r: &p.r,
+                inv_i: &p.inv_i,
+                j: &nl.j,
+                stat: &nl.stat,
+                row_start: &nl.row_start,
+                kc: &kc,
+                dt,
+            };
             h_chunks
                 .into_par_iter()
                 .zip(o_chunks)
                 .zip(f_chunks.into_par_iter().zip(t_chunks))
                 .enumerate()
-                .for_each(|(c, ((hc, oc), (fc, tc)))| {
-                    let i0 = part_off[c];
-                    let q0 = pair_off[c];
-                    for li in 0..fc.len() {
-                        let i = i0 + li;
-                        let (xi, vi, wi, ri, iii) = (x[i], v[i], w[i], r[i], inv_i[i]);
-                        let mut fi = V3::zeros();
-                        let mut ti = V3::zeros();
-                        let (qs, qe) = (row_start[i] as usize, row_start[i + 1] as usize);
-                        for (((&j, st), hq), oq) in pj[qs..qe]
-                            .iter()
-                            .zip(&ps[qs..qe])
-                            .zip(hc[qs - q0..qe - q0].iter_mut())
-                            .zip(oc[qs - q0..qe - q0].iter_mut())
-                        {
-                            let j = j as usize;
-                            let rj = r[j];
-                            let d = xi - x[j];
-                            let rs = ri + rj;
-                            let d2 = d.norm_squared();
-                            if d2 >= rs * rs {
-                                *hq = V3::zeros();
-                                *oq = PairOut::default();
-                                continue;
-                            }
-                            let cst = &pc[st.cidx as usize];
-                            let inv = 1.0 / d2.sqrt();
-                            let nrm = d * inv;
-                            let delta = rs - d2 * inv;
-                            let r_eff = st.r_eff;
-                            let wj = w[j];
-                            let vrel = vi - v[j];
-                            let wsum = wi * ri + wj * rj;
-                            let coh_a2 = if cst.coh_pi_k > 0.0 {
-                                let a = (d2 + ri * ri - rj * rj) * (0.5 * inv);
-                                (ri * ri - a * a).max(0.0)
-                            } else {
-                                0.0
-                            };
-                            let o = contact_core(
-                                cst,
-                                nrm,
-                                delta,
-                                r_eff,
-                                st.gamma_coef,
-                                vrel,
-                                wsum,
-                                coh_a2,
-                                hq,
-                                dt,
-                            );
-                            let nxft = nrm.cross(&o.ft);
-                            let mut tqi = -nxft * ri;
-                            let mut tqj = -nxft * rj;
-                            if cst.mu_r > 0.0 {
-                                let (rhi, rhj) = if cst.rolling_effective {
-                                    (r_eff, r_eff)
-                                } else {
-                                    (ri, rj)
-                                };
-                                let lever = if cst.rolling_limited {
-                                    rhi * iii + rhj * inv_i[j]
-                                } else {
-                                    0.0
-                                };
-                                let u = rolling_torque(cst.mu_r, o.fn_el, nrm, wi - wj, lever, dt);
-                                tqi -= u * rhi;
-                                tqj += u * rhj;
-                            }
-                            fi += o.force;
-                            ti += tqi;
-                            *oq = PairOut {
-                                f: o.force,
-                                tj: tqj,
-                            };
-                        }
-                        fc[li] = fi;
-                        tc[li] = ti;
-                    }
+                .for_each_init(Block::new, |blk, (c, ((hc, oc), (fc, tc)))| {
+                    pair_chunk(&inp, part_off[c], pair_off[c], hc, oc, fc, tc, blk);
                 });
         }
         let t1 = std::time::Instant::now();

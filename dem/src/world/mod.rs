@@ -2,6 +2,7 @@
 //! the time loop, insertion/removal, energy and statistics, checkpoints.
 
 mod forces;
+mod kernel;
 mod populate;
 mod rebuild;
 
@@ -404,9 +405,16 @@ pub struct World {
     pub(crate) pool: Option<Arc<rayon::ThreadPool>>,
     #[serde(skip)]
     pub(crate) timings: Timings,
+    /// Set by the drift: whether a free sphere left the domain or entered a discharge
+    /// region (consumed by the exit check, which then skips its own scan).
+    #[serde(skip)]
+    pub(crate) exit_scan: Option<bool>,
 }
 
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT1";
+
+/// Particles per chunk of the integrator.
+const KCHUNK: usize = 2048;
 
 impl World {
     /// A new empty world with the given materials (every pair must have an interaction).
@@ -445,6 +453,7 @@ impl World {
             stats: ContactStats::default(),
             pool: None,
             timings: Timings::default(),
+            exit_scan: None,
         };
         w.set_materials(materials)?;
         Ok(w)
@@ -1045,28 +1054,61 @@ impl World {
         let p = &mut self.p;
         let have_ref = self.ref_x.len() == p.x.len();
         let refx = &self.ref_x;
-        let mut maxd2 =
-            p.x.par_iter_mut()
-                .zip(p.v.par_iter_mut())
-                .zip(p.w.par_iter_mut())
-                .zip(p.f.par_iter().zip(p.t.par_iter()))
-                .zip(p.inv_m.par_iter().zip(p.inv_i.par_iter()))
+        let (lo, hi) = (self.cfg.domain_min_m, self.cfg.domain_max_m);
+        let discharges = &self.discharges;
+        let n = p.x.len();
+        let nchunks = n.div_ceil(KCHUNK);
+        // per chunk: (largest squared displacement, a free sphere outside the domain or in a
+        // discharge region); plain loops over slices, chunks in parallel
+        let parts: Vec<(f64, bool)> =
+            p.x.par_chunks_mut(KCHUNK)
+                .zip(p.v.par_chunks_mut(KCHUNK))
+                .zip(p.w.par_chunks_mut(KCHUNK))
                 .enumerate()
-                .with_min_len(2048)
-                .map(|(k, ((((x, v), w), (f, t)), (&im, &ii)))| {
-                    if im > 0.0 {
-                        *v += (f * im + g) * h;
-                        *w += t * (ii * h);
-                        if drift {
-                            *x += *v * dt;
-                            if have_ref {
-                                return (*x - refx[k]).norm_squared();
+                .map(|(c, ((xc, vc), wc))| {
+                    let i0 = c * KCHUNK;
+                    let i1 = i0 + xc.len();
+                    let (fc, tc) = (&p.f[i0..i1], &p.t[i0..i1]);
+                    let (imc, iic) = (&p.inv_m[i0..i1], &p.inv_i[i0..i1]);
+                    let mut md2 = 0.0f64;
+                    let mut out = false;
+                    for k in 0..xc.len() {
+                        let im = imc[k];
+                        if im > 0.0 {
+                            let v = vc[k] + (fc[k] * im + g) * h;
+                            vc[k] = v;
+                            wc[k] += tc[k] * (iic[k] * h);
+                            if drift {
+                                let x = xc[k] + v * dt;
+                                xc[k] = x;
+                                if have_ref {
+                                    md2 = md2.max((x - refx[i0 + k]).norm_squared());
+                                }
+                                out |= !(x.x >= lo.x
+                                    && x.y >= lo.y
+                                    && x.z >= lo.z
+                                    && x.x <= hi.x
+                                    && x.y <= hi.y
+                                    && x.z <= hi.z);
                             }
                         }
                     }
-                    0.0
+                    if drift && !discharges.is_empty() {
+                        out |= (0..xc.len()).any(|k| {
+                            imc[k] > 0.0
+                                && discharges.iter().any(|d| {
+                                    (0..3).all(|a| xc[k][a] >= d.min[a] && xc[k][a] <= d.max[a])
+                                })
+                        });
+                    }
+                    (md2, out)
                 })
-                .reduce(|| 0.0, f64::max);
+                .collect();
+        debug_assert_eq!(parts.len(), nchunks);
+        let mut maxd2 = parts.iter().map(|q| q.0).fold(0.0, f64::max);
+        if drift {
+            self.exit_scan = Some(parts.iter().any(|q| q.1));
+        }
         if self.bodies.is_empty() {
             return maxd2;
         }

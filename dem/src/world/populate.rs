@@ -490,13 +490,19 @@ impl World {
         let discharges = &self.discharges;
         let inside = |x: &V3, a: &V3, b: &V3| (0..3).all(|k| x[k] >= a[k] && x[k] <= b[k]);
         let p = &self.p;
-        let any = (0..p.len()).into_par_iter().with_min_len(4096).any(|i| {
-            p.body[i] == NO_BODY
-                && (!inside(&p.x[i], &lo, &hi)
-                    || discharges.iter().any(|d| inside(&p.x[i], &d.min, &d.max)))
-        }) || self.bodies.iter().any(|b| {
-            !inside(&b.x, &lo, &hi) || discharges.iter().any(|d| inside(&b.x, &d.min, &d.max))
-        });
+        // the drift already scanned the free spheres (same tests, see `World::kick`)
+        let free_out = match self.exit_scan.take() {
+            Some(v) => v,
+            None => (0..p.len()).into_par_iter().with_min_len(4096).any(|i| {
+                p.body[i] == NO_BODY
+                    && (!inside(&p.x[i], &lo, &hi)
+                        || discharges.iter().any(|d| inside(&p.x[i], &d.min, &d.max)))
+            }),
+        };
+        let any = free_out
+            || self.bodies.iter().any(|b| {
+                !inside(&b.x, &lo, &hi) || discharges.iter().any(|d| inside(&b.x, &d.min, &d.max))
+            });
         if !any {
             return;
         }
