@@ -78,6 +78,12 @@ impl World {
                 stat: &nl.stat,
                 row_start: &nl.row_start,
                 kc: &kc,
+                one_pair: match p.mat.first() {
+                    Some(&m0) if p.mat.iter().all(|&m| m == m0) => {
+                        Some((m0 as usize * nm + m0 as usize) as u32)
+                    }
+                    _ => None,
+                },
                 dt,
             };
             h_chunks

@@ -175,6 +175,8 @@ pub(crate) struct Inputs<'a> {
     pub stat: &'a [super::PairStat],
     pub row_start: &'a [u32],
     pub kc: &'a [KConst],
+    /// The pair-constant index when every particle has the same material.
+    pub one_pair: Option<u32>,
     pub dt: f64,
 }
 
@@ -218,12 +220,14 @@ pub(crate) fn pair_chunk(
             }
             let c = blk.m;
             let st = &inp.stat[q];
-            if c == 0 {
-                blk.cidx[0] = st.cidx;
-            } else if st.cidx != blk.cidx[0] {
-                blk.uniform = false;
+            if inp.one_pair.is_none() {
+                if c == 0 {
+                    blk.cidx[0] = st.cidx;
+                } else if st.cidx != blk.cidx[0] {
+                    blk.uniform = false;
+                }
+                blk.cidx[c] = st.cidx;
             }
-            blk.cidx[c] = st.cidx;
             blk.q[c] = lq as u32;
             blk.row[c] = li as u32;
             blk.i.dx[c] = dx;
@@ -271,7 +275,10 @@ fn flush(
     tc: &mut [V3],
 ) {
     let m = blk.m;
-    if blk.uniform {
+    if let Some(one) = inp.one_pair {
+        let k = inp.kc[one as usize];
+        block_math(&blk.i, &mut blk.o, inp.dt, |_| k);
+    } else if blk.uniform {
         let k = inp.kc[blk.cidx[0] as usize];
         block_math(&blk.i, &mut blk.o, inp.dt, |_| k);
     } else {

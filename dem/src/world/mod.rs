@@ -1072,24 +1072,34 @@ impl World {
                     let (imc, iic) = (&p.inv_m[i0..i1], &p.inv_i[i0..i1]);
                     let mut md2 = 0.0f64;
                     let mut out = false;
+                    let rc = if have_ref { &refx[i0..i1] } else { &[] };
                     for k in 0..xc.len() {
                         let im = imc[k];
                         if im > 0.0 {
-                            let v = vc[k] + (fc[k] * im + g) * h;
+                            let (f, t, v0, w0) = (fc[k], tc[k], vc[k], wc[k]);
+                            let v = V3::new(
+                                v0.x + (f.x * im + g.x) * h,
+                                v0.y + (f.y * im + g.y) * h,
+                                v0.z + (f.z * im + g.z) * h,
+                            );
                             vc[k] = v;
-                            wc[k] += tc[k] * (iic[k] * h);
+                            let ih = iic[k] * h;
+                            wc[k] = V3::new(w0.x + t.x * ih, w0.y + t.y * ih, w0.z + t.z * ih);
                             if drift {
-                                let x = xc[k] + v * dt;
+                                let x0 = xc[k];
+                                let x = V3::new(x0.x + v.x * dt, x0.y + v.y * dt, x0.z + v.z * dt);
                                 xc[k] = x;
-                                if have_ref {
-                                    md2 = md2.max((x - refx[i0 + k]).norm_squared());
+                                if let Some(r) = rc.get(k) {
+                                    let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
+                                    md2 = md2.max(dx * dx + dy * dy + dz * dz);
                                 }
-                                out |= !(x.x >= lo.x
-                                    && x.y >= lo.y
-                                    && x.z >= lo.z
-                                    && x.x <= hi.x
-                                    && x.y <= hi.y
-                                    && x.z <= hi.z);
+                                // non-short-circuit: one predictable test per sphere
+                                out |= !((x.x >= lo.x)
+                                    & (x.y >= lo.y)
+                                    & (x.z >= lo.z)
+                                    & (x.x <= hi.x)
+                                    & (x.y <= hi.y)
+                                    & (x.z <= hi.z));
                             }
                         }
                     }

@@ -25,12 +25,10 @@ impl World {
         let g = &self.grid;
         let mut c = [0usize; 3];
         for k in 0..3 {
-            let f = ((x[k] - g.origin[k]) / g.cell).floor();
-            c[k] = if f <= 0.0 {
-                0
-            } else {
-                (f as usize).min(g.dims[k] - 1)
-            };
+            // `as usize` truncates and saturates (negative and NaN → 0), which equals
+            // floor-then-clamp here and avoids a libm floor call per coordinate
+            let f = (x[k] - g.origin[k]) / g.cell;
+            c[k] = (f as usize).min(g.dims[k] - 1);
         }
         c
     }
@@ -578,11 +576,20 @@ impl World {
 /// Groups items by a key in 0..n (stable): returns (start offsets, items).
 fn bucket<T: Copy>(n: usize, items: &[T], key: impl Fn(&T) -> u32) -> (Vec<u32>, Vec<T>) {
     let mut start = vec![0u32; n + 1];
+    let mut sorted = true;
+    let mut last = 0u32;
     for e in items {
-        start[key(e) as usize + 1] += 1;
+        let k = key(e);
+        sorted &= k >= last;
+        last = k;
+        start[k as usize + 1] += 1;
     }
     for k in 0..n {
         start[k + 1] += start[k];
+    }
+    if sorted {
+        // already grouped (no re-sort since the last rebuild): stable as is
+        return (start, items.to_vec());
     }
     let mut fill = start.clone();
     let mut out: Vec<T> = Vec::with_capacity(items.len());
