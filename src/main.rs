@@ -71,7 +71,8 @@ enum Command {
         /// Output folder (fills, runs, calibration.json).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Most search runs (each ≈ 3.5 s simulated from the cached fill).
+        /// Most search runs (each a fresh fill at its own friction + 4 s of belt, ≈ 12 s
+        /// simulated, 3–6 min on 2 cores); 0: use models/dem_calibration.toml as it is.
         #[arg(long, default_value_t = 6)]
         max_runs: usize,
         /// Skip the three blind capacity predictions.

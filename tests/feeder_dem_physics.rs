@@ -29,6 +29,8 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         radius_spread: 0.1,
         overburden: Overburden::Roberts,
         overburden_factor: 1.0,
+        overburden_at_outlet: false,
+        fine_clumps: false,
         time_step_fraction: 0.15,
         fill_time_s: 3.0,
         ramp_time_s: 0.5,
@@ -90,6 +92,113 @@ fn lid_pressure_balance_at_rest() {
     // nothing left the closed box
     let (_, d, l) = m.mass_balance_kg().unwrap();
     assert_eq!((d, l), (0.0, 0.0));
+}
+
+#[test]
+fn outlet_servo_puts_vf_through_the_outlet_at_rest() {
+    // overburden_at = "outlet": the lid pressure is servoed so that the force through the
+    // outlet plane (belt load − weight below the outlet − weight past the gate) is
+    // Vf = p·BF·Lh. Frictionless walls: nothing arches, so the lid must carry p over its own
+    // cross-section (gain = A_outlet / A_lid). Frictional walls (μ 0.6): the walls take part
+    // of the lid force, so the gain must exceed that and Vf must still arrive (± 2 %).
+    let p = 5000.0;
+    let mut gain_frictionless = f64::NAN;
+    for mu_wall in [0.0, 0.6] {
+        let mut st = small(0.002, mu_wall);
+        st.overburden_at_outlet = true;
+        let mut m = FeederDem::new(&st, Some(constant(p))).unwrap();
+        m.set_belt_speed(0.0).unwrap();
+        m.advance(4.0).unwrap();
+        let _ = m.take_sample().unwrap();
+        m.advance(0.5).unwrap();
+        let s = m.take_sample().unwrap();
+        let vf = p * st.outlet_width_m * st.hopper_length_m;
+        assert!(
+            (s.outlet_load_n - vf).abs() < 0.02 * vf,
+            "μ wall {mu_wall}: outlet load {:.1} N vs Vf {vf:.1} N (gain {:.3})",
+            s.outlet_load_n,
+            s.lid_gain
+        );
+        // weight split: everything is under the hopper (closed gate)
+        let w = m.world.total_mass_kg() * 9.81;
+        assert!(s.w_downstream_n < 1e-6 * w);
+        assert!(s.w_below_outlet_n > 0.0 && s.w_below_outlet_n < w);
+        if mu_wall == 0.0 {
+            // frictionless: Vf = lid force + weight of the slice above the outlet plane
+            let z = m.lid_heights_m()[0];
+            let lid_force = s.lid_pressure_pa * m.geometry.hopper_area_m2(z);
+            let expected = vf - (w - s.w_below_outlet_n);
+            assert!(
+                (lid_force - expected).abs() < 0.03 * vf,
+                "frictionless: lid force {lid_force:.1} N vs Vf − W_above {expected:.1} N"
+            );
+            gain_frictionless = s.lid_gain;
+        } else {
+            assert!(
+                s.lid_gain > 1.05 * gain_frictionless,
+                "μ wall 0.6: gain {:.3} should exceed the frictionless {gain_frictionless:.3} (arching)",
+                s.lid_gain
+            );
+        }
+    }
+}
+
+#[test]
+fn clump_fine_layer_conserves_mass() {
+    // 3-sphere clumps in the fine layer: the mass inserted equals the clump union masses, and
+    // with the belt running every kilogram stays in the system, is discharged, or is lost
+    let mut st = small(0.3, 0.4);
+    st.fine_clumps = true;
+    st.fine_layer_m = 0.5;
+    let mut m = FeederDem::new(&st, Some(constant(2000.0))).unwrap();
+    assert!(m.world.body_count() > 10, "no clumps inserted");
+    let t = feeder::feeder_dem::model::coal_clump(1.0).unwrap();
+    // union of three unit spheres on a triangle of circumradius 0.5 (they overlap pairwise
+    // and all three near the centroid): midpoint-grid volume over the bounding box
+    let c: Vec<[f64; 2]> = (0..3)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / 3.0;
+            [0.5 * a.cos(), 0.5 * a.sin()]
+        })
+        .collect();
+    let n = 240;
+    let h = 3.2 / n as f64;
+    let mut inside = 0u64;
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                let (x, y, z) = (
+                    -1.6 + (i as f64 + 0.5) * h,
+                    -1.6 + (j as f64 + 0.5) * h,
+                    -1.6 + (k as f64 + 0.5) * h,
+                );
+                if c.iter()
+                    .any(|q| (x - q[0]).powi(2) + (y - q[1]).powi(2) + z * z <= 1.0)
+                {
+                    inside += 1;
+                }
+            }
+        }
+    }
+    let v = inside as f64 * h.powi(3);
+    assert!(
+        (t.volume_m3 - v).abs() < 0.01 * v,
+        "clump volume {} vs {v}",
+        t.volume_m3
+    );
+    assert!((t.bounding_radius_m() - 1.5).abs() < 2e-3);
+    let inserted = m.inserted_kg;
+    assert!((m.world.total_mass_kg() - inserted).abs() < 1e-9 * inserted);
+    m.set_belt_speed(0.0).unwrap();
+    m.advance(1.0).unwrap();
+    m.set_belt_speed(0.7).unwrap();
+    m.advance(2.0).unwrap();
+    let (sys, dis, lost) = m.mass_balance_kg().unwrap();
+    assert!(dis > 0.02 * inserted, "discharged only {dis:.1} kg");
+    assert!(
+        (sys + dis + lost - inserted).abs() < 1e-9 * inserted,
+        "inserted {inserted} != {sys} + {dis} + {lost}"
+    );
 }
 
 #[test]

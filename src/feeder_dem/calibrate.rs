@@ -22,9 +22,10 @@ pub struct CalibrationFile {
     /// Free text: target, achieved value, runs.
     #[serde(default)]
     pub note: String,
-    /// Every run of the search: (μs coal–coal, μs coal–steel, μs coal–rubber, μr, shear kN).
+    /// Every run of the search: [μs coal–coal, μs coal–steel, μs coal–rubber, μr, shear kN,
+    /// its standard error kN, wall time s] (older files: the first five).
     #[serde(default)]
-    pub runs: Vec<[f64; 5]>,
+    pub runs: Vec<Vec<f64>>,
 }
 
 /// Reads the friction values of a calibration file.
@@ -57,7 +58,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use super::cli::print_summary;
-use super::run::{self, RunOptions, RunSummary, prepare, run_belt, window_means};
+use super::output::Row;
+use super::run::{self, RunOptions, RunSummary, prepare, run_belt};
 use super::{DemSettings, FeederDem, RobertsPressure, io_err, overburden_law};
 use crate::scenario::Scenario;
 
@@ -68,23 +70,85 @@ pub const TARGET_TOLERANCE: f64 = 0.02;
 /// Bounds of the scale factor on the base friction vector.
 pub const SCALE_BOUNDS: (f64, f64) = (0.3, 3.0);
 
-/// One short calibration run (from the cached fill: 0.5 s settle at the new friction, belt
-/// ramp over 1 s, 2 s steady; shear averaged over the last 1.5 s).
+/// Simulated times of one calibration run: a fresh fill and settle AT THE CANDIDATE'S OWN
+/// FRICTION (the packing and the arching in the hopper depend on it; switching μ after a
+/// fill made at another friction measures that other fill), a 1 s belt ramp and 3 s of
+/// steady running, the shear averaged over the last 2.5 s.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct CalTimes {
+    /// Fill and settle \[s\].
+    pub fill_s: f64,
+    /// Belt ramp \[s\].
+    pub ramp_s: f64,
+    /// Steady running \[s\].
+    pub steady_s: f64,
+    /// Averaging window at the end of the steady running \[s\].
+    pub window_s: f64,
+    /// Blocks of the window for the standard error of the mean.
+    pub blocks: usize,
+}
+
+/// Default calibration times. The 8 s fill (the scenario runs use 10 s) is checked by every
+/// run's settle diagnostics (belt load change over the last second, lid drift, kinetic
+/// energy, outlet load / Vf): the lids reach their pressure by ≈ 3.5 s and the outlet
+/// servo converges within ≈ 3 s after that.
+pub const CAL_TIMES: CalTimes = CalTimes {
+    fill_s: 8.0,
+    ramp_s: 1.0,
+    steady_s: 3.0,
+    window_s: 2.5,
+    blocks: 10,
+};
+
+/// Settle state at the end of a fill (means over the last second vs the second before).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub struct Settle {
+    /// Relative change of the mean belt load between the two last seconds.
+    pub belt_load_change: f64,
+    /// Largest lid segment movement over the last second \[m\].
+    pub lid_drift_m: f64,
+    /// Mean lid pressure / target over the last second.
+    pub lid_ratio: f64,
+    /// Kinetic energy per particle mass at the end, as a speed √(2 E/m) \[m/s\].
+    pub rms_speed_m_s: f64,
+    /// Overburden gain at the end of the fill.
+    pub lid_gain: f64,
+    /// Force through the outlet plane at the end of the fill / Vf target (1 when the outlet
+    /// servo is on and converged).
+    pub outlet_ratio: f64,
+    /// Largest contact overlap δn/R at the end of the fill (soft coal, G = 1 MPa).
+    pub max_overlap_ratio: f64,
+}
+
+/// One calibration run.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct CalRun {
     /// What the run was for ("search" or "sensitivity <μ>").
     pub purpose: &'static str,
+    /// Scale on the base friction (search runs; NaN for sensitivity runs).
+    pub scale: f64,
     /// Friction of the run.
     pub friction: Friction,
-    /// Plateau shear force on the belt \[kN\].
+    /// Plateau shear force on the belt (mean over the window) \[kN\].
     pub shear_kn: f64,
+    /// Standard error of that mean (block means) \[kN\].
+    pub shear_se_kn: f64,
     /// Peak shear during the ramp \[kN\].
     pub peak_kn: f64,
     /// Vertical load on the belt \[kN\].
     pub belt_load_kn: f64,
+    /// Vertical force through the outlet plane (belt load − weight below the outlet −
+    /// weight downstream) \[kN\].
+    pub outlet_load_kn: f64,
+    /// Fx on the skirts, hopper liners, gate \[kN\].
+    pub fx_walls_kn: [f64; 3],
     /// Mass flow through the gate \[t/h\].
     pub gate_flow_tph: f64,
-    /// Wall time \[s\].
+    /// Settle diagnostics of the fill.
+    pub settle: Settle,
+    /// Whether the fill came from the checkpoint.
+    pub fill_cached: bool,
+    /// Wall time (fill + belt) \[s\].
     pub wall_s: f64,
 }
 
@@ -98,39 +162,127 @@ pub fn scaled(base: &Friction, s: f64) -> Friction {
     }
 }
 
-/// One short plateau run from the filled state `fill` (bytes of [`FeederDem::save`]).
-pub fn plateau_run(
-    fill: &[u8],
+/// Mean and standard error of `x` from `blocks` consecutive block means.
+pub fn block_mean_se(x: &[f64], blocks: usize) -> (f64, f64) {
+    let n = x.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let b = blocks.clamp(2, n.max(2));
+    let len = n / b;
+    if len == 0 {
+        return (mean, f64::NAN);
+    }
+    let means: Vec<f64> = (0..b)
+        .map(|k| x[k * len..(k + 1) * len].iter().sum::<f64>() / len as f64)
+        .collect();
+    let mb = means.iter().sum::<f64>() / b as f64;
+    let var = means.iter().map(|m| (m - mb).powi(2)).sum::<f64>() / (b - 1) as f64;
+    (mean, (var / b as f64).sqrt())
+}
+
+fn settle_of(m: &FeederDem, rows: &[Row], t_fill: f64) -> Settle {
+    let win = |a: f64, b: f64| -> Vec<&Row> {
+        rows.iter()
+            .filter(|r| r.s.t_s > a && r.s.t_s <= b)
+            .collect()
+    };
+    let last = win(t_fill - 1.0, t_fill + 1e-9);
+    let prev = win(t_fill - 2.0, t_fill - 1.0);
+    let mean = |v: &[&Row], f: &dyn Fn(&Row) -> f64| {
+        v.iter().map(|r| f(r)).sum::<f64>() / v.len().max(1) as f64
+    };
+    let fz1 = mean(&last, &|r| r.s.fz_belt_n);
+    let fz0 = mean(&prev, &|r| r.s.fz_belt_n);
+    let zmin: Vec<f64> = last.iter().map(|r| r.s.lid_min_z_m).collect();
+    let drift = zmin.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - zmin.iter().copied().fold(f64::INFINITY, f64::min);
+    let e = m.world.energy();
+    let mass = m.world.total_mass_kg().max(1e-9);
+    Settle {
+        belt_load_change: if fz0.abs() > 0.0 {
+            (fz1 - fz0) / fz0
+        } else {
+            f64::NAN
+        },
+        lid_drift_m: if drift.is_finite() { drift } else { f64::NAN },
+        lid_ratio: mean(&last, &|r| {
+            r.s.lid_pressure_pa / r.s.lid_target_pa.max(1e-9)
+        }),
+        rms_speed_m_s: (2.0 * e.kinetic_translational_j / mass).sqrt(),
+        lid_gain: m.lid_gain(),
+        outlet_ratio: m
+            .outlet_target_n()
+            .map(|t| mean(&last, &|r| r.s.outlet_load_n) / t)
+            .unwrap_or(f64::NAN),
+        max_overlap_ratio: m.world.contact_stats().max_overlap_ratio,
+    }
+}
+
+/// One calibration run: fill and settle at the friction `fr` (checkpoint cached in
+/// `out_dir`, keyed by the settings including the friction), ramp, steady running.
+pub fn calibration_run(
     settings: &DemSettings,
     law: Option<RobertsPressure>,
     fr: &Friction,
+    times: &CalTimes,
+    out_dir: &Path,
     purpose: &'static str,
+    scale: f64,
 ) -> Result<CalRun, FeederDemError> {
     let t0 = Instant::now();
-    let mut m = FeederDem::load(fill, settings, law)?;
-    m.set_friction(fr)?;
-    let mut st = m.settings.clone();
-    let t_fill = m.time_s();
-    st.fill_time_s = t_fill + 0.5;
-    st.ramp_time_s = 1.0;
-    m.settings = st.clone();
-    let t_end = st.fill_time_s + 1.0 + 2.0;
-    let mut rows = vec![];
+    let mut st = settings.clone();
+    st.friction = *fr;
+    st.fill_time_s = times.fill_s;
+    st.ramp_time_s = times.ramp_s;
+    st.steady_time_s = times.steady_s;
+    let (mut m, cached, mut rows, _) = prepare(&st, law, out_dir, true, None)?;
+    let key = super::run::fill_key(&st, law.as_ref());
+    let side = out_dir.join(format!("fill-{key:016x}.settle.json"));
+    let settle = if cached {
+        std::fs::read(&side)
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok())
+            .unwrap_or_default()
+    } else {
+        let s = settle_of(&m, &rows, st.fill_time_s);
+        let _ = std::fs::write(&side, serde_json::to_vec_pretty(&s).unwrap_or_default());
+        s
+    };
+    let t_end = st.fill_time_s + st.ramp_time_s + st.steady_time_s;
     let mut files = vec![];
     run_belt(&mut m, t_end, &mut rows, None, None, &mut files)?;
-    let w = window_means(&rows, t_end - 1.5, t_end);
+    let csv = out_dir.join(format!("run-{key:016x}.csv"));
+    super::output::write_csv(&csv, &rows)?;
+    let wa = t_end - times.window_s;
+    let sel: Vec<&Row> = rows.iter().filter(|r| r.s.t_s > wa).collect();
+    let shear: Vec<f64> = sel.iter().map(|r| r.s.shear_belt_n / 1e3).collect();
+    let (mean, se) = block_mean_se(&shear, times.blocks);
+    let avg =
+        |f: &dyn Fn(&Row) -> f64| sel.iter().map(|r| f(r)).sum::<f64>() / sel.len().max(1) as f64;
     let peak = rows
         .iter()
-        .filter(|r| r.s.t_s > st.fill_time_s && r.s.t_s <= st.fill_time_s + 1.0)
+        .filter(|r| r.s.t_s > st.fill_time_s && r.s.t_s <= st.fill_time_s + st.ramp_time_s + 0.5)
         .map(|r| r.s.shear_belt_n / 1e3)
         .fold(0.0, f64::max);
     Ok(CalRun {
         purpose,
+        scale,
         friction: *fr,
-        shear_kn: w[0],
+        shear_kn: mean,
+        shear_se_kn: se,
         peak_kn: peak,
-        belt_load_kn: w[2],
-        gate_flow_tph: w[3],
+        belt_load_kn: avg(&|r| r.s.fz_belt_n / 1e3),
+        outlet_load_kn: avg(&|r| r.s.outlet_load_n / 1e3),
+        fx_walls_kn: [
+            avg(&|r| r.s.fx_skirts_n / 1e3),
+            avg(&|r| r.s.fx_hopper_n / 1e3),
+            avg(&|r| r.s.fx_gate_n / 1e3),
+        ],
+        gate_flow_tph: avg(&|r| r.gate_flow_tph),
+        settle,
+        fill_cached: cached,
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -148,18 +300,64 @@ pub struct Calibration {
     pub friction: Friction,
     /// Matched force (plateau or start-up peak) of the run at the fitted friction \[kN\].
     pub shear_kn: f64,
+    /// Its standard error \[kN\].
+    pub shear_se_kn: f64,
     /// Whether |shear − 90.89| ≤ 2 %.
     pub within_tolerance: bool,
+    /// Why the search stopped.
+    pub stop: String,
+    /// Run times.
+    pub times: CalTimes,
     /// Every run, in order.
     pub runs: Vec<CalRun>,
-    /// dF/dμ at the fitted point, per coefficient (μs cc, μs cs, μs cr, μr) \[kN per 0.1\].
-    pub sensitivity_kn_per_0_1: [f64; 4],
+    /// dF/ds along the path at the fitted point (secant of the two nearest runs) \[kN per
+    /// unit s\].
+    pub slope_kn_per_scale: f64,
 }
 
-/// Calibrates along the path μ = s × base: secant iterations on F(s) − 90.89 kN (bracketed
-/// in [`SCALE_BOUNDS`]), then one-at-a-time sensitivities (+0.1 on each coefficient).
-/// Four coefficients and one measured force: the path fixes the ratios (the scenario's
-/// base values) and the sensitivities show which coefficient the force depends on.
+/// Prints one run line.
+pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun) {
+    let _ = writeln!(
+        log,
+        "run {k:>2} ({}{}): μs cc {:.3} cs {:.3} cr {:.3} μr {:.3} -> shear {:.2} ± {:.2} kN (peak {:.2}); belt load {:.1} kN, outlet load {:.1} kN, Fx skirts/hopper/gate {:.1}/{:.1}/{:.1} kN, gate flow {:.0} t/h; fill {}: lid gain {:.2}, outlet/Vf {:.2}, belt load Δ {:+.1} % /s, lid drift {:.3} m, v_rms {:.3} m/s, max overlap {:.0} % R  [{:.0} s]",
+        r.purpose,
+        if r.scale.is_finite() {
+            format!(" s {:.3}", r.scale)
+        } else {
+            String::new()
+        },
+        r.friction.mu_s_coal_coal,
+        r.friction.mu_s_coal_steel,
+        r.friction.mu_s_coal_rubber,
+        r.friction.mu_r,
+        r.shear_kn,
+        r.shear_se_kn,
+        r.peak_kn,
+        r.belt_load_kn,
+        r.outlet_load_kn,
+        r.fx_walls_kn[0],
+        r.fx_walls_kn[1],
+        r.fx_walls_kn[2],
+        r.gate_flow_tph,
+        if r.fill_cached { "cached" } else { "fresh" },
+        r.settle.lid_gain,
+        r.settle.outlet_ratio,
+        100.0 * r.settle.belt_load_change,
+        r.settle.lid_drift_m,
+        r.settle.rms_speed_m_s,
+        100.0 * r.settle.max_overlap_ratio,
+        r.wall_s
+    );
+}
+
+/// Calibrates along the path μ = s × base (the scenario's `[dem]` μs coal–coal, coal–steel,
+/// coal–rubber and μr scaled together; four coefficients, one measured force: the path
+/// fixes their ratios). Every candidate fills and settles at its own friction. Search on
+/// F(s) − 90.89 kN: s = 1, then s from the ratio target/F(1) (bounded by
+/// [`SCALE_BOUNDS`]), then regula falsi inside a bracket or secant steps outside it; stops
+/// within ± 2 %, when a step is below the noise (|ΔF| < 2 SE), at a bound, or after
+/// `max_runs`. `max_runs = 0`: no runs, the existing calibration file is used (capacities
+/// only).
 pub fn calibrate(
     scenario: &Scenario,
     out_dir: &std::path::Path,
@@ -168,121 +366,160 @@ pub fn calibrate(
     log: &mut dyn std::io::Write,
 ) -> Result<Calibration, FeederDemError> {
     let measure = |r: &CalRun| if peak { r.peak_kn } else { r.shear_kn };
-    let mut settings = DemSettings::from_scenario(scenario)?;
+    let settings = DemSettings::from_scenario(scenario)?;
     // the base vector is the scenario's own, not an earlier calibration
     let mut plain = scenario.clone();
     if let Some(d) = plain.dem.as_mut() {
         d.calibration_file = Some(String::new());
     }
     let base = DemSettings::from_scenario(&plain)?.friction;
-    settings.friction = base;
-    settings.friction_source = "calibration base".into();
     let law = overburden_law(scenario, &settings)?.map(|l| l.0);
-    let (m, cached, _, wall) = prepare(&settings, law, out_dir, true, None)?;
+    let times = CAL_TIMES;
     let _ = writeln!(
         log,
-        "fill: {} particles, {}",
-        m.inserted_count,
-        if cached {
-            "from checkpoint".to_string()
+        "each run: fresh fill + settle {:.0} s at its own friction, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {} spheres, overburden at the {}",
+        times.fill_s,
+        times.ramp_s,
+        times.steady_s,
+        times.window_s,
+        times.blocks,
+        if settings.fine_clumps {
+            "clump fine layer +"
         } else {
-            format!("{wall:.0} s")
-        }
+            ""
+        },
+        if settings.overburden_at_outlet {
+            "outlet (Vf = pvod·BF·Lh, servoed)"
+        } else {
+            "lid (pv at the lid width)"
+        },
     );
-    let fill = m.save()?;
-    drop(m);
     let mut runs: Vec<CalRun> = vec![];
+    let (lo, hi) = SCALE_BOUNDS;
+    let tol = TARGET_TOLERANCE * TARGET_SHEAR_KN;
     let eval = |s: f64,
-                purpose: &'static str,
                 runs: &mut Vec<CalRun>,
                 log: &mut dyn std::io::Write|
-     -> Result<f64, FeederDemError> {
-        let r = plateau_run(&fill, &settings, law, &scaled(&base, s), purpose)?;
-        let _ = writeln!(
-            log,
-            "run {:>2} ({purpose}): s {:.3}  μs cc {:.3} cs {:.3} cr {:.3} μr {:.3} -> shear {:.2} kN (peak {:.2}), belt load {:.1} kN, gate flow {:.0} t/h  [{:.0} s]",
-            runs.len() + 1,
+     -> Result<(f64, f64), FeederDemError> {
+        let r = calibration_run(
+            &settings,
+            law,
+            &scaled(&base, s),
+            &times,
+            out_dir,
+            "search",
             s,
-            r.friction.mu_s_coal_coal,
-            r.friction.mu_s_coal_steel,
-            r.friction.mu_s_coal_rubber,
-            r.friction.mu_r,
-            r.shear_kn,
-            r.peak_kn,
-            r.belt_load_kn,
-            r.gate_flow_tph,
-            r.wall_s
-        );
+        )?;
+        log_run(log, runs.len() + 1, &r);
         runs.push(r);
-        Ok(measure(&r))
+        Ok((measure(&r), r.shear_se_kn))
     };
-    let (lo, hi) = SCALE_BOUNDS;
-    let mut a = (1.0, eval(1.0, "search", &mut runs, log)?);
-    let s2 = (TARGET_SHEAR_KN / a.1.max(1.0))
-        .clamp(lo, hi)
-        .max(if a.1 < TARGET_SHEAR_KN { 1.3 } else { lo });
-    let mut b = (s2, eval(s2, "search", &mut runs, log)?);
-    let mut best = if (a.1 - TARGET_SHEAR_KN).abs() < (b.1 - TARGET_SHEAR_KN).abs() {
-        a
+    let mut pts: Vec<(f64, f64, f64)> = vec![]; // (s, F, SE)
+    let stop;
+    if max_runs == 0 {
+        stop = "max_runs = 0: no search".to_string();
     } else {
-        b
+        let (f1, e1) = eval(1.0, &mut runs, log)?;
+        pts.push((1.0, f1, e1));
+        loop {
+            let best = pts
+                .iter()
+                .copied()
+                .min_by(|a, b| {
+                    (a.1 - TARGET_SHEAR_KN)
+                        .abs()
+                        .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
+                })
+                .unwrap_or((1.0, f1, e1));
+            if (best.1 - TARGET_SHEAR_KN).abs() <= tol {
+                stop = "within ± 2 %".into();
+                break;
+            }
+            if runs.len() >= max_runs {
+                stop = format!("max_runs = {max_runs} reached");
+                break;
+            }
+            // bracket: nearest points below and above the target
+            let below = pts
+                .iter()
+                .copied()
+                .filter(|p| p.1 < TARGET_SHEAR_KN)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let above = pts
+                .iter()
+                .copied()
+                .filter(|p| p.1 > TARGET_SHEAR_KN)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let next = match (below, above) {
+                (Some(a), Some(b)) => a.0 + (TARGET_SHEAR_KN - a.1) * (b.0 - a.0) / (b.1 - a.1),
+                _ if pts.len() == 1 => (best.0 * TARGET_SHEAR_KN / best.1.max(1.0)).clamp(lo, hi),
+                _ => {
+                    // secant through the two points nearest the target (by s order of runs)
+                    let mut q = pts.clone();
+                    q.sort_by(|a, b| {
+                        (a.1 - TARGET_SHEAR_KN)
+                            .abs()
+                            .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
+                    });
+                    let (a, b) = (q[0], q[1]);
+                    let slope = (b.1 - a.1) / (b.0 - a.0);
+                    if !(slope.is_finite()) || (b.1 - a.1).abs() < 2.0 * (a.2.hypot(b.2)) {
+                        // response flat within the noise: try the far bound once
+                        let far = if TARGET_SHEAR_KN > a.1 { hi } else { lo };
+                        if pts.iter().any(|p| (p.0 - far).abs() < 1e-6) {
+                            stop = format!(
+                                "shear does not respond to μ beyond its noise (ΔF {:.2} kN between s {:.3} and {:.3}, SE {:.2}); bound s = {far} already run",
+                                b.1 - a.1,
+                                a.0,
+                                b.0,
+                                a.2.hypot(b.2)
+                            );
+                            break;
+                        }
+                        far
+                    } else {
+                        (a.0 + (TARGET_SHEAR_KN - a.1) / slope).clamp(lo, hi)
+                    }
+                }
+            };
+            if pts.iter().any(|p| (p.0 - next).abs() < 1e-3) {
+                stop = format!(
+                    "the search returns to s = {next:.3}, already run: the target is not reachable in s ∈ [{lo}, {hi}]"
+                );
+                break;
+            }
+            let (f, e) = eval(next, &mut runs, log)?;
+            pts.push((next, f, e));
+        }
+    }
+    let file_friction = if pts.is_empty() {
+        Some(read_calibration(&super::scenario_relative(
+            scenario,
+            super::CALIBRATION_FILE,
+        ))?)
+    } else {
+        None
     };
-    while runs.len() < max_runs
-        && (best.1 - TARGET_SHEAR_KN).abs() > TARGET_TOLERANCE * TARGET_SHEAR_KN
-    {
-        let slope = (b.1 - a.1) / (b.0 - a.0);
-        let s = if slope.abs() > 1e-6 && slope.is_finite() {
-            (b.0 + (TARGET_SHEAR_KN - b.1) / slope).clamp(lo, hi)
+    let (best, slope) = if let Some(f) = file_friction {
+        (
+            (f.mu_s_coal_coal / base.mu_s_coal_coal, f64::NAN, f64::NAN),
+            f64::NAN,
+        )
+    } else {
+        let mut q = pts.clone();
+        q.sort_by(|a, b| {
+            (a.1 - TARGET_SHEAR_KN)
+                .abs()
+                .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
+        });
+        let slope = if q.len() > 1 {
+            (q[1].1 - q[0].1) / (q[1].0 - q[0].0)
         } else {
-            (b.0 * 1.3).clamp(lo, hi)
+            f64::NAN
         };
-        // a point already run (the bound again): the search cannot improve
-        let cand = scaled(&base, s);
-        if runs.iter().any(|r| {
-            let f = r.friction;
-            (f.mu_s_coal_coal - cand.mu_s_coal_coal).abs()
-                + (f.mu_s_coal_steel - cand.mu_s_coal_steel).abs()
-                + (f.mu_s_coal_rubber - cand.mu_s_coal_rubber).abs()
-                + (f.mu_r - cand.mu_r).abs()
-                < 1e-9
-        }) {
-            break;
-        }
-        let f = eval(s, "search", &mut runs, log)?;
-        a = b;
-        b = (s, f);
-        if (f - TARGET_SHEAR_KN).abs() < (best.1 - TARGET_SHEAR_KN).abs() {
-            best = b;
-        }
-    }
-    let fitted = scaled(&base, best.0);
-    // sensitivities: +0.1 on one coefficient at a time
-    let mut sens = [0.0; 4];
-    let names = [
-        "sensitivity μs coal-coal",
-        "sensitivity μs coal-steel",
-        "sensitivity μs coal-rubber",
-        "sensitivity μr",
-    ];
-    for (k, name) in names.iter().enumerate() {
-        let mut f = fitted;
-        match k {
-            0 => f.mu_s_coal_coal += 0.1,
-            1 => f.mu_s_coal_steel += 0.1,
-            2 => f.mu_s_coal_rubber += 0.1,
-            _ => f.mu_r += 0.1,
-        }
-        let r = plateau_run(&fill, &settings, law, &f, name)?;
-        let _ = writeln!(
-            log,
-            "run {:>2} ({name} +0.1): shear {:.2} kN -> {:+.2} kN",
-            runs.len() + 1,
-            measure(&r),
-            measure(&r) - best.1
-        );
-        sens[k] = measure(&r) - best.1;
-        runs.push(r);
-    }
+        (q[0], slope)
+    };
+    let _ = writeln!(log, "search stopped: {stop}");
     Ok(Calibration {
         target: if peak {
             "start-up peak"
@@ -291,26 +528,34 @@ pub fn calibrate(
         },
         base,
         scale: best.0,
-        friction: fitted,
+        friction: file_friction.unwrap_or_else(|| scaled(&base, best.0)),
         shear_kn: best.1,
-        within_tolerance: (best.1 - TARGET_SHEAR_KN).abs() <= TARGET_TOLERANCE * TARGET_SHEAR_KN,
+        shear_se_kn: best.2,
+        within_tolerance: (best.1 - TARGET_SHEAR_KN).abs() <= tol,
+        stop,
+        times,
         runs,
-        sensitivity_kn_per_0_1: sens,
+        slope_kn_per_scale: slope,
     })
 }
 
 /// Writes the calibration file.
-pub fn write_calibration(path: &std::path::Path, c: &Calibration) -> Result<(), FeederDemError> {
+pub fn write_calibration(
+    path: &std::path::Path,
+    c: &Calibration,
+    scenario_note: &str,
+) -> Result<(), FeederDemError> {
     let f = CalibrationFile {
         mu_s_coal_coal: round4(c.friction.mu_s_coal_coal),
         mu_s_coal_steel: round4(c.friction.mu_s_coal_steel),
         mu_s_coal_rubber: round4(c.friction.mu_s_coal_rubber),
         mu_r: round4(c.friction.mu_r),
         note: format!(
-            "feeder calibrate: CV014 after alteration, {} matched to {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4); \
-             path μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3}), s = {:.4}; shear at the fitted \
-             point {:.2} kN ({:+.1} %, {}); short plateau runs from the cached fill (0.5 s settle, 1 s ramp, \
-             2 s steady); sensitivity dF per +0.1 [kN]: μs cc {:+.2}, cs {:+.2}, cr {:+.2}, μr {:+.2}",
+            "feeder calibrate ({}): CV014 after alteration, {} matched to {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4); {scenario_note}; \
+             path μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3}), fitted s = {:.4}; shear at the fitted \
+             point {:.2} ± {:.2} kN ({:+.1} %, {}); search stopped: {}; each run: fresh fill at its own friction \
+             ({:.0} s settle), {:.0} s ramp, {:.0} s steady, mean over the last {:.1} s; dF/ds near the fit {:.1} kN",
+            today(),
             c.target,
             c.base.mu_s_coal_coal,
             c.base.mu_s_coal_steel,
@@ -318,37 +563,61 @@ pub fn write_calibration(path: &std::path::Path, c: &Calibration) -> Result<(), 
             c.base.mu_r,
             c.scale,
             c.shear_kn,
+            c.shear_se_kn,
             100.0 * (c.shear_kn - TARGET_SHEAR_KN) / TARGET_SHEAR_KN,
             if c.within_tolerance {
                 "within tolerance"
             } else {
                 "NOT within tolerance"
             },
-            c.sensitivity_kn_per_0_1[0],
-            c.sensitivity_kn_per_0_1[1],
-            c.sensitivity_kn_per_0_1[2],
-            c.sensitivity_kn_per_0_1[3]
+            c.stop,
+            c.times.fill_s,
+            c.times.ramp_s,
+            c.times.steady_s,
+            c.times.window_s,
+            c.slope_kn_per_scale,
         ),
         runs: c
             .runs
             .iter()
             .map(|r| {
-                [
+                vec![
                     round4(r.friction.mu_s_coal_coal),
                     round4(r.friction.mu_s_coal_steel),
                     round4(r.friction.mu_s_coal_rubber),
                     round4(r.friction.mu_r),
                     (r.shear_kn * 100.0).round() / 100.0,
+                    (r.shear_se_kn * 100.0).round() / 100.0,
+                    r.wall_s.round(),
                 ]
             })
             .collect(),
     };
     let text = format!(
         "# DEM friction calibrated to the site shear force (written by `feeder calibrate`).\n\
-         # runs = [μs coal-coal, μs coal-steel, μs coal-rubber, μr, plateau shear kN] of every run.\n{}",
+         # runs = [μs coal-coal, μs coal-steel, μs coal-rubber, μr, plateau shear kN, SE kN, wall s] of every run.\n{}",
         toml::to_string(&f).map_err(|e| io_err(path, e))?
     );
     std::fs::write(path, text).map_err(|e| io_err(path, e))
+}
+
+/// Today's date (UTC, YYYY-MM-DD) from the system clock.
+pub fn today() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    // civil-from-days (H. Hinnant)
+    let z = secs.div_euclid(86_400) + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    format!("{:04}-{:02}-{:02}", if m <= 2 { y + 1 } else { y }, m, d)
 }
 
 fn round4(x: f64) -> f64 {
@@ -388,32 +657,44 @@ pub fn cli(
     );
     let c = calibrate(&s, &dir.join("cv014"), max_runs, peak, out)?;
     let path = super::scenario_relative(&s, super::CALIBRATION_FILE);
-    write_calibration(&path, &c)?;
+    let st = DemSettings::from_scenario(&s)?;
+    let note = format!(
+        "{} fine layer, overburden at the {}",
+        if st.fine_clumps {
+            "3-sphere clump"
+        } else {
+            "sphere"
+        },
+        if st.overburden_at_outlet {
+            "outlet (Vf = pvod·BF·Lh, servoed)"
+        } else {
+            "lid (Roberts pv at the lid width)"
+        }
+    );
+    if max_runs > 0 {
+        write_calibration(&path, &c, &note)?;
+    }
     let _ = writeln!(
         out,
-        "fitted: μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3} (s = {:.3}) -> {:.2} kN vs site {TARGET_SHEAR_KN} kN ({:+.1} %, {})",
+        "fitted: μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3} (s = {:.3}) -> {:.2} ± {:.2} kN vs site {TARGET_SHEAR_KN} kN ({:+.1} %, {}); dF/ds {:.1} kN",
         c.friction.mu_s_coal_coal,
         c.friction.mu_s_coal_steel,
         c.friction.mu_s_coal_rubber,
         c.friction.mu_r,
         c.scale,
         c.shear_kn,
+        c.shear_se_kn,
         100.0 * (c.shear_kn - TARGET_SHEAR_KN) / TARGET_SHEAR_KN,
         if c.within_tolerance {
             "within ± 2 %"
         } else {
             "NOT within ± 2 %"
-        }
+        },
+        c.slope_kn_per_scale
     );
-    let _ = writeln!(
-        out,
-        "sensitivity (shear change for +0.1): μs coal-coal {:+.2} kN, coal-steel {:+.2} kN, coal-rubber {:+.2} kN, μr {:+.2} kN",
-        c.sensitivity_kn_per_0_1[0],
-        c.sensitivity_kn_per_0_1[1],
-        c.sensitivity_kn_per_0_1[2],
-        c.sensitivity_kn_per_0_1[3]
-    );
-    let _ = writeln!(out, "wrote {}", path.display());
+    if max_runs > 0 {
+        let _ = writeln!(out, "wrote {}", path.display());
+    }
     let js = dir.join("calibration.json");
     std::fs::write(
         &js,
@@ -454,11 +735,25 @@ pub fn cli(
             let st = DemSettings::from_scenario(&sc)?;
             let sur = super::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
             let src = format!(
-                "CV014 start-up at μs cc {:.3} cs {:.3} cr {:.3} μr {:.3}",
+                "the CV014 start-up run {} of `feeder calibrate` on {} (fill {:.0} s, ramp 0 → {} m/s over {:.0} s, steady {:.0} s; {} fine layer, overburden at the {}) at μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3}; steady shear there {:.2} kN vs site {TARGET_SHEAR_KN} kN ({:+.1} %)",
+                opts.out_dir.join("feeder_dem.csv").display(),
+                today(),
+                st.fill_time_s,
+                st.belt_speed_m_s,
+                st.ramp_time_s,
+                st.steady_time_s,
+                if st.fine_clumps { "clump" } else { "sphere" },
+                if st.overburden_at_outlet {
+                    "outlet"
+                } else {
+                    "lid"
+                },
                 c.friction.mu_s_coal_coal,
                 c.friction.mu_s_coal_steel,
                 c.friction.mu_s_coal_rubber,
-                c.friction.mu_r
+                c.friction.mu_r,
+                r.shear_steady_kn,
+                100.0 * (r.shear_steady_kn - TARGET_SHEAR_KN) / TARGET_SHEAR_KN
             );
             let p = dir.join("load_surrogate_dem.toml");
             super::surrogate::write(&p, &sur, &src)?;

@@ -49,6 +49,14 @@ pub struct DemTable {
     pub overburden: Option<String>,
     /// Multiplier on the overburden pressure (default 1).
     pub overburden_factor: Option<f64>,
+    /// Where the Roberts pressure is imposed: "lid" (pv at the lid width applied by the lid;
+    /// the slice may arch onto the walls) or "outlet" (the lid pressure is servoed so the
+    /// force through the outlet plane is Vf = pvod·BF·Lh, at rest and in flow; default "lid").
+    pub overburden_at: Option<String>,
+    /// Fine (shear-zone) particles: "spheres" (default) or "clumps" (rigid 3-sphere
+    /// clumps, sphere radius = fine_radius_m, centres on a triangle of circumradius
+    /// 0.5 × radius; seed Fig 30 recommends composite particles for coal).
+    pub fine_particles: Option<String>,
     /// Time step as a fraction of the Rayleigh time of the fine particles (default 0.15).
     pub time_step_fraction: Option<f64>,
     /// Fill and settle time \[s\] (seed: 10).
@@ -132,6 +140,10 @@ pub struct DemSettings {
     pub overburden: Overburden,
     /// Overburden multiplier.
     pub overburden_factor: f64,
+    /// Overburden servoed to give Vf = pvod·BF·Lh through the outlet plane at rest.
+    pub overburden_at_outlet: bool,
+    /// Fine layer made of 3-sphere clumps instead of spheres.
+    pub fine_clumps: bool,
     /// Δt / T_R.
     pub time_step_fraction: f64,
     /// Fill time \[s\].
@@ -269,6 +281,24 @@ impl DemTable {
                 key: "dem.overburden".into(),
                 value: format!("{o:?}"),
                 reason: "must be \"roberts\", \"roberts-seed-literal\" or \"none\"".into(),
+            });
+        }
+        if let Some(o) = &self.overburden_at
+            && !matches!(o.as_str(), "lid" | "outlet")
+        {
+            return Err(DemKeyError {
+                key: "dem.overburden_at".into(),
+                value: format!("{o:?}"),
+                reason: "must be \"lid\" or \"outlet\"".into(),
+            });
+        }
+        if let Some(o) = &self.fine_particles
+            && !matches!(o.as_str(), "spheres" | "clumps")
+        {
+            return Err(DemKeyError {
+                key: "dem.fine_particles".into(),
+                value: format!("{o:?}"),
+                reason: "must be \"spheres\" or \"clumps\"".into(),
             });
         }
         if let Some(f) = &self.fidelity

@@ -161,6 +161,8 @@ impl DemSettings {
                 .and_then(config::parse_overburden)
                 .unwrap_or(Overburden::Roberts),
             overburden_factor: d.overburden_factor.unwrap_or(1.0),
+            overburden_at_outlet: d.overburden_at.as_deref() == Some("outlet"),
+            fine_clumps: d.fine_particles.as_deref() == Some("clumps"),
             time_step_fraction: d
                 .time_step_fraction
                 .unwrap_or(if high { 0.10 } else { 0.15 }),

@@ -110,6 +110,17 @@ pub struct Sample {
     pub bed_height_m: f64,
     /// Spheres in the world.
     pub particles: usize,
+    /// Weight of the material downstream of the front gate (carried by the belt there) \[N\].
+    pub w_downstream_n: f64,
+    /// Weight of the material under the hopper below the outlet (ledge) plane z < h(x) \[N\].
+    pub w_below_outlet_n: f64,
+    /// Vertical force transmitted through the outlet plane onto the material below it:
+    /// `fz_belt − w_downstream − w_below_outlet` \[N\] (skirt and ledge friction neglected).
+    /// The analytic methods call this Vf = pvod·BF·Lh.
+    pub outlet_load_n: f64,
+    /// Overburden gain: lid pressure = gain × factor × Roberts pv(lid width) (1 for
+    /// `overburden_at = "lid"`; servoed to Vf through the outlet for `"outlet"`).
+    pub lid_gain: f64,
 }
 
 /// Servo lid speed per unit relative force error \[m/s\] (see [`FeederDem::advance`]).
@@ -117,6 +128,14 @@ pub const LID_SERVO_SPEED_M_S: f64 = 0.3;
 /// Lid segment length target \[m\] (8 segments on an 8.72 m hopper): the drawdown is not
 /// uniform along the hopper, so each segment keeps its own pressure.
 pub const LID_SEGMENT_M: f64 = 1.1;
+/// Steps between updates of the overburden gain (`overburden_at = "outlet"`).
+pub const GAIN_UPDATE_STEPS: u64 = 100;
+/// Exponent of the multiplicative gain update: gain ×= (target / measured)^κ per update
+/// (κ = 0.3 every 100 steps ≈ 0.09 s, each update limited to −15 … +18 %: time constant
+/// ≈ 0.3 s, well below the fill time).
+pub const GAIN_EXPONENT: f64 = 0.3;
+/// Bounds of the overburden gain (a lid pressure outside them is reported, not applied).
+pub const GAIN_BOUNDS: (f64, f64) = (0.2, 6.0);
 
 /// The feeder DEM model.
 #[derive(Debug)]
@@ -136,7 +155,9 @@ pub struct FeederDem {
     /// Particles inserted.
     pub inserted_count: usize,
     belt_speed_m_s: f64,
+    lid_gain: f64,
     acc: Acc,
+    gain_acc: (u64, f64),
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -144,6 +165,27 @@ struct Acc {
     n: u64,
     f: [Vec3; 4],
     lid_f: f64,
+}
+
+/// Mass of each sphere's share of its particle \[kg\]: a free sphere's mass, or the clump
+/// mass divided by its member count (so sums over spheres count every clump once).
+pub fn sphere_mass_shares(w: &World) -> Vec<f64> {
+    let n = w.sphere_count();
+    let mut out: Vec<f64> = (0..n).map(|i| w.mass_of(i)).collect();
+    if w.body_count() == 0 {
+        return out;
+    }
+    let mut count: std::collections::HashMap<u64, u32> = std::collections::HashMap::new();
+    let bodies: Vec<Option<u64>> = (0..n).map(|i| w.body_of(i).map(|b| b.0)).collect();
+    for b in bodies.iter().flatten() {
+        *count.entry(*b).or_default() += 1;
+    }
+    for (i, b) in bodies.iter().enumerate() {
+        if let Some(b) = b {
+            out[i] /= f64::from(count[b]);
+        }
+    }
+    out
 }
 
 /// The material table: coal, steel, rubber of SPEC §6 Tables 14–15 (G 1e6 for coal and
@@ -229,25 +271,40 @@ impl FeederDem {
             inserted_kg: 0.0,
             inserted_count: 0,
             belt_speed_m_s: 0.0,
+            lid_gain: 1.0,
             acc: Acc::default(),
+            gain_acc: (0, 0.0),
         };
         s.lattice_fill()?;
         Ok(s)
     }
 
     /// Fills the hopper slice on a jittered cubic lattice (≈ 52 % solids, settles to ≈ 58 %):
-    /// fine particles up to `fine_layer_m` above the highest side edge, coarse above.
+    /// fine particles up to `fine_layer_m` above the highest side edge, coarse above. With
+    /// `fine_clumps` the fine layer is made of rigid 3-sphere clumps ([`coal_clump`]) in
+    /// random orientations on a lattice of their bounding diameter.
     fn lattice_fill(&mut self) -> Result<(), FeederDemError> {
         let g = self.geometry.clone();
-        let s = &self.settings;
+        let s = self.settings.clone();
         let z_fine = g.h0_m.max(g.h1_m) + s.fine_layer_m;
         let mut rng = Lcg(0x9e37_79b9_7f4a_7c15);
+        let template = if s.fine_clumps {
+            let t = coal_clump(1.0)?;
+            Some((self.world.add_clump_template(t.clone()), t))
+        } else {
+            None
+        };
         let layers = [
-            (s.fine_radius_m, 0.0, z_fine),
-            (s.coarse_radius_m, z_fine, g.z_wall_top_m),
+            (s.fine_radius_m, 0.0, z_fine, true),
+            (s.coarse_radius_m, z_fine, g.z_wall_top_m, false),
         ];
-        for (r_nom, z_lo, z_hi) in layers {
-            let d = 2.0 * r_nom * 1.03;
+        for (r_nom, z_lo, z_hi, fine) in layers {
+            let clump = if fine { template.as_ref() } else { None };
+            // bounding radius of one particle at the nominal size
+            let rb = clump
+                .map(|(_, t)| t.bounding_radius_m() * r_nom)
+                .unwrap_or(r_nom);
+            let d = 2.0 * rb * 1.03;
             let nx = ((g.hopper_length_m()) / d).floor() as i64;
             let ny = ((2.0
                 * g.hopper_half_width_m(g.z_wall_top_m)
@@ -264,20 +321,41 @@ impl FeederDem {
                             y0 + j as f64 * d + rng.jitter(0.01 * r_nom),
                             z_lo + (k as f64 + 0.5) * d,
                         );
-                        if !g.inside_hopper(p, r_nom + 0.005) {
+                        if !g.inside_hopper(p, rb + 0.005) {
                             continue;
                         }
-                        let r = r_nom * (1.0 - s.radius_spread * rng.unit());
-                        let id = self.world.add_sphere(
-                            p,
-                            Vec3::zeros(),
-                            Vec3::zeros(),
-                            r,
-                            self.layout.coal,
-                        )?;
-                        let idx = self.world.index_of(id)?;
-                        self.inserted_kg += self.world.mass_of(idx);
-                        self.inserted_count += 1;
+                        let scale = 1.0 - s.radius_spread * rng.unit();
+                        let r = r_nom * scale;
+                        if let Some((ti, t)) = clump {
+                            let q = rng.rotation();
+                            self.world.add_clump(
+                                *ti,
+                                r,
+                                p,
+                                q,
+                                Vec3::zeros(),
+                                Vec3::zeros(),
+                                self.layout.coal,
+                            )?;
+                            let rho = self
+                                .world
+                                .materials()
+                                .material(self.layout.coal)?
+                                .density_kg_m3;
+                            self.inserted_kg += t.mass_kg(rho) * r.powi(3);
+                            self.inserted_count += t.radii_m.len();
+                        } else {
+                            let id = self.world.add_sphere(
+                                p,
+                                Vec3::zeros(),
+                                Vec3::zeros(),
+                                r,
+                                self.layout.coal,
+                            )?;
+                            let idx = self.world.index_of(id)?;
+                            self.inserted_kg += self.world.mass_of(idx);
+                            self.inserted_count += 1;
+                        }
                     }
                 }
             }
@@ -344,7 +422,10 @@ impl FeederDem {
             .zip(z)
             .map(|((_, xa, xb), &z)| {
                 let w = 2.0 * g.hopper_half_width_m(z);
-                let p = self.overburden.map(|o| o.pressure_pa(w) * f).unwrap_or(0.0);
+                let p = self
+                    .overburden
+                    .map(|o| o.pressure_pa(w) * f * self.lid_gain)
+                    .unwrap_or(0.0);
                 (p, p * (xb - xa) * w)
             })
             .collect()
@@ -397,8 +478,77 @@ impl FeederDem {
             }
             self.acc.lid_f += lf;
             self.acc.n += 1;
+            if self.settings.overburden_at_outlet && self.overburden.is_some() {
+                self.gain_acc.0 += 1;
+                self.gain_acc.1 += -self.world.wall_force(walls[0])?.z;
+                if self.gain_acc.0 >= GAIN_UPDATE_STEPS {
+                    self.update_gain()?;
+                }
+            }
         }
         Ok(())
+    }
+
+    /// Target of the outlet servo: Roberts Vf = pvod·BF·Lh × factor \[N\] (pvod at the
+    /// outlet width BF, as the analytic Method 2 uses it). `None` without an overburden.
+    pub fn outlet_target_n(&self) -> Option<f64> {
+        let b = self.settings.outlet_width_m;
+        self.overburden.map(|o| {
+            o.pressure_pa(b) * self.settings.overburden_factor * b * self.geometry.hopper_length_m()
+        })
+    }
+
+    /// Overburden gain (lid pressure = gain × factor × pv(lid width)).
+    pub fn lid_gain(&self) -> f64 {
+        self.lid_gain
+    }
+
+    /// Outlet servo (`overburden_at = "outlet"`): while the lid segments together carry
+    /// their target within 10 %, scales the lid pressure so that the force through the
+    /// outlet plane (belt load − weight below the outlet − weight downstream) is
+    /// Vf = pvod·BF·Lh, at rest and in flow: the analytic Method 2 load the overburden
+    /// puts on the feeder (Roberts' pvod is the flow pressure), whatever the 1.3 m slice
+    /// arches onto its walls.
+    fn update_gain(&mut self) -> Result<(), FeederDemError> {
+        let (n, sum) = self.gain_acc;
+        self.gain_acc = (0, 0.0);
+        if n == 0 {
+            return Ok(());
+        }
+        let Some(target) = self.outlet_target_n() else {
+            return Ok(());
+        };
+        let z = self.lid_heights_m();
+        let tg: f64 = self.lid_targets_n(&z).iter().map(|t| t.1).sum();
+        let mut f = 0.0;
+        for (w, _, _) in &self.layout.lids {
+            f += self.world.wall_force(*w)?.z;
+        }
+        if (f - tg).abs() > 0.1 * tg.abs().max(1.0) {
+            return Ok(());
+        }
+        let (w_down, w_below) = self.weight_split_n();
+        let fz = sum / n as f64;
+        let load = (fz - w_down - w_below).max(0.05 * target);
+        let ratio = (target / load).powf(GAIN_EXPONENT).clamp(0.85, 1.18);
+        self.lid_gain = (self.lid_gain * ratio).clamp(GAIN_BOUNDS.0, GAIN_BOUNDS.1);
+        Ok(())
+    }
+
+    /// Weight of the material downstream of the gate and below the outlet plane under the
+    /// hopper \[N\].
+    pub fn weight_split_n(&self) -> (f64, f64) {
+        let g = &self.geometry;
+        let m = sphere_mass_shares(&self.world);
+        let (mut down, mut below) = (0.0, 0.0);
+        for (p, mi) in self.world.positions().iter().zip(&m) {
+            if p.x > g.x_front_m {
+                down += mi;
+            } else if p.x >= g.x_back_m && p.z < g.side_height_at(p.x) {
+                below += mi;
+            }
+        }
+        (down * 9.81, below * 9.81)
     }
 
     /// The sample averaged since the last call (or the instantaneous one if no step ran).
@@ -431,6 +581,7 @@ impl FeederDem {
         let target_f: f64 = targets.iter().map(|t| t.1).sum();
         self.acc = Acc::default();
         let shear = -f[0].x;
+        let (w_down, w_below) = self.weight_split_n();
         Ok(Sample {
             t_s: self.world.time_s(),
             belt_speed_m_s: self.belt_speed_m_s,
@@ -446,6 +597,10 @@ impl FeederDem {
             discharged_kg: self.world.discharged(self.layout.discharge)?.mass_kg,
             bed_height_m: self.bed_height_m(),
             particles: self.world.sphere_count(),
+            w_downstream_n: w_down,
+            w_below_outlet_n: w_below,
+            outlet_load_n: -f[0].z - w_down - w_below,
+            lid_gain: self.lid_gain,
         })
     }
 
@@ -492,6 +647,7 @@ impl FeederDem {
             inserted_kg: self.inserted_kg,
             inserted_count: self.inserted_count,
             belt_speed_m_s: self.belt_speed_m_s,
+            lid_gain: self.lid_gain,
         })
         .map_err(|e| FeederDemError::Checkpoint(e.to_string()))?;
         let mut out = (meta.len() as u64).to_le_bytes().to_vec();
@@ -531,7 +687,9 @@ impl FeederDem {
             inserted_kg: meta.inserted_kg,
             inserted_count: meta.inserted_count,
             belt_speed_m_s: meta.belt_speed_m_s,
+            lid_gain: meta.lid_gain,
             acc: Acc::default(),
+            gain_acc: (0, 0.0),
         })
     }
 }
@@ -542,6 +700,12 @@ struct CkptMeta {
     inserted_kg: f64,
     inserted_count: usize,
     belt_speed_m_s: f64,
+    #[serde(default = "one")]
+    lid_gain: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// Small deterministic generator for the lattice jitter (no dependency on rand's API).
@@ -558,4 +722,31 @@ impl Lcg {
     fn jitter(&mut self, a: f64) -> f64 {
         a * (2.0 * self.unit() - 1.0)
     }
+    /// Uniformly random rotation (Shoemake's method).
+    fn rotation(&mut self) -> nalgebra::UnitQuaternion<f64> {
+        let (u1, u2, u3) = (self.unit(), self.unit(), self.unit());
+        let tau = std::f64::consts::TAU;
+        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            b * (tau * u3).cos(),
+            a * (tau * u2).sin(),
+            a * (tau * u2).cos(),
+            b * (tau * u3).sin(),
+        ))
+    }
+}
+
+/// The coal clump of the fine layer at sphere radius `r_m`: three overlapping spheres of
+/// radius r with centres on an equilateral triangle of circumradius 0.5·r (bounding radius
+/// 1.5·r, aspect 3 : 2.87 : 2). An assumed shape: the seed (Fig 30) recommends composite
+/// particles for coal without giving one.
+pub fn coal_clump(r_m: f64) -> Result<dem::ClumpTemplate, dem::Error> {
+    let c = 0.5 * r_m;
+    let centres: Vec<Vec3> = (0..3)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / 3.0;
+            Vec3::new(c * a.cos(), c * a.sin(), 0.0)
+        })
+        .collect();
+    dem::ClumpTemplate::new(&centres, &[r_m; 3])
 }

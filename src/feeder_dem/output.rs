@@ -93,7 +93,7 @@ pub fn particles_vtk(w: &World) -> String {
 }
 
 /// CSV header of [`Sample`] rows (SI units in the names; `stage` is fill / ramp / steady).
-pub const CSV_HEADER: [&str; 17] = [
+pub const CSV_HEADER: [&str; 21] = [
     "t_s",
     "stage",
     "v_belt_mps",
@@ -111,6 +111,10 @@ pub const CSV_HEADER: [&str; 17] = [
     "mass_flow_discharge_tph",
     "bed_height_m",
     "particles",
+    "w_downstream_kn",
+    "w_below_outlet_kn",
+    "outlet_load_kn",
+    "lid_gain",
 ];
 
 /// A sample with its stage and mass flows, as written to the CSV.
@@ -150,6 +154,10 @@ pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), FeederDemError> {
             format!("{:.2}", r.discharge_flow_tph),
             format!("{:.4}", s.bed_height_m),
             s.particles.to_string(),
+            format!("{:.4}", s.w_downstream_n / 1e3),
+            format!("{:.4}", s.w_below_outlet_n / 1e3),
+            format!("{:.4}", s.outlet_load_n / 1e3),
+            format!("{:.4}", s.lid_gain),
         ];
         w.write_record(&rec).map_err(|e| io_err(path, e))?;
     }

@@ -100,10 +100,11 @@ pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
 pub fn gate_flow_kg_s(m: &FeederDem) -> f64 {
     let xa = m.geometry.x_front_m + 0.3;
     let w = &m.world;
+    let mass = super::model::sphere_mass_shares(w);
     let mut q = 0.0;
-    for (i, (p, v)) in w.positions().iter().zip(w.velocities()).enumerate() {
+    for ((p, v), mi) in w.positions().iter().zip(w.velocities()).zip(&mass) {
         if p.x > xa && p.x < xa + 0.5 {
-            q += w.mass_of(i) * v.x;
+            q += mi * v.x;
         }
     }
     q / 0.5
