@@ -275,16 +275,27 @@ fn flush(
     tc: &mut [V3],
 ) {
     let m = blk.m;
-    if let Some(one) = inp.one_pair {
-        let k = inp.kc[one as usize];
-        block_math(&blk.i, &mut blk.o, inp.dt, |_| k);
-    } else if blk.uniform {
-        let k = inp.kc[blk.cidx[0] as usize];
-        block_math(&blk.i, &mut blk.o, inp.dt, |_| k);
-    } else {
-        let kc = inp.kc;
-        let cidx = blk.cidx;
-        block_math(&blk.i, &mut blk.o, inp.dt, |c| kc[cidx[c] as usize]);
+    let one = match inp.one_pair {
+        Some(c) => Some(c),
+        None if blk.uniform => Some(blk.cidx[0]),
+        None => None,
+    };
+    let dt = inp.dt;
+    match one.map(|c| inp.kc[c as usize]) {
+        // the common compositions with constants known at compile time: no cohesion,
+        // tangential spring on, rolling lever R* (LIGGGHTS) or the particle radii (EDEM)
+        Some(k) if k.coh == 0.0 && k.tmask == 1.0 && k.eff == 1.0 => {
+            block_math::<true, true, _>(&blk.i, &mut blk.o, dt, |_| k)
+        }
+        Some(k) if k.coh == 0.0 && k.tmask == 1.0 && k.eff == 0.0 => {
+            block_math::<true, false, _>(&blk.i, &mut blk.o, dt, |_| k)
+        }
+        Some(k) => block_math::<false, false, _>(&blk.i, &mut blk.o, dt, |_| k),
+        None => {
+            let kc = inp.kc;
+            let cidx = blk.cidx;
+            block_math::<false, false, _>(&blk.i, &mut blk.o, dt, |c| kc[cidx[c] as usize])
+        }
     }
     for c in 0..m {
         let lq = blk.q[c] as usize;
@@ -378,14 +389,27 @@ impl Lane for f64 {
 /// The contact law for all B lanes of the block (branch-free, see the module docs; lanes
 /// past the block's fill hold stale values whose results are not used).
 #[inline(always)]
-fn block_math<K: Fn(usize) -> KConst>(bi: &BIn, bo: &mut BOut, dt: f64, kc: K) {
+/// `FAST`: no cohesion and the tangential spring on (the flags need not be applied);
+/// `EFF` (with `FAST`): rolling lever R* on both sides, else the particle radii.
+fn block_math<const FAST: bool, const EFF: bool, K: Fn(usize) -> KConst>(
+    bi: &BIn,
+    bo: &mut BOut,
+    dt: f64,
+    kc: K,
+) {
     for c in 0..B {
-        lanes::<f64, _>(bi, bo, dt, &kc, c);
+        lanes::<f64, FAST, EFF, _>(bi, bo, dt, &kc, c);
     }
 }
 
 #[inline(always)]
-fn lanes<T: Lane, K: Fn(usize) -> KConst>(bi: &BIn, bo: &mut BOut, dt: f64, kc: &K, c: usize) {
+fn lanes<T: Lane, const FAST: bool, const EFF: bool, K: Fn(usize) -> KConst>(
+    bi: &BIn,
+    bo: &mut BOut,
+    dt: f64,
+    kc: &K,
+    c: usize,
+) {
     let l = |a: &[f64; B]| T::ld(a, c);
     let sp = T::splat;
     let c_fn = T::from_fn(|q| kc(q).c_fn, c);
@@ -412,9 +436,13 @@ fn lanes<T: Lane, K: Fn(usize) -> KConst>(bi: &BIn, bo: &mut BOut, dt: f64, kc: 
     let gn = l(&bi.gam) * sq.sqrt();
     let fnc = fn_el - gn * vn;
     // linear cohesion on the overlap circle a² = Ri² − ((d² + Ri² − Rj²)/2d)²
-    let a = (d2 + ri * ri - rj * rj) * (sp(0.5) * inv);
-    let a2 = (ri * ri - a * a).max(zero);
-    let fnt = fnc - coh * a2;
+    let fnt = if FAST {
+        fnc
+    } else {
+        let a = (d2 + ri * ri - rj * rj) * (sp(0.5) * inv);
+        let a2 = (ri * ri - a * a).max(zero);
+        fnc - coh * a2
+    };
     // tangential: vt = vrel − n vn − (Ri ωi + Rj ωj) × n
     let (wix, wiy, wiz) = (l(&bi.wix), l(&bi.wiy), l(&bi.wiz));
     let (wjx, wjy, wjz) = (l(&bi.wjx), l(&bi.wjy), l(&bi.wjz));
@@ -446,11 +474,15 @@ fn lanes<T: Lane, K: Fn(usize) -> KConst>(bi: &BIn, bo: &mut BOut, dt: f64, kc: 
     let g2 = kx * kx + ky * ky + kz * kz;
     let c2 = T::sel(slide, f2, g2);
     let scale = T::sel(c2.gt(fmax2), fmax / c2.sqrt(), one);
-    let hs = T::sel(slide, scale, one) * tm;
+    let hs = if FAST {
+        T::sel(slide, scale, one)
+    } else {
+        T::sel(slide, scale, one) * tm
+    };
     (h0x * hs).st(&mut bo.hx, c);
     (h0y * hs).st(&mut bo.hy, c);
     (h0z * hs).st(&mut bo.hz, c);
-    let ts = scale * tm;
+    let ts = if FAST { scale } else { scale * tm };
     let (ftx, fty, ftz) = (cx * ts, cy * ts, cz * ts);
     (nx * fnt + ftx).st(&mut bo.fx, c);
     (ny * fnt + fty).st(&mut bo.fy, c);
@@ -464,8 +496,11 @@ fn lanes<T: Lane, K: Fn(usize) -> KConst>(bi: &BIn, bo: &mut BOut, dt: f64, kc: 
     let (ux, uy, uz) = (rx - nx * rn, ry - ny * rn, rz - nz * rn);
     let w2 = ux * ux + uy * uy + uz * uz;
     let wm = w2.sqrt();
-    let rhi = reff * eff + ri * (one - eff);
-    let rhj = reff * eff + rj * (one - eff);
+    let (rhi, rhj) = match (FAST, EFF) {
+        (true, true) => (reff, reff),
+        (true, false) => (ri, rj),
+        _ => (reff * eff + ri * (one - eff), reff * eff + rj * (one - eff)),
+    };
     let lever = lim * (rhi * l(&bi.iii) + rhj * l(&bi.iij));
     let cap = T::sel(lever.gt(zero), wm / (dtv * lever), sp(f64::INFINITY));
     let mag = (mu_r * fn_el).min(cap);

@@ -174,6 +174,7 @@ impl World {
     /// Rebuilds everything derived from positions: deletes marked particles, re-sorts when
     /// due, rebuilds the half Verlet list and the wall candidates, and carries the contact
     /// histories over.
+    #[allow(clippy::needless_range_loop)]
     pub(crate) fn rebuild(&mut self) {
         self.stats.rebuilds += 1;
         let n_old = self.p.len();
@@ -246,27 +247,37 @@ impl World {
         }
         // --- 3. old contacts with history, bucketed by new first index
         let mut old = std::mem::take(&mut self.nl);
-        let olds: Vec<(u32, u32, V3)> = old
-            .i
-            .par_iter()
-            .zip(old.j.par_iter())
-            .zip(old.hist.par_iter())
-            .with_min_len(4096)
-            .filter_map(|((&i, &j), &h)| {
-                if h == V3::zeros() {
-                    return None;
-                }
-                let (a, b) = (new_of_old[i as usize], new_of_old[j as usize]);
-                if a == u32::MAX || b == u32::MAX {
-                    None
-                } else if a < b {
-                    Some((a, b, h))
-                } else {
-                    Some((b, a, -h))
-                }
-            })
-            .collect();
-        let (ostart, olist) = bucket(n, &olds, |e| e.0);
+        let oldh = if identity && old.row_start.len() == n + 1 {
+            // same numbering as the old list: look histories up in its rows directly
+            OldHist::Same {
+                row_start: &old.row_start,
+                j: &old.j,
+                hist: &old.hist,
+            }
+        } else {
+            let olds: Vec<(u32, u32, V3)> = old
+                .i
+                .par_iter()
+                .zip(old.j.par_iter())
+                .zip(old.hist.par_iter())
+                .with_min_len(4096)
+                .filter_map(|((&i, &j), &h)| {
+                    if h == V3::zeros() {
+                        return None;
+                    }
+                    let (a, b) = (new_of_old[i as usize], new_of_old[j as usize]);
+                    if a == u32::MAX || b == u32::MAX {
+                        None
+                    } else if a < b {
+                        Some((a, b, h))
+                    } else {
+                        Some((b, a, -h))
+                    }
+                })
+                .collect();
+            let (start, list) = bucket(n, &olds, |e| e.0);
+            OldHist::Bucketed { start, list }
+        };
         // packed (x, y, z, r) in cell order: the candidate loop streams through memory
         let cpos: Vec<[f64; 4]> = cell_items
             .par_iter()
@@ -296,8 +307,7 @@ impl World {
                 p,
                 has_bodies,
                 skin,
-                &ostart,
-                &olist,
+                &oldh,
             )
         } else {
             (0..n.div_ceil(CHUNK))
@@ -353,16 +363,8 @@ impl World {
                         }
                         // stored sorted by j: deterministic and cache friendly
                         js[before..].sort_unstable();
-                        let ob = &olist[ostart[i] as usize..ostart[i + 1] as usize];
                         for &j in &js[before..] {
-                            let mut h = V3::zeros();
-                            for e in ob {
-                                if e.1 == j {
-                                    h = e.2;
-                                    break;
-                                }
-                            }
-                            hs.push(h);
+                            hs.push(oldh.find(i, j));
                         }
                         lens.push((js.len() - before) as u32);
                     }
@@ -370,6 +372,7 @@ impl World {
                 })
                 .collect()
         };
+        drop(oldh);
         let total: usize = chunks.iter().map(|c| c.1.len()).sum();
         // reuse the old buffers (no fresh pages every rebuild)
         let mut nl = PairList {
@@ -573,6 +576,49 @@ impl World {
     }
 }
 
+/// Tangential histories of the previous list, by the new first index.
+enum OldHist<'a> {
+    /// Particles renumbered: (i, j, history) with a non-zero history, grouped by i.
+    Bucketed {
+        start: Vec<u32>,
+        list: Vec<(u32, u32, V3)>,
+    },
+    /// Numbering unchanged: the old list's own rows.
+    Same {
+        row_start: &'a [u32],
+        j: &'a [u32],
+        hist: &'a [V3],
+    },
+}
+
+impl OldHist<'_> {
+    /// History of pair (i, j), i < j (zero if it had none).
+    #[inline(always)]
+    fn find(&self, i: usize, j: u32) -> V3 {
+        match self {
+            OldHist::Bucketed { start, list } => {
+                for e in &list[start[i] as usize..start[i + 1] as usize] {
+                    if e.1 == j {
+                        return e.2;
+                    }
+                }
+            }
+            OldHist::Same {
+                row_start,
+                j: oj,
+                hist,
+            } => {
+                for k in row_start[i] as usize..row_start[i + 1] as usize {
+                    if oj[k] == j {
+                        return hist[k];
+                    }
+                }
+            }
+        }
+        V3::zeros()
+    }
+}
+
 /// Groups items by a key in 0..n (stable): returns (start offsets, items).
 fn bucket<T: Copy>(n: usize, items: &[T], key: impl Fn(&T) -> u32) -> (Vec<u32>, Vec<T>) {
     let mut start = vec![0u32; n + 1];
@@ -621,8 +667,7 @@ fn half_shell_pairs(
     p: &super::Particles,
     has_bodies: bool,
     skin: f64,
-    ostart: &[u32],
-    olist: &[(u32, u32, V3)],
+    oldh: &OldHist,
 ) -> Vec<(Vec<u32>, Vec<u32>, Vec<V3>)> {
     let (nx, ny, nz) = (g.dims[0] as isize, g.dims[1] as isize, g.dims[2] as isize);
     // forward cells as (dz, dy, x0 offset, x1 offset)
@@ -732,16 +777,8 @@ fn half_shell_pairs(
                 let (a, b) = (start[i] as usize - base, start[i + 1] as usize - base);
                 let row = &mut part[a..b];
                 row.sort_unstable();
-                let ob = &olist[ostart[i] as usize..ostart[i + 1] as usize];
                 for &j in row.iter() {
-                    let mut h = V3::zeros();
-                    for e in ob {
-                        if e.1 == j {
-                            h = e.2;
-                            break;
-                        }
-                    }
-                    hs.push(h);
+                    hs.push(oldh.find(i, j));
                 }
                 lens.push((b - a) as u32);
             }
