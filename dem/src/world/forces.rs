@@ -4,6 +4,8 @@
 //! so results are bit-identical for any number of threads.
 
 use nalgebra::Vector3;
+use std::sync::atomic::Ordering::Relaxed;
+
 use rayon::prelude::*;
 
 use super::kernel::{Block, Inputs, KConst, pair_chunk};
@@ -64,8 +66,22 @@ impl World {
             let p = &mut self.p;
             let kc: Vec<KConst> = self.pc.iter().map(KConst::new).collect();
             let nl = &mut self.nl;
+            let npairs = nl.j.len();
+            if nl.slot.len() != npairs {
+                // after a checkpoint load: the inverse of the incidence permutation
+                nl.slot.clear();
+                nl.slot.resize(npairs, 0);
+                for (pos, &q) in nl.inc.iter().enumerate() {
+                    nl.slot[q as usize] = pos as u32;
+                }
+            }
+            let jo = &mut nl.jout.0;
+            if jo.len() > 6 * npairs {
+                jo.truncate(6 * npairs);
+            } else {
+                jo.resize_with(6 * npairs, Default::default);
+            }
             let h_chunks = split_at_offsets(&mut nl.hist, &pair_off);
-            let o_chunks = split_at_offsets(&mut nl.out, &pair_off);
             let f_chunks = split_at_offsets(&mut p.f, &part_off);
             let t_chunks = split_at_offsets(&mut p.t, &part_off);
             let inp = Inputs {
@@ -77,6 +93,8 @@ impl World {
                 j: &nl.j,
                 stat: &nl.stat,
                 row_start: &nl.row_start,
+                slot: &nl.slot,
+                jout: &nl.jout.0,
                 kc: &kc,
                 one_pair: match p.mat.first() {
                     Some(&m0) if p.mat.iter().all(|&m| m == m0) => {
@@ -88,11 +106,10 @@ impl World {
             };
             h_chunks
                 .into_par_iter()
-                .zip(o_chunks)
                 .zip(f_chunks.into_par_iter().zip(t_chunks))
                 .enumerate()
-                .for_each_init(Block::new, |blk, (c, ((hc, oc), (fc, tc)))| {
-                    pair_chunk(&inp, part_off[c], pair_off[c], hc, oc, fc, tc, blk);
+                .for_each_init(Block::new, |blk, (c, (hc, (fc, tc)))| {
+                    pair_chunk(&inp, part_off[c], pair_off[c], hc, fc, tc, blk);
                 });
         }
         let t1 = std::time::Instant::now();
@@ -104,6 +121,7 @@ impl World {
         {
             let p = &mut self.p;
             let nl = &self.nl;
+            let jout = &nl.jout.0;
             let walls = &self.walls;
             let pc = &self.pc;
             let wc = &mut self.wc;
@@ -126,13 +144,21 @@ impl World {
                     let mut old_h: Vec<V3> = Vec::new();
                     for li in 0..fc.len() {
                         let i = i0 + li;
-                        let mut f = fc[li];
-                        let mut t = tc[li];
-                        for &q in &nl.inc[nl.inc_start[i] as usize..nl.inc_start[i + 1] as usize] {
-                            let o = &nl.out[q as usize];
-                            f -= o.f;
-                            t += o.tj;
+                        // j side: this particle's contiguous run of incidence slots, in order
+                        let (mut fx, mut fy, mut fz) = (fc[li].x, fc[li].y, fc[li].z);
+                        let (mut tx, mut ty, mut tz) = (tc[li].x, tc[li].y, tc[li].z);
+                        let run =
+                            &jout[6 * nl.inc_start[i] as usize..6 * nl.inc_start[i + 1] as usize];
+                        for o in run.chunks_exact(6) {
+                            fx -= f64::from_bits(o[0].load(Relaxed));
+                            fy -= f64::from_bits(o[1].load(Relaxed));
+                            fz -= f64::from_bits(o[2].load(Relaxed));
+                            tx += f64::from_bits(o[3].load(Relaxed));
+                            ty += f64::from_bits(o[4].load(Relaxed));
+                            tz += f64::from_bits(o[5].load(Relaxed));
                         }
+                        let mut f = V3::new(fx, fy, fz);
+                        let mut t = V3::new(tx, ty, tz);
                         let (ks, ke) = (cstart[i] as usize, cstart[i + 1] as usize);
                         if ke > ks {
                             hits.clear();

@@ -18,7 +18,8 @@
 
 use nalgebra::Vector3;
 
-use super::PairOut;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+
 use crate::contact::PairConstants;
 
 type V3 = Vector3<f64>;
@@ -175,20 +176,32 @@ pub(crate) struct Inputs<'a> {
     pub stat: &'a [super::PairStat],
     pub row_start: &'a [u32],
     pub kc: &'a [KConst],
+    /// Incidence slot of each pair (where its j-side output goes in `jout`).
+    pub slot: &'a [u32],
+    /// j-side output, 6 values (force on i, torque on j) per incidence slot.
+    pub jout: &'a [AtomicU64],
     /// The pair-constant index when every particle has the same material.
     pub one_pair: Option<u32>,
     pub dt: f64,
 }
 
+/// Stores the j-side output of a pair at its incidence slot.
+#[inline(always)]
+fn put(jout: &[AtomicU64], slot: u32, v: [f64; 6]) {
+    let s = &jout[6 * slot as usize..6 * slot as usize + 6];
+    for (a, x) in s.iter().zip(v) {
+        a.store(x.to_bits(), Relaxed);
+    }
+}
+
 /// Runs the pair kernel over particles `i0 .. i0 + fc.len()` (rows), whose pairs start at
-/// list index `q0`; `hc`/`oc` are the chunk's history and j-side output slices, `fc`/`tc`
-/// receive the i-side sums.
+/// list index `q0`; `hc` is the chunk's history slice, `fc`/`tc` receive the i-side sums and
+/// the j side goes to each pair's incidence slot of [`Inputs::jout`].
 pub(crate) fn pair_chunk(
     inp: &Inputs,
     i0: usize,
     q0: usize,
     hc: &mut [V3],
-    oc: &mut [PairOut],
     fc: &mut [V3],
     tc: &mut [V3],
     blk: &mut Block,
@@ -215,7 +228,7 @@ pub(crate) fn pair_chunk(
             let lq = q - q0;
             if d2 >= rs * rs {
                 hc[lq] = V3::zeros();
-                oc[lq] = PairOut::default();
+                put(inp.jout, inp.slot[q], [0.0; 6]);
                 continue;
             }
             let c = blk.m;
@@ -257,23 +270,16 @@ pub(crate) fn pair_chunk(
             blk.i.hz[c] = h.z;
             blk.m = c + 1;
             if blk.m == B {
-                flush(inp, blk, hc, oc, fc, tc);
+                flush(inp, blk, q0, hc, fc, tc);
             }
         }
     }
     if blk.m > 0 {
-        flush(inp, blk, hc, oc, fc, tc);
+        flush(inp, blk, q0, hc, fc, tc);
     }
 }
 
-fn flush(
-    inp: &Inputs,
-    blk: &mut Block,
-    hc: &mut [V3],
-    oc: &mut [PairOut],
-    fc: &mut [V3],
-    tc: &mut [V3],
-) {
+fn flush(inp: &Inputs, blk: &mut Block, q0: usize, hc: &mut [V3], fc: &mut [V3], tc: &mut [V3]) {
     let m = blk.m;
     let one = match inp.one_pair {
         Some(c) => Some(c),
@@ -302,10 +308,11 @@ fn flush(
         let li = blk.row[c] as usize;
         hc[lq] = V3::new(blk.o.hx[c], blk.o.hy[c], blk.o.hz[c]);
         let f = V3::new(blk.o.fx[c], blk.o.fy[c], blk.o.fz[c]);
-        oc[lq] = PairOut {
-            f,
-            tj: V3::new(blk.o.tjx[c], blk.o.tjy[c], blk.o.tjz[c]),
-        };
+        put(
+            inp.jout,
+            inp.slot[q0 + lq],
+            [f.x, f.y, f.z, blk.o.tjx[c], blk.o.tjy[c], blk.o.tjz[c]],
+        );
         fc[li] += f;
         tc[li] += V3::new(blk.o.tix[c], blk.o.tiy[c], blk.o.tiz[c]);
     }

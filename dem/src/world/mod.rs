@@ -214,12 +214,38 @@ pub(crate) struct PairList {
     pub j: Vec<u32>,
     pub stat: Vec<PairStat>,
     pub hist: Vec<V3>,
+    /// Unused since the j-side output moved to [`PairList::jout`]; kept (empty) so the
+    /// checkpoint layout stays the same.
     pub out: Vec<PairOut>,
     /// Row offsets (n + 1): pairs of particle i as first are row_start\[i\]..row_start\[i+1\].
     pub row_start: Vec<u32>,
     /// Incidence CSR (n + 1): pair indices where the particle is second.
     pub inc_start: Vec<u32>,
     pub inc: Vec<u32>,
+    /// Position of each pair in `inc` (the inverse permutation; rebuilt after a load).
+    #[serde(skip)]
+    pub slot: Vec<u32>,
+    /// j-side output of the pair kernel (force on i, torque on j: 6 values per pair) stored
+    /// in incidence order, so each particle's gather reads one contiguous run.
+    #[serde(skip)]
+    pub jout: JOut,
+}
+
+/// Per-pair j-side output written by the pair kernel at each pair's incidence slot (disjoint
+/// slots, relaxed atomic stores = plain stores; read after the kernel's join).
+#[derive(Debug, Default)]
+pub(crate) struct JOut(pub Vec<std::sync::atomic::AtomicU64>);
+
+impl Clone for JOut {
+    fn clone(&self) -> Self {
+        use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+        JOut(
+            self.0
+                .iter()
+                .map(|a| AtomicU64::new(a.load(Relaxed)))
+                .collect(),
+        )
+    }
 }
 
 /// Wall contact candidates per particle (CSR).
@@ -411,7 +437,10 @@ pub struct World {
     pub(crate) exit_scan: Option<bool>,
 }
 
-const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT1";
+/// Checkpoint magic. Version 2 has the same layout as 1 but leaves the (now unused) per-pair
+/// output buffer empty, which version-1 readers cannot run with; both are read.
+const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT2";
+const CHECKPOINT_MAGIC_V1: &[u8; 8] = b"DEMCKPT1";
 
 /// Particles per chunk of the integrator.
 const KCHUNK: usize = 2048;
@@ -1254,6 +1283,8 @@ impl World {
         let pairs = (nl.i.capacity() + nl.j.capacity()) * 4
             + nl.hist.capacity() * v3
             + nl.out.capacity() * std::mem::size_of::<PairOut>()
+            + nl.jout.0.capacity() * 8
+            + nl.slot.capacity() * 4
             + (nl.row_start.capacity() + nl.inc_start.capacity() + nl.inc.capacity()) * 4;
         let wc = &self.wc;
         let walls = (wc.start.capacity() + wc.wall.capacity() + wc.tri.capacity()) * 4
@@ -1275,14 +1306,24 @@ impl World {
     /// Restores a world written by [`World::save_checkpoint`] (single-threaded pool unless
     /// [`World::set_num_threads`] is called).
     pub fn load_checkpoint(bytes: &[u8]) -> Result<Self, Error> {
-        if bytes.len() < 8 || &bytes[..8] != CHECKPOINT_MAGIC {
+        if bytes.len() < 8
+            || (&bytes[..8] != CHECKPOINT_MAGIC && &bytes[..8] != CHECKPOINT_MAGIC_V1)
+        {
             return Err(Error::Checkpoint(
                 "not a dem checkpoint (bad magic or version)".into(),
             ));
         }
         let w: World =
             bincode::deserialize(&bytes[8..]).map_err(|e| Error::Checkpoint(e.to_string()))?;
-        if w.pc.len() != w.nm * w.nm || w.ref_x.len() != w.p.len() && w.forces_valid {
+        let nl = &w.nl;
+        let npairs = nl.j.len();
+        let lists_ok = nl.inc.len() == npairs
+            && nl.i.len() == npairs
+            && nl.hist.len() == npairs
+            && nl.stat.len() == npairs
+            && nl.inc.iter().all(|&q| (q as usize) < npairs)
+            && nl.inc_start.last().is_none_or(|&e| e as usize == npairs);
+        if w.pc.len() != w.nm * w.nm || w.ref_x.len() != w.p.len() && w.forces_valid || !lists_ok {
             return Err(Error::Checkpoint("inconsistent checkpoint".into()));
         }
         Ok(w)

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use super::{NO_BODY, PairList, PairOut, WallCands, WallShape, World};
+use super::{NO_BODY, PairList, WallCands, WallShape, World};
 use crate::geometry::dist2_to_triangle;
 
 type V3 = Vector3<f64>;
@@ -381,6 +381,8 @@ impl World {
             stat: std::mem::take(&mut old.stat),
             hist: std::mem::take(&mut old.hist),
             out: std::mem::take(&mut old.out),
+            slot: std::mem::take(&mut old.slot),
+            jout: std::mem::take(&mut old.jout),
             row_start: std::mem::take(&mut old.row_start),
             inc_start: std::mem::take(&mut old.inc_start),
             inc: std::mem::take(&mut old.inc),
@@ -413,8 +415,7 @@ impl World {
                 .flat_map_iter(|i| std::iter::repeat_n(i as u32, (rs[i + 1] - rs[i]) as usize)),
         );
         nl.i = iv;
-        nl.out.clear();
-        nl.out.resize(total, PairOut::default());
+        nl.out = Vec::new();
         nl.inc_start.clear();
         nl.inc_start.resize(n + 1, 0);
         for &j in &nl.j {
@@ -426,9 +427,13 @@ impl World {
         let mut fill = nl.inc_start.clone();
         nl.inc.clear();
         nl.inc.resize(total, 0);
+        nl.slot.clear();
+        nl.slot.resize(total, 0);
         for (k, &j) in nl.j.iter().enumerate() {
-            nl.inc[fill[j as usize] as usize] = k as u32;
-            fill[j as usize] += 1;
+            let f = fill[j as usize];
+            nl.inc[f as usize] = k as u32;
+            nl.slot[k] = f;
+            fill[j as usize] = f + 1;
         }
         // per-pair constants
         let (pc, nm, p) = (&self.pc, self.nm, &self.p);
