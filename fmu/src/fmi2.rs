@@ -15,13 +15,14 @@
 )]
 
 use std::any::TypeId;
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Mutex;
 
-use crate::instance::{Instance, LogSink, SavedState, Status};
+use crate::instance::{Instance, LogSink, Status};
 use crate::model::CoSimModel;
+use crate::state::{FMI2_CALLS, FMI2_SERIALIZE_CALLS, StateRegistry};
 use crate::uri::resource_path_from_uri;
 
 pub type fmi2Component = *mut c_void;
@@ -88,8 +89,8 @@ pub const LOG_CATEGORIES: [(&str, &str); 4] = [
 /// What an instance pointer handed to the importer points at.
 pub struct Component<M: CoSimModel> {
     inst: Instance<M>,
-    /// FMU states handed out by `fmi2GetFMUstate` and not yet freed (addresses).
-    states: HashSet<usize>,
+    /// FMU states handed out by `fmi2GetFMUstate` and not yet freed.
+    states: StateRegistry<M>,
 }
 
 /// Live instance addresses of every model in this library (FMI 2 and FMI 3), with the type of
@@ -312,7 +313,7 @@ pub unsafe fn instantiate<M: CoSimModel>(
             Ok(inst) => {
                 let b = Box::new(Component {
                     inst,
-                    states: HashSet::new(),
+                    states: StateRegistry::new(FMI2_CALLS),
                 });
                 let p = Box::into_raw(b);
                 registry_insert::<Component<M>>(p as usize);
@@ -333,13 +334,8 @@ pub unsafe fn free_instance<M: CoSimModel>(c: fmi2Component) {
         }
         // SAFETY: the address was registered (so it is a live `Box<Component<M>>`) and is now
         // removed from the registry, so no later call can reach it.
-        let comp = unsafe { Box::from_raw(c as *mut Component<M>) };
-        for s in &comp.states {
-            // SAFETY: every address in `states` came from `Box::into_raw` of a
-            // `SavedState<M>` in `get_fmu_state` and was removed when freed.
-            drop(unsafe { Box::from_raw(*s as *mut SavedState<M>) });
-        }
-        drop(comp);
+        // Dropping it drops the states still registered with it.
+        drop(unsafe { Box::from_raw(c as *mut Component<M>) });
     }));
 }
 
@@ -562,28 +558,10 @@ pub unsafe fn get_fmu_state<M: CoSimModel>(
     c: fmi2Component,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    // SAFETY: FMI contract on `c`.
+    // SAFETY: FMI contract on `c`; `state` is null or a writable slot (FMI contract).
     unsafe {
         with::<M>(c, "fmi2GetFMUstate", |comp| {
-            if state.is_null() {
-                return comp.inst.error("fmi2GetFMUstate: FMUstate pointer is null");
-            }
-            let saved = match comp.inst.save_state() {
-                Ok(s) => s,
-                Err(s) => return s,
-            };
-            // SAFETY: `state` is non-null and points to an `fmi2FMUstate` slot (FMI contract).
-            let old = *state;
-            if !old.is_null() && comp.states.contains(&(old as usize)) {
-                // SAFETY: registered in `states`, so a live `Box<SavedState<M>>` of ours.
-                *(old as *mut SavedState<M>) = saved;
-            } else {
-                // A null or unknown value: hand out a new state (never dereference garbage).
-                let p = Box::into_raw(Box::new(saved));
-                comp.states.insert(p as usize);
-                *state = p as fmi2FMUstate;
-            }
-            Status::Ok
+            comp.states.save(&mut comp.inst, state)
         })
     }
 }
@@ -594,14 +572,68 @@ pub unsafe fn set_fmu_state<M: CoSimModel>(c: fmi2Component, state: fmi2FMUstate
     // SAFETY: FMI contract on `c`.
     unsafe {
         with::<M>(c, "fmi2SetFMUstate", |comp| {
-            if state.is_null() || !comp.states.contains(&(state as usize)) {
-                return comp.inst.error(
-                    "fmi2SetFMUstate: not a state returned by fmi2GetFMUstate for this instance",
-                );
-            }
-            // SAFETY: registered in `states`, so a live `Box<SavedState<M>>` of ours.
-            let s = &*(state as *const SavedState<M>);
-            comp.inst.restore_state(s)
+            comp.states.restore(&mut comp.inst, state)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn serialized_fmu_state_size<M: CoSimModel>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`; `size` is null or writable (FMI contract).
+    unsafe {
+        with::<M>(c, "fmi2SerializedFMUstateSize", |comp| {
+            comp.states
+                .serialized_size(&mut comp.inst, FMI2_SERIALIZE_CALLS, state, size)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn serialize_fmu_state<M: CoSimModel>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    buf: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`; `buf` is null or `size` writable bytes (FMI contract).
+    unsafe {
+        with::<M>(c, "fmi2SerializeFMUstate", |comp| {
+            comp.states.serialize(
+                &mut comp.inst,
+                FMI2_SERIALIZE_CALLS,
+                state,
+                buf as *mut u8,
+                size,
+            )
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0 arguments.
+pub unsafe fn deserialize_fmu_state<M: CoSimModel>(
+    c: fmi2Component,
+    buf: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    // SAFETY: FMI contract on `c`; `buf` is null or `size` readable bytes, `state` null or
+    // a writable slot (FMI contract).
+    unsafe {
+        with::<M>(c, "fmi2DeSerializeFMUstate", |comp| {
+            comp.states.deserialize(
+                &mut comp.inst,
+                FMI2_SERIALIZE_CALLS,
+                buf as *const u8,
+                size,
+                state,
+            )
         })
     }
 }
@@ -612,28 +644,10 @@ pub unsafe fn free_fmu_state<M: CoSimModel>(
     c: fmi2Component,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    // SAFETY: FMI contract on `c`.
+    // SAFETY: FMI contract on `c`; `state` is null or a writable slot (FMI contract).
     unsafe {
         with::<M>(c, "fmi2FreeFMUstate", |comp| {
-            if state.is_null() {
-                return comp
-                    .inst
-                    .error("fmi2FreeFMUstate: FMUstate pointer is null");
-            }
-            // SAFETY: non-null slot (FMI contract).
-            let p = *state;
-            if p.is_null() {
-                return Status::Ok;
-            }
-            if !comp.states.remove(&(p as usize)) {
-                return comp.inst.error(
-                    "fmi2FreeFMUstate: not a state returned by fmi2GetFMUstate for this instance",
-                );
-            }
-            // SAFETY: it was registered (a live `Box<SavedState<M>>`) and is now removed.
-            drop(Box::from_raw(p as *mut SavedState<M>));
-            *state = std::ptr::null_mut();
-            Status::Ok
+            comp.states.free(&mut comp.inst, state)
         })
     }
 }
@@ -907,31 +921,31 @@ macro_rules! export_fmi2 {
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
                 c: fmi2Component,
-                _s: fmi2FMUstate,
-                _size: *mut usize,
+                s: fmi2FMUstate,
+                size: *mut usize,
             ) -> fmi2Status {
                 // SAFETY: forwarded FMI contract.
-                unsafe { f::unsupported::<M>(c, "fmi2SerializedFMUstateSize") }
+                unsafe { f::serialized_fmu_state_size::<M>(c, s, size) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SerializeFMUstate(
                 c: fmi2Component,
-                _s: fmi2FMUstate,
-                _b: *mut fmi2Byte,
-                _n: usize,
+                s: fmi2FMUstate,
+                b: *mut fmi2Byte,
+                n: usize,
             ) -> fmi2Status {
                 // SAFETY: forwarded FMI contract.
-                unsafe { f::unsupported::<M>(c, "fmi2SerializeFMUstate") }
+                unsafe { f::serialize_fmu_state::<M>(c, s, b, n) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
                 c: fmi2Component,
-                _b: *const fmi2Byte,
-                _n: usize,
-                _s: *mut fmi2FMUstate,
+                b: *const fmi2Byte,
+                n: usize,
+                s: *mut fmi2FMUstate,
             ) -> fmi2Status {
                 // SAFETY: forwarded FMI contract.
-                unsafe { f::unsupported::<M>(c, "fmi2DeSerializeFMUstate") }
+                unsafe { f::deserialize_fmu_state::<M>(c, b, n, s) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2GetDirectionalDerivative(

@@ -22,8 +22,9 @@ use std::path::PathBuf;
 use crate::fmi2::{
     LOG_CATEGORIES, c_str, registry_contains, registry_insert, registry_remove, slice, slice_mut,
 };
-use crate::instance::{Instance, LogSink, SavedState, Status};
+use crate::instance::{Instance, LogSink, Status};
 use crate::model::CoSimModel;
+use crate::state::{FMI3_CALLS, StateRegistry};
 use crate::xml::TIME_VR;
 
 pub type fmi3Instance = *mut c_void;
@@ -53,7 +54,7 @@ pub type fmi3LogMessageCallback =
 /// What an `fmi3Instance` points at.
 pub struct Component3<M: CoSimModel> {
     inst: Instance<M>,
-    states: std::collections::HashSet<usize>,
+    states: StateRegistry<M>,
 }
 
 struct Logger3 {
@@ -155,7 +156,7 @@ pub unsafe fn instantiate_cs<M: CoSimModel>(
                 inst.expose_time(TIME_VR);
                 let p = Box::into_raw(Box::new(Component3 {
                     inst,
-                    states: Default::default(),
+                    states: StateRegistry::new(FMI3_CALLS),
                 }));
                 registry_insert::<Component3<M>>(p as usize);
                 p as fmi3Instance
@@ -193,11 +194,8 @@ pub unsafe fn free_instance<M: CoSimModel>(c: fmi3Instance) {
             return;
         }
         // SAFETY: it was registered (a live box) and is now unregistered.
-        let comp = unsafe { Box::from_raw(c as *mut Component3<M>) };
-        for s in &comp.states {
-            // SAFETY: addresses in `states` are live `Box<SavedState<M>>` of this instance.
-            drop(unsafe { Box::from_raw(*s as *mut SavedState<M>) });
-        }
+        // Dropping it drops the states still registered with it.
+        drop(unsafe { Box::from_raw(c as *mut Component3<M>) });
     }));
 }
 
@@ -452,27 +450,10 @@ pub unsafe fn get_fmu_state<M: CoSimModel>(
     c: fmi3Instance,
     state: *mut fmi3FMUState,
 ) -> fmi3Status {
-    // SAFETY: FMI contract on `c`.
+    // SAFETY: FMI contract on `c`; `state` is null or a writable slot (FMI contract).
     unsafe {
         with::<M>(c, "fmi3GetFMUState", |comp| {
-            if state.is_null() {
-                return comp.inst.error("fmi3GetFMUState: FMUState pointer is null");
-            }
-            let saved = match comp.inst.save_state() {
-                Ok(s) => s,
-                Err(s) => return s,
-            };
-            // SAFETY: non-null slot by the FMI contract.
-            let old = *state;
-            if !old.is_null() && comp.states.contains(&(old as usize)) {
-                // SAFETY: one of our live states.
-                *(old as *mut SavedState<M>) = saved;
-            } else {
-                let p = Box::into_raw(Box::new(saved));
-                comp.states.insert(p as usize);
-                *state = p as fmi3FMUState;
-            }
-            Status::Ok
+            comp.states.save(&mut comp.inst, state)
         })
     }
 }
@@ -483,14 +464,7 @@ pub unsafe fn set_fmu_state<M: CoSimModel>(c: fmi3Instance, state: fmi3FMUState)
     // SAFETY: FMI contract on `c`.
     unsafe {
         with::<M>(c, "fmi3SetFMUState", |comp| {
-            if state.is_null() || !comp.states.contains(&(state as usize)) {
-                return comp.inst.error(
-                    "fmi3SetFMUState: not a state returned by fmi3GetFMUState for this instance",
-                );
-            }
-            // SAFETY: one of our live states.
-            let s = &*(state as *const SavedState<M>);
-            comp.inst.restore_state(s)
+            comp.states.restore(&mut comp.inst, state)
         })
     }
 }
@@ -501,28 +475,10 @@ pub unsafe fn free_fmu_state<M: CoSimModel>(
     c: fmi3Instance,
     state: *mut fmi3FMUState,
 ) -> fmi3Status {
-    // SAFETY: FMI contract on `c`.
+    // SAFETY: FMI contract on `c`; `state` is null or a writable slot (FMI contract).
     unsafe {
         with::<M>(c, "fmi3FreeFMUState", |comp| {
-            if state.is_null() {
-                return comp
-                    .inst
-                    .error("fmi3FreeFMUState: FMUState pointer is null");
-            }
-            // SAFETY: non-null slot.
-            let p = *state;
-            if p.is_null() {
-                return Status::Ok;
-            }
-            if !comp.states.remove(&(p as usize)) {
-                return comp.inst.error(
-                    "fmi3FreeFMUState: not a state returned by fmi3GetFMUState for this instance",
-                );
-            }
-            // SAFETY: was one of our live states, now unregistered.
-            drop(Box::from_raw(p as *mut SavedState<M>));
-            *state = std::ptr::null_mut();
-            Status::Ok
+            comp.states.free(&mut comp.inst, state)
         })
     }
 }

@@ -370,6 +370,49 @@ impl<M: CoSimModel> Instance<M> {
         Status::Ok
     }
 
+    /// `fmi2SerializeFMUstate`: the saved state as bytes — a header ([`STATE_MAGIC`], the
+    /// model's GUID, phase, times) and the model's own [`CoSimModel::serialize_state`].
+    pub fn serialize_state(&mut self, s: &SavedState<M>) -> Result<Vec<u8>, Status> {
+        if let Some(st) = self.fatal_guard("serializeFMUstate") {
+            return Err(st);
+        }
+        let model = s
+            .model
+            .serialize_state()
+            .map_err(|e| self.error(&format!("serializeFMUstate: {e}")))?;
+        let guid = M::INFO.guid.as_bytes();
+        let mut out = Vec::with_capacity(model.len() + guid.len() + 40);
+        out.extend_from_slice(STATE_MAGIC);
+        out.extend_from_slice(&(guid.len() as u32).to_le_bytes());
+        out.extend_from_slice(guid);
+        out.push(phase_code(s.phase));
+        out.extend_from_slice(&s.time_s.to_le_bytes());
+        out.extend_from_slice(&s.start_time_s.to_le_bytes());
+        out.extend_from_slice(&model);
+        Ok(out)
+    }
+
+    /// `fmi2DeSerializeFMUstate`: reads bytes written by [`Instance::serialize_state`] (of
+    /// this model; another model's or a corrupt buffer is an error naming why).
+    pub fn deserialize_state(&mut self, bytes: &[u8]) -> Result<SavedState<M>, Status> {
+        if let Some(st) = self.fatal_guard("deSerializeFMUstate") {
+            return Err(st);
+        }
+        let r = parse_state_header(bytes, M::INFO.guid).and_then(|(phase, t, t0, rest)| {
+            let model = self
+                .model
+                .deserialize_state(rest)
+                .map_err(|e| e.to_string())?;
+            Ok(SavedState {
+                model,
+                phase,
+                time_s: t,
+                start_time_s: t0,
+            })
+        });
+        r.map_err(|e| self.error(&format!("deSerializeFMUstate: {e}")))
+    }
+
     fn lookup(&mut self, call: &str, vr: u32, ty: VarType) -> Result<usize, Status> {
         match self.index.get(&vr) {
             None => Err(self.error(&format!("{call}: unknown value reference {vr}"))),
@@ -624,6 +667,61 @@ impl<M: CoSimModel> Instance<M> {
         }
         Status::Ok
     }
+}
+
+/// First bytes of a serialized FMU state.
+pub const STATE_MAGIC: &[u8; 8] = b"FDRSTAT1";
+
+fn phase_code(p: Phase) -> u8 {
+    match p {
+        Phase::Instantiated => 0,
+        Phase::Initialization => 1,
+        Phase::Step => 2,
+        Phase::Terminated => 3,
+        Phase::Error => 4,
+        Phase::Fatal => 5,
+    }
+}
+
+/// Checks the header of a serialized state; returns phase, time, start time and the model
+/// bytes.
+fn parse_state_header<'a>(b: &'a [u8], guid: &str) -> Result<(Phase, f64, f64, &'a [u8]), String> {
+    let short = || format!("truncated FMU state ({} bytes)", b.len());
+    let rest = b
+        .strip_prefix(STATE_MAGIC.as_slice())
+        .ok_or_else(|| "not a serialized FMU state of this library (bad magic)".to_string())?;
+    let n = u32::from_le_bytes(
+        rest.get(..4)
+            .ok_or_else(short)?
+            .try_into()
+            .map_err(|_| short())?,
+    ) as usize;
+    let g = rest.get(4..4 + n).ok_or_else(short)?;
+    if g != guid.as_bytes() {
+        return Err(format!(
+            "the state was serialized by the model with GUID {:?}, this is {guid}",
+            String::from_utf8_lossy(g)
+        ));
+    }
+    let rest = &rest[4 + n..];
+    let phase = match rest.first().ok_or_else(short)? {
+        0 => Phase::Instantiated,
+        1 => Phase::Initialization,
+        2 => Phase::Step,
+        3 => Phase::Terminated,
+        4 => Phase::Error,
+        c => return Err(format!("invalid phase code {c} in the FMU state")),
+    };
+    let f = |k: usize| -> Result<f64, String> {
+        let x = rest.get(1 + 8 * k..9 + 8 * k).ok_or_else(short)?;
+        let x = f64::from_le_bytes(x.try_into().map_err(|_| short())?);
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(format!("non-finite time {x} in the FMU state"))
+        }
+    };
+    Ok((phase, f(0)?, f(1)?, &rest[17..]))
 }
 
 /// Applies every start value of the table through its setter.

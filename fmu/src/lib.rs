@@ -9,6 +9,7 @@
 //! - [`fmi2`], [`fmi3`]: the C interfaces (the only `unsafe` of the project) and the
 //!   `export_fmi2!` / `export_fmi3!` macros that the small cdylib crates
 //!   (`fmu/feeder_drive`, `fmu/feeder_load_surrogate`) invoke.
+//! - [`state`]: the FMU-state registry (get/set/free FMU state) both C layers share.
 //! - [`package`]: writes the `.fmu` zip archives.
 //! - [`models`]: the models (`FeederLoadSurrogate`, `FeederDrive`).
 #![warn(missing_docs)]
@@ -19,6 +20,7 @@ pub mod instance;
 pub mod model;
 pub mod models;
 pub mod package;
+pub mod state;
 pub mod uri;
 pub mod variable;
 pub mod xml;

@@ -55,6 +55,28 @@ pub trait CoSimModel: Send + Sized + 'static {
     /// (the DEM) goes through its checkpoint and may fail.
     fn duplicate(&self) -> Result<Self, Error>;
 
+    /// `canSerializeFMUstate`: [`CoSimModel::serialize_state`] and
+    /// [`CoSimModel::deserialize_state`] are implemented.
+    const CAN_SERIALIZE_STATE: bool = false;
+
+    /// The whole model state as bytes (`fmi2SerializeFMUstate`).
+    fn serialize_state(&self) -> Result<Vec<u8>, Error> {
+        Err(Error::Model(format!(
+            "{} cannot serialize its FMU state (canSerializeFMUstate = false)",
+            Self::INFO.model_identifier
+        )))
+    }
+
+    /// A model from bytes written by [`CoSimModel::serialize_state`]
+    /// (`fmi2DeSerializeFMUstate`); `self` is the instance that reads them.
+    fn deserialize_state(&self, bytes: &[u8]) -> Result<Self, Error> {
+        let _ = bytes;
+        Err(Error::Model(format!(
+            "{} cannot deserialize an FMU state (canSerializeFMUstate = false)",
+            Self::INFO.model_identifier
+        )))
+    }
+
     /// Advance from `t_s` to `t_s + h_s` with the inputs currently set (held constant).
     /// On error the instance goes to the FMI error state.
     fn do_step(&mut self, t_s: f64, h_s: f64) -> Result<(), Error>;

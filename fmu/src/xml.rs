@@ -147,9 +147,10 @@ pub fn model_description_fmi2<M: CoSimModel>() -> String {
          canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
          maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
          canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"true\" \
-         canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"false\" \
+         canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"{}\" \
          providesDirectionalDerivative=\"false\"/>",
-        info.model_identifier
+        info.model_identifier,
+        M::CAN_SERIALIZE_STATE
     );
     unit_definitions(&mut o, &units(&vars));
     o.push_str("  <LogCategories>\n");

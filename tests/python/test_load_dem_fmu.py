@@ -222,3 +222,34 @@ def test_fmpy_master_reproduces_rust_master(fmu_dir, dem_fmu, tmp_path):
     assert df.max() < 0.01, (df.max(), py["t"][df.argmax()])
     # and the belt speed
     assert np.max(np.abs(py["v_mps"] - rs["v_mps"])) < 0.01 * 0.70
+
+
+def test_fmu_state_get_set_repeats_the_steps(dem_fmu):
+    load = Slave(dem_fmu, "dem", belt_speed_mps=0.3)
+    outs = ["shear_force_mean_n", "belt_vertical_load_n", "gate_mass_flow_tph", "dem_time_s"]
+    try:
+        t = 0.0
+        for _ in range(10):
+            load.fmu.doStep(t, H)
+            t += H
+        s = load.fmu.getFMUstate()
+        t_saved = t
+
+        def run():
+            nonlocal t
+            rows = []
+            for _ in range(20):
+                load.fmu.doStep(t, H)
+                t += H
+                rows.append(load.get(*outs))
+            return np.array(rows)
+
+        first = run()
+        load.fmu.setFMUstate(s)
+        t = t_saved
+        second = run()
+        load.fmu.freeFMUstate(s)
+        # the DEM is restored from its checkpoint: the same steps give the same forces
+        np.testing.assert_allclose(second, first, rtol=1e-9, atol=1e-6)
+    finally:
+        load.close()

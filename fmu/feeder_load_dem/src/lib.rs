@@ -483,3 +483,53 @@ impl CoSimModel for FeederLoadDem {
 }
 
 fmu::export_fmi2!(FeederLoadDem);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn models() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
+    }
+
+    #[test]
+    fn no_resources_is_an_error_naming_them() {
+        let e = FeederLoadDem::new(None).unwrap_err().to_string();
+        assert!(e.contains("resources"), "{e}");
+    }
+
+    #[test]
+    fn missing_files_are_errors_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = Resources::load(dir.path()).unwrap_err().to_string();
+        assert!(e.contains(SCENARIO_FILE), "{e}");
+        std::fs::copy(models().join("cv014.toml"), dir.path().join(SCENARIO_FILE)).unwrap();
+        let e = Resources::load(dir.path()).unwrap_err().to_string();
+        assert!(e.contains(FILL_INFO_FILE), "{e}");
+    }
+
+    #[test]
+    fn a_fill_of_other_settings_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::copy(models().join("cv014.toml"), dir.path().join(SCENARIO_FILE)).unwrap();
+        let info = FillInfo {
+            fill_key: "0123456789abcdef".into(),
+            scenario: "test".into(),
+            friction_source: "test".into(),
+            friction: [0.5, 0.4, 0.6, 0.1],
+            particles: 10,
+            t_switch_on_s: 10.0,
+            time_step_s: 1e-3,
+        };
+        std::fs::write(
+            dir.path().join(FILL_INFO_FILE),
+            toml::to_string(&info).unwrap(),
+        )
+        .unwrap();
+        let e = Resources::load(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("0123456789abcdef") && e.contains("rebuild"),
+            "{e}"
+        );
+    }
+}

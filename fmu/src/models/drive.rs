@@ -120,6 +120,20 @@ pub struct DriveModel {
     out: Option<Outputs>,
 }
 
+/// A serialized FMU state of [`DriveModel`].
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Snapshot {
+    params: DriveParams,
+    effects: Vec<(bool, Effect)>,
+    shear_force_n: f64,
+    resistance_n: f64,
+    voltage_scale: f64,
+    contactor_closed: bool,
+    /// The running drive: its resolved parameters (with the fitted circuit) and state.
+    drive: Option<(DriveParams, drivetrain::State)>,
+    out: Option<Outputs>,
+}
+
 /// Parses the drive TOML and its coupling file.
 pub fn parse_params(
     drive_toml: &str,
@@ -1039,6 +1053,49 @@ impl CoSimModel for DriveModel {
 
     fn duplicate(&self) -> Result<Self, Error> {
         Ok(self.clone())
+    }
+
+    const CAN_SERIALIZE_STATE: bool = true;
+
+    /// JSON of the parameters, the inputs and, once running, the drive's resolved parameters
+    /// and its `drivetrain::State` (floats round-trip exactly).
+    fn serialize_state(&self) -> Result<Vec<u8>, Error> {
+        let snap = Snapshot {
+            params: self.params.clone(),
+            effects: self.effects.clone(),
+            shear_force_n: self.shear_force_n,
+            resistance_n: self.resistance_n,
+            voltage_scale: self.voltage_scale,
+            contactor_closed: self.contactor_closed,
+            drive: self.drive.as_ref().map(|d| (d.params().clone(), d.state())),
+            out: self.out,
+        };
+        serde_json::to_vec(&snap).map_err(|e| Error::Model(format!("serializing the state: {e}")))
+    }
+
+    fn deserialize_state(&self, bytes: &[u8]) -> Result<Self, Error> {
+        let snap: Snapshot = serde_json::from_slice(bytes)
+            .map_err(|e| Error::Model(format!("FeederDrive state: {e}")))?;
+        let drive = match &snap.drive {
+            None => None,
+            Some((p, st)) => {
+                let mut d =
+                    Drive::new(p).map_err(|e| Error::Model(format!("FeederDrive state: {e}")))?;
+                d.restore(st)
+                    .map_err(|e| Error::Model(format!("FeederDrive state: {e}")))?;
+                Some(Box::new(d))
+            }
+        };
+        Ok(DriveModel {
+            params: snap.params,
+            effects: snap.effects,
+            shear_force_n: snap.shear_force_n,
+            resistance_n: snap.resistance_n,
+            voltage_scale: snap.voltage_scale,
+            contactor_closed: snap.contactor_closed,
+            drive,
+            out: snap.out,
+        })
     }
 
     fn exit_initialization(&mut self, start_time_s: f64) -> Result<(), Error> {
