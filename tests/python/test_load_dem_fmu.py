@@ -16,6 +16,7 @@ The fill is computed once by `feeder fmu build` (≈ 2 min) into out/dem-cv014/,
 (≈ 6–9 s wall each)."""
 
 import csv
+import json
 import shutil
 import subprocess
 import sys
@@ -32,7 +33,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+import test_fmi2_sequences as seq
 from conftest import DEM_FMU, ROOT, fmu_or_skip
+from fmi2_ctypes import Fmu2
 
 T_END = 0.7  # s after switch-on: breakaway ≈ 0.3 s, shear ≈ 10 kN by the end
 H = 2e-3  # macro step [s], the Rust master's default
@@ -119,6 +122,36 @@ def rust_master(fmu_dir, starts, out_csv, t_end=T_END, h=H):
 @pytest.fixture(scope="module")
 def dem_fmu(fmu_dir):
     return fmu_or_skip(fmu_dir, DEM_FMU)
+
+
+# The FMI 2.0 call-order, bad-argument, independence, reset and FMU-state checks of
+# test_fmi2_sequences.py, on the DEM FMU (≈ 0.2 s of DEM in all).
+@pytest.fixture
+def fmu(dem_fmu, tmp_path):
+    return Fmu2(dem_fmu, tmp_path / "unpacked")
+
+
+test_dem_instantiate_checks_arguments = seq.test_instantiate_checks_arguments
+test_dem_out_of_order_calls_are_errors = seq.test_out_of_order_calls_are_errors
+test_dem_bad_arguments_are_errors = seq.test_bad_arguments_are_errors
+test_dem_instances_are_independent_and_reset_restores = (
+    seq.test_instances_are_independent_and_reset_restores)
+test_dem_fmu_state_round_trip = seq.test_fmu_state_round_trip
+
+
+def test_dem_random_call_sequences_never_crash(dem_fmu):
+    """tests/python/fmi2_fuzz.py on the DEM FMU: 4,000 calls (≈ 17 s; the drive and the
+    surrogate get 10,000 per seed in test_fmi2_fuzz.py)."""
+    n = 4000
+    r = subprocess.run([sys.executable, str(Path(__file__).parent / "fmi2_fuzz.py"),
+                        str(dem_fmu), "2026", str(n)],
+                       capture_output=True, text=True, timeout=600, cwd=Path(__file__).parent)
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout[-2000:]}\n{r.stderr[-4000:]}"
+    counts = json.loads(r.stdout.strip().splitlines()[-1])["counts"]
+    assert counts["fmi2DoStep"].get("0", 0) > 20, counts["fmi2DoStep"]
+    assert counts["fmi2DoStep"].get("3", 0) > 20, counts["fmi2DoStep"]
+    for fn, by_status in counts.items():
+        assert "4" not in by_status, (fn, by_status)
 
 
 def test_fmpy_validate(dem_fmu):
