@@ -24,8 +24,8 @@ use crate::contact::PairConstants;
 
 type V3 = Vector3<f64>;
 
-/// Contacts per block (the block's arrays, ~20 kB, stay in L1).
-pub(crate) const B: usize = 64;
+/// Contacts per block (the block's arrays, ~10 kB, stay in L1).
+pub(crate) const B: usize = 32;
 
 /// Per-material-pair constants of the block pass (0/1 flags as floats for selects).
 #[derive(Debug, Clone, Copy, Default)]
