@@ -4,11 +4,14 @@
 //! - [`variable`]: the variable table type — one table per model generates both the
 //!   `modelDescription.xml` ([`xml`]) and the get/set dispatch ([`instance`]).
 //! - [`model::CoSimModel`]: the trait a physics model implements (new, exit
-//!   initialization, step; state save/restore is `Clone`).
+//!   initialization, step, `duplicate` for state save/restore and reset, optional state
+//!   serialization).
 //! - [`instance::Instance`]: the state machine and argument checks, in safe Rust.
 //! - [`fmi2`], [`fmi3`]: the C interfaces (the only `unsafe` of the project) and the
 //!   `export_fmi2!` / `export_fmi3!` macros that the small cdylib crates
-//!   (`fmu/feeder_drive`, `fmu/feeder_load_surrogate`) invoke.
+//!   (`fmu/feeder_drive`, `fmu/feeder_load_surrogate`, `fmu/feeder_load_dem`) invoke. The
+//!   DEM load's model lives in its crate (`feeder_load_dem`, it wraps the application's
+//!   feeder DEM), which also packages `FeederLoadDEM.fmu` ([`package::build_dem`]).
 //! - [`state`]: the FMU-state registry (get/set/free FMU state) both C layers share.
 //! - [`package`]: writes the `.fmu` zip archives.
 //! - [`models`]: the models (`FeederLoadSurrogate`, `FeederDrive`).

@@ -104,8 +104,11 @@ def fmpy_master(fmu_dir, t_end=T_END, h=H):
 
 def rust_master(fmu_dir, starts, out_csv, t_end=T_END, h=H):
     exe = ROOT / "target" / "release" / "feeder-load-dem-master"
+    with zipfile.ZipFile(Path(fmu_dir) / DEM_FMU) as z:
+        key = tomllib.loads(z.read("resources/fill.toml").decode())["fill_key"]
     r = subprocess.run(
         [str(exe), "--drive-fmu", str(Path(fmu_dir) / "FeederDrive.fmu"),
+         "--expect-fill-key", key,
          "--resistance-n", str(starts["load_resistance_n"]),
          "--load-mass-kg-m", str(starts["conveyor.load_mass_kg_m"]),
          "--t-end", str(t_end), "--macro-step", str(h), "--root", str(ROOT),

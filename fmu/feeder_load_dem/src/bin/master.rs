@@ -1,10 +1,14 @@
 //! `feeder-load-dem-master --drive-fmu FeederDrive.fmu --resistance-n R --load-mass-kg-m M
-//! [--t-end T] [--macro-step H] [--root ROOT] [--scenario FILE] [--out CSV]`:
+//! [--t-end T] [--macro-step H] [--root ROOT] [--scenario FILE] [--out CSV]
+//! [--expect-fill-key KEY]`:
 //! the Rust co-simulation master (`feeder::cosim::run`, Gauss–Seidel, force held over the
 //! step) of `FeederDrive.fmu` and the feeder DEM in process (`feeder::cosim::DemLoad`, the
 //! fill from the `feeder dem` cache), for a short run after switch-on. The reference of the
 //! fmpy test of `FeederLoadDEM.fmu` (tests/python/test_load_dem_fmu.py); `feeder startup
 //! --fidelity dem` does the same over ≥ 2 s.
+//!
+//! `--expect-fill-key`: refuse to run (before any fill is computed) unless the scenario's DEM
+//! settings give this fill key (the `fill_key` of the FMU's `resources/fill.toml`).
 //!
 //! CSV columns: t_s, i_rms_a, i_rms_cycle_a, v_belt_mps, f_load_n, f_applied_n.
 use std::path::PathBuf;
@@ -23,6 +27,7 @@ struct Args {
     root: PathBuf,
     scenario: Option<PathBuf>,
     out: Option<PathBuf>,
+    expect_key: Option<String>,
 }
 
 fn parse() -> Result<Args, String> {
@@ -35,6 +40,7 @@ fn parse() -> Result<Args, String> {
         root: fmu::package::default_workspace_root(),
         scenario: None,
         out: None,
+        expect_key: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -49,6 +55,7 @@ fn parse() -> Result<Args, String> {
             "--root" => a.root = v.into(),
             "--scenario" => a.scenario = Some(v.into()),
             "--out" => a.out = Some(v.into()),
+            "--expect-fill-key" => a.expect_key = Some(v),
             _ => return Err(format!("unknown argument {k}")),
         }
     }
@@ -65,6 +72,19 @@ fn run(a: &Args) -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| a.root.join(feeder_load_dem::package::DEFAULT_SCENARIO));
     let sc = Scenario::load(&scen)?;
     let cache = feeder_load_dem::package::cache_dir(&a.root, &scen);
+    if let Some(want) = &a.expect_key {
+        let settings = feeder::feeder_dem::DemSettings::from_scenario(&sc)?;
+        let law = feeder::feeder_dem::overburden_law(&sc, &settings)?.map(|l| l.0);
+        let key = feeder_load_dem::key_hex(&settings, law.as_ref());
+        if &key != want {
+            return Err(format!(
+                "the DEM settings of {} give fill key {key}, the FMU was built with {want}: \
+                 rebuild the FMU and this program from the same sources (feeder fmu build)",
+                scen.display()
+            )
+            .into());
+        }
+    }
     let t0 = Instant::now();
     let mut load = DemLoad::prepare(&sc, &cache, false)?;
     let t_prep = t0.elapsed().as_secs_f64();
