@@ -56,7 +56,10 @@ pub enum RollingRadius {
     /// EDEM: τi = −μr·Fn·Ri·ω̂, each particle with its own radius (SPEC.md §6).
     #[default]
     Particle,
-    /// LIGGGHTS `rolling_friction cdt`: both particles use R* = RiRj/(Ri+Rj) (walls: Ri).
+    /// LIGGGHTS `rolling_friction cdt`: both particles use R* = RiRj/(Ri+Rj) (walls: Ri),
+    /// and, as LIGGGHTS 3.8 does, the unit vector is ω_rel/|ω_rel| with its twisting part
+    /// removed afterwards, so |τ| = μr·Fn·R*·|ω⊥|/|ω_rel| (smaller than EDEM's when the
+    /// pair also twists).
     Effective,
 }
 
@@ -259,6 +262,8 @@ pub(crate) fn contact_core(
 /// Rolling-friction torque magnitude factor: returns the vector u such that the torque on i
 /// is −ρi·u and on j is +ρj·u, where ρ is the rolling radius of each side. `wrel` = ωi − ωj.
 /// `inv_lever` = ρi/Ii + ρj/Ij (1/(kg m)), used for the no-reversal limit.
+/// `liggghts`: LIGGGHTS `rolling_friction cdt` normalises ω_rel before removing its twisting
+/// part, so |u| = μr Fn |ω⊥|/|ω_rel| instead of μr Fn (EDEM).
 #[inline(always)]
 pub(crate) fn rolling_torque(
     mu_r: f64,
@@ -267,6 +272,7 @@ pub(crate) fn rolling_torque(
     wrel: V3,
     inv_lever: f64,
     dt: f64,
+    liggghts: bool,
 ) -> V3 {
     let w = wrel - n * wrel.dot(&n);
     let w2 = w.norm_squared();
@@ -274,7 +280,11 @@ pub(crate) fn rolling_torque(
         return V3::zeros();
     }
     let wm = w2.sqrt();
-    let c = mu_r * fn_el;
+    let c = if liggghts {
+        mu_r * fn_el * wm / wrel.norm()
+    } else {
+        mu_r * fn_el
+    };
     // limit: c·Δt·inv_lever ≤ |ω| (cannot reverse the relative rotation within a step);
     // inv_lever = 0 switches the limit off
     if c * dt * inv_lever > wm {

@@ -827,7 +827,9 @@ fn discharge_counts_mass_and_conserves_it() {
 /// Angle of repose on the shared deck (val_repose.in): 12 layers of R 0.04 spheres on a
 /// 0.1 m lattice inside a steel cylinder of radius 0.6, settled 3000 steps, cylinder removed,
 /// 6000 more steps. LIGGGHTS 3.8 (RESULTS.md): flank fit 16.8 deg, cone estimate 15.4 deg.
-/// Same contact model as LIGGGHTS (rolling radius R*). Slow: run with `--ignored`.
+/// Same contact model as LIGGGHTS (rolling radius R* and LIGGGHTS' CDT normalisation
+/// |τ| = μr·Fn·R*·|ω⊥|/|ω_rel|; with EDEM's |τ| = μr·Fn·R* the heap stood at 20.4°).
+/// Slow: run with `--ignored`.
 #[test]
 #[ignore = "slow in debug; a few seconds in release (angle of repose vs LIGGGHTS)"]
 fn angle_of_repose_matches_liggghts() {

@@ -226,6 +226,7 @@ impl World {
                                             0.0
                                         },
                                         dt,
+                                        cc.rolling_effective,
                                     );
                                     tq -= u * ri;
                                     tw_roll = u * ri;

@@ -510,7 +510,19 @@ fn lanes<T: Lane, const FAST: bool, const EFF: bool, K: Fn(usize) -> KConst>(
     };
     let lever = lim * (rhi * l(&bi.iii) + rhj * l(&bi.iij));
     let cap = T::sel(lever.gt(zero), wm / (dtv * lever), sp(f64::INFINITY));
-    let mag = (mu_r * fn_el).min(cap);
+    // EDEM: |τ| = μr Fn ρ; LIGGGHTS cdt (lever R*): ω_rel is normalised before its twisting
+    // part is removed, |τ| = μr Fn R* |ω⊥| / |ω_rel|
+    let c_roll = mu_r * fn_el;
+    let c_roll = match (FAST, EFF) {
+        (true, true) => c_roll * wm / (rx * rx + ry * ry + rz * rz).sqrt(),
+        (true, false) => c_roll,
+        _ => T::sel(
+            eff.gt(zero),
+            c_roll * wm / (rx * rx + ry * ry + rz * rz).sqrt(),
+            c_roll,
+        ),
+    };
+    let mag = c_roll.min(cap);
     let kr = T::sel(w2.gt(zero), mag / wm, zero);
     let (uix, uiy, uiz) = (ux * kr, uy * kr, uz * kr);
     (-(nfx * ri) - uix * rhi).st(&mut bo.tix, c);
