@@ -607,7 +607,11 @@ pub fn today() -> String {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs() as i64)
         .unwrap_or(0);
-    // civil-from-days (H. Hinnant)
+    date_of_unix(secs)
+}
+
+/// UTC date (YYYY-MM-DD) of a Unix time \[s\] (civil-from-days, H. Hinnant).
+pub fn date_of_unix(secs: i64) -> String {
     let z = secs.div_euclid(86_400) + 719_468;
     let era = z.div_euclid(146_097);
     let doe = z - era * 146_097;
@@ -622,6 +626,31 @@ pub fn today() -> String {
 
 fn round4(x: f64) -> f64 {
     (x * 1e4).round() / 1e4
+}
+
+/// The source line of the DEM load surrogate: run file, date, settings, friction, result.
+fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64) -> String {
+    format!(
+        "the CV014 start-up run {} of `feeder calibrate` on {} (fill {:.0} s, ramp 0 → {} m/s over {:.0} s, steady {:.0} s; {} fine layer, overburden at the {}) at μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3}; steady shear there {:.2} kN vs site {TARGET_SHEAR_KN} kN ({:+.1} %)",
+        csv.display(),
+        today(),
+        st.fill_time_s,
+        st.belt_speed_m_s,
+        st.ramp_time_s,
+        st.steady_time_s,
+        if st.fine_clumps { "clump" } else { "sphere" },
+        if st.overburden_at_outlet {
+            "outlet"
+        } else {
+            "lid"
+        },
+        fr.mu_s_coal_coal,
+        fr.mu_s_coal_steel,
+        fr.mu_s_coal_rubber,
+        fr.mu_r,
+        steady_kn,
+        100.0 * (steady_kn - TARGET_SHEAR_KN) / TARGET_SHEAR_KN
+    )
 }
 
 /// (case, DEM capacity, site, plug-flow estimate, run) of the capacity table.
@@ -702,6 +731,31 @@ pub fn cli(
     )
     .map_err(|e| io_err(&js, e))?;
     if skip_capacities {
+        if write_surrogate {
+            // re-tabulate the surrogate from the last CV014 start-up of `feeder calibrate`
+            let sc = Scenario::builtin(crate::scenario::DEFAULT_BUILTIN)?;
+            let mut st = DemSettings::from_scenario(&sc)?;
+            st.friction = c.friction;
+            let csv = dir.join("cv014").join("feeder_dem.csv");
+            let rows = super::output::read_csv(&csv)?;
+            let sur = super::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
+            let steady = std::fs::read(dir.join("cv014").join("summary.json"))
+                .ok()
+                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+                .and_then(|v| v["shear_steady_kn"].as_f64())
+                .unwrap_or(sur.dynamic_shear_kn);
+            let src = surrogate_source(&st, &c.friction, &csv, steady);
+            let m = super::scenario_relative(&sc, "load_surrogate.toml");
+            super::surrogate::write(&m, &sur, &src)?;
+            let _ = writeln!(
+                out,
+                "wrote {} from {} (steady {:.2} kN, breakaway × {:.3})",
+                m.display(),
+                csv.display(),
+                sur.dynamic_shear_kn,
+                sur.breakaway_factor
+            );
+        }
         return Ok(());
     }
     let _ = writeln!(
@@ -734,26 +788,11 @@ pub fn cli(
         if b.file == crate::scenario::DEFAULT_BUILTIN {
             let st = DemSettings::from_scenario(&sc)?;
             let sur = super::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
-            let src = format!(
-                "the CV014 start-up run {} of `feeder calibrate` on {} (fill {:.0} s, ramp 0 → {} m/s over {:.0} s, steady {:.0} s; {} fine layer, overburden at the {}) at μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3}; steady shear there {:.2} kN vs site {TARGET_SHEAR_KN} kN ({:+.1} %)",
-                opts.out_dir.join("feeder_dem.csv").display(),
-                today(),
-                st.fill_time_s,
-                st.belt_speed_m_s,
-                st.ramp_time_s,
-                st.steady_time_s,
-                if st.fine_clumps { "clump" } else { "sphere" },
-                if st.overburden_at_outlet {
-                    "outlet"
-                } else {
-                    "lid"
-                },
-                c.friction.mu_s_coal_coal,
-                c.friction.mu_s_coal_steel,
-                c.friction.mu_s_coal_rubber,
-                c.friction.mu_r,
+            let src = surrogate_source(
+                &st,
+                &c.friction,
+                &opts.out_dir.join("feeder_dem.csv"),
                 r.shear_steady_kn,
-                100.0 * (r.shear_steady_kn - TARGET_SHEAR_KN) / TARGET_SHEAR_KN
             );
             let p = dir.join("load_surrogate_dem.toml");
             super::surrogate::write(&p, &sur, &src)?;
@@ -798,4 +837,36 @@ pub fn cli(
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn block_standard_error() {
+        // 10 blocks of 5 samples with block means 0, 1, …, 9: mean 4.5, SE = sd(0..9)/√10
+        let x: Vec<f64> = (0..50).map(|i| (i / 5) as f64).collect();
+        let (m, se) = block_mean_se(&x, 10);
+        let sd = ((0..10).map(|k| (k as f64 - 4.5).powi(2)).sum::<f64>() / 9.0).sqrt();
+        assert!((m - 4.5).abs() < 1e-12);
+        assert!((se - sd / 10f64.sqrt()).abs() < 1e-12);
+        // constant signal: no error
+        assert_eq!(block_mean_se(&[3.0; 40], 10).1, 0.0);
+    }
+
+    #[test]
+    fn dates() {
+        assert_eq!(date_of_unix(0), "1970-01-01");
+        assert_eq!(date_of_unix(951_782_400), "2000-02-29");
+        assert_eq!(date_of_unix(1_798_761_599), "2026-12-31");
+    }
+
+    #[test]
+    fn path_scales_every_coefficient() {
+        let b = Friction::default();
+        let f = scaled(&b, 2.0);
+        assert_eq!(f.mu_s_coal_coal, 2.0 * b.mu_s_coal_coal);
+        assert_eq!(f.mu_r, 2.0 * b.mu_r);
+    }
 }

@@ -165,6 +165,52 @@ pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), FeederDemError> {
     Ok(())
 }
 
+/// Reads a CSV written by [`write_csv`] back into rows (the columns the surrogate and the
+/// window means use; unknown stages become "steady").
+pub fn read_csv(path: &Path) -> Result<Vec<Row>, FeederDemError> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| io_err(path, e))?;
+    let h = r.headers().map_err(|e| io_err(path, e))?.clone();
+    let col = |name: &str| {
+        h.iter()
+            .position(|x| x == name)
+            .ok_or_else(|| io_err(path, format!("no column {name}")))
+    };
+    let (ct, cs, cv, cf, cz) = (
+        col("t_s")?,
+        col("stage")?,
+        col("v_belt_mps")?,
+        col("f_shear_kn")?,
+        col("fz_belt_kn")?,
+    );
+    let mut out = vec![];
+    for (k, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| io_err(path, e))?;
+        let num = |c: usize| -> Result<f64, FeederDemError> {
+            rec.get(c)
+                .and_then(|x| x.parse::<f64>().ok())
+                .ok_or_else(|| io_err(path, format!("row {}: column {c} is not a number", k + 2)))
+        };
+        let stage = match rec.get(cs).unwrap_or("") {
+            "fill" => "fill",
+            "ramp" => "ramp",
+            _ => "steady",
+        };
+        out.push(Row {
+            s: Sample {
+                t_s: num(ct)?,
+                belt_speed_m_s: num(cv)?,
+                shear_belt_n: num(cf)? * 1e3,
+                fz_belt_n: num(cz)? * 1e3,
+                ..Default::default()
+            },
+            stage,
+            gate_flow_tph: 0.0,
+            discharge_flow_tph: 0.0,
+        });
+    }
+    Ok(out)
+}
+
 /// PNG: shear force on the belt against time (site 90.89 kN marked, like the seed's Fig 29)
 /// and the mass flow (site capacity marked).
 pub fn plot(

@@ -26,6 +26,10 @@ pub struct Surrogate {
     pub force_kn: Vec<f64>,
     /// Ramp acceleration of the run \[m/s²\].
     pub ramp_accel_mps2: f64,
+    /// Largest shear during the ramp \[kN\] and the belt speed where it occurred \[m/s\].
+    pub ramp_peak: (f64, f64),
+    /// Mean shear at rest just before the belt starts \[kN\].
+    pub at_rest_kn: f64,
 }
 
 /// Tabulates a start-up run: bins the ramp samples by belt speed (mean shear in each bin,
@@ -72,12 +76,72 @@ pub fn tabulate(rows: &[Row], full_speed_m_s: f64, ramp_time_s: f64) -> Surrogat
         };
         force.push(f.max(0.0));
     }
+    let ramp_peak = moving
+        .iter()
+        .filter(|r| r.stage == "ramp")
+        .map(|r| (r.s.shear_belt_n / 1e3, r.s.belt_speed_m_s))
+        .fold(
+            (f64::NEG_INFINITY, 0.0),
+            |a, b| if b.0 > a.0 { b } else { a },
+        );
+    let rest: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.s.belt_speed_m_s == 0.0)
+        .rev()
+        .take(20)
+        .map(|r| r.s.shear_belt_n / 1e3)
+        .collect();
+    let at_rest = if rest.is_empty() {
+        f64::NAN
+    } else {
+        rest.iter().sum::<f64>() / rest.len() as f64
+    };
     Surrogate {
         dynamic_shear_kn: dynamic.max(0.0),
-        breakaway_factor: if dynamic > 0.0 { peak / dynamic } else { 1.0 },
+        // the table's standstill row over the steady level (≥ 0: the FMU reads forces as
+        // magnitudes resisting the motion)
+        breakaway_factor: if dynamic > 0.0 {
+            peak.max(0.0) / dynamic
+        } else {
+            1.0
+        },
         breakaway_speed_mps: bs,
         force_kn: force,
         ramp_accel_mps2: full_speed_m_s / ramp_time_s,
+        ramp_peak: if ramp_peak.0.is_finite() {
+            ramp_peak
+        } else {
+            (dynamic, full_speed_m_s)
+        },
+        at_rest_kn: at_rest,
+    }
+}
+
+/// The file note on the breakaway: whether the run shows a peak at standstill.
+fn breakaway_note(s: &Surrogate) -> String {
+    let peak0 = s.force_kn.first().copied().unwrap_or(0.0);
+    if s.breakaway_factor > 1.0 {
+        format!(
+            "# Breakaway: the standstill row {peak0:.2} kN is {:.3} × the steady level.\n#\n",
+            s.breakaway_factor
+        )
+    } else {
+        format!(
+            "# NO BREAKAWAY PEAK in this run: at rest the bed puts {:.2} kN on the belt, and the\n\
+             # shear is mobilised as the belt moves (the soft G = 1 MPa DEM bed deforms before it\n\
+             # slides), so the standstill row is {peak0:.2} kN (factor {:.3}). The low-speed rows are\n\
+             # therefore displacement- rather than speed-driven and hold for this ramp rate only.\n\
+             # The largest shear in the ramp is {:.2} kN at {:.2} m/s ({:.3} × the steady level).\n#\n",
+            s.at_rest_kn,
+            s.breakaway_factor,
+            s.ramp_peak.0,
+            s.ramp_peak.1,
+            if s.dynamic_shear_kn > 0.0 {
+                s.ramp_peak.0 / s.dynamic_shear_kn
+            } else {
+                f64::NAN
+            }
+        )
     }
 }
 
@@ -95,11 +159,13 @@ pub fn write(path: &Path, s: &Surrogate, source: &str) -> Result<(), FeederDemEr
          # at {:.3} m/s²); the standstill row is the breakaway peak (largest shear while v < {} m/s);\n\
          # speeds at and above full speed: the steady plateau. The DEM ran one ramp rate, so the\n\
          # acceleration columns are equal (no acceleration dependence resolved; the accelerated\n\
-         # mass of the load belongs to the drivetrain's belt mass).\n#\n\
+         # mass of the load belongs to the drivetrain's belt mass).\n#\n{}\
          # Layout: force_kn[i][j] is the force at speed_mps[i] and accel_mps2[j]; bilinear\n\
          # interpolation inside, constant beyond the end points. The force is a magnitude resisting\n\
          # the belt motion (the drive applies its direction). |speed| is used for negative speeds.\n",
-        s.ramp_accel_mps2, s.breakaway_speed_mps
+        s.ramp_accel_mps2,
+        s.breakaway_speed_mps,
+        breakaway_note(s)
     );
     let _ = writeln!(t, "label = \"DEM-calibrated load curve ({source})\"");
     let _ = writeln!(t, "dynamic_shear_kn = {:.3}", s.dynamic_shear_kn);
