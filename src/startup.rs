@@ -34,6 +34,10 @@ pub const SEED_FULL_SPEED_S: f64 = 4.0;
 /// Surrogate table file in `models/`.
 pub const SURROGATE_FILE: &str = "load_surrogate.toml";
 
+/// The load curve tabulated from the feeder DEM runs (`feeder calibrate --write-surrogate`),
+/// next to [`SURROGATE_FILE`]; run beside the default curve when it exists.
+pub const DEM_CURVE_FILE: &str = "load_surrogate_dem.toml";
+
 /// Errors of `feeder startup`.
 #[derive(Debug, thiserror::Error)]
 pub enum StartupError {
@@ -116,6 +120,12 @@ pub struct StartupOptions {
     pub drive: DriveChoice,
     /// Step the surrogate through `FeederLoadSurrogate.fmu` instead of in process.
     pub load_fmu: bool,
+    /// Load curve table for the surrogate (default: `load_surrogate.toml` next to the
+    /// scenario, or the built-in one).
+    pub load_curve: Option<PathBuf>,
+    /// With the surrogate, also run the full hopper on the DEM-tabulated curve
+    /// ([`DEM_CURVE_FILE`]) when it exists and is not the curve in use.
+    pub compare_dem_curve: bool,
     /// Folder of the .fmu files (default `<workspace>/target/fmu`).
     pub fmu_dir: Option<PathBuf>,
     /// Master settings of the full-hopper run (`t_end_s` is its length).
@@ -134,6 +144,8 @@ impl Default for StartupOptions {
             fidelity: Fidelity::Surrogate,
             drive: DriveChoice::Auto,
             load_fmu: false,
+            load_curve: None,
+            compare_dem_curve: true,
             fmu_dir: None,
             master: MasterOptions {
                 t_end_s: 15.0,
@@ -279,6 +291,8 @@ pub struct StartupReport {
     pub fmu_vs_inprocess: Option<(f64, f64)>,
     /// Step-halving check.
     pub step_check: Option<StepCheck>,
+    /// The full hopper on the DEM-tabulated load curve: its file, label and figures.
+    pub dem_curve: Option<(String, String, RunFigures)>,
     /// Site-figure consistency.
     pub consistency: Consistency,
     /// Warnings for the user.
@@ -483,7 +497,20 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         (_, Some(d)) => Some(d.join("FeederDrive.fmu")),
         (_, None) => None,
     };
-    let (sp, fallback) = surrogate_path(sc);
+    let (sp, fallback) = match &opts.load_curve {
+        Some(p) => (Some(p.clone()), false),
+        None => surrogate_path(sc),
+    };
+    let dem_curve_path = sp
+        .as_ref()
+        .and_then(|p| p.parent())
+        .map(|d| d.join(DEM_CURVE_FILE))
+        .filter(|d| {
+            opts.compare_dem_curve
+                && opts.fidelity == Fidelity::Surrogate
+                && d.exists()
+                && sp.as_deref() != Some(d.as_path())
+        });
     let dem_cache = crate::feeder_dem::cli::default_out_dir(match &sc.origin {
         Origin::File(p) => Some(p.as_path()),
         Origin::Builtin(_) => None,
@@ -531,6 +558,9 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         total *= 2.0;
     }
     if drive_fmu.is_some() && opts.fidelity == Fidelity::Surrogate {
+        total += opts.master.t_end_s;
+    }
+    if dem_curve_path.is_some() {
         total += opts.master.t_end_s;
     }
 
@@ -590,6 +620,25 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         None
     };
 
+    let dem_curve = match &dem_curve_path {
+        Some(p) => {
+            let mut load = SurrogateLoad::load(Some(p), false)?;
+            let label = load.table().label.clone();
+            let r = run_one(
+                "full hopper, DEM load curve",
+                drive_fmu.as_deref(),
+                &loaded_setup,
+                &mut load,
+                &opts.master,
+                &mut bar,
+                i_n,
+                v_nom,
+            )?;
+            Some((p.display().to_string(), label, figures(&r, i_n, v_nom)))
+        }
+        None => None,
+    };
+
     let step_check = if opts.check_step {
         let mut load = make_load(&fmus)?;
         let lh = run_one(
@@ -638,6 +687,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         empty_fig,
         fmu_vs_inprocess,
         step_check,
+        dem_curve,
         consistency,
         warnings,
         wall_s: wall.elapsed().as_secs_f64(),
@@ -784,6 +834,42 @@ pub fn table(r: &StartupReport) -> Table {
             .seed(Some(0.70))
             .note("0.70 m/s is the zero-slip figure; coupling + motor slip"),
     );
+    if let Some((file, _label, d)) = &r.dem_curve {
+        s.push(
+            Row::new("loaded running current, DEM load curve", "A", d.current_a)
+                .seed(Some(SITE_LOADED_CURRENT_A))
+                .note(format!(
+                    "the full hopper on {}, the feeder DEM's own shear force ({})",
+                    Path::new(file)
+                        .file_name()
+                        .map(|f| f.to_string_lossy().into_owned())
+                        .unwrap_or_else(|| file.clone()),
+                    if (d.shear_n / SITE_SHEAR_N - 1.0).abs() <= 0.02 {
+                        "within the +-2 % calibration"
+                    } else {
+                        "NOT calibrated: the DEM falls short of 90.89 kN, see the file"
+                    }
+                )),
+        );
+        s.push(
+            Row::new(
+                "  hopper shear force, DEM load curve",
+                "kN",
+                d.shear_n / 1e3,
+            )
+            .seed(Some(SITE_SHEAR_N / 1e3))
+            .note(format!(
+                "largest shear {:.1} kN; breakaway {}, full speed {}",
+                d.shear_peak_n / 1e3,
+                d.breakaway_s
+                    .map(|t| format!("{t:.2} s"))
+                    .unwrap_or_else(|| "none".into()),
+                d.full_speed_s
+                    .map(|t| format!("{t:.2} s"))
+                    .unwrap_or_else(|| "not reached".into())
+            )),
+        );
+    }
     s.push(
         Row::new("empty running current", "A", e.current_a)
             .seed(Some(SITE_EMPTY_CURRENT_A))
@@ -1245,6 +1331,13 @@ pub struct StartupArgs {
     /// Folder of the .fmu files (default: target/fmu of the workspace).
     #[arg(long)]
     pub fmu_dir: Option<PathBuf>,
+    /// Load curve table for `--fidelity surrogate` (default: load_surrogate.toml next to the
+    /// scenario, else models/load_surrogate.toml), e.g. models/load_surrogate_dem.toml.
+    #[arg(long, value_name = "TOML")]
+    pub load_curve: Option<PathBuf>,
+    /// Do not also run the full hopper on the DEM-tabulated curve (load_surrogate_dem.toml).
+    #[arg(long)]
+    pub no_dem_curve: bool,
     /// Macro (communication) step [s]; default 2 ms (see feeder::cosim::DEFAULT_MACRO_STEP_S).
     #[arg(long, default_value_t = cosim::DEFAULT_MACRO_STEP_S)]
     pub macro_step: f64,
@@ -1280,6 +1373,8 @@ pub fn cli(a: &StartupArgs) -> std::result::Result<(), Box<dyn std::error::Error
         drive: a.drive,
         load_fmu: a.load_fmu,
         fmu_dir: a.fmu_dir.clone(),
+        load_curve: a.load_curve.clone(),
+        compare_dem_curve: !a.no_dem_curve,
         master: MasterOptions {
             macro_step_s: a.macro_step,
             t_end_s: a.t_end,

@@ -150,3 +150,61 @@ fn bad_options_are_errors_naming_the_option() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/cv.toml"));
 }
+
+/// `--load-curve`: a constant 60 kN table is what the drive sees (the shear row reads 60 kN),
+/// and the running current lies between the no-shear current (resistance alone ≈ the seed's
+/// 47 kN empty force → ≈ 62 A, SPEC §8 consistency row) and the site's 132 A at 90.89 kN.
+#[test]
+fn load_curve_option_replaces_the_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let curve = dir.path().join("constant_60kn.toml");
+    std::fs::write(
+        &curve,
+        "label = \"constant 60 kN (test)\"\ndynamic_shear_kn = 60.0\nbreakaway_factor = 1.0\n\
+         breakaway_speed_mps = 0.02\nspeed_mps = [0.0, 1.0]\naccel_mps2 = [0.0]\n\
+         force_kn = [[60.0], [60.0]]\n",
+    )
+    .unwrap();
+    let out = feeder()
+        .args([
+            "startup",
+            "--drive",
+            "inprocess",
+            "--quiet",
+            "--no-dem-curve",
+        ])
+        .arg("--load-curve")
+        .arg(&curve)
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let first_num = |key: &str| -> f64 {
+        let row = text.lines().find(|l| l.contains(key)).unwrap();
+        row.split_whitespace()
+            .find_map(|w| w.parse().ok())
+            .unwrap_or_else(|| panic!("{row}"))
+    };
+    assert!(
+        (first_num("hopper shear force") - 60.0).abs() < 0.01,
+        "{text}"
+    );
+    let i = first_num("loaded running current");
+    assert!(i > 65.0 && i < 125.0, "{i} A\n{text}");
+    assert!(!text.contains("DEM load curve"), "{text}");
+    // a missing curve file is named
+    let out = feeder()
+        .args(["startup", "--drive", "inprocess", "--quiet"])
+        .args(["--load-curve", "/nonexistent/curve.toml", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/curve.toml"));
+}
