@@ -32,6 +32,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         overburden_at_outlet: false,
         fine_clumps: false,
         time_step_fraction: 0.15,
+        coal_shear_modulus_pa: feeder::feeder_dem::COAL_G_OPTIMISED_PA,
         fill_time_s: 3.0,
         ramp_time_s: 0.5,
         steady_time_s: 1.0,

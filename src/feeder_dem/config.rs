@@ -59,6 +59,9 @@ pub struct DemTable {
     pub fine_particles: Option<String>,
     /// Time step as a fraction of the Rayleigh time of the fine particles (default 0.15).
     pub time_step_fraction: Option<f64>,
+    /// Coal shear modulus G \[Pa\] (default 1e6, the seed's "optimised" value, SPEC §6;
+    /// the data-sheet value is 2e9). The Rayleigh time step scales with 1/√G.
+    pub coal_shear_modulus_pa: Option<f64>,
     /// Fill and settle time \[s\] (seed: 10).
     pub fill_time_s: Option<f64>,
     /// Belt ramp time 0 → full speed \[s\] (seed: 4).
@@ -146,6 +149,8 @@ pub struct DemSettings {
     pub fine_clumps: bool,
     /// Δt / T_R.
     pub time_step_fraction: f64,
+    /// Coal shear modulus \[Pa\].
+    pub coal_shear_modulus_pa: f64,
     /// Fill time \[s\].
     pub fill_time_s: f64,
     /// Ramp time \[s\].
@@ -215,6 +220,7 @@ impl DemTable {
             ("fine_radius_m", self.fine_radius_m),
             ("coarse_radius_m", self.coarse_radius_m),
             ("time_step_fraction", self.time_step_fraction),
+            ("coal_shear_modulus_pa", self.coal_shear_modulus_pa),
             ("fill_time_s", self.fill_time_s),
             ("ramp_time_s", self.ramp_time_s),
             ("sample_interval_s", self.sample_interval_s),

@@ -68,6 +68,9 @@ pub(crate) fn io_err(file: &Path, e: impl std::fmt::Display) -> FeederDemError {
     }
 }
 
+/// The seed's "optimised" coal shear modulus (SPEC §6, Tables 12–13) \[Pa\].
+pub const COAL_G_OPTIMISED_PA: f64 = 1e6;
+
 /// Default calibration file name (in `models/`, next to the scenario).
 pub const CALIBRATION_FILE: &str = "dem_calibration.toml";
 
@@ -166,6 +169,7 @@ impl DemSettings {
             time_step_fraction: d
                 .time_step_fraction
                 .unwrap_or(if high { 0.10 } else { 0.15 }),
+            coal_shear_modulus_pa: d.coal_shear_modulus_pa.unwrap_or(COAL_G_OPTIMISED_PA),
             fill_time_s: d.fill_time_s.unwrap_or(10.0),
             ramp_time_s: d.ramp_time_s.unwrap_or(4.0),
             steady_time_s: d.steady_time_s.unwrap_or(6.0),

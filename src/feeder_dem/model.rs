@@ -188,11 +188,29 @@ pub fn sphere_mass_shares(w: &World) -> Vec<f64> {
     out
 }
 
-/// The material table: coal, steel, rubber of SPEC §6 Tables 14–15 (G 1e6 for coal and
-/// rubber, e 0.6 / 0.22 / 0.27) with the given friction coefficients.
-pub fn materials(fr: &Friction) -> Result<(MaterialTable, [MaterialId; 3]), dem::Error> {
-    let (mut t, ids) =
+/// The material table: coal, steel, rubber of SPEC §6 Tables 14–15 (the seed's optimised
+/// G 1e6 for rubber; coal at `coal_shear_modulus_pa`, the seed's 1e6 by default;
+/// e 0.6 / 0.22 / 0.27) with the given friction coefficients.
+pub fn materials(
+    fr: &Friction,
+    coal_shear_modulus_pa: f64,
+) -> Result<(MaterialTable, [MaterialId; 3]), dem::Error> {
+    let (lib, _) =
         MaterialTable::seed_library(LibraryVariant::Optimised, fr.mu_s_coal_coal, fr.mu_r)?;
+    // the seed's library, with the coal at the scenario's stiffness
+    let m = lib.materials();
+    let mut coal = m[0].clone();
+    coal.shear_modulus_pa = coal_shear_modulus_pa;
+    let mut t = MaterialTable::new();
+    let ids = dem::LibraryIds {
+        coal: t.add_material(coal)?,
+        steel: t.add_material(m[1].clone())?,
+        rubber: t.add_material(m[2].clone())?,
+    };
+    let i = |e| Interaction::new(e, fr.mu_s_coal_coal, fr.mu_r);
+    t.set_interaction(ids.steel, ids.steel, i(0.5))?;
+    t.set_interaction(ids.steel, ids.rubber, i(0.5))?;
+    t.set_interaction(ids.rubber, ids.rubber, i(0.5))?;
     t.set_interaction(
         ids.coal,
         ids.coal,
@@ -219,7 +237,8 @@ impl FeederDem {
         overburden: Option<RobertsPressure>,
     ) -> Result<Self, FeederDemError> {
         let geometry = generate(settings)?;
-        let (table, [coal, steel, rubber]) = materials(&settings.friction)?;
+        let (table, [coal, steel, rubber]) =
+            materials(&settings.friction, settings.coal_shear_modulus_pa)?;
         let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
         let tr = table.material(coal)?.rayleigh_time_s(r_min);
         let dt = settings.time_step_fraction * tr;
@@ -634,7 +653,7 @@ impl FeederDem {
 
     /// Replaces the friction coefficients (calibration: same fill, other μ).
     pub fn set_friction(&mut self, fr: &Friction) -> Result<(), FeederDemError> {
-        let (t, _) = materials(fr)?;
+        let (t, _) = materials(fr, self.settings.coal_shear_modulus_pa)?;
         self.world.set_materials(t)?;
         self.settings.friction = *fr;
         Ok(())
