@@ -769,3 +769,37 @@ pub fn coal_clump(r_m: f64) -> Result<dem::ClumpTemplate, dem::Error> {
         .collect();
     dem::ClumpTemplate::new(&centres, &[r_m; 3])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `[dem] coal_shear_modulus_pa` reaches the coal of the material table: the Rayleigh
+    /// time T_R = πR√(ρ/G)/(0.1631ν + 0.8766) falls as 1/√G (SPEC §6), steel and rubber
+    /// keep the seed's values.
+    #[test]
+    fn coal_stiffness_sets_the_rayleigh_time() {
+        let fr = Friction {
+            mu_s_coal_coal: 0.5,
+            mu_s_coal_steel: 0.4,
+            mu_s_coal_rubber: 0.6,
+            mu_r: 0.1,
+        };
+        let (soft, [c1, s1, r1]) = materials(&fr, 1e6).unwrap();
+        let (stiff, [c2, s2, r2]) = materials(&fr, 1e8).unwrap();
+        let r = 0.045;
+        let t_soft = soft.material(c1).unwrap().rayleigh_time_s(r);
+        let t_stiff = stiff.material(c2).unwrap().rayleigh_time_s(r);
+        // SPEC §6 worked value at G 1e6, R 0.04: ≈ 5.1e-3 s; here R 0.045
+        let expect = std::f64::consts::PI * r * (1357.0_f64 / 1e6).sqrt() / (0.1631 * 0.2 + 0.8766);
+        assert!((t_soft / expect - 1.0).abs() < 1e-3, "{t_soft} vs {expect}");
+        assert!((t_soft / t_stiff - 10.0).abs() < 1e-9);
+        for (a, b) in [(s1, s2), (r1, r2)] {
+            assert_eq!(
+                soft.material(a).unwrap().shear_modulus_pa,
+                stiff.material(b).unwrap().shear_modulus_pa
+            );
+        }
+        assert!(stiff.check_complete().is_ok());
+    }
+}

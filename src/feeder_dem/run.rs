@@ -368,7 +368,9 @@ pub fn run_startup_rows(
     )?;
     files.push(png);
     let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
-    let tr = dem::Material::coal_optimised().rayleigh_time_s(r_min);
+    let mut coal = dem::Material::coal_optimised();
+    coal.shear_modulus_pa = settings.coal_shear_modulus_pa;
+    let tr = coal.rayleigh_time_s(r_min);
     let summary = RunSummary {
         scenario: scenario.meta.name.clone(),
         fidelity: settings.fidelity.clone(),
