@@ -87,6 +87,25 @@ impl<M: CoSimModel> StateRegistry<M> {
         p as *mut c_void
     }
 
+    /// Writes `saved` into `*slot`: a state of ours there is overwritten in place, anything
+    /// else (null, foreign) gets a newly registered state.
+    ///
+    /// # Safety
+    /// `slot` is non-null and valid for reads and writes.
+    unsafe fn put(&mut self, slot: *mut *mut c_void, saved: SavedState<M>) {
+        // SAFETY: valid for reads (function contract).
+        let old = unsafe { *slot };
+        if !old.is_null() && self.live.contains(&(old as usize)) {
+            // SAFETY: registered, so a live `Box<SavedState<M>>` owned by this registry, and
+            // `&mut self` excludes any other borrow of it.
+            unsafe { *(old as *mut SavedState<M>) = saved };
+        } else {
+            let p = self.insert(saved);
+            // SAFETY: valid for writes (function contract).
+            unsafe { *slot = p };
+        }
+    }
+
     fn not_ours(&self, inst: &mut Instance<M>, call: &str) -> Status {
         let msg = format!(
             "{call}: not a state returned by {} for this instance",
@@ -111,16 +130,7 @@ impl<M: CoSimModel> StateRegistry<M> {
             Err(s) => return s,
         };
         // SAFETY: `slot` is non-null and valid for reads and writes (function contract).
-        let old = unsafe { *slot };
-        if !old.is_null() && self.live.contains(&(old as usize)) {
-            // SAFETY: registered, so a live `Box<SavedState<M>>` owned by this registry, and
-            // `&mut self` excludes any other borrow of it.
-            unsafe { *(old as *mut SavedState<M>) = saved };
-        } else {
-            let p = self.insert(saved);
-            // SAFETY: as above.
-            unsafe { *slot = p };
-        }
+        unsafe { self.put(slot, saved) };
         Status::Ok
     }
 
@@ -276,16 +286,8 @@ impl<M: CoSimModel> StateRegistry<M> {
             Ok(s) => s,
             Err(s) => return s,
         };
-        // SAFETY: non-null and valid for reads and writes (function contract).
-        let old = unsafe { *slot };
-        if !old.is_null() && self.live.contains(&(old as usize)) {
-            // SAFETY: registered, so a live `Box<SavedState<M>>` owned by this registry.
-            unsafe { *(old as *mut SavedState<M>) = saved };
-        } else {
-            let p = self.insert(saved);
-            // SAFETY: as above.
-            unsafe { *slot = p };
-        }
+        // SAFETY: `slot` is non-null and valid for reads and writes (function contract).
+        unsafe { self.put(slot, saved) };
         Status::Ok
     }
 }
