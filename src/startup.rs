@@ -291,8 +291,8 @@ pub struct StartupReport {
     pub fmu_vs_inprocess: Option<(f64, f64)>,
     /// Step-halving check.
     pub step_check: Option<StepCheck>,
-    /// The full hopper on the DEM-tabulated load curve: its file, label and figures.
-    pub dem_curve: Option<(String, String, RunFigures)>,
+    /// The full hopper on the DEM-tabulated load curve: its file and figures.
+    pub dem_curve: Option<(String, RunFigures)>,
     /// Site-figure consistency.
     pub consistency: Consistency,
     /// Warnings for the user.
@@ -623,7 +623,6 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
     let dem_curve = match &dem_curve_path {
         Some(p) => {
             let mut load = SurrogateLoad::load(Some(p), false)?;
-            let label = load.table().label.clone();
             let r = run_one(
                 "full hopper, DEM load curve",
                 drive_fmu.as_deref(),
@@ -634,7 +633,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
                 i_n,
                 v_nom,
             )?;
-            Some((p.display().to_string(), label, figures(&r, i_n, v_nom)))
+            Some((p.display().to_string(), figures(&r, i_n, v_nom)))
         }
         None => None,
     };
@@ -834,7 +833,7 @@ pub fn table(r: &StartupReport) -> Table {
             .seed(Some(0.70))
             .note("0.70 m/s is the zero-slip figure; coupling + motor slip"),
     );
-    if let Some((file, _label, d)) = &r.dem_curve {
+    if let Some((file, d)) = &r.dem_curve {
         s.push(
             Row::new("loaded running current, DEM load curve", "A", d.current_a)
                 .seed(Some(SITE_LOADED_CURRENT_A))
