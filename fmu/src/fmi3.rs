@@ -24,7 +24,7 @@ use crate::fmi2::{
 };
 use crate::instance::{Instance, LogSink, Status};
 use crate::model::CoSimModel;
-use crate::state::{FMI3_CALLS, StateRegistry};
+use crate::state::{FMI3_CALLS, FMI3_SERIALIZE_CALLS, StateRegistry};
 use crate::xml::TIME_VR;
 
 pub type fmi3Instance = *mut c_void;
@@ -471,6 +471,57 @@ pub unsafe fn set_fmu_state<M: CoSimModel>(c: fmi3Instance, state: fmi3FMUState)
 
 /// # Safety
 /// FMI 3.0 arguments.
+pub unsafe fn serialized_fmu_state_size<M: CoSimModel>(
+    c: fmi3Instance,
+    state: fmi3FMUState,
+    size: *mut usize,
+) -> fmi3Status {
+    // SAFETY: FMI contract on `c`; `size` is null or writable (FMI contract).
+    unsafe {
+        with::<M>(c, "fmi3SerializedFMUStateSize", |comp| {
+            comp.states
+                .serialized_size(&mut comp.inst, FMI3_SERIALIZE_CALLS, state, size)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 arguments.
+pub unsafe fn serialize_fmu_state<M: CoSimModel>(
+    c: fmi3Instance,
+    state: fmi3FMUState,
+    buf: *mut fmi3Byte,
+    size: usize,
+) -> fmi3Status {
+    // SAFETY: FMI contract on `c`; `buf` is null or `size` writable bytes (FMI contract).
+    unsafe {
+        with::<M>(c, "fmi3SerializeFMUState", |comp| {
+            comp.states
+                .serialize(&mut comp.inst, FMI3_SERIALIZE_CALLS, state, buf, size)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 arguments.
+pub unsafe fn deserialize_fmu_state<M: CoSimModel>(
+    c: fmi3Instance,
+    buf: *const fmi3Byte,
+    size: usize,
+    state: *mut fmi3FMUState,
+) -> fmi3Status {
+    // SAFETY: FMI contract on `c`; `buf` is null or `size` readable bytes, `state` null or
+    // a writable slot (FMI contract).
+    unsafe {
+        with::<M>(c, "fmi3DeserializeFMUState", |comp| {
+            comp.states
+                .deserialize(&mut comp.inst, FMI3_SERIALIZE_CALLS, buf, size, state)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 3.0 arguments.
 pub unsafe fn free_fmu_state<M: CoSimModel>(
     c: fmi3Instance,
     state: *mut fmi3FMUState,
@@ -797,9 +848,35 @@ macro_rules! export_fmi3 {
                 // SAFETY: forwarded FMI contract.
                 unsafe { f::free_fmu_state::<M>(c, s) }
             }
-            $crate::__fmi3_refuse!(M, fmi3SerializedFMUStateSize(s: fmi3FMUState, size: *mut usize));
-            $crate::__fmi3_refuse!(M, fmi3SerializeFMUState(s: fmi3FMUState, b: *mut fmi3Byte, size: usize));
-            $crate::__fmi3_refuse!(M, fmi3DeserializeFMUState(b: *const fmi3Byte, size: usize, s: *mut fmi3FMUState));
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
+                c: fmi3Instance,
+                s: fmi3FMUState,
+                size: *mut usize,
+            ) -> fmi3Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::serialized_fmu_state_size::<M>(c, s, size) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3SerializeFMUState(
+                c: fmi3Instance,
+                s: fmi3FMUState,
+                b: *mut fmi3Byte,
+                size: usize,
+            ) -> fmi3Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::serialize_fmu_state::<M>(c, s, b, size) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3DeserializeFMUState(
+                c: fmi3Instance,
+                b: *const fmi3Byte,
+                size: usize,
+                s: *mut fmi3FMUState,
+            ) -> fmi3Status {
+                // SAFETY: forwarded FMI contract.
+                unsafe { f::deserialize_fmu_state::<M>(c, b, size, s) }
+            }
             $crate::__fmi3_refuse!(M, fmi3GetDirectionalDerivative(
                 u: *const fmi3ValueReference,
                 nu: usize,
@@ -864,4 +941,228 @@ macro_rules! export_fmi3 {
             }
         }
     };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::DriveModel;
+    use crate::models::drive::vr;
+
+    /// The logger's environment: the messages received.
+    type Log = std::cell::RefCell<Vec<String>>;
+
+    unsafe extern "C" fn log_to_vec(
+        env: fmi3InstanceEnvironment,
+        _status: fmi3Status,
+        _category: fmi3String,
+        msg: fmi3String,
+    ) {
+        // SAFETY: `env` is the `Log` the test passed at instantiation (alive for the test);
+        // `msg` is a NUL-terminated string from `Logger3::log`.
+        unsafe {
+            let log = &*(env as *const Log);
+            log.borrow_mut().push(c_str(msg).unwrap_or("").to_owned());
+        }
+    }
+
+    // SAFETY (whole test module): every pointer passed is null (which the layer must refuse),
+    // a deliberately foreign value that must not be dereferenced, or points to live local
+    // data for the duration of the call.
+
+    unsafe fn running_drive(log: &Log) -> fmi3Instance {
+        let token = CString::new(DriveModel::INFO.guid).unwrap();
+        unsafe {
+            let c = instantiate_cs::<DriveModel>(
+                c"d".as_ptr(),
+                token.as_ptr(),
+                std::ptr::null(),
+                false,
+                false,
+                log as *const Log as fmi3InstanceEnvironment,
+                Some(log_to_vec),
+            );
+            assert!(!c.is_null());
+            assert_eq!(
+                enter_initialization_mode::<DriveModel>(c, false, 0.0, 0.0, false, 0.0),
+                fmi3OK
+            );
+            assert_eq!(
+                simple::<DriveModel>(c, "exit", |i| i.exit_initialization_mode()),
+                fmi3OK
+            );
+            c
+        }
+    }
+
+    /// Steps `n` × 1 ms from `t` with a 30 kN shear; returns the current and motor speed
+    /// after each step.
+    unsafe fn run(c: fmi3Instance, t: &mut f64, n: usize) -> Vec<[f64; 2]> {
+        let (vin, vout) = ([vr::SHEAR_FORCE], [vr::CURRENT_RMS, vr::MOTOR_SPEED]);
+        (0..n)
+            .map(|_| unsafe {
+                assert_eq!(
+                    set_float64::<DriveModel>(c, vin.as_ptr(), 1, &30e3, 1),
+                    fmi3OK
+                );
+                let (n, nt) = (std::ptr::null_mut(), std::ptr::null_mut());
+                assert_eq!(
+                    do_step::<DriveModel>(c, *t, 1e-3, true, n, n, n, nt),
+                    fmi3OK
+                );
+                *t += 1e-3;
+                let mut y = [0.0; 2];
+                assert_eq!(
+                    get_float64::<DriveModel>(c, vout.as_ptr(), 2, y.as_mut_ptr(), 2),
+                    fmi3OK
+                );
+                y
+            })
+            .collect()
+    }
+
+    #[test]
+    fn serialized_state_round_trip_and_bad_input() {
+        let log = Log::default();
+        unsafe {
+            let c = running_drive(&log);
+            let mut t = 0.0;
+            run(c, &mut t, 50);
+            let t_saved = t;
+            let mut s: fmi3FMUState = std::ptr::null_mut();
+            assert_eq!(get_fmu_state::<DriveModel>(c, &mut s), fmi3OK);
+            let mut n = 0usize;
+            assert_eq!(
+                serialized_fmu_state_size::<DriveModel>(c, s, &mut n),
+                fmi3OK
+            );
+            let mut blob = vec![0u8; n];
+            assert_eq!(
+                serialize_fmu_state::<DriveModel>(c, s, blob.as_mut_ptr(), n),
+                fmi3OK
+            );
+            assert_eq!(free_fmu_state::<DriveModel>(c, &mut s), fmi3OK);
+            let reference = run(c, &mut t, 100);
+            assert!(log.borrow().is_empty(), "{:?}", log.borrow());
+
+            // bad arguments: fmi3Error, a message naming the call, nothing written
+            let bad = |st: fmi3Status, call: &str| {
+                assert_eq!(st, fmi3Error, "{call}");
+                let last = log.borrow_mut().pop().unwrap_or_default();
+                assert!(last.contains(call), "{call}: {last:?}");
+            };
+            let foreign = 0x10 as fmi3FMUState;
+            let size_call = "fmi3SerializedFMUStateSize";
+            bad(
+                serialized_fmu_state_size::<DriveModel>(c, foreign, &mut n),
+                size_call,
+            );
+            let mut s2: fmi3FMUState = std::ptr::null_mut();
+            assert_eq!(get_fmu_state::<DriveModel>(c, &mut s2), fmi3OK);
+            bad(
+                serialized_fmu_state_size::<DriveModel>(c, s2, std::ptr::null_mut()),
+                size_call,
+            );
+            let mut n2 = 0usize;
+            assert_eq!(
+                serialized_fmu_state_size::<DriveModel>(c, s2, &mut n2),
+                fmi3OK
+            );
+            let mut small = vec![0u8; n2 - 1];
+            let ser = "fmi3SerializeFMUState";
+            bad(
+                serialize_fmu_state::<DriveModel>(c, s2, small.as_mut_ptr(), n2 - 1),
+                ser,
+            );
+            assert!(
+                small.iter().all(|&b| b == 0),
+                "a too small buffer stays untouched"
+            );
+            bad(
+                serialize_fmu_state::<DriveModel>(c, s2, std::ptr::null_mut(), n),
+                ser,
+            );
+            bad(
+                serialize_fmu_state::<DriveModel>(c, foreign, blob.as_mut_ptr(), n),
+                ser,
+            );
+            assert_eq!(free_fmu_state::<DriveModel>(c, &mut s2), fmi3OK);
+            let de = "fmi3DeserializeFMUState";
+            let mut junk: Vec<Vec<u8>> = vec![
+                vec![],
+                b"garbage".to_vec(),
+                blob[..n / 2].to_vec(),
+                blob[..n - 3].to_vec(),
+            ];
+            let mut magic = blob.clone();
+            magic[0] ^= 0xff;
+            junk.push(magic);
+            for junk in &junk {
+                let mut out: fmi3FMUState = std::ptr::null_mut();
+                bad(
+                    deserialize_fmu_state::<DriveModel>(c, junk.as_ptr(), junk.len(), &mut out),
+                    de,
+                );
+                assert!(out.is_null(), "no state made from bad bytes");
+            }
+            let mut out: fmi3FMUState = std::ptr::null_mut();
+            bad(
+                deserialize_fmu_state::<DriveModel>(c, std::ptr::null(), n, &mut out),
+                de,
+            );
+            bad(
+                deserialize_fmu_state::<DriveModel>(c, blob.as_ptr(), n, std::ptr::null_mut()),
+                de,
+            );
+            assert!(log.borrow().is_empty(), "one message per bad call");
+
+            // the good bytes restore the instance: the same trajectory, bit for bit
+            let mut s3: fmi3FMUState = std::ptr::null_mut();
+            assert_eq!(
+                deserialize_fmu_state::<DriveModel>(c, blob.as_ptr(), n, &mut s3),
+                fmi3OK
+            );
+            assert_eq!(set_fmu_state::<DriveModel>(c, s3), fmi3OK);
+            let mut t = t_saved;
+            assert_eq!(run(c, &mut t, 100), reference);
+            assert_eq!(free_fmu_state::<DriveModel>(c, &mut s3), fmi3OK);
+            free_instance::<DriveModel>(c);
+        }
+    }
+
+    #[test]
+    fn a_state_with_an_input_out_of_range_is_refused() {
+        let log = Log::default();
+        unsafe {
+            let c = running_drive(&log);
+            let mut s: fmi3FMUState = std::ptr::null_mut();
+            assert_eq!(get_fmu_state::<DriveModel>(c, &mut s), fmi3OK);
+            let mut n = 0usize;
+            assert_eq!(
+                serialized_fmu_state_size::<DriveModel>(c, s, &mut n),
+                fmi3OK
+            );
+            let mut blob = vec![0u8; n];
+            assert_eq!(
+                serialize_fmu_state::<DriveModel>(c, s, blob.as_mut_ptr(), n),
+                fmi3OK
+            );
+            // well-formed bytes whose shear force input is negative (min 0)
+            let text = String::from_utf8_lossy(&blob).into_owned();
+            let key = "\"shear_force_n\":";
+            let i = text.find(key).expect("the state names the shear force") + key.len();
+            let j = i + text[i..].find(',').unwrap();
+            let tampered = format!("{}-5.0{}", &text[..i], &text[j..]).into_bytes();
+            let mut out: fmi3FMUState = std::ptr::null_mut();
+            assert_eq!(
+                deserialize_fmu_state::<DriveModel>(c, tampered.as_ptr(), tampered.len(), &mut out),
+                fmi3Error
+            );
+            assert!(out.is_null());
+            let last = log.borrow().last().cloned().unwrap_or_default();
+            assert!(last.contains("belt_shear_force_n"), "{last:?}");
+            assert_eq!(free_fmu_state::<DriveModel>(c, &mut s), fmi3OK);
+            free_instance::<DriveModel>(c);
+        }
+    }
 }

@@ -370,16 +370,17 @@ impl<M: CoSimModel> Instance<M> {
         Status::Ok
     }
 
-    /// `fmi2SerializeFMUstate`: the saved state as bytes — a header ([`STATE_MAGIC`], the
-    /// model's GUID, phase, times) and the model's own [`CoSimModel::serialize_state`].
-    pub fn serialize_state(&mut self, s: &SavedState<M>) -> Result<Vec<u8>, Status> {
-        if let Some(st) = self.fatal_guard("serializeFMUstate") {
+    /// `fmi2SerializeFMUstate` / `fmi3SerializeFMUState` (`call` names it in messages): the
+    /// saved state as bytes — a header ([`STATE_MAGIC`], the model's GUID, phase, times) and
+    /// the model's own [`CoSimModel::serialize_state`].
+    pub fn serialize_state(&mut self, call: &str, s: &SavedState<M>) -> Result<Vec<u8>, Status> {
+        if let Some(st) = self.fatal_guard(call) {
             return Err(st);
         }
         let model = s
             .model
             .serialize_state()
-            .map_err(|e| self.error(&format!("serializeFMUstate: {e}")))?;
+            .map_err(|e| self.error(&format!("{call}: {e}")))?;
         let guid = M::INFO.guid.as_bytes();
         let mut out = Vec::with_capacity(model.len() + guid.len() + 40);
         out.extend_from_slice(STATE_MAGIC);
@@ -392,10 +393,13 @@ impl<M: CoSimModel> Instance<M> {
         Ok(out)
     }
 
-    /// `fmi2DeSerializeFMUstate`: reads bytes written by [`Instance::serialize_state`] (of
-    /// this model; another model's or a corrupt buffer is an error naming why).
-    pub fn deserialize_state(&mut self, bytes: &[u8]) -> Result<SavedState<M>, Status> {
-        if let Some(st) = self.fatal_guard("deSerializeFMUstate") {
+    /// `fmi2DeSerializeFMUstate` / `fmi3DeserializeFMUState` (`call` names it in messages):
+    /// reads bytes written by [`Instance::serialize_state`] of this model. Another model's or
+    /// a corrupt buffer is an error naming why, and so is a well-formed state whose inputs or
+    /// parameters are not finite or lie outside their min/max (what `setReal` /
+    /// `setInteger` would refuse).
+    pub fn deserialize_state(&mut self, call: &str, bytes: &[u8]) -> Result<SavedState<M>, Status> {
+        if let Some(st) = self.fatal_guard(call) {
             return Err(st);
         }
         let r = parse_state_header(bytes, M::INFO.guid).and_then(|(phase, t, t0, rest)| {
@@ -403,6 +407,7 @@ impl<M: CoSimModel> Instance<M> {
                 .model
                 .deserialize_state(rest)
                 .map_err(|e| e.to_string())?;
+            check_settable_ranges(&self.vars, &model)?;
             Ok(SavedState {
                 model,
                 phase,
@@ -410,7 +415,7 @@ impl<M: CoSimModel> Instance<M> {
                 start_time_s: t0,
             })
         });
-        r.map_err(|e| self.error(&format!("deSerializeFMUstate: {e}")))
+        r.map_err(|e| self.error(&format!("{call}: {e}")))
     }
 
     fn lookup(&mut self, call: &str, vr: u32, ty: VarType) -> Result<usize, Status> {
@@ -667,6 +672,54 @@ impl<M: CoSimModel> Instance<M> {
         }
         Status::Ok
     }
+}
+
+/// Every settable variable of `m` holds a value `setReal` / `setInteger` would accept
+/// (finite, within min/max); else the first offender is named.
+fn check_settable_ranges<M>(vars: &[Variable<M>], m: &M) -> Result<(), String> {
+    for v in vars {
+        match &v.access {
+            Access::Real {
+                get,
+                set: Some(_),
+                min,
+                max,
+                unit,
+                ..
+            } => {
+                let x = get(m);
+                let below = min.is_some_and(|lo| x < lo);
+                let above = max.is_some_and(|hi| x > hi);
+                if !x.is_finite() || below || above {
+                    return Err(format!(
+                        "the state sets {} = {x} {unit}, outside [{}, {}]",
+                        v.name,
+                        min.unwrap_or(f64::NEG_INFINITY),
+                        max.unwrap_or(f64::INFINITY)
+                    ));
+                }
+            }
+            Access::Integer {
+                get,
+                set: Some(_),
+                min,
+                max,
+                ..
+            } => {
+                let x = get(m);
+                if min.is_some_and(|lo| x < lo) || max.is_some_and(|hi| x > hi) {
+                    return Err(format!(
+                        "the state sets {} = {x}, outside [{}, {}]",
+                        v.name,
+                        min.unwrap_or(i32::MIN),
+                        max.unwrap_or(i32::MAX)
+                    ));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// First bytes of a serialized FMU state.

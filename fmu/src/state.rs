@@ -186,6 +186,13 @@ pub const FMI2_SERIALIZE_CALLS: SerializeCalls = SerializeCalls {
     deserialize: "fmi2DeSerializeFMUstate",
 };
 
+/// FMI 3.0 names.
+pub const FMI3_SERIALIZE_CALLS: SerializeCalls = SerializeCalls {
+    size: "fmi3SerializedFMUStateSize",
+    serialize: "fmi3SerializeFMUState",
+    deserialize: "fmi3DeserializeFMUState",
+};
+
 impl<M: CoSimModel> StateRegistry<M> {
     fn bytes_of(
         &self,
@@ -194,12 +201,12 @@ impl<M: CoSimModel> StateRegistry<M> {
         p: *mut c_void,
     ) -> Result<Vec<u8>, Status> {
         match self.get(p) {
-            Some(s) => inst.serialize_state(s),
+            Some(s) => inst.serialize_state(call, s),
             None => Err(self.not_ours(inst, call)),
         }
     }
 
-    /// `SerializedFMUstateSize`: writes the byte count of the serialized state `p`.
+    /// `SerializedFMUstateSize` (FMI 2) / `SerializedFMUStateSize` (FMI 3): writes the byte count of the serialized state `p`.
     ///
     /// # Safety
     /// `size` is null or points to a writable `usize` (FMI contract).
@@ -271,7 +278,8 @@ impl<M: CoSimModel> StateRegistry<M> {
         slot: *mut *mut c_void,
     ) -> Status {
         if slot.is_null() {
-            return inst.error(&format!("{}: FMUstate pointer is null", calls.deserialize));
+            let msg = format!("{}: {} pointer is null", calls.deserialize, self.calls.noun);
+            return inst.error(&msg);
         }
         if buf.is_null() && size > 0 {
             return inst.error(&format!("{}: buffer is null", calls.deserialize));
@@ -282,7 +290,7 @@ impl<M: CoSimModel> StateRegistry<M> {
             // SAFETY: non-null with `size` readable bytes (function contract).
             unsafe { std::slice::from_raw_parts(buf, size) }
         };
-        let saved = match inst.deserialize_state(bytes) {
+        let saved = match inst.deserialize_state(calls.deserialize, bytes) {
             Ok(s) => s,
             Err(s) => return s,
         };

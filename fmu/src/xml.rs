@@ -251,12 +251,13 @@ pub fn model_description_fmi3<M: CoSimModel>() -> String {
         o,
         "  <CoSimulation modelIdentifier=\"{}\" needsExecutionTool=\"false\" \
          canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUState=\"true\" \
-         canSerializeFMUState=\"false\" providesDirectionalDerivatives=\"false\" \
+         canSerializeFMUState=\"{}\" providesDirectionalDerivatives=\"false\" \
          providesAdjointDerivatives=\"false\" providesPerElementDependencies=\"false\" \
          canHandleVariableCommunicationStepSize=\"true\" maxOutputDerivativeOrder=\"0\" \
          providesIntermediateUpdate=\"false\" canReturnEarlyAfterIntermediateUpdate=\"false\" \
          hasEventMode=\"false\" providesEvaluateDiscreteStates=\"false\"/>",
-        info.model_identifier
+        info.model_identifier,
+        M::CAN_SERIALIZE_STATE
     );
     unit_definitions(&mut o, &units(&vars));
     o.push_str("  <LogCategories>\n");
@@ -405,6 +406,15 @@ mod tests {
         )));
         assert!(x.contains("causality=\"independent\""));
         assert!(LoadSurrogate::variables().iter().all(|v| v.vr != TIME_VR));
+    }
+
+    #[test]
+    fn fmi3_serialization_flag_follows_the_model() {
+        use crate::models::DriveModel;
+        assert!(model_description_fmi3::<DriveModel>().contains("canSerializeFMUState=\"true\""));
+        assert!(
+            model_description_fmi3::<LoadSurrogate>().contains("canSerializeFMUState=\"false\"")
+        );
     }
 
     #[test]

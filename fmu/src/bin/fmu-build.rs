@@ -1,10 +1,26 @@
-//! `fmu-build [OUT_DIR]`: builds every FMU into OUT_DIR (default `target/fmu`), including
-//! `FeederLoadDEM.fmu`. The same as `feeder fmu build`.
+//! `fmu-build [--no-dem] [OUT_DIR]`: builds every FMU into OUT_DIR (default `target/fmu`),
+//! including `FeederLoadDEM.fmu` — the same as `feeder fmu build`. `--no-dem` builds only
+//! the light FMUs ([`fmu::package::targets`]: no DEM fill is computed), for quick checks.
 fn main() {
-    let out = std::env::args_os().nth(1).map(std::path::PathBuf::from);
+    let mut no_dem = false;
+    let mut out = None;
+    for a in std::env::args_os().skip(1) {
+        if a == "--no-dem" {
+            no_dem = true;
+        } else if out.is_none() {
+            out = Some(std::path::PathBuf::from(a));
+        } else {
+            eprintln!(
+                "fmu-build: unexpected argument {a:?} (usage: fmu-build [--no-dem] [OUT_DIR])"
+            );
+            std::process::exit(2);
+        }
+    }
     let root = fmu::package::default_workspace_root();
     let r = fmu::package::build_all(&root, out.as_deref()).and_then(|mut paths| {
-        paths.push(fmu::package::build_dem(&root, out.as_deref())?);
+        if !no_dem {
+            paths.push(fmu::package::build_dem(&root, out.as_deref())?);
+        }
         Ok(paths)
     });
     match r {
