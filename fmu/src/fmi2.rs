@@ -1159,7 +1159,9 @@ mod tests {
                 get_real::<LoadSurrogate>(c, vrs.as_ptr(), 1, out.as_mut_ptr()),
                 fmi2OK
             );
-            assert!((out[0] - 1.25 * 90.89e3).abs() < 1.0);
+            // at rest (speed start 0): the shipped table's standstill force
+            let standstill = crate::models::load_surrogate::shipped::raw().standstill_n();
+            assert!((out[0] - standstill).abs() <= 1e-9 * standstill);
             // the component of another model type is refused, not reinterpreted
             assert_eq!(do_step::<DriveModel>(c, 0.0, 0.1, 1), fmi2Error);
             // FMU state

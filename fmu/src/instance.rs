@@ -810,7 +810,7 @@ mod tests {
 
     use super::*;
     use crate::models::LoadSurrogate;
-    use crate::models::load_surrogate::vr;
+    use crate::models::load_surrogate::{shipped, vr};
 
     type Log = Rc<RefCell<Vec<(Status, String)>>>;
 
@@ -841,7 +841,12 @@ mod tests {
         assert_eq!(i.set_real(&[vr::BELT_SPEED], &[0.7]), Status::Ok);
         let mut f = [0.0];
         assert_eq!(i.get_real(&[vr::SHEAR_FORCE], &mut f), Status::Ok);
-        assert!((f[0] - 90.89e3).abs() < 1.0, "{}", f[0]);
+        let running = shipped::raw().running_n();
+        assert!(
+            (f[0] - running).abs() <= 1e-9 * running,
+            "{} vs {running}",
+            f[0]
+        );
         assert_eq!(i.do_step(0.0, 0.01), Status::Ok);
         assert_eq!(i.do_step(0.01, 0.01), Status::Ok);
         assert!((i.time_s() - 0.02).abs() < 1e-15);
@@ -900,11 +905,14 @@ mod tests {
             Status::Error
         );
         assert_eq!(i.get_real(&[vr::SHEAR_FORCE], &mut f), Status::Ok);
+        let standstill = shipped::raw().standstill_n();
         assert!(
-            (f[0] - 1.25 * 90.89e3).abs() < 1.0,
-            "speed stayed 0: {}",
+            (f[0] - standstill).abs() <= 1e-9 * standstill,
+            "speed stayed 0: {} vs {standstill}",
             f[0]
         );
+        assert_eq!(i.get_real(&[vr::BELT_SPEED], &mut f), Status::Ok);
+        assert_eq!(f[0], 0.0, "the speed of the refused call was not applied");
         for h in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             assert_eq!(i.do_step(0.0, h), Status::Error, "h = {h}");
         }
@@ -979,8 +987,9 @@ mod tests {
         let (mut fa, mut fb) = ([0.0], [0.0]);
         a.get_real(&[vr::SHEAR_FORCE], &mut fa);
         b.get_real(&[vr::SHEAR_FORCE], &mut fb);
-        assert!((fa[0] - 2.0 * 90.89e3).abs() < 1.0);
-        assert!((fb[0] - 1.25 * 90.89e3).abs() < 1.0);
+        let r = shipped::raw();
+        assert!((fa[0] - 2.0 * r.running_n()).abs() <= 1e-9 * fa[0]);
+        assert!((fb[0] - r.standstill_n()).abs() <= 1e-9 * fb[0]);
     }
 
     #[test]

@@ -354,31 +354,134 @@ impl CoSimModel for LoadSurrogate {
     }
 }
 
+/// The shipped `models/load_surrogate.toml`, read for the tests independently of
+/// [`ShearTable::parse`] (plain TOML values), so that they check the physics against whatever
+/// curve is shipped (the site-level placeholder or a DEM-calibrated one) instead of its
+/// numbers.
+#[cfg(test)]
+pub(crate) mod shipped {
+    /// Full belt speed of CV014 [m/s] (SPEC.md §1: 0.7 m/s).
+    pub const FULL_SPEED_MPS: f64 = 0.7;
+
+    /// The raw table, forces in N.
+    pub struct Raw {
+        pub label: String,
+        pub dynamic_shear_n: f64,
+        pub breakaway_factor: f64,
+        pub speed_mps: Vec<f64>,
+        pub accel_mps2: Vec<f64>,
+        pub force_n: Vec<Vec<f64>>,
+    }
+
+    /// Reads the file from the source tree.
+    pub fn raw() -> Raw {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/load_surrogate.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let t: toml::Table = toml::from_str(&text).unwrap();
+        let num = |v: &toml::Value| {
+            v.as_float()
+                .or_else(|| v.as_integer().map(|i| i as f64))
+                .unwrap()
+        };
+        let list = |k: &str| -> Vec<f64> { t[k].as_array().unwrap().iter().map(num).collect() };
+        Raw {
+            label: t["label"].as_str().unwrap().to_owned(),
+            dynamic_shear_n: num(&t["dynamic_shear_kn"]) * 1e3,
+            breakaway_factor: num(&t["breakaway_factor"]),
+            speed_mps: list("speed_mps"),
+            accel_mps2: list("accel_mps2"),
+            force_n: t["force_kn"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|r| r.as_array().unwrap().iter().map(|x| num(x) * 1e3).collect())
+                .collect(),
+        }
+    }
+
+    impl Raw {
+        /// The grid value at speed `v` and acceleration `a`, both grid points of the file
+        /// (panics otherwise: the test then needs another point).
+        pub fn at(&self, v: f64, a: f64) -> f64 {
+            let i = self.speed_mps.iter().position(|&x| x == v);
+            let j = self.accel_mps2.iter().position(|&x| x == a);
+            match (i, j) {
+                (Some(i), Some(j)) => self.force_n[i][j],
+                _ => panic!("({v} m/s, {a} m/s2) is not a grid point of load_surrogate.toml"),
+            }
+        }
+
+        /// Force while the belt runs at full speed, not accelerating [N].
+        pub fn running_n(&self) -> f64 {
+            self.at(FULL_SPEED_MPS, 0.0)
+        }
+
+        /// Force at standstill, not accelerating [N].
+        pub fn standstill_n(&self) -> f64 {
+            self.at(0.0, 0.0)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use super::shipped::{FULL_SPEED_MPS, raw};
     use super::*;
 
-    /// Site shear from SPEC.md §4 (start-up minus empty force; 137.91 − 47.01 rounds to
-    /// 90.90, the seed prints 90.89 from unrounded values).
-    const SITE_SHEAR_N: f64 = 90.89e3;
+    #[test]
+    fn builtin_table_interpolates_the_shipped_grid() {
+        let t = ShearTable::builtin().unwrap();
+        let r = raw();
+        assert_eq!(t.label, r.label);
+        let (sp, ac, f) = (&r.speed_mps, &r.accel_mps2, &r.force_n);
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * y.abs().max(1.0);
+        for (i, &v) in sp.iter().enumerate() {
+            for (j, &a) in ac.iter().enumerate() {
+                // grid points: the file's values (kN → N)
+                assert!(close(t.force_n(v, a), f[i][j]), "({v}, {a})");
+                // |v| for a belt running backwards
+                assert!(close(t.force_n(-v, a), f[i][j]), "({v}, {a})");
+                // bilinear: at the centre of a cell, the mean of its four corners
+                if i + 1 < sp.len() && j + 1 < ac.len() {
+                    let (vm, am) = ((v + sp[i + 1]) / 2.0, (a + ac[j + 1]) / 2.0);
+                    let mean = (f[i][j] + f[i + 1][j] + f[i][j + 1] + f[i + 1][j + 1]) / 4.0;
+                    assert!(close(t.force_n(vm, am), mean), "({vm}, {am})");
+                }
+            }
+        }
+        // beyond the axes: the edge values
+        let (n, m) = (sp.len() - 1, ac.len() - 1);
+        let v_hi = sp[n] + 5.0;
+        assert!(close(t.force_n(v_hi, ac[m] + 3.0), f[n][m]));
+        assert!(close(t.force_n(v_hi, ac[0] - 3.0), f[n][0]));
+    }
 
     #[test]
-    fn builtin_table_is_the_documented_placeholder() {
-        let t = ShearTable::builtin().unwrap();
-        assert!(t.label.contains("placeholder"));
-        assert!(t.label.contains("DEM-calibrated"));
-        // running level = the site shear at 0.7 m/s
-        assert!((t.force_n(0.7, 0.0) - SITE_SHEAR_N).abs() < 1.0);
-        // breakaway at standstill = factor × level
-        let f0 = t.force_n(0.0, 0.0);
-        assert!((f0 - t.breakaway_factor * SITE_SHEAR_N).abs() < 1.0, "{f0}");
-        assert!(t.breakaway_factor > 1.0);
-        // beyond the breakaway speed: dynamic level
-        assert!((t.force_n(0.05, 0.3) - SITE_SHEAR_N).abs() < 1.0);
-        // halfway through the breakaway ramp: halfway between the levels
-        let mid = t.force_n(0.01, 0.0);
-        let expect = SITE_SHEAR_N * (1.0 + t.breakaway_factor) / 2.0;
-        assert!((mid - expect).abs() < 1.0);
+    fn shipped_table_levels_agree_with_its_documented_metadata() {
+        // the file's dynamic level is its force at full speed and its breakaway factor the
+        // standstill force over it (written with 3 decimals in kN and 4 for the factor)
+        let r = raw();
+        assert!(!r.label.is_empty());
+        assert!(
+            r.dynamic_shear_n > 0.0,
+            "a running belt under a full hopper carries shear"
+        );
+        let running = r.running_n();
+        assert!(
+            (running - r.dynamic_shear_n).abs() <= 0.5,
+            "{running} N at {FULL_SPEED_MPS} m/s vs dynamic_shear_kn"
+        );
+        let standstill = r.standstill_n();
+        let tol = 1e-4 * r.dynamic_shear_n + 1.0;
+        assert!(
+            (standstill - r.breakaway_factor * r.dynamic_shear_n).abs() <= tol,
+            "{standstill} N at rest vs breakaway_factor × dynamic"
+        );
+        // speeds at and above full speed are the steady plateau
+        for &v in r.speed_mps.iter().filter(|&&v| v >= FULL_SPEED_MPS) {
+            let x = r.at(v, 0.0);
+            assert!((x - r.dynamic_shear_n).abs() <= 0.5, "{v} m/s: {x} N");
+        }
     }
 
     #[test]
