@@ -86,6 +86,10 @@ enum Command {
         /// (seed 9.4 measured the start-up condition).
         #[arg(long)]
         peak: bool,
+        /// Friction scale s of the first run (μ = s × the scenario's base friction; e.g. the
+        /// s of an earlier calibration to save the far-off first run).
+        #[arg(long, default_value_t = 1.0)]
+        start_scale: f64,
     },
     /// Compare a recording with the model and name the missing physics.
     Diagnose(feeder::diagnose::cli::DiagnoseArgs),
@@ -298,13 +302,17 @@ fn main() -> Result<()> {
             no_capacities,
             write_surrogate,
             peak,
+            start_scale,
         } => Ok(feeder::feeder_dem::calibrate::cli(
-            scenario.as_deref(),
-            out,
-            max_runs,
-            no_capacities,
-            write_surrogate,
-            peak,
+            &feeder::feeder_dem::calibrate::CalibrateArgs {
+                scenario,
+                out_dir: out,
+                max_runs,
+                skip_capacities: no_capacities,
+                write_surrogate,
+                peak,
+                start_scale,
+            },
             &mut std::io::stdout(),
         )?),
         Command::Diagnose(args) => feeder::diagnose::cli::run(&args),

@@ -30,6 +30,8 @@ fn rows() -> Vec<Row> {
             stage,
             gate_flow_tph: 0.0,
             discharge_flow_tph: 0.0,
+            gate_speed_m_s: 0.0,
+            gate_density_kg_m3: 0.0,
         });
         t += 0.001;
     }

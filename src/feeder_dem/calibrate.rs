@@ -363,8 +363,15 @@ pub fn calibrate(
     out_dir: &std::path::Path,
     max_runs: usize,
     peak: bool,
+    start_scale: f64,
     log: &mut dyn std::io::Write,
 ) -> Result<Calibration, FeederDemError> {
+    let (lo, hi) = SCALE_BOUNDS;
+    if !(start_scale.is_finite() && (lo..=hi).contains(&start_scale)) {
+        return Err(FeederDemError::Invalid(format!(
+            "calibrate start scale = {start_scale}: must be in [{lo}, {hi}] (the search range of s)"
+        )));
+    }
     let measure = |r: &CalRun| if peak { r.peak_kn } else { r.shear_kn };
     let settings = DemSettings::from_scenario(scenario)?;
     // the base vector is the scenario's own, not an earlier calibration
@@ -395,7 +402,6 @@ pub fn calibrate(
         },
     );
     let mut runs: Vec<CalRun> = vec![];
-    let (lo, hi) = SCALE_BOUNDS;
     let tol = TARGET_TOLERANCE * TARGET_SHEAR_KN;
     let eval = |s: f64,
                 runs: &mut Vec<CalRun>,
@@ -419,8 +425,8 @@ pub fn calibrate(
     if max_runs == 0 {
         stop = "max_runs = 0: no search".to_string();
     } else {
-        let (f1, e1) = eval(1.0, &mut runs, log)?;
-        pts.push((1.0, f1, e1));
+        let (f1, e1) = eval(start_scale, &mut runs, log)?;
+        pts.push((start_scale, f1, e1));
         loop {
             let best = pts
                 .iter()
@@ -430,7 +436,7 @@ pub fn calibrate(
                         .abs()
                         .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
                 })
-                .unwrap_or((1.0, f1, e1));
+                .unwrap_or((start_scale, f1, e1));
             if (best.1 - TARGET_SHEAR_KN).abs() <= tol {
                 stop = "within ± 2 %".into();
                 break;
@@ -656,18 +662,38 @@ fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64)
 /// (case, DEM capacity, site, plug-flow estimate, run) of the capacity table.
 type CapacityLine = (String, f64, Option<f64>, Option<f64>, RunSummary);
 
+/// Options of `feeder calibrate`.
+#[derive(Debug, Clone, Default)]
+pub struct CalibrateArgs {
+    /// Scenario TOML (None: the built-in CV014 after alteration).
+    pub scenario: Option<PathBuf>,
+    /// Output folder (default out/calibrate).
+    pub out_dir: Option<PathBuf>,
+    /// Most search runs; 0: use the calibration file as it is.
+    pub max_runs: usize,
+    /// Skip the three blind capacity predictions.
+    pub skip_capacities: bool,
+    /// Also replace models/load_surrogate.toml with the DEM-calibrated curve.
+    pub write_surrogate: bool,
+    /// Match the start-up peak instead of the steady plateau.
+    pub peak: bool,
+    /// Friction scale s of the first run (1 = the scenario's base friction).
+    pub start_scale: f64,
+}
+
 /// `feeder calibrate [SCENARIO]`: calibration on CV014 (or the given scenario), the
 /// calibration file, then the blind capacity predictions of the three built-in cases.
-pub fn cli(
-    scenario: Option<&std::path::Path>,
-    out_dir: Option<PathBuf>,
-    max_runs: usize,
-    skip_capacities: bool,
-    write_surrogate: bool,
-    peak: bool,
-    out: &mut dyn std::io::Write,
-) -> Result<(), FeederDemError> {
-    let s = super::cli::load_scenario(scenario)?;
+pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), FeederDemError> {
+    let CalibrateArgs {
+        max_runs,
+        skip_capacities,
+        write_surrogate,
+        peak,
+        start_scale,
+        ..
+    } = *a;
+    let out_dir = a.out_dir.clone();
+    let s = super::cli::load_scenario(a.scenario.as_deref())?;
     let dir = out_dir.unwrap_or_else(|| PathBuf::from("out/calibrate"));
     std::fs::create_dir_all(&dir).map_err(|e| io_err(&dir, e))?;
     let _ = writeln!(
@@ -684,7 +710,7 @@ pub fn cli(
             "the steady shear-force plateau after the ramp"
         }
     );
-    let c = calibrate(&s, &dir.join("cv014"), max_runs, peak, out)?;
+    let c = calibrate(&s, &dir.join("cv014"), max_runs, peak, start_scale, out)?;
     let path = super::scenario_relative(&s, super::CALIBRATION_FILE);
     let st = DemSettings::from_scenario(&s)?;
     let note = format!(

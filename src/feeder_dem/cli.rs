@@ -126,6 +126,23 @@ pub fn print_summary(
     if let Some(q) = s.seed.capacity_estimate_tph {
         row(out, "plug-flow estimate (SPEC §5) [t/h]", q, cap)?;
     }
+    let g = &r.gate_stream_steady;
+    let o = &s.outlet;
+    writeln!(
+        out,
+        "  stream past the gate, Q = ρ̄·Bs·h·v̄ (plug flow: ρ {:.0} kg/m³, h = gate {:.3} m, v = belt {:.2} m/s):\n    \
+         bed height {:.3} m ({:.0} % of the gate), mean speed {:.3} m/s ({:.0} % of the belt), \
+         bulk density {:.0} kg/m³ ({:.0} % of the site's)",
+        o.bulk_density_kg_m3,
+        o.front_height_m,
+        o.belt_speed_m_s,
+        g.bed_height_m,
+        100.0 * g.bed_height_m / o.front_height_m,
+        g.mean_speed_m_s,
+        100.0 * g.mean_speed_m_s / o.belt_speed_m_s,
+        g.bulk_density_kg_m3,
+        100.0 * g.bulk_density_kg_m3 / o.bulk_density_kg_m3,
+    )?;
     writeln!(
         out,
         "  steady window {:.1}–{:.1} s; seed Fig 29 DEM: 96.03 kN (Table 16: 94.59 kN)",

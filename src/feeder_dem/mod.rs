@@ -59,6 +59,9 @@ pub enum FeederDemError {
         /// Message.
         message: String,
     },
+    /// A bad option value (the message names it).
+    #[error("{0}")]
+    Invalid(String),
 }
 
 pub(crate) fn io_err(file: &Path, e: impl std::fmt::Display) -> FeederDemError {

@@ -128,14 +128,23 @@ pub const LID_SERVO_SPEED_M_S: f64 = 0.3;
 /// Lid segment length target \[m\] (8 segments on an 8.72 m hopper): the drawdown is not
 /// uniform along the hopper, so each segment keeps its own pressure.
 pub const LID_SEGMENT_M: f64 = 1.1;
-/// Steps between updates of the overburden gain (`overburden_at = "outlet"`).
-pub const GAIN_UPDATE_STEPS: u64 = 100;
+/// Simulated time between updates of the overburden gain (`overburden_at = "outlet"`) \[s\]:
+/// a time, not a step count, so the servo's time constant does not shrink with the time
+/// step of a stiffer coal (G 1e8 has a 10 × shorter Δt than the seed's 1e6).
+pub const GAIN_UPDATE_S: f64 = 0.03;
 /// Exponent of the multiplicative gain update: gain ×= (target / measured)^κ per update
-/// (κ = 0.3 every 100 steps ≈ 0.09 s, each update limited to −15 … +18 %: time constant
-/// ≈ 0.3 s, well below the fill time).
+/// (κ = 0.3 every 0.03 s, each update limited to −25 … +18 %: time constant ≈ 0.1 s, well
+/// below the fill time and the 4 s ramp). At rest the high-friction slice locks into an
+/// arch and needs a large gain; when the belt starts the arch releases and the gain must
+/// come down within a fraction of a second, or the outlet sees a spurious load peak (a G 1e8
+/// run with 0.09 s updates and a −15 % limit overshot Vf by 70 % during the ramp).
 pub const GAIN_EXPONENT: f64 = 0.3;
 /// Bounds of the overburden gain (a lid pressure outside them is reported, not applied).
-pub const GAIN_BOUNDS: (f64, f64) = (0.2, 6.0);
+/// The upper bound is wide: with the calibrated wall friction the 1.3 m slice carries most
+/// of the lid force on its converging walls (Janssen), so the lid needs many times the
+/// Roberts pv at its width for the outlet to see Vf (session 2: the old cap of 6 left only
+/// 42–62 % of Vf at the outlet of the G 1e8 fills).
+pub const GAIN_BOUNDS: (f64, f64) = (0.2, 40.0);
 
 /// The feeder DEM model.
 #[derive(Debug)]
@@ -500,7 +509,7 @@ impl FeederDem {
             if self.settings.overburden_at_outlet && self.overburden.is_some() {
                 self.gain_acc.0 += 1;
                 self.gain_acc.1 += -self.world.wall_force(walls[0])?.z;
-                if self.gain_acc.0 >= GAIN_UPDATE_STEPS {
+                if self.gain_acc.0 as f64 * self.world.time_step_s() >= GAIN_UPDATE_S {
                     self.update_gain()?;
                 }
             }
@@ -549,7 +558,7 @@ impl FeederDem {
         let (w_down, w_below) = self.weight_split_n();
         let fz = sum / n as f64;
         let load = (fz - w_down - w_below).max(0.05 * target);
-        let ratio = (target / load).powf(GAIN_EXPONENT).clamp(0.85, 1.18);
+        let ratio = (target / load).powf(GAIN_EXPONENT).clamp(0.75, 1.18);
         self.lid_gain = (self.lid_gain * ratio).clamp(GAIN_BOUNDS.0, GAIN_BOUNDS.1);
         Ok(())
     }

@@ -93,7 +93,7 @@ pub fn particles_vtk(w: &World) -> String {
 }
 
 /// CSV header of [`Sample`] rows (SI units in the names; `stage` is fill / ramp / steady).
-pub const CSV_HEADER: [&str; 21] = [
+pub const CSV_HEADER: [&str; 23] = [
     "t_s",
     "stage",
     "v_belt_mps",
@@ -115,6 +115,8 @@ pub const CSV_HEADER: [&str; 21] = [
     "w_below_outlet_kn",
     "outlet_load_kn",
     "lid_gain",
+    "gate_speed_mps",
+    "gate_bulk_density_kg_m3",
 ];
 
 /// A sample with its stage and mass flows, as written to the CSV.
@@ -128,6 +130,11 @@ pub struct Row {
     pub gate_flow_tph: f64,
     /// Mass flow into the discharge region (1 s window) \[t/h\].
     pub discharge_flow_tph: f64,
+    /// Mass-weighted mean speed of the stream past the gate \[m/s\] (see
+    /// [`super::run::GateStream`]).
+    pub gate_speed_m_s: f64,
+    /// Bulk density of the stream past the gate \[kg/m³\].
+    pub gate_density_kg_m3: f64,
 }
 
 /// Writes the rows as CSV.
@@ -158,6 +165,8 @@ pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), FeederDemError> {
             format!("{:.4}", s.w_below_outlet_n / 1e3),
             format!("{:.4}", s.outlet_load_n / 1e3),
             format!("{:.4}", s.lid_gain),
+            format!("{:.4}", r.gate_speed_m_s),
+            format!("{:.1}", r.gate_density_kg_m3),
         ];
         w.write_record(&rec).map_err(|e| io_err(path, e))?;
     }
@@ -206,6 +215,8 @@ pub fn read_csv(path: &Path) -> Result<Vec<Row>, FeederDemError> {
             stage,
             gate_flow_tph: 0.0,
             discharge_flow_tph: 0.0,
+            gate_speed_m_s: 0.0,
+            gate_density_kg_m3: 0.0,
         });
     }
     Ok(out)

@@ -68,6 +68,9 @@ pub struct RunSummary {
     pub capacity_tph: f64,
     /// Mean mass flow into the discharge region over the steady window \[t/h\].
     pub capacity_discharge_tph: f64,
+    /// The stream past the gate over the steady window (means of h, v̄, ρ̄; flow as
+    /// `capacity_tph`): Q ≈ ρ̄·Bs·h·v̄.
+    pub gate_stream_steady: GateStream,
     /// Steady window \[s\].
     pub steady_window_s: (f64, f64),
     /// Mass balance at the end: in the system, discharged, lost \[kg\].
@@ -82,7 +85,14 @@ pub struct RunSummary {
     pub warnings: Vec<String>,
 }
 
-/// Cache key of the fill: the settings that change the filled state.
+/// Revision of the fill procedure (insertion, settling, overburden servo): bump it when a code
+/// change alters the filled state for the same settings, so cached fills are not reused.
+/// 2: gain update every 0.03 s of simulated time (was 100 steps), −25 % per update (was
+/// −15 %), gain bound 40 (was 6).
+pub const FILL_REVISION: u32 = 2;
+
+/// Cache key of the fill: the settings that change the filled state, the crate version and
+/// [`FILL_REVISION`].
 pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
     let mut s = settings.clone();
     s.steady_time_s = 0.0;
@@ -91,23 +101,62 @@ pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
     s.sample_interval_s = 0.0;
     s.threads = 0;
     s.friction_source = String::new();
-    let text = format!("{}|{:?}|{:?}", env!("CARGO_PKG_VERSION"), s, law);
+    let text = format!(
+        "{}|r{FILL_REVISION}|{:?}|{:?}",
+        env!("CARGO_PKG_VERSION"),
+        s,
+        law
+    );
     fnv1a(text.as_bytes())
 }
 
-/// Mass flow through the plane just past the gate: Σ m·vx over the slab
-/// x ∈ [x_gate + 0.3, x_gate + 0.8] divided by its width \[kg/s\].
-pub fn gate_flow_kg_s(m: &FeederDem) -> f64 {
+/// Length of the measuring slab past the gate \[m\] (x ∈ [x_gate + 0.3, x_gate + 0.8]).
+pub const GATE_SLAB_M: f64 = 0.5;
+
+/// The stream just past the gate, split so that Q = ρ̄·Bs·h·v̄ exactly: where a capacity
+/// differs from the site, this says whether the bed is too low, too loose or too slow.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct GateStream {
+    /// Mass flow Σ m·vx / L over the slab \[kg/s\].
+    pub flow_kg_s: f64,
+    /// Bed height (90th percentile of the particle tops in the slab) \[m\].
+    pub bed_height_m: f64,
+    /// Mass-weighted mean speed along the belt Σ m·vx / Σ m \[m/s\].
+    pub mean_speed_m_s: f64,
+    /// Bulk density of the stream: slab mass / (L · Bs · h) \[kg/m³\] (Bs the skirt width).
+    pub bulk_density_kg_m3: f64,
+}
+
+/// The stream through the slab past the gate (see [`GateStream`]).
+pub fn gate_stream(m: &FeederDem) -> GateStream {
     let xa = m.geometry.x_front_m + 0.3;
     let w = &m.world;
     let mass = super::model::sphere_mass_shares(w);
-    let mut q = 0.0;
+    let (mut q, mut mt) = (0.0, 0.0);
     for ((p, v), mi) in w.positions().iter().zip(w.velocities()).zip(&mass) {
-        if p.x > xa && p.x < xa + 0.5 {
+        if p.x > xa && p.x < xa + GATE_SLAB_M {
             q += mi * v.x;
+            mt += mi;
         }
     }
-    q / 0.5
+    let h = m.bed_height_m();
+    let bs = 2.0 * m.geometry.skirt_half_width_m;
+    GateStream {
+        flow_kg_s: q / GATE_SLAB_M,
+        bed_height_m: h,
+        mean_speed_m_s: if mt > 0.0 { q / mt } else { 0.0 },
+        bulk_density_kg_m3: if h > 0.0 {
+            mt / (GATE_SLAB_M * bs * h)
+        } else {
+            0.0
+        },
+    }
+}
+
+/// Mass flow through the plane just past the gate: Σ m·vx over the slab
+/// x ∈ [x_gate + 0.3, x_gate + 0.8] divided by its length \[kg/s\].
+pub fn gate_flow_kg_s(m: &FeederDem) -> f64 {
+    gate_stream(m).flow_kg_s
 }
 
 /// Builds and fills the model, or loads the fill from the checkpoint in `out_dir`.
@@ -136,12 +185,14 @@ pub fn prepare(
     while m.time_s() < settings.fill_time_s - 0.5 * m.time_step_s() {
         m.advance(dt_out.min(settings.fill_time_s - m.time_s()))?;
         let s = m.take_sample()?;
-        let q = gate_flow_kg_s(&m) * 3.6;
+        let g = gate_stream(&m);
         rows.push(Row {
             s,
             stage: "fill",
-            gate_flow_tph: q,
+            gate_flow_tph: g.flow_kg_s * 3.6,
             discharge_flow_tph: 0.0,
+            gate_speed_m_s: g.mean_speed_m_s,
+            gate_density_kg_m3: g.bulk_density_kg_m3,
         });
         if let Some(b) = bar {
             b.set_position((s.t_s * 1000.0) as u64);
@@ -211,11 +262,14 @@ pub fn run_belt(
         } else {
             "steady"
         };
+        let g = gate_stream(m);
         rows.push(Row {
             s,
             stage,
-            gate_flow_tph: gate_flow_kg_s(m) * 3.6,
+            gate_flow_tph: g.flow_kg_s * 3.6,
             discharge_flow_tph: dq,
+            gate_speed_m_s: g.mean_speed_m_s,
+            gate_density_kg_m3: g.bulk_density_kg_m3,
         });
         if let Some(dir) = vtk_dir
             && st.vtk_interval_s > 0.0
@@ -236,27 +290,32 @@ pub fn run_belt(
                 s.belt_speed_m_s,
                 s.particles,
                 s.shear_belt_n / 1e3,
-                gate_flow_kg_s(m) * 3.6
+                g.flow_kg_s * 3.6
             ));
         }
     }
     Ok(())
 }
 
-/// Means of (shear, liners, belt load, gate flow, discharge flow) over rows with t in \[a, b\].
-pub fn window_means(rows: &[Row], a: f64, b: f64) -> [f64; 5] {
+/// Means of (shear, liners, belt load, gate flow, discharge flow, bed height past the gate,
+/// stream speed past the gate, stream bulk density past the gate) over rows with t in
+/// \[a, b\].
+pub fn window_means(rows: &[Row], a: f64, b: f64) -> [f64; 8] {
     let sel: Vec<&Row> = rows
         .iter()
         .filter(|r| r.s.t_s >= a && r.s.t_s <= b)
         .collect();
     let n = sel.len().max(1) as f64;
-    let mut out = [0.0; 5];
+    let mut out = [0.0; 8];
     for r in sel {
         out[0] += r.s.shear_belt_n / 1e3;
         out[1] += (r.s.fx_hopper_n + r.s.fx_skirts_n + r.s.fx_gate_n) / 1e3;
         out[2] += r.s.fz_belt_n / 1e3;
         out[3] += r.gate_flow_tph;
         out[4] += r.discharge_flow_tph;
+        out[5] += r.s.bed_height_m;
+        out[6] += r.gate_speed_m_s;
+        out[7] += r.gate_density_kg_m3;
     }
     out.map(|x| x / n)
 }
@@ -392,6 +451,12 @@ pub fn run_startup_rows(
         belt_load_steady_kn: means[2],
         capacity_tph: means[3],
         capacity_discharge_tph: means[4],
+        gate_stream_steady: GateStream {
+            flow_kg_s: means[3] / 3.6,
+            bed_height_m: means[5],
+            mean_speed_m_s: means[6],
+            bulk_density_kg_m3: means[7],
+        },
         steady_window_s: win,
         mass_balance_kg: m.mass_balance_kg()?,
         friction: settings.friction,
