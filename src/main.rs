@@ -246,21 +246,10 @@ fn run_fmu(action: FmuAction) -> Result<()> {
             Ok(())
         }
         FmuAction::Describe { name } => {
-            let targets = fmu::package::targets();
-            match targets.iter().find(|t| t.file_name == name) {
-                Some(t) => {
-                    print!("{}", t.model_description);
-                    Ok(())
-                }
-                None => bail!(
-                    "unknown FMU {name:?}; known: {}",
-                    targets
-                        .iter()
-                        .map(|t| t.file_name)
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            }
+            // FeederLoadDEM.fmu: from its packager (built if needed; no DEM fill computed)
+            let root = fmu::package::default_workspace_root();
+            print!("{}", fmu::package::describe(&root, &name)?);
+            Ok(())
         }
     }
 }

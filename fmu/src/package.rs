@@ -114,6 +114,45 @@ pub const DEM_PACKAGER: &str = "feeder-load-dem-package";
 /// Archive name of the DEM load FMU.
 pub const DEM_FMU: &str = "FeederLoadDEM.fmu";
 
+/// Every archive `feeder fmu build` writes: [`targets`] and [`DEM_FMU`].
+pub fn fmu_names() -> Vec<&'static str> {
+    let mut v: Vec<&'static str> = targets().iter().map(|t| t.file_name).collect();
+    v.push(DEM_FMU);
+    v
+}
+
+/// The `modelDescription.xml` of the archive `name` (one of [`fmu_names`]), generated from the
+/// variable table as `feeder fmu build` writes it, without building the archive. For
+/// [`DEM_FMU`] it builds [`DEM_CRATE`] (a no-op when up to date) and asks its packager
+/// (`--describe`): no DEM fill is computed. An unknown name is an error listing the known ones.
+pub fn describe(root: &Path, name: &str) -> Result<String, Error> {
+    if let Some(t) = targets().into_iter().find(|t| t.file_name == name) {
+        return Ok(t.model_description);
+    }
+    if name != DEM_FMU {
+        return Err(Error::Package(format!(
+            "unknown FMU {name:?}; known: {}",
+            fmu_names().join(", ")
+        )));
+    }
+    cargo_build_crates(root, &[DEM_CRATE])?;
+    let exe = target_dir(root).join("release").join(DEM_PACKAGER);
+    let out = Command::new(&exe)
+        .arg("--describe")
+        .output()
+        .map_err(|e| Error::Package(format!("cannot run {}: {e}", exe.display())))?;
+    if !out.status.success() {
+        return Err(Error::Package(format!(
+            "{} --describe failed ({}): {}",
+            exe.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    String::from_utf8(out.stdout)
+        .map_err(|e| Error::Package(format!("{} --describe: {e}", exe.display())))
+}
+
 /// Runs `cargo build --release -p …` for the cdylib crates of `targets`.
 pub fn cargo_build(root: &Path, targets: &[FmuTarget]) -> Result<(), Error> {
     let crates: Vec<&str> = targets.iter().map(|t| t.crate_name).collect();
@@ -316,6 +355,24 @@ mod tests {
             assert_eq!(xml, t.model_description);
             assert!(xml.contains(t.info.guid));
         }
+    }
+
+    #[test]
+    fn describe_knows_the_light_fmus_and_lists_all_four_otherwise() {
+        let root = default_workspace_root();
+        for t in targets() {
+            assert_eq!(describe(&root, t.file_name).unwrap(), t.model_description);
+        }
+        let e = describe(&root, "Nope.fmu").unwrap_err().to_string();
+        for n in [
+            "FeederDrive.fmu",
+            "FeederDrive_fmi3.fmu",
+            "FeederLoadSurrogate.fmu",
+            "FeederLoadDEM.fmu",
+        ] {
+            assert!(e.contains(n), "{e}");
+        }
+        assert!(e.contains("Nope.fmu"), "{e}");
     }
 
     #[test]

@@ -87,6 +87,13 @@ pub struct FillInfo {
     pub time_step_s: f64,
 }
 
+/// The `modelDescription.xml` of `FeederLoadDEM.fmu` (FMI 2.0 CS), generated from the
+/// variable table: what `feeder fmu describe FeederLoadDEM.fmu` prints (through
+/// `feeder-load-dem-package --describe`). Needs no resources and no DEM fill.
+pub fn model_description() -> String {
+    fmu::xml::model_description_fmi2::<FeederLoadDem>()
+}
+
 /// The key as written to `fill.toml`.
 pub fn key_hex(settings: &DemSettings, law: Option<&RobertsPressure>) -> String {
     format!("{:016x}", feeder_dem::run::fill_key(settings, law))
@@ -490,6 +497,17 @@ mod tests {
 
     fn models() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
+    }
+
+    #[test]
+    fn model_description_is_fmi2_cs_of_this_model() {
+        let x = model_description();
+        assert!(x.contains("fmiVersion=\"2.0\""), "{x}");
+        assert!(x.contains(&format!("guid=\"{}\"", FeederLoadDem::INFO.guid)));
+        assert!(x.contains("<CoSimulation modelIdentifier=\"FeederLoadDEM\""));
+        for v in FeederLoadDem::variables() {
+            assert!(x.contains(&format!("name=\"{}\"", v.name)), "{}", v.name);
+        }
     }
 
     #[test]

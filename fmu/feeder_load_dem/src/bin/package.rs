@@ -1,6 +1,9 @@
 //! `feeder-load-dem-package --root ROOT --out DIR --lib LIBRARY [--scenario FILE]`: writes
 //! `DIR/FeederLoadDEM.fmu` (run by `feeder fmu build` after building this crate). The fill
 //! is computed once into `ROOT/out/dem-<scenario>/` (the `feeder dem` cache) if missing.
+//!
+//! `feeder-load-dem-package --describe`: prints the FMU's `modelDescription.xml` only (no
+//! fill, no archive; `feeder fmu describe FeederLoadDEM.fmu`).
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -10,6 +13,13 @@ fn main() -> ExitCode {
     let mut out: Option<PathBuf> = None;
     let mut lib: Option<PathBuf> = None;
     let mut scenario: Option<PathBuf> = None;
+    if std::env::args_os()
+        .nth(1)
+        .is_some_and(|a| a == "--describe")
+    {
+        print!("{}", feeder_load_dem::model_description());
+        return ExitCode::SUCCESS;
+    }
     let mut args = std::env::args_os().skip(1);
     while let Some(a) = args.next() {
         let slot = match a.to_str() {
