@@ -2,7 +2,9 @@
 the inrush, serialized to bytes, deserialized into another instance (even one with other
 parameters) and set there, continues exactly as the original instance did; bytes of another
 kind are refused with fmi2Error and the instance stays usable. The other FMUs declare
-canSerializeFMUstate="false" and refuse the call."""
+canSerializeFMUstate="false" and refuse the call. FeederDrive_fmi3.fmu serializes through
+fmpy's FMU3Slave the same way, and takes over a state serialized by the FMI 2.0 build (same
+model, same bytes). Raw FMI 3 argument checks: test_fmi3.py."""
 
 import shutil
 import tempfile
@@ -12,6 +14,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 from conftest import fmu_or_skip
 
@@ -50,6 +53,24 @@ class Drive:
         self.fmu.terminate()
         self.fmu.freeInstance()
         shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Drive3(Drive):
+    """FeederDrive_fmi3.fmu through fmpy's FMU3Slave, with the interface of `Drive`."""
+
+    def __init__(self, path, name):
+        self.md = read_model_description(str(path))
+        self.dir = extract(str(path), unzipdir=tempfile.mkdtemp(prefix=name))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self.fmu.instantiate()
+        self.fmu.enterInitializationMode(startTime=0.0)
+        self.fmu.exitInitializationMode()
+        self.fmu.setReal = self.fmu.setFloat64
+        self.fmu.getReal = self.fmu.getFloat64
+        self.t = 0.0
 
 
 @pytest.fixture
@@ -141,3 +162,47 @@ def test_a_model_without_serialization_refuses(fmu_dir):
         f.freeInstance()
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+def test_fmi3_serialization_through_fmpy_and_across_fmi_versions(fmu_dir, drive_fmu):
+    path3 = fmu_or_skip(fmu_dir, "FeederDrive_fmi3.fmu")
+    assert read_model_description(str(path3)).coSimulation.canSerializeFMUstate
+    a2 = Drive(drive_fmu, "a2")
+    a3 = Drive3(path3, "a3")
+    try:
+        a3.run(0.3)
+        a2.run(0.3)
+        t_saved = a3.t
+        s = a3.fmu.getFMUState()
+        blob3 = a3.fmu.serializeFMUState(s)
+        a3.fmu.freeFMUState(s)
+        s = a2.fmu.getFMUstate()
+        blob2 = a2.fmu.serializeFMUstate(s)
+        a2.fmu.freeFMUstate(s)
+        ref3 = a3.run(0.7)
+        ref2 = a2.run(0.7)
+        # the two builds compute the same trajectory
+        np.testing.assert_array_equal(ref3, ref2)
+
+        # FMI 3: back to the saved point from its own bytes
+        s = a3.fmu.deserializeFMUState(blob3)
+        a3.fmu.setFMUState(s)
+        a3.fmu.freeFMUState(s)
+        a3.t = t_saved
+        np.testing.assert_array_equal(a3.run(0.7), ref3)
+
+        # FMI 3 from the bytes of the FMI 2 build
+        s = a3.fmu.deserializeFMUState(blob2)
+        a3.fmu.setFMUState(s)
+        a3.fmu.freeFMUState(s)
+        a3.t = t_saved
+        np.testing.assert_array_equal(a3.run(0.7), ref2)
+
+        # garbage is refused (fmpy raises on fmi3Error) and the instance stays usable
+        for junk in [b"not a state", blob3[: len(blob3) // 2]]:
+            with pytest.raises(Exception):
+                a3.fmu.deserializeFMUState(junk)
+        a3.run(0.01)
+    finally:
+        a2.close()
+        a3.close()
