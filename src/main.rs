@@ -223,6 +223,10 @@ enum FmuAction {
         /// Output folder.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Scenario that FeederLoadDEM.fmu ships (default: the built-in CV014 after
+        /// alteration). The FMI tests use the cheaper models/seed_g/cv014.toml.
+        #[arg(long)]
+        dem_scenario: Option<PathBuf>,
     },
     /// Print the generated modelDescription.xml of one FMU (file name, e.g. FeederDrive.fmu).
     Describe {
@@ -233,7 +237,7 @@ enum FmuAction {
 
 fn run_fmu(action: FmuAction) -> Result<()> {
     match action {
-        FmuAction::Build { out } => {
+        FmuAction::Build { out, dem_scenario } => {
             let root = fmu::package::default_workspace_root();
             for p in fmu::package::build_all(&root, out.as_deref())? {
                 println!("{}", p.display());
@@ -241,7 +245,7 @@ fn run_fmu(action: FmuAction) -> Result<()> {
             // FeederLoadDEM.fmu (ships the settled fill: computed once, then cached)
             println!(
                 "{}",
-                fmu::package::build_dem(&root, out.as_deref())?.display()
+                fmu::package::build_dem(&root, out.as_deref(), dem_scenario.as_deref())?.display()
             );
             Ok(())
         }

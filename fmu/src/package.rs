@@ -254,16 +254,31 @@ pub fn build_all(root: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, Er
 /// Builds [`DEM_CRATE`] and writes `FeederLoadDEM.fmu` to `out_dir` (default
 /// `<root>/target/fmu`). The first build computes the settled fill (minutes); later builds
 /// take it from the cache that `feeder dem` and `feeder startup --fidelity dem` share.
-pub fn build_dem(root: &Path, out_dir: Option<&Path>) -> Result<PathBuf, Error> {
+///
+/// `scenario`: the scenario the FMU ships (None: the packager's default, the built-in CV014).
+pub fn build_dem(
+    root: &Path,
+    out_dir: Option<&Path>,
+    scenario: Option<&Path>,
+) -> Result<PathBuf, Error> {
     cargo_build_crates(root, &[DEM_CRATE])?;
     let out = out_dir
         .map(Path::to_path_buf)
         .unwrap_or_else(|| target_dir(root).join("fmu"));
-    package_dem(root, &out)
+    // the packager runs in `root`: a relative scenario path is the caller's
+    let scenario = scenario
+        .map(|p| {
+            std::path::absolute(p).map_err(|e| Error::Io {
+                path: p.to_path_buf(),
+                source: e,
+            })
+        })
+        .transpose()?;
+    package_dem(root, &out, scenario.as_deref())
 }
 
 /// Runs the (already built) [`DEM_PACKAGER`].
-fn package_dem(root: &Path, out_dir: &Path) -> Result<PathBuf, Error> {
+fn package_dem(root: &Path, out_dir: &Path, scenario: Option<&Path>) -> Result<PathBuf, Error> {
     let out_dir = std::path::absolute(out_dir).map_err(|e| Error::Io {
         path: out_dir.to_path_buf(),
         source: e,
@@ -279,6 +294,12 @@ fn package_dem(root: &Path, out_dir: &Path) -> Result<PathBuf, Error> {
         .arg(&out_dir)
         .arg("--lib")
         .arg(&lib)
+        .args(
+            scenario
+                .map(|p| [std::ffi::OsStr::new("--scenario"), p.as_os_str()])
+                .into_iter()
+                .flatten(),
+        )
         .status()
         .map_err(|e| Error::Package(format!("cannot run {}: {e}", exe.display())))?;
     if !status.success() {

@@ -17,6 +17,10 @@ FMI2_FMUS = ["FeederLoadSurrogate.fmu", "FeederDrive.fmu"]
 FMI3_FMUS = ["FeederDrive_fmi3.fmu"]
 # The DEM load (tests in test_load_dem_fmu.py only: its doStep runs the DEM).
 DEM_FMU = "FeederLoadDEM.fmu"
+# The scenario the tests' FeederLoadDEM.fmu ships: CV014 with the seed's soft coal (G 1e6,
+# Δt 10 × the default's), so the FMI behaviour checks cost seconds, not minutes. The default
+# scenario's physics is checked by the Rust tests and `feeder dem` / `feeder calibrate`.
+DEM_SCENARIO = ROOT / "models" / "seed_g" / "cv014.toml"
 
 
 @pytest.fixture(scope="session")
@@ -26,7 +30,8 @@ def fmu_dir():
         return Path(prebuilt)
     out = ROOT / "target" / "fmu"
     subprocess.run(
-        ["cargo", "run", "--release", "--quiet", "--", "fmu", "build", "--out", str(out)],
+        ["cargo", "run", "--release", "--quiet", "--", "fmu", "build", "--out", str(out),
+         "--dem-scenario", str(DEM_SCENARIO)],
         cwd=ROOT,
         check=True,
     )

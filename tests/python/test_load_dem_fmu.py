@@ -11,9 +11,11 @@
   the Rust master with the DEM in process (`feeder-load-dem-master`, feeder::cosim::run +
   DemLoad on the same cached fill) within 1 % on the motor current and the shear force.
 
-The fill is computed once by `feeder fmu build` (≈ 2 min) into out/dem-cv014/, the cache
-`feeder dem` and `feeder startup --fidelity dem` share; every run here is ≤ 0.7 s of DEM
-(≈ 6–9 s wall each)."""
+The FMU under test ships models/seed_g/cv014.toml (conftest.DEM_SCENARIO: the seed's soft
+coal, 10 × fewer DEM steps than the default G 1e8), as FMI behaviour does not depend on the
+coal stiffness. Its fill is computed once by `feeder fmu build --dem-scenario` (≈ 80 s) into
+out/dem-cv014/, the cache `feeder dem` shares; every run here is ≤ 0.7 s of DEM (≈ 6–9 s wall
+each)."""
 
 import csv
 import json
@@ -34,7 +36,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 import test_fmi2_sequences as seq
-from conftest import DEM_FMU, ROOT, fmu_or_skip
+from conftest import DEM_FMU, DEM_SCENARIO, ROOT, fmu_or_skip
 from fmi2_ctypes import Fmu2
 
 T_END = 0.7  # s after switch-on: breakaway ≈ 0.3 s, shear ≈ 10 kN by the end
@@ -112,6 +114,7 @@ def rust_master(fmu_dir, starts, out_csv, t_end=T_END, h=H):
          "--resistance-n", str(starts["load_resistance_n"]),
          "--load-mass-kg-m", str(starts["conveyor.load_mass_kg_m"]),
          "--t-end", str(t_end), "--macro-step", str(h), "--root", str(ROOT),
+         "--scenario", str(DEM_SCENARIO),
          "--out", str(out_csv)],
         cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -190,7 +193,7 @@ def test_resources_ship_the_fill_of_the_scenario(dem_fmu):
         info = tomllib.loads(z.read("resources/fill.toml").decode())
         scen = tomllib.loads(z.read("resources/scenario.toml").decode())
         cal_name = scen["dem"].get("calibration_file", "dem_calibration.toml")
-        if (ROOT / "models" / cal_name).exists():
+        if (DEM_SCENARIO.parent / cal_name).exists():
             # the friction in the FMU is the calibration file's, whatever it is at build time
             cal = tomllib.loads(z.read(f"resources/{cal_name}").decode())
             assert info["friction"] == [cal["mu_s_coal_coal"], cal["mu_s_coal_steel"],

@@ -19,7 +19,7 @@ fn main() {
     let root = fmu::package::default_workspace_root();
     let r = fmu::package::build_all(&root, out.as_deref()).and_then(|mut paths| {
         if !no_dem {
-            paths.push(fmu::package::build_dem(&root, out.as_deref())?);
+            paths.push(fmu::package::build_dem(&root, out.as_deref(), None)?);
         }
         Ok(paths)
     });
