@@ -313,6 +313,88 @@ pub struct Calibration {
     /// dF/ds along the path at the fitted point (secant of the two nearest runs) \[kN per
     /// unit s\].
     pub slope_kn_per_scale: f64,
+    /// Weighted straight line through the runs near the target (None with < 2 runs).
+    pub response: Option<ResponseLine>,
+}
+
+/// A straight response line F(s) = F0 + b·(s − s̄) fitted by weighted least squares (weights
+/// 1/SE², SE floored at [`MIN_SE_KN`]) to the runs within ± 30 % of the target (all runs if
+/// fewer than two are), and the scale s* where it crosses the target with its standard
+/// error from the fit's covariance (delta method). Each run is a noisy sample of the plateau,
+/// so s* pools them instead of trusting the last run alone.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ResponseLine {
+    /// Runs used.
+    pub n: usize,
+    /// Slope dF/ds \[kN per unit s\].
+    pub slope_kn: f64,
+    /// Its standard error.
+    pub slope_se_kn: f64,
+    /// Scale where the line crosses the target.
+    pub s_star: f64,
+    /// Its standard error.
+    pub s_star_se: f64,
+}
+
+/// One line on the response fit (for the calibration file and the log).
+pub fn response_text(r: Option<&ResponseLine>) -> String {
+    match r {
+        Some(r) => format!(
+            "response line over {} runs (weights 1/SE²): dF/ds {:.1} ± {:.1} kN, crosses {TARGET_SHEAR_KN} kN at s* = {:.3} ± {:.3}",
+            r.n, r.slope_kn, r.slope_se_kn, r.s_star, r.s_star_se
+        ),
+        None => "response line: fewer than two runs".into(),
+    }
+}
+
+/// Smallest standard error a run's weight assumes \[kN\] (a run with a lucky small block SE
+/// must not pin the line).
+pub const MIN_SE_KN: f64 = 0.5;
+
+/// Fits [`ResponseLine`] to (s, F, SE) points; `None` with fewer than two distinct s.
+pub fn response_line(pts: &[(f64, f64, f64)], target: f64) -> Option<ResponseLine> {
+    let near: Vec<_> = pts
+        .iter()
+        .copied()
+        .filter(|p| (p.1 - target).abs() <= 0.3 * target)
+        .collect();
+    let use_pts = if near.len() >= 2 { near } else { pts.to_vec() };
+    let w: Vec<f64> = use_pts
+        .iter()
+        .map(|p| 1.0 / p.2.max(MIN_SE_KN).powi(2))
+        .collect();
+    let sw: f64 = w.iter().sum();
+    let sbar = use_pts.iter().zip(&w).map(|(p, w)| w * p.0).sum::<f64>() / sw;
+    let fbar = use_pts.iter().zip(&w).map(|(p, w)| w * p.1).sum::<f64>() / sw;
+    let sxx: f64 = use_pts
+        .iter()
+        .zip(&w)
+        .map(|(p, w)| w * (p.0 - sbar).powi(2))
+        .sum();
+    if use_pts.len() < 2 || sxx.is_nan() || sxx <= 0.0 {
+        return None;
+    }
+    let b = use_pts
+        .iter()
+        .zip(&w)
+        .map(|(p, w)| w * (p.0 - sbar) * (p.1 - fbar))
+        .sum::<f64>()
+        / sxx;
+    if b.abs() < 1e-9 {
+        return None;
+    }
+    // weights are 1/σ²: var(F̄) = 1/Σw, var(b) = 1/Sxx, independent about s̄
+    let (var_f, var_b) = (1.0 / sw, 1.0 / sxx);
+    let s_star = sbar + (target - fbar) / b;
+    let d = s_star - sbar;
+    let s_star_se = ((var_f + d * d * var_b) / (b * b)).sqrt();
+    Some(ResponseLine {
+        n: use_pts.len(),
+        slope_kn: b,
+        slope_se_kn: var_b.sqrt(),
+        s_star,
+        s_star_se,
+    })
 }
 
 /// Prints one run line.
@@ -542,6 +624,7 @@ pub fn calibrate(
         times,
         runs,
         slope_kn_per_scale: slope,
+        response: response_line(&pts, TARGET_SHEAR_KN),
     })
 }
 
@@ -560,7 +643,7 @@ pub fn write_calibration(
             "feeder calibrate ({}): CV014 after alteration, {} matched to {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4); {scenario_note}; \
              path μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3}), fitted s = {:.4}; shear at the fitted \
              point {:.2} ± {:.2} kN ({:+.1} %, {}); search stopped: {}; each run: fresh fill at its own friction \
-             ({:.0} s settle), {:.0} s ramp, {:.0} s steady, mean over the last {:.1} s; dF/ds near the fit {:.1} kN",
+             ({:.0} s settle), {:.0} s ramp, {:.0} s steady, mean over the last {:.1} s; dF/ds near the fit {:.1} kN; {}",
             today(),
             c.target,
             c.base.mu_s_coal_coal,
@@ -582,6 +665,7 @@ pub fn write_calibration(
             c.times.steady_s,
             c.times.window_s,
             c.slope_kn_per_scale,
+            response_text(c.response.as_ref()),
         ),
         runs: c
             .runs
@@ -747,6 +831,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         },
         c.slope_kn_per_scale
     );
+    let _ = writeln!(out, "{}", response_text(c.response.as_ref()));
     if max_runs > 0 {
         let _ = writeln!(out, "wrote {}", path.display());
     }
@@ -886,6 +971,32 @@ mod tests {
         assert_eq!(date_of_unix(0), "1970-01-01");
         assert_eq!(date_of_unix(951_782_400), "2000-02-29");
         assert_eq!(date_of_unix(1_798_761_599), "2026-12-31");
+    }
+
+    #[test]
+    fn response_line_recovers_a_known_line() {
+        // F = 40·s − 10 exactly, equal SE: the line crosses 90.89 at s = 100.89/40
+        let pts: Vec<(f64, f64, f64)> = [2.3, 2.5, 2.7]
+            .iter()
+            .map(|&s| (s, 40.0 * s - 10.0, 1.0))
+            .collect();
+        let r = response_line(&pts, TARGET_SHEAR_KN).unwrap();
+        assert!((r.slope_kn - 40.0).abs() < 1e-9);
+        assert!((r.s_star - 100.89 / 40.0).abs() < 1e-9);
+        // SE of s* = sqrt(var_F̄ + d²·var_b)/b with var_F̄ = 1/3, var_b = 1/Sxx = 1/0.08
+        let d = 100.89 / 40.0 - 2.5;
+        let want = (1.0 / 3.0 + d * d / 0.08_f64).sqrt() / 40.0;
+        assert!(
+            (r.s_star_se - want).abs() < 1e-9,
+            "{} vs {want}",
+            r.s_star_se
+        );
+        // a far-off run (s = 1, 36 kN) is left out when two runs lie within ± 30 %
+        let mut p2 = pts.clone();
+        p2.push((1.0, 36.0, 1.0));
+        assert_eq!(response_line(&p2, TARGET_SHEAR_KN).unwrap().n, 3);
+        // one run: no line
+        assert!(response_line(&pts[..1], TARGET_SHEAR_KN).is_none());
     }
 
     #[test]
