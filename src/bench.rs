@@ -14,8 +14,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use dem::{ContactModel, Interaction, Material, MaterialTable, Vec3, World, WorldConfig};
-use rand::{Rng, SeedableRng};
+use dem::World;
 
 /// The deck, shipped with the repository (a copy of the shared one).
 pub const BENCH_DECK: &str = include_str!("../dem/bench/bench_box.in");
@@ -83,43 +82,11 @@ pub fn lattice_dims(n: usize) -> Result<(usize, usize, usize)> {
     Ok((best.0, best.1, 20))
 }
 
-/// The bench deck as a world of our engine.
+/// The bench deck as a world of our engine ([`dem::deck::bench_box`], the same set-up as
+/// the profiling examples of the dem crate).
 pub fn bench_world(nx: usize, ny: usize, nz: usize, threads: usize) -> Result<World> {
-    let r = 0.04;
-    let mut t = MaterialTable::new();
-    let coal = t.add_material(Material::new("coal", 0.2, 1e6, 1357.0))?;
-    // E 2e11, ν 0.3 → G = E / 2.6
-    let steel = t.add_material(Material::new("steel", 0.3, 2e11 / 2.6, 7850.0))?;
-    for (p, q) in [(coal, coal), (coal, steel), (steel, steel)] {
-        t.set_interaction(
-            p,
-            q,
-            Interaction::new(0.25, 0.5, 0.3).with_model(ContactModel::liggghts_cdt()),
-        )?;
-    }
-    let dt = 0.15 * t.material(coal)?.rayleigh_time_s(r);
-    let (lx, ly, hf) = (nx as f64 * 0.1, ny as f64 * 0.1, nz as f64 * 0.1);
-    let cfg = WorldConfig::new(
-        Vec3::new(-0.05, -0.05, -0.05),
-        Vec3::new(lx + 0.05, ly + 0.05, hf + 0.5),
-        dt,
-    );
-    let mut w = World::new(cfg, t)?;
+    let mut w = dem::deck::bench_box(nx, ny, nz)?;
     w.set_num_threads(threads)?;
-    w.add_box_planes(Vec3::zeros(), Vec3::new(lx, ly, hf + 0.5), steel, false)?;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15_485_863);
-    for k in 0..nz {
-        for j in 0..ny {
-            for i in 0..nx {
-                let x = Vec3::new(
-                    (i as f64 + 0.5) * 0.1 + rng.random_range(-0.006..0.006),
-                    (j as f64 + 0.5) * 0.1 + rng.random_range(-0.006..0.006),
-                    (k as f64 + 0.5) * 0.1,
-                );
-                w.add_sphere(x, Vec3::zeros(), Vec3::zeros(), r, coal)?;
-            }
-        }
-    }
     Ok(w)
 }
 

@@ -23,6 +23,7 @@
 
 pub mod clump;
 pub mod contact;
+pub mod deck;
 pub mod geometry;
 pub mod insert;
 pub mod material;
