@@ -46,4 +46,12 @@ fn main() {
         w.memory_per_sphere_bytes()
     );
     println!("  {:?}", w.timings());
+    // FNV-1a over the bits of every position and velocity: equal for any thread count
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for (x, v) in w.positions().iter().zip(w.velocities()) {
+        for b in x.iter().chain(v.iter()).map(|c| c.to_bits()) {
+            hash = (hash ^ b).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    println!("  state hash {hash:016x}");
 }

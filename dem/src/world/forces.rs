@@ -9,14 +9,12 @@ use std::sync::atomic::Ordering::Relaxed;
 use rayon::prelude::*;
 
 use super::kernel::{Block, Inputs, KConst, pair_chunk};
+use super::par::{self, split_at_offsets};
 use super::{NO_BODY, WallShape, World};
 use crate::contact::{contact_core, rolling_torque};
 use crate::geometry::{Feature, closest_on_triangle};
 
 type V3 = Vector3<f64>;
-
-const PCHUNK: usize = 512;
-const WCHUNK: usize = 2048;
 
 /// A touching wall contact found for one candidate.
 #[derive(Clone, Copy)]
@@ -29,17 +27,6 @@ struct WallHit {
     feature: Feature,
 }
 
-/// Splits `v` into consecutive mutable slices at the given (ascending) offsets.
-fn split_at_offsets<'a, T>(mut v: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(offsets.len().saturating_sub(1));
-    for w in offsets.windows(2) {
-        let (a, b) = v.split_at_mut(w[1] - w[0]);
-        out.push(a);
-        v = b;
-    }
-    out
-}
-
 impl World {
     /// Geometry of wall candidate `k` of particle `i`: (overlap, normal wall→particle,
     /// contact point) if touching.
@@ -49,15 +36,17 @@ impl World {
             .map(|h| (h.delta, h.n, h.cp))
     }
 
-    pub(crate) fn compute_forces(&mut self) {
+    /// Contact forces and torques of every particle and wall; with `kick_h`, also the
+    /// closing half kick v += (F/m + g)·h, ω += τ/I·h of the free spheres (fused into the
+    /// gather) and of the clump bodies.
+    pub(crate) fn compute_forces(&mut self, kick_h: Option<f64>) {
         let dt = self.cfg.time_step_s;
+        let g = self.cfg.gravity_m_s2;
         let nm = self.nm;
         let t0 = std::time::Instant::now();
-        let n = self.p.len();
-        let nchunks = n.div_ceil(PCHUNK);
-        let part_off: Vec<usize> = (0..=nchunks).map(|c| (c * PCHUNK).min(n)).collect();
+        let part_off = self.thread_ranges();
         // --- 1. pair kernel, by rows: particle i sums its own row in list order; the
-        // j side goes to the per-pair buffer for the gather
+        // j side goes to the per-pair buffer for the gather (one row range per thread)
         {
             let pair_off: Vec<usize> = part_off
                 .iter()
@@ -104,16 +93,15 @@ impl World {
                 },
                 dt,
             };
-            h_chunks
-                .into_par_iter()
-                .zip(f_chunks.into_par_iter().zip(t_chunks))
-                .enumerate()
-                .for_each_init(Block::new, |blk, (c, (hc, (fc, tc)))| {
-                    pair_chunk(&inp, part_off[c], pair_off[c], hc, fc, tc, blk);
-                });
+            let parts: Vec<_> = h_chunks.into_iter().zip(f_chunks).zip(t_chunks).collect();
+            par::each_part(parts, |c, ((hc, fc), tc)| {
+                let mut blk = Block::new();
+                pair_chunk(&inp, part_off[c], pair_off[c], hc, fc, tc, &mut blk);
+            });
         }
         let t1 = std::time::Instant::now();
-        // --- 2. per-particle gather (j side) + wall contacts, in fixed particle chunks
+        // --- 2. per-particle gather (j side) + wall contacts (+ the closing half kick of
+        // the free spheres), one particle range per thread
         let cand_off: Vec<usize> = part_off
             .iter()
             .map(|&i| self.wc.start[i] as usize)
@@ -128,119 +116,134 @@ impl World {
             let (cwall, ctri, cstart) = (&wc.wall, &wc.tri, &wc.start);
             let f_chunks = split_at_offsets(&mut p.f, &part_off);
             let t_chunks = split_at_offsets(&mut p.t, &part_off);
+            let v_chunks = split_at_offsets(&mut p.v, &part_off);
+            let w_chunks = split_at_offsets(&mut p.w, &part_off);
             let h_chunks = split_at_offsets(&mut wc.hist, &cand_off);
             let fw_chunks = split_at_offsets(&mut wc.fw, &cand_off);
             let tw_chunks = split_at_offsets(&mut wc.tw, &cand_off);
-            let (x, v, w, r, m, inv_i, mat) = (&p.x, &p.v, &p.w, &p.r, &p.m, &p.inv_i, &p.mat);
-            f_chunks
-                .into_par_iter()
+            let (x, r, m, inv_m, inv_i, mat) = (&p.x, &p.r, &p.m, &p.inv_m, &p.inv_i, &p.mat);
+            let parts: Vec<_> = f_chunks
+                .into_iter()
                 .zip(t_chunks)
-                .zip(h_chunks.into_par_iter().zip(fw_chunks).zip(tw_chunks))
-                .enumerate()
-                .for_each(|(c, ((fc, tc), ((hc, fwc), twc)))| {
-                    let i0 = part_off[c];
-                    let k0 = cand_off[c];
-                    let mut hits: Vec<WallHit> = Vec::new();
-                    let mut old_h: Vec<V3> = Vec::new();
-                    for li in 0..fc.len() {
-                        let i = i0 + li;
-                        // j side: this particle's contiguous run of incidence slots, in order
-                        let (mut fx, mut fy, mut fz) = (fc[li].x, fc[li].y, fc[li].z);
-                        let (mut tx, mut ty, mut tz) = (tc[li].x, tc[li].y, tc[li].z);
-                        let run =
-                            &jout[6 * nl.inc_start[i] as usize..6 * nl.inc_start[i + 1] as usize];
-                        for o in run.chunks_exact(6) {
-                            fx -= f64::from_bits(o[0].load(Relaxed));
-                            fy -= f64::from_bits(o[1].load(Relaxed));
-                            fz -= f64::from_bits(o[2].load(Relaxed));
-                            tx += f64::from_bits(o[3].load(Relaxed));
-                            ty += f64::from_bits(o[4].load(Relaxed));
-                            tz += f64::from_bits(o[5].load(Relaxed));
-                        }
-                        let mut f = V3::new(fx, fy, fz);
-                        let mut t = V3::new(tx, ty, tz);
-                        let (ks, ke) = (cstart[i] as usize, cstart[i + 1] as usize);
-                        if ke > ks {
-                            hits.clear();
-                            old_h.clear();
-                            for k in ks..ke {
-                                let lk = k - k0;
-                                old_h.push(hc[lk]);
-                                hc[lk] = V3::zeros();
-                                fwc[lk] = V3::zeros();
-                                twc[lk] = V3::zeros();
-                                let wall = &walls[cwall[k] as usize];
-                                if let Some(h) = wall_hit(&wall.shape, ctri[k], x[i], r[i], k) {
-                                    hits.push(h);
-                                }
+                .zip(v_chunks.into_iter().zip(w_chunks))
+                .zip(h_chunks.into_iter().zip(fw_chunks).zip(tw_chunks))
+                .collect();
+            par::each_part(parts, |c, (((fc, tc), (vc, wv)), ((hc, fwc), twc))| {
+                let i0 = part_off[c];
+                let k0 = cand_off[c];
+                let mut hits: Vec<WallHit> = Vec::new();
+                let mut old_h: Vec<V3> = Vec::new();
+                for li in 0..fc.len() {
+                    let i = i0 + li;
+                    // j side: this particle's contiguous run of incidence slots, in order
+                    let (mut fx, mut fy, mut fz) = (fc[li].x, fc[li].y, fc[li].z);
+                    let (mut tx, mut ty, mut tz) = (tc[li].x, tc[li].y, tc[li].z);
+                    let run = &jout[6 * nl.inc_start[i] as usize..6 * nl.inc_start[i + 1] as usize];
+                    for o in run.chunks_exact(6) {
+                        fx -= f64::from_bits(o[0].load(Relaxed));
+                        fy -= f64::from_bits(o[1].load(Relaxed));
+                        fz -= f64::from_bits(o[2].load(Relaxed));
+                        tx += f64::from_bits(o[3].load(Relaxed));
+                        ty += f64::from_bits(o[4].load(Relaxed));
+                        tz += f64::from_bits(o[5].load(Relaxed));
+                    }
+                    let mut f = V3::new(fx, fy, fz);
+                    let mut t = V3::new(tx, ty, tz);
+                    let (vi, wi) = (vc[li], wv[li]);
+                    let (ks, ke) = (cstart[i] as usize, cstart[i + 1] as usize);
+                    if ke > ks {
+                        hits.clear();
+                        old_h.clear();
+                        for k in ks..ke {
+                            let lk = k - k0;
+                            old_h.push(hc[lk]);
+                            hc[lk] = V3::zeros();
+                            fwc[lk] = V3::zeros();
+                            twc[lk] = V3::zeros();
+                            let wall = &walls[cwall[k] as usize];
+                            if let Some(h) = wall_hit(&wall.shape, ctri[k], x[i], r[i], k) {
+                                hits.push(h);
                             }
-                            dedup_mesh_hits(&mut hits, cwall, walls);
-                            for h in hits.iter() {
-                                let k = h.k;
-                                let lk = k - k0;
-                                let wall = &walls[cwall[k] as usize];
-                                // history: own, or inherited from a candidate of the same
-                                // wall that was touching last step and is not any more
-                                let mut hist = old_h[k - ks];
-                                if hist == V3::zeros() {
-                                    for kk in ks..ke {
-                                        if cwall[kk] == cwall[k]
-                                            && old_h[kk - ks] != V3::zeros()
-                                            && !hits.iter().any(|o| o.k == kk)
-                                        {
-                                            hist = old_h[kk - ks];
-                                            old_h[kk - ks] = V3::zeros();
-                                            break;
-                                        }
+                        }
+                        dedup_mesh_hits(&mut hits, cwall, walls);
+                        for h in hits.iter() {
+                            let k = h.k;
+                            let lk = k - k0;
+                            let wall = &walls[cwall[k] as usize];
+                            // history: own, or inherited from a candidate of the same
+                            // wall that was touching last step and is not any more
+                            let mut hist = old_h[k - ks];
+                            if hist == V3::zeros() {
+                                for kk in ks..ke {
+                                    if cwall[kk] == cwall[k]
+                                        && old_h[kk - ks] != V3::zeros()
+                                        && !hits.iter().any(|o| o.k == kk)
+                                    {
+                                        hist = old_h[kk - ks];
+                                        old_h[kk - ks] = V3::zeros();
+                                        break;
                                     }
                                 }
-                                let cc = &pc[mat[i] as usize * nm + wall.material as usize];
-                                let mut vw = wall.motion.velocity_at(h.cp);
-                                let conv = wall.conveyor_m_s;
-                                vw += conv - h.n * conv.dot(&h.n);
-                                let ri = r[i];
-                                let o = contact_core(
-                                    cc,
-                                    h.n,
-                                    h.delta,
-                                    ri,
-                                    cc.gamma_coef(m[i]),
-                                    v[i] - vw,
-                                    w[i] * ri,
-                                    h.delta * (2.0 * ri - h.delta),
-                                    &mut hist,
-                                    dt,
-                                );
-                                hc[lk] = hist;
-                                let mut tq = -h.n.cross(&o.ft) * ri;
-                                let mut tw_roll = V3::zeros();
-                                if cc.mu_r > 0.0 {
-                                    let u = rolling_torque(
-                                        cc.mu_r,
-                                        o.fn_el,
-                                        h.n,
-                                        w[i] - wall.motion.angular_velocity_rad_s,
-                                        if cc.rolling_limited {
-                                            ri * inv_i[i]
-                                        } else {
-                                            0.0
-                                        },
-                                        dt,
-                                        cc.rolling_effective,
-                                    );
-                                    tq -= u * ri;
-                                    tw_roll = u * ri;
-                                }
-                                f += o.force;
-                                t += tq;
-                                fwc[lk] = -o.force;
-                                twc[lk] = (h.cp - wall.torque_ref).cross(&(-o.force)) + tw_roll;
                             }
+                            let cc = &pc[mat[i] as usize * nm + wall.material as usize];
+                            let mut vw = wall.motion.velocity_at(h.cp);
+                            let conv = wall.conveyor_m_s;
+                            vw += conv - h.n * conv.dot(&h.n);
+                            let ri = r[i];
+                            let o = contact_core(
+                                cc,
+                                h.n,
+                                h.delta,
+                                ri,
+                                cc.gamma_coef(m[i]),
+                                vi - vw,
+                                wi * ri,
+                                h.delta * (2.0 * ri - h.delta),
+                                &mut hist,
+                                dt,
+                            );
+                            hc[lk] = hist;
+                            let mut tq = -h.n.cross(&o.ft) * ri;
+                            let mut tw_roll = V3::zeros();
+                            if cc.mu_r > 0.0 {
+                                let u = rolling_torque(
+                                    cc.mu_r,
+                                    o.fn_el,
+                                    h.n,
+                                    wi - wall.motion.angular_velocity_rad_s,
+                                    if cc.rolling_limited {
+                                        ri * inv_i[i]
+                                    } else {
+                                        0.0
+                                    },
+                                    dt,
+                                    cc.rolling_effective,
+                                );
+                                tq -= u * ri;
+                                tw_roll = u * ri;
+                            }
+                            f += o.force;
+                            t += tq;
+                            fwc[lk] = -o.force;
+                            twc[lk] = (h.cp - wall.torque_ref).cross(&(-o.force)) + tw_roll;
                         }
-                        fc[li] = f;
-                        tc[li] = t;
                     }
-                });
+                    fc[li] = f;
+                    tc[li] = t;
+                    // closing half kick of a free sphere (the same arithmetic as the
+                    // opening one in `World::drift`)
+                    let im = inv_m[i];
+                    if let (Some(h), true) = (kick_h, im > 0.0) {
+                        vc[li] = V3::new(
+                            vi.x + (f.x * im + g.x) * h,
+                            vi.y + (f.y * im + g.y) * h,
+                            vi.z + (f.z * im + g.z) * h,
+                        );
+                        let ih = inv_i[i] * h;
+                        wv[li] = V3::new(wi.x + t.x * ih, wi.y + t.y * ih, wi.z + t.z * ih);
+                    }
+                }
+            });
         }
         let t2 = std::time::Instant::now();
         // --- 3. clump sums (member order fixed)
@@ -258,34 +261,21 @@ impl World {
                 b.t = t;
             });
         }
-        // --- 4. per-wall force/torque: fixed chunks, summed in chunk order
-        let nw = self.walls.len();
-        if nw > 0 {
-            let wc = &self.wc;
-            let parts: Vec<Vec<(V3, V3)>> = wc
-                .fw
-                .par_chunks(WCHUNK)
-                .zip(wc.tw.par_chunks(WCHUNK))
-                .zip(wc.wall.par_chunks(WCHUNK))
-                .map(|((fw, tw), wl)| {
-                    let mut acc = vec![(V3::zeros(), V3::zeros()); nw];
-                    for k in 0..fw.len() {
-                        let a = &mut acc[wl[k] as usize];
-                        a.0 += fw[k];
-                        a.1 += tw[k];
-                    }
-                    acc
-                })
-                .collect();
+        // --- 4. closing half kick of the clump bodies (needs the sums above)
+        if let Some(h) = kick_h {
+            self.kick_bodies(h, false);
+        }
+        // --- 5. per-wall force/torque, summed in candidate order (a few thousand terms)
+        if !self.walls.is_empty() {
             for w in self.walls.iter_mut() {
                 w.force = V3::zeros();
                 w.torque = V3::zeros();
             }
-            for part in parts {
-                for (w, (f, t)) in self.walls.iter_mut().zip(part) {
-                    w.force += f;
-                    w.torque += t;
-                }
+            let wc = &self.wc;
+            for k in 0..wc.fw.len() {
+                let w = &mut self.walls[wc.wall[k] as usize];
+                w.force += wc.fw[k];
+                w.torque += wc.tw[k];
             }
         }
         let t3 = std::time::Instant::now();

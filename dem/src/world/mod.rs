@@ -3,6 +3,7 @@
 
 mod forces;
 mod kernel;
+mod par;
 mod populate;
 mod rebuild;
 
@@ -435,15 +436,16 @@ pub struct World {
     /// region (consumed by the exit check, which then skips its own scan).
     #[serde(skip)]
     pub(crate) exit_scan: Option<bool>,
+    /// Particle range of each pool thread (threads + 1 offsets; see [`par`]); recomputed
+    /// when stale (after a rebuild or a change of the thread count).
+    #[serde(skip)]
+    pub(crate) tpart: Vec<usize>,
 }
 
 /// Checkpoint magic. Version 2 has the same layout as 1 but leaves the (now unused) per-pair
 /// output buffer empty, which version-1 readers cannot run with; both are read.
 const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT2";
 const CHECKPOINT_MAGIC_V1: &[u8; 8] = b"DEMCKPT1";
-
-/// Particles per chunk of the integrator.
-const KCHUNK: usize = 2048;
 
 impl World {
     /// A new empty world with the given materials (every pair must have an interaction).
@@ -483,6 +485,7 @@ impl World {
             pool: None,
             timings: Timings::default(),
             exit_scan: None,
+            tpart: vec![],
         };
         w.set_materials(materials)?;
         Ok(w)
@@ -1021,11 +1024,11 @@ impl World {
         if !self.forces_valid {
             self.apply_removals_and_sources(false);
             self.rebuild();
-            self.compute_forces();
+            self.compute_forces(None);
             self.forces_valid = true;
         }
         let t0 = std::time::Instant::now();
-        let max_disp2 = self.kick(0.5 * dt, true);
+        let max_disp2 = self.drift(0.5 * dt);
         for w in self.walls.iter_mut() {
             if let WallShape::Mesh(m) = &mut w.shape {
                 if !w.motion.is_static() {
@@ -1046,12 +1049,10 @@ impl World {
             self.rebuild();
         }
         let t3 = std::time::Instant::now();
-        self.compute_forces();
-        let t4 = std::time::Instant::now();
-        self.kick(0.5 * dt, false);
-        let t5 = std::time::Instant::now();
+        // forces, and the closing half kick fused into their gather
+        self.compute_forces(Some(0.5 * dt));
         let tm = &mut self.timings;
-        tm.integrate_s += (t1 - t0).as_secs_f64() + (t5 - t4).as_secs_f64();
+        tm.integrate_s += (t1 - t0).as_secs_f64();
         tm.checks_s += (t2 - t1).as_secs_f64();
         tm.rebuild_s += (t3 - t2).as_secs_f64();
     }
@@ -1074,83 +1075,99 @@ impl World {
         half <= 0.0 || max_disp2 > half * half || self.ref_x.len() != self.p.len()
     }
 
-    /// Velocity Verlet half kick (and drift when `drift`); returns the largest squared
-    /// displacement of a free sphere since the last list rebuild (after the drift).
-    fn kick(&mut self, h: f64, drift: bool) -> f64 {
-        use rayon::prelude::*;
+    /// Particle range of each thread of the current pool (see [`par`]).
+    pub(crate) fn thread_ranges(&mut self) -> Vec<usize> {
+        let nt = par::threads();
+        let n = self.p.len();
+        if self.tpart.len() != nt + 1 || self.tpart.last() != Some(&n) {
+            self.tpart = par::balanced_ranges(n, nt, &self.nl.row_start, &self.nl.inc_start);
+        }
+        self.tpart.clone()
+    }
+
+    /// Opening velocity Verlet half kick and drift: v += (F/m + g)·h, ω += τ/I·h,
+    /// x += v·Δt; returns the largest squared displacement of a sphere since the last list
+    /// rebuild (after the drift), and notes whether a free sphere left the domain or entered
+    /// a discharge region (for the exit check). The closing half kick is fused into the
+    /// force gather ([`World::compute_forces`]).
+    fn drift(&mut self, h: f64) -> f64 {
         let g = self.cfg.gravity_m_s2;
         let dt = self.cfg.time_step_s;
+        let tp = self.thread_ranges();
         let p = &mut self.p;
         let have_ref = self.ref_x.len() == p.x.len();
         let refx = &self.ref_x;
         let (lo, hi) = (self.cfg.domain_min_m, self.cfg.domain_max_m);
         let discharges = &self.discharges;
-        let n = p.x.len();
-        let nchunks = n.div_ceil(KCHUNK);
-        // per chunk: (largest squared displacement, a free sphere outside the domain or in a
-        // discharge region); plain loops over slices, chunks in parallel
-        let parts: Vec<(f64, bool)> =
-            p.x.par_chunks_mut(KCHUNK)
-                .zip(p.v.par_chunks_mut(KCHUNK))
-                .zip(p.w.par_chunks_mut(KCHUNK))
-                .enumerate()
-                .map(|(c, ((xc, vc), wc))| {
-                    let i0 = c * KCHUNK;
-                    let i1 = i0 + xc.len();
-                    let (fc, tc) = (&p.f[i0..i1], &p.t[i0..i1]);
-                    let (imc, iic) = (&p.inv_m[i0..i1], &p.inv_i[i0..i1]);
-                    let mut md2 = 0.0f64;
-                    let mut out = false;
-                    let rc = if have_ref { &refx[i0..i1] } else { &[] };
-                    for k in 0..xc.len() {
-                        let im = imc[k];
-                        if im > 0.0 {
-                            let (f, t, v0, w0) = (fc[k], tc[k], vc[k], wc[k]);
-                            let v = V3::new(
-                                v0.x + (f.x * im + g.x) * h,
-                                v0.y + (f.y * im + g.y) * h,
-                                v0.z + (f.z * im + g.z) * h,
-                            );
-                            vc[k] = v;
-                            let ih = iic[k] * h;
-                            wc[k] = V3::new(w0.x + t.x * ih, w0.y + t.y * ih, w0.z + t.z * ih);
-                            if drift {
-                                let x0 = xc[k];
-                                let x = V3::new(x0.x + v.x * dt, x0.y + v.y * dt, x0.z + v.z * dt);
-                                xc[k] = x;
-                                if let Some(r) = rc.get(k) {
-                                    let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
-                                    md2 = md2.max(dx * dx + dy * dy + dz * dz);
-                                }
-                                // non-short-circuit: one predictable test per sphere
-                                out |= !((x.x >= lo.x)
-                                    & (x.y >= lo.y)
-                                    & (x.z >= lo.z)
-                                    & (x.x <= hi.x)
-                                    & (x.y <= hi.y)
-                                    & (x.z <= hi.z));
-                            }
-                        }
+        let parts: Vec<_> = par::split_at_offsets(&mut p.x, &tp)
+            .into_iter()
+            .zip(par::split_at_offsets(&mut p.v, &tp))
+            .zip(par::split_at_offsets(&mut p.w, &tp))
+            .collect();
+        let (f, t, inv_m, inv_i) = (&p.f, &p.t, &p.inv_m, &p.inv_i);
+        // per thread: (largest squared displacement, a free sphere outside the domain or in
+        // a discharge region); plain loops over slices
+        let res: Vec<(f64, bool)> = par::each_part(parts, |c, ((xc, vc), wc)| {
+            let (i0, i1) = (tp[c], tp[c + 1]);
+            let (fc, tc) = (&f[i0..i1], &t[i0..i1]);
+            let (imc, iic) = (&inv_m[i0..i1], &inv_i[i0..i1]);
+            let mut md2 = 0.0f64;
+            let mut out = false;
+            let rc = if have_ref { &refx[i0..i1] } else { &[] };
+            for k in 0..xc.len() {
+                let im = imc[k];
+                if im > 0.0 {
+                    let (f, t, v0, w0) = (fc[k], tc[k], vc[k], wc[k]);
+                    let v = V3::new(
+                        v0.x + (f.x * im + g.x) * h,
+                        v0.y + (f.y * im + g.y) * h,
+                        v0.z + (f.z * im + g.z) * h,
+                    );
+                    vc[k] = v;
+                    let ih = iic[k] * h;
+                    wc[k] = V3::new(w0.x + t.x * ih, w0.y + t.y * ih, w0.z + t.z * ih);
+                    let x0 = xc[k];
+                    let x = V3::new(x0.x + v.x * dt, x0.y + v.y * dt, x0.z + v.z * dt);
+                    xc[k] = x;
+                    if let Some(r) = rc.get(k) {
+                        let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
+                        md2 = md2.max(dx * dx + dy * dy + dz * dz);
                     }
-                    if drift && !discharges.is_empty() {
-                        out |= (0..xc.len()).any(|k| {
-                            imc[k] > 0.0
-                                && discharges.iter().any(|d| {
-                                    (0..3).all(|a| xc[k][a] >= d.min[a] && xc[k][a] <= d.max[a])
-                                })
-                        });
-                    }
-                    (md2, out)
-                })
-                .collect();
-        debug_assert_eq!(parts.len(), nchunks);
-        let mut maxd2 = parts.iter().map(|q| q.0).fold(0.0, f64::max);
-        if drift {
-            self.exit_scan = Some(parts.iter().any(|q| q.1));
-        }
+                    // non-short-circuit: one predictable test per sphere
+                    out |= !((x.x >= lo.x)
+                        & (x.y >= lo.y)
+                        & (x.z >= lo.z)
+                        & (x.x <= hi.x)
+                        & (x.y <= hi.y)
+                        & (x.z <= hi.z));
+                }
+            }
+            if !discharges.is_empty() {
+                out |= (0..xc.len()).any(|k| {
+                    imc[k] > 0.0
+                        && discharges
+                            .iter()
+                            .any(|d| (0..3).all(|a| xc[k][a] >= d.min[a] && xc[k][a] <= d.max[a]))
+                });
+            }
+            (md2, out)
+        });
+        let maxd2 = res.iter().map(|q| q.0).fold(0.0, f64::max);
+        self.exit_scan = Some(res.iter().any(|q| q.1));
+        maxd2.max(self.kick_bodies(h, true))
+    }
+
+    /// Half kick of the clump bodies (and their drift when `drift`), member spheres placed
+    /// from their body; returns the largest squared member displacement since the last list
+    /// rebuild (0 without drift).
+    fn kick_bodies(&mut self, h: f64, drift: bool) -> f64 {
+        use rayon::prelude::*;
         if self.bodies.is_empty() {
-            return maxd2;
+            return 0.0;
         }
+        let g = self.cfg.gravity_m_s2;
+        let dt = self.cfg.time_step_s;
+        let have_ref = self.ref_x.len() == self.p.x.len();
         let bodies = &mut self.bodies;
         bodies.par_iter_mut().with_min_len(256).for_each(|b| {
             b.v += (b.f / b.mass + g) * h;
@@ -1166,6 +1183,7 @@ impl World {
         for k in 0..self.bodies.len() {
             self.update_members(k);
         }
+        let mut maxd2 = 0.0f64;
         if drift && have_ref {
             for b in &self.bodies {
                 for &m in &b.members {

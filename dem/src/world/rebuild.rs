@@ -460,6 +460,8 @@ impl World {
         for w in self.walls.iter_mut() {
             w.disp_since_rebuild = 0.0;
         }
+        // new pair counts: re-balance the thread ranges
+        self.tpart.clear();
         self.need_rebuild = false;
     }
 

@@ -1,0 +1,126 @@
+//! Static, thread-affine work split: the particles are cut into one contiguous range per
+//! thread of the pool (balanced by particles and pairs), and every per-step phase (drift,
+//! pair kernel, gather, kick) runs range t on pool thread t via [`rayon::broadcast`]. A
+//! thread so keeps working on the same particles, pairs and histories from phase to phase
+//! and step to step (they stay in its core's cache; only the range boundaries are shared),
+//! where work stealing would hand a chunk to either core each phase.
+//!
+//! The split never changes a result: every per-particle sum runs in pair-list order
+//! whatever the range, and the pair law of one lane does not depend on the other lanes of
+//! its block, so results are bit-identical for any number of threads.
+
+use std::sync::Mutex;
+
+/// Threads of the current rayon pool.
+pub(crate) fn threads() -> usize {
+    rayon::current_num_threads().max(1)
+}
+
+/// Runs `f(t, parts[t])` for every part, part t on thread t of the current pool (`parts`
+/// must have [`threads`] entries; extra parts are run by the last thread), and returns the
+/// results in part order.
+pub(crate) fn each_part<P: Send, R: Send>(
+    mut parts: Vec<P>,
+    f: impl Fn(usize, P) -> R + Sync,
+) -> Vec<R> {
+    let nt = threads();
+    if parts.len() <= 1 || nt == 1 {
+        return parts.drain(..).enumerate().map(|(t, p)| f(t, p)).collect();
+    }
+    let slots: Vec<Mutex<Option<P>>> = parts.into_iter().map(|p| Mutex::new(Some(p))).collect();
+    let take = |k: usize| slots[k].lock().ok().and_then(|mut g| g.take());
+    let per: Vec<Vec<(usize, R)>> = rayon::broadcast(|ctx| {
+        let t = ctx.index();
+        // the last thread also runs any parts beyond the pool size
+        let ks = if t + 1 == nt {
+            t..slots.len()
+        } else {
+            t..t + 1
+        };
+        ks.filter_map(|k| take(k).map(|p| (k, f(k, p))))
+            .collect::<Vec<_>>()
+    });
+    let mut out: Vec<(usize, R)> = per.into_iter().flatten().collect();
+    out.sort_by_key(|e| e.0);
+    out.into_iter().map(|e| e.1).collect()
+}
+
+/// Splits `v` into consecutive mutable slices at the given (ascending) offsets (the first
+/// offset is the start of `v`).
+pub(crate) fn split_at_offsets<'a, T>(mut v: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(offsets.len().saturating_sub(1));
+    for w in offsets.windows(2) {
+        let (a, b) = v.split_at_mut(w[1] - w[0]);
+        out.push(a);
+        v = b;
+    }
+    out
+}
+
+/// Particle ranges for `nt` threads (nt + 1 offsets over 0..n) with about equal work, the
+/// work of particle i taken as 4 + its pairs as first and as second particle (`row_start`,
+/// `inc_start`: the CSR offsets of the pair list, when they match n).
+pub(crate) fn balanced_ranges(
+    n: usize,
+    nt: usize,
+    row_start: &[u32],
+    inc_start: &[u32],
+) -> Vec<usize> {
+    let nt = nt.max(1);
+    let have = row_start.len() == n + 1 && inc_start.len() == n + 1;
+    let cost = |i: usize| -> u64 {
+        let base = 4 * i as u64;
+        if have {
+            base + row_start[i] as u64 + inc_start[i] as u64
+        } else {
+            base
+        }
+    };
+    let total = cost(n);
+    let mut out = Vec::with_capacity(nt + 1);
+    out.push(0);
+    for t in 1..nt {
+        let target = total * t as u64 / nt as u64;
+        // first i with cost(i) >= target (cost is increasing)
+        let (mut lo, mut hi) = (*out.last().unwrap_or(&0), n);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if cost(mid) < target {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        out.push(lo);
+    }
+    out.push(n);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_cover_and_balance() {
+        // 10 particles, all pairs in the first half
+        let row: Vec<u32> = (0..=10u32).map(|i| (i.min(5)) * 8).collect();
+        let inc = vec![0u32; 11];
+        let r = balanced_ranges(10, 2, &row, &inc);
+        assert_eq!(r.first(), Some(&0));
+        assert_eq!(r.last(), Some(&10));
+        // cost 4 i + 8 min(i, 5): total 80, half 40 at i = 4 (16 + 32 = 48 >= 40, i = 3: 36)
+        assert_eq!(r[1], 4);
+        assert_eq!(balanced_ranges(0, 2, &[], &[]), vec![0, 0, 0]);
+    }
+
+    #[test]
+    fn each_part_runs_every_part_once_in_order() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let out = pool.install(|| each_part((0..5).collect(), |k, p: usize| (k, p * 10)));
+        assert_eq!(out, vec![(0, 0), (1, 10), (2, 20), (3, 30), (4, 40)]);
+    }
+}
