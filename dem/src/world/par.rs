@@ -97,6 +97,55 @@ pub(crate) fn balanced_ranges(
     out
 }
 
+/// Stable counting sort of the indices 0..keys.len() by key (< `nk`), in parallel: one
+/// contiguous run of elements per thread counts its keys, the per-key offsets follow from
+/// the counts in thread order, and each run places its elements. Returns (start: nk + 1
+/// offsets, order: the element indices grouped by key, ascending within a key, pos: the
+/// position of each element in `order`). The result does not depend on the thread count.
+pub(crate) fn counting_sort(keys: &[u32], nk: usize) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
+    use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+    let m = keys.len();
+    let nt = threads().min(m.div_ceil(4096)).max(1);
+    let runs: Vec<usize> = (0..=nt).map(|t| m * t / nt).collect();
+    let mut counts: Vec<Vec<u32>> = each_part((0..nt).collect(), |_, t: usize| {
+        let mut c = vec![0u32; nk];
+        for &k in &keys[runs[t]..runs[t + 1]] {
+            c[k as usize] += 1;
+        }
+        c
+    });
+    // start[k] and, per run, its first slot in each key (turned into fill cursors)
+    let mut start = vec![0u32; nk + 1];
+    let mut acc = 0u32;
+    for k in 0..nk {
+        start[k] = acc;
+        for c in counts.iter_mut() {
+            let n = c[k];
+            c[k] = acc;
+            acc += n;
+        }
+    }
+    start[nk] = acc;
+    let order: Vec<AtomicU32> = (0..m).map(|_| AtomicU32::new(0)).collect();
+    let mut pos = vec![0u32; m];
+    let parts: Vec<_> = split_at_offsets(&mut pos, &runs)
+        .into_iter()
+        .zip(counts)
+        .collect();
+    each_part(parts, |t, (pc, mut fill)| {
+        let e0 = runs[t];
+        for (l, &k) in keys[e0..runs[t + 1]].iter().enumerate() {
+            let f = fill[k as usize];
+            fill[k as usize] = f + 1;
+            pc[l] = f;
+            // distinct positions: relaxed stores are plain stores, read after the join
+            order[f as usize].store((e0 + l) as u32, Relaxed);
+        }
+    });
+    let order = order.into_iter().map(|a| a.into_inner()).collect();
+    (start, order, pos)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,6 +161,28 @@ mod tests {
         // cost 4 i + 8 min(i, 5): total 80, half 40 at i = 4 (16 + 32 = 48 >= 40, i = 3: 36)
         assert_eq!(r[1], 4);
         assert_eq!(balanced_ranges(0, 2, &[], &[]), vec![0, 0, 0]);
+    }
+
+    #[test]
+    fn counting_sort_is_stable_and_thread_independent() {
+        let keys: Vec<u32> = (0..20_000u32).map(|i| (i * 7919 + i / 3) % 97).collect();
+        let serial = counting_sort(&keys, 97);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let par = pool.install(|| counting_sort(&keys, 97));
+        assert_eq!(serial, par);
+        let (start, order, pos) = serial;
+        assert_eq!(start[97] as usize, keys.len());
+        for k in 0..97 {
+            let run = &order[start[k] as usize..start[k + 1] as usize];
+            assert!(run.windows(2).all(|w| w[0] < w[1]), "stable");
+            assert!(run.iter().all(|&e| keys[e as usize] == k as u32));
+        }
+        for (e, &p) in pos.iter().enumerate() {
+            assert_eq!(order[p as usize] as usize, e);
+        }
     }
 
     #[test]

@@ -88,19 +88,7 @@ impl World {
             .with_min_len(4096)
             .map(|x| self.cell_index(x) as u32)
             .collect();
-        let mut start = vec![0u32; nc + 1];
-        for &c in &cells {
-            start[c as usize + 1] += 1;
-        }
-        for k in 0..nc {
-            start[k + 1] += start[k];
-        }
-        let mut fill = start.clone();
-        let mut items = vec![0u32; cells.len()];
-        for (i, &c) in cells.iter().enumerate() {
-            items[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
-        }
+        let (start, items, _) = super::par::counting_sort(&cells, nc);
         (start, items, cells)
     }
 
@@ -397,14 +385,24 @@ impl World {
                 nl.row_start.push(acc);
             }
         }
-        nl.j.clear();
-        nl.hist.clear();
-        nl.j.reserve(total);
-        nl.hist.reserve(total);
-        for (_, js, hs) in &chunks {
-            nl.j.extend_from_slice(js);
-            nl.hist.extend_from_slice(hs);
+        // the chunks' rows copied into place in parallel
+        let mut offs = Vec::with_capacity(chunks.len() + 1);
+        offs.push(0usize);
+        for (_, js, _) in &chunks {
+            offs.push(offs[offs.len() - 1] + js.len());
         }
+        nl.j.clear();
+        nl.j.resize(total, 0);
+        nl.hist.clear();
+        nl.hist.resize(total, V3::zeros());
+        super::par::split_at_offsets(&mut nl.j, &offs)
+            .into_par_iter()
+            .zip(super::par::split_at_offsets(&mut nl.hist, &offs))
+            .zip(chunks.par_iter())
+            .for_each(|((jd, hd), (_, js, hs))| {
+                jd.copy_from_slice(js);
+                hd.copy_from_slice(hs);
+            });
         let rs = &nl.row_start;
         let mut iv = std::mem::take(&mut nl.i);
         iv.clear();
@@ -416,25 +414,11 @@ impl World {
         );
         nl.i = iv;
         nl.out = Vec::new();
-        nl.inc_start.clear();
-        nl.inc_start.resize(n + 1, 0);
-        for &j in &nl.j {
-            nl.inc_start[j as usize + 1] += 1;
-        }
-        for k in 0..n {
-            nl.inc_start[k + 1] += nl.inc_start[k];
-        }
-        let mut fill = nl.inc_start.clone();
-        nl.inc.clear();
-        nl.inc.resize(total, 0);
-        nl.slot.clear();
-        nl.slot.resize(total, 0);
-        for (k, &j) in nl.j.iter().enumerate() {
-            let f = fill[j as usize];
-            nl.inc[f as usize] = k as u32;
-            nl.slot[k] = f;
-            fill[j as usize] = f + 1;
-        }
+        // incidence: the pairs grouped by second particle (stable), and each pair's slot
+        let (inc_start, inc, slot) = super::par::counting_sort(&nl.j, n);
+        nl.inc_start = inc_start;
+        nl.inc = inc;
+        nl.slot = slot;
         // per-pair constants
         let (pc, nm, p) = (&self.pc, self.nm, &self.p);
         let mut stat = std::mem::take(&mut nl.stat);
@@ -455,7 +439,7 @@ impl World {
         nl.stat = stat;
         self.nl = nl;
         // --- 5. wall candidates
-        self.build_wall_candidates(&new_of_old, &cells);
+        self.build_wall_candidates(&new_of_old, identity, &cells);
         self.ref_x = self.p.x.clone();
         for w in self.walls.iter_mut() {
             w.disp_since_rebuild = 0.0;
@@ -465,11 +449,13 @@ impl World {
         self.need_rebuild = false;
     }
 
-    fn build_wall_candidates(&mut self, new_of_old: &[u32], cells: &[u32]) {
+    /// `identity`: nothing was renumbered (the old candidates' rows are looked up directly).
+    fn build_wall_candidates(&mut self, new_of_old: &[u32], identity: bool, cells: &[u32]) {
         let n = self.p.len();
         let old = std::mem::take(&mut self.wc);
+        let same = identity && old.start.len() == n + 1;
         let mut olds: Vec<(u32, u32, u32, V3)> = vec![];
-        if !old.start.is_empty() {
+        if !same && !old.start.is_empty() {
             for i in 0..old.start.len() - 1 {
                 let ni = new_of_old.get(i).copied().unwrap_or(u32::MAX);
                 if ni == u32::MAX {
@@ -482,7 +468,12 @@ impl World {
                 }
             }
         }
-        let (ostart, olist) = bucket(n, &olds, |e| e.0);
+        let (ostart, olist) = if same {
+            (vec![], vec![])
+        } else {
+            bucket(n, &olds, |e| e.0)
+        };
+        let old_ref = &old;
         let skin = self.cfg.skin_m;
         let walls = &self.walls;
         let grid = &self.grid;
@@ -498,10 +489,20 @@ impl World {
                     let reach = p.r[i] + skin;
                     let push = |wi: u32, ti: u32, items: &mut Vec<(u32, u32, V3)>| {
                         let mut h = V3::zeros();
-                        for e in &olist[ostart[i] as usize..ostart[i + 1] as usize] {
-                            if e.1 == wi && e.2 == ti {
-                                h = e.3;
-                                break;
+                        if same {
+                            let o = old_ref;
+                            for k in o.start[i] as usize..o.start[i + 1] as usize {
+                                if o.wall[k] == wi && o.tri[k] == ti {
+                                    h = o.hist[k];
+                                    break;
+                                }
+                            }
+                        } else {
+                            for e in &olist[ostart[i] as usize..ostart[i + 1] as usize] {
+                                if e.1 == wi && e.2 == ti {
+                                    h = e.3;
+                                    break;
+                                }
                             }
                         }
                         items.push((wi, ti, h));
@@ -557,27 +558,42 @@ impl World {
                 (lens, items)
             })
             .collect();
-        let total: usize = chunks.iter().map(|c| c.1.len()).sum();
+        let mut offs = Vec::with_capacity(chunks.len() + 1);
+        offs.push(0usize);
+        for (_, items) in &chunks {
+            offs.push(offs[offs.len() - 1] + items.len());
+        }
+        let total = offs[offs.len() - 1];
         let mut wc = WallCands {
             start: Vec::with_capacity(n + 1),
-            wall: Vec::with_capacity(total),
-            tri: Vec::with_capacity(total),
-            hist: Vec::with_capacity(total),
+            wall: vec![0; total],
+            tri: vec![0; total],
+            hist: vec![V3::zeros(); total],
             fw: vec![V3::zeros(); total],
             tw: vec![V3::zeros(); total],
         };
         wc.start.push(0);
-        for (lens, items) in chunks {
-            let mut acc = *wc.start.last().unwrap_or(&0);
-            for l in lens {
+        let mut acc = 0u32;
+        for (lens, _) in &chunks {
+            for &l in lens {
                 acc += l;
                 wc.start.push(acc);
             }
-            for (w, t, h) in items {
-                wc.wall.push(w);
-                wc.tri.push(t);
-                wc.hist.push(h);
-            }
+        }
+        {
+            use super::par::split_at_offsets as split;
+            split(&mut wc.wall, &offs)
+                .into_par_iter()
+                .zip(split(&mut wc.tri, &offs))
+                .zip(split(&mut wc.hist, &offs))
+                .zip(chunks.par_iter())
+                .for_each(|(((wd, td), hd), (_, items))| {
+                    for (k, &(w, t, h)) in items.iter().enumerate() {
+                        wd[k] = w;
+                        td[k] = t;
+                        hd[k] = h;
+                    }
+                });
         }
         self.wc = wc;
     }
@@ -742,24 +758,14 @@ fn half_shell_pairs(
         })
         .collect();
     // rows by first index (stable counting sort), then each row sorted by j
-    let mut start = vec![0u32; n + 1];
-    for v in &found {
-        for &(a, _) in v {
-            start[a as usize + 1] += 1;
-        }
-    }
-    for k in 0..n {
-        start[k + 1] += start[k];
-    }
-    let total = start[n] as usize;
-    let mut js = vec![0u32; total];
-    let mut fill = start.clone();
-    for v in &found {
-        for &(a, b) in v {
-            js[fill[a as usize] as usize] = b;
-            fill[a as usize] += 1;
-        }
-    }
+    let found: Vec<(u32, u32)> = found.concat();
+    let keys: Vec<u32> = found.par_iter().with_min_len(4096).map(|e| e.0).collect();
+    let (start, order, _) = super::par::counting_sort(&keys, n);
+    let mut js: Vec<u32> = order
+        .par_iter()
+        .with_min_len(4096)
+        .map(|&o| found[o as usize].1)
+        .collect();
     let nchunks = n.div_ceil(CHUNK);
     let offs: Vec<usize> = (0..=nchunks)
         .map(|c| start[(c * CHUNK).min(n)] as usize)
