@@ -42,6 +42,9 @@ pub(crate) struct KConst {
     eff: f64,
     /// 1: no-reversal limit on, 0: off.
     lim: f64,
+    /// Damping prefactor 2√(5/6)|β| and 2E* of [`PairConstants::gamma_coef`].
+    damp: f64,
+    c_sn: f64,
 }
 
 impl KConst {
@@ -56,6 +59,8 @@ impl KConst {
             tmask: if c.tangential { 1.0 } else { 0.0 },
             eff: if c.rolling_effective { 1.0 } else { 0.0 },
             lim: if c.rolling_limited { 1.0 } else { 0.0 },
+            damp: c.damp,
+            c_sn: c.c_sn,
         }
     }
 }
@@ -69,8 +74,8 @@ pub(crate) struct BIn {
     d2: [f64; B],
     ri: [f64; B],
     rj: [f64; B],
-    reff: [f64; B],
-    gam: [f64; B],
+    mi: [f64; B],
+    mj: [f64; B],
     vx: [f64; B],
     vy: [f64; B],
     vz: [f64; B],
@@ -130,8 +135,8 @@ impl Block {
                 d2: [0.0; B],
                 ri: [0.0; B],
                 rj: [0.0; B],
-                reff: [0.0; B],
-                gam: [0.0; B],
+                mi: [0.0; B],
+                mj: [0.0; B],
                 vx: [0.0; B],
                 vy: [0.0; B],
                 vz: [0.0; B],
@@ -171,9 +176,14 @@ pub(crate) struct Inputs<'a> {
     pub v: &'a [V3],
     pub w: &'a [V3],
     pub r: &'a [f64],
+    /// Contact mass (body mass for clump members) \[kg\].
+    pub m: &'a [f64],
     pub inv_i: &'a [f64],
+    /// Material index of each particle.
+    pub mat: &'a [u16],
+    /// Number of materials (pair-constant index = mat_i · nm + mat_j).
+    pub nm: usize,
     pub j: &'a [u32],
-    pub stat: &'a [super::PairStat],
     pub row_start: &'a [u32],
     pub kc: &'a [KConst],
     /// Incidence slot of each pair (where its j-side output goes in `jout`).
@@ -210,14 +220,14 @@ pub(crate) fn pair_chunk(
     tc.fill(V3::zeros());
     blk.m = 0;
     blk.uniform = true;
-    let (x, v, w, r, inv_i) = (inp.x, inp.v, inp.w, inp.r, inp.inv_i);
+    let (x, v, w, r, m, inv_i) = (inp.x, inp.v, inp.w, inp.r, inp.m, inp.inv_i);
     for li in 0..fc.len() {
         let i = i0 + li;
         let (qs, qe) = (inp.row_start[i] as usize, inp.row_start[i + 1] as usize);
         if qs == qe {
             continue;
         }
-        let (xi, vi, wi, ri, iii) = (x[i], v[i], w[i], r[i], inv_i[i]);
+        let (xi, vi, wi, ri, mi, iii) = (x[i], v[i], w[i], r[i], m[i], inv_i[i]);
         for q in qs..qe {
             let j = inp.j[q] as usize;
             let rj = r[j];
@@ -232,14 +242,14 @@ pub(crate) fn pair_chunk(
                 continue;
             }
             let c = blk.m;
-            let st = &inp.stat[q];
             if inp.one_pair.is_none() {
+                let cidx = (inp.mat[i] as usize * inp.nm + inp.mat[j] as usize) as u32;
                 if c == 0 {
-                    blk.cidx[0] = st.cidx;
-                } else if st.cidx != blk.cidx[0] {
+                    blk.cidx[0] = cidx;
+                } else if cidx != blk.cidx[0] {
                     blk.uniform = false;
                 }
-                blk.cidx[c] = st.cidx;
+                blk.cidx[c] = cidx;
             }
             blk.q[c] = lq as u32;
             blk.row[c] = li as u32;
@@ -249,8 +259,8 @@ pub(crate) fn pair_chunk(
             blk.i.d2[c] = d2;
             blk.i.ri[c] = ri;
             blk.i.rj[c] = rj;
-            blk.i.reff[c] = st.r_eff;
-            blk.i.gam[c] = st.gamma_coef;
+            blk.i.mi[c] = mi;
+            blk.i.mj[c] = m[j];
             let vj = v[j];
             blk.i.vx[c] = vi.x - vj.x;
             blk.i.vy[c] = vi.y - vj.y;
@@ -433,14 +443,21 @@ fn lanes<T: Lane, const FAST: bool, const EFF: bool, K: Fn(usize) -> KConst>(
     let dist = d2.sqrt();
     let inv = one / dist;
     let (nx, ny, nz) = (l(&bi.dx) * inv, l(&bi.dy) * inv, l(&bi.dz) * inv);
-    let (ri, rj, reff) = (l(&bi.ri), l(&bi.rj), l(&bi.reff));
+    let (ri, rj) = (l(&bi.ri), l(&bi.rj));
+    // R* and m* recomputed per contact (cheaper than streaming them from memory per pair)
+    let reff = ri * rj / (ri + rj);
+    let (mi, mj) = (l(&bi.mi), l(&bi.mj));
+    let m_eff = mi * mj / (mi + mj);
+    let damp = T::from_fn(|q| kc(q).damp, c);
+    let c_sn = T::from_fn(|q| kc(q).c_sn, c);
+    let gam = damp * (c_sn * m_eff).sqrt();
     let delta = ri + rj - dist;
     // Hertz + viscous damping (γn = gamma_coef·(R*δ)^¼)
     let sq = (reff * delta).sqrt();
     let fn_el = c_fn * sq * delta;
     let (vrx, vry, vrz) = (l(&bi.vx), l(&bi.vy), l(&bi.vz));
     let vn = vrx * nx + vry * ny + vrz * nz;
-    let gn = l(&bi.gam) * sq.sqrt();
+    let gn = gam * sq.sqrt();
     let fnc = fn_el - gn * vn;
     // linear cohesion on the overlap circle a² = Ri² − ((d² + Ri² − Rj²)/2d)²
     let fnt = if FAST {

@@ -197,7 +197,8 @@ pub(crate) struct PairOut {
     pub tj: V3,
 }
 
-/// Per-pair constants fixed between list rebuilds.
+/// Per-pair constants (no longer stored: the kernel recomputes R* and m*; the list stays
+/// empty, kept for the checkpoint layout, and version-2 checkpoints that hold it still load).
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub(crate) struct PairStat {
     /// R* = RiRj/(Ri+Rj) \[m\].
@@ -213,6 +214,7 @@ pub(crate) struct PairStat {
 pub(crate) struct PairList {
     pub i: Vec<u32>,
     pub j: Vec<u32>,
+    /// Empty (see [`PairStat`]).
     pub stat: Vec<PairStat>,
     pub hist: Vec<V3>,
     /// Unused since the j-side output moved to [`PairList::jout`]; kept (empty) so the
@@ -443,8 +445,11 @@ pub struct World {
 }
 
 /// Checkpoint magic. Version 2 has the same layout as 1 but leaves the (now unused) per-pair
-/// output buffer empty, which version-1 readers cannot run with; both are read.
-const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT2";
+/// output buffer empty, which version-1 readers cannot run with; version 3 also leaves the
+/// per-pair constants empty (recomputed by the kernel), which older readers reject. All three
+/// are read.
+const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT3";
+const CHECKPOINT_MAGIC_V2: &[u8; 8] = b"DEMCKPT2";
 const CHECKPOINT_MAGIC_V1: &[u8; 8] = b"DEMCKPT1";
 
 impl World {
@@ -1300,6 +1305,7 @@ impl World {
         let nl = &self.nl;
         let pairs = (nl.i.capacity() + nl.j.capacity()) * 4
             + nl.hist.capacity() * v3
+            + nl.stat.capacity() * std::mem::size_of::<PairStat>()
             + nl.out.capacity() * std::mem::size_of::<PairOut>()
             + nl.jout.0.capacity() * 8
             + nl.slot.capacity() * 4
@@ -1325,7 +1331,9 @@ impl World {
     /// [`World::set_num_threads`] is called).
     pub fn load_checkpoint(bytes: &[u8]) -> Result<Self, Error> {
         if bytes.len() < 8
-            || (&bytes[..8] != CHECKPOINT_MAGIC && &bytes[..8] != CHECKPOINT_MAGIC_V1)
+            || ![CHECKPOINT_MAGIC, CHECKPOINT_MAGIC_V2, CHECKPOINT_MAGIC_V1]
+                .iter()
+                .any(|m| &bytes[..8] == *m)
         {
             return Err(Error::Checkpoint(
                 "not a dem checkpoint (bad magic or version)".into(),
@@ -1338,7 +1346,7 @@ impl World {
         let lists_ok = nl.inc.len() == npairs
             && nl.i.len() == npairs
             && nl.hist.len() == npairs
-            && nl.stat.len() == npairs
+            && (nl.stat.is_empty() || nl.stat.len() == npairs)
             && nl.inc.iter().all(|&q| (q as usize) < npairs)
             && nl.inc_start.last().is_none_or(|&e| e as usize == npairs);
         if w.pc.len() != w.nm * w.nm || w.ref_x.len() != w.p.len() && w.forces_valid || !lists_ok {

@@ -419,24 +419,8 @@ impl World {
         nl.inc_start = inc_start;
         nl.inc = inc;
         nl.slot = slot;
-        // per-pair constants
-        let (pc, nm, p) = (&self.pc, self.nm, &self.p);
-        let mut stat = std::mem::take(&mut nl.stat);
-        nl.i.par_iter()
-            .zip(nl.j.par_iter())
-            .with_min_len(4096)
-            .map(|(&i, &j)| {
-                let (i, j) = (i as usize, j as usize);
-                let cidx = p.mat[i] as usize * nm + p.mat[j] as usize;
-                let m_eff = p.m[i] * p.m[j] / (p.m[i] + p.m[j]);
-                super::PairStat {
-                    r_eff: p.r[i] * p.r[j] / (p.r[i] + p.r[j]),
-                    gamma_coef: pc[cidx].gamma_coef(m_eff),
-                    cidx: cidx as u32,
-                }
-            })
-            .collect_into_vec(&mut stat);
-        nl.stat = stat;
+        // no per-pair constants: R*, m* and γ are recomputed in the kernel
+        nl.stat = Vec::new();
         self.nl = nl;
         // --- 5. wall candidates
         self.build_wall_candidates(&new_of_old, identity, &cells);
