@@ -70,9 +70,12 @@ impl World {
             } else {
                 jo.resize_with(6 * npairs, Default::default);
             }
+            let n = p.x.len();
+            self.touch.resize(n, 0);
             let h_chunks = split_at_offsets(&mut nl.hist, &pair_off);
             let f_chunks = split_at_offsets(&mut p.f, &part_off);
             let t_chunks = split_at_offsets(&mut p.t, &part_off);
+            let n_chunks = split_at_offsets(&mut self.touch, &part_off);
             let inp = Inputs {
                 x: &p.x,
                 v: &p.v,
@@ -95,10 +98,14 @@ impl World {
                 },
                 dt,
             };
-            let parts: Vec<_> = h_chunks.into_iter().zip(f_chunks).zip(t_chunks).collect();
-            par::each_part(parts, |c, ((hc, fc), tc)| {
+            let parts: Vec<_> = h_chunks
+                .into_iter()
+                .zip(f_chunks)
+                .zip(t_chunks.into_iter().zip(n_chunks))
+                .collect();
+            par::each_part(parts, |c, ((hc, fc), (tc, nc))| {
                 let mut blk = Block::new();
-                pair_chunk(&inp, part_off[c], pair_off[c], hc, fc, tc, &mut blk);
+                pair_chunk(&inp, part_off[c], pair_off[c], hc, fc, tc, nc, &mut blk);
             });
         }
         let t1 = std::time::Instant::now();

@@ -206,7 +206,9 @@ fn put(jout: &[AtomicU64], slot: u32, v: [f64; 6]) {
 
 /// Runs the pair kernel over particles `i0 .. i0 + fc.len()` (rows), whose pairs start at
 /// list index `q0`; `hc` is the chunk's history slice, `fc`/`tc` receive the i-side sums and
-/// the j side goes to each pair's incidence slot of [`Inputs::jout`].
+/// the j side goes to each pair's incidence slot of [`Inputs::jout`]; `nc` receives the
+/// number of touching pairs of each row.
+#[allow(clippy::needless_range_loop)]
 pub(crate) fn pair_chunk(
     inp: &Inputs,
     i0: usize,
@@ -214,10 +216,12 @@ pub(crate) fn pair_chunk(
     hc: &mut [V3],
     fc: &mut [V3],
     tc: &mut [V3],
+    nc: &mut [u32],
     blk: &mut Block,
 ) {
     fc.fill(V3::zeros());
     tc.fill(V3::zeros());
+    nc.fill(0);
     blk.m = 0;
     blk.uniform = true;
     let (x, v, w, r, m, inv_i) = (inp.x, inp.v, inp.w, inp.r, inp.m, inp.inv_i);
@@ -228,6 +232,7 @@ pub(crate) fn pair_chunk(
             continue;
         }
         let (xi, vi, wi, ri, mi, iii) = (x[i], v[i], w[i], r[i], m[i], inv_i[i]);
+        let mut touching = 0u32;
         for q in qs..qe {
             let j = inp.j[q] as usize;
             let rj = r[j];
@@ -279,10 +284,12 @@ pub(crate) fn pair_chunk(
             blk.i.hy[c] = h.y;
             blk.i.hz[c] = h.z;
             blk.m = c + 1;
+            touching += 1;
             if blk.m == B {
                 flush(inp, blk, q0, hc, fc, tc);
             }
         }
+        nc[li] = touching;
     }
     if blk.m > 0 {
         flush(inp, blk, q0, hc, fc, tc);

@@ -442,6 +442,10 @@ pub struct World {
     /// when stale (after a rebuild or a change of the thread count).
     #[serde(skip)]
     pub(crate) tpart: Vec<usize>,
+    /// Touching pairs of each particle's row in the last pair kernel (for the thread
+    /// balance only; carried through re-sorting, empty after a load).
+    #[serde(skip)]
+    pub(crate) touch: Vec<u32>,
 }
 
 /// Checkpoint magic. Version 2 has the same layout as 1 but leaves the (now unused) per-pair
@@ -491,6 +495,7 @@ impl World {
             timings: Timings::default(),
             exit_scan: None,
             tpart: vec![],
+            touch: vec![],
         };
         w.set_materials(materials)?;
         Ok(w)
@@ -1085,9 +1090,38 @@ impl World {
         let nt = par::threads();
         let n = self.p.len();
         if self.tpart.len() != nt + 1 || self.tpart.last() != Some(&n) {
-            self.tpart = par::balanced_ranges(n, nt, &self.nl.row_start, &self.nl.inc_start);
+            self.tpart = par::balanced_ranges(&self.work_prefix(), nt);
         }
         self.tpart.clone()
+    }
+
+    /// Prefix sum (n + 1) of the estimated work per particle for [`par::balanced_ranges`],
+    /// weights from the instruction counts of the phases: 6 per particle (drift, gather),
+    /// 2 per pair in the list as first or second particle (distance test, j-side
+    /// output and its gather), 25 per touching pair as first particle (contact law) and 10
+    /// per wall candidate; touching counts from the last pair kernel ([`World::touch`]).
+    fn work_prefix(&self) -> Vec<u64> {
+        let n = self.p.len();
+        let (rs, is, ws) = (&self.nl.row_start, &self.nl.inc_start, &self.wc.start);
+        let pairs = rs.len() == n + 1 && is.len() == n + 1;
+        let walls = ws.len() == n + 1;
+        let touch = (self.touch.len() == n).then_some(&self.touch);
+        let mut out = Vec::with_capacity(n + 1);
+        let mut t = 0u64;
+        for i in 0..=n {
+            let mut c = 6 * i as u64 + 25 * t;
+            if pairs {
+                c += 2 * (rs[i] as u64 + is[i] as u64);
+            }
+            if walls {
+                c += 10 * ws[i] as u64;
+            }
+            out.push(c);
+            if let Some(tc) = touch.and_then(|v| v.get(i)) {
+                t += *tc as u64;
+            }
+        }
+        out
     }
 
     /// Opening velocity Verlet half kick and drift: v += (F/m + g)·h, ω += τ/I·h,

@@ -57,41 +57,19 @@ pub(crate) fn split_at_offsets<'a, T>(mut v: &'a mut [T], offsets: &[usize]) -> 
     out
 }
 
-/// Particle ranges for `nt` threads (nt + 1 offsets over 0..n) with about equal work, the
-/// work of particle i taken as 4 + its pairs as first and as second particle (`row_start`,
-/// `inc_start`: the CSR offsets of the pair list, when they match n).
-pub(crate) fn balanced_ranges(
-    n: usize,
-    nt: usize,
-    row_start: &[u32],
-    inc_start: &[u32],
-) -> Vec<usize> {
+/// Ranges for `nt` threads (nt + 1 offsets over 0..n, n = cost.len() − 1) with about equal
+/// work, `cost` being the (non-decreasing) prefix sum of the work per particle.
+pub(crate) fn balanced_ranges(cost: &[u64], nt: usize) -> Vec<usize> {
     let nt = nt.max(1);
-    let have = row_start.len() == n + 1 && inc_start.len() == n + 1;
-    let cost = |i: usize| -> u64 {
-        let base = 4 * i as u64;
-        if have {
-            base + row_start[i] as u64 + inc_start[i] as u64
-        } else {
-            base
-        }
-    };
-    let total = cost(n);
+    let n = cost.len().saturating_sub(1);
+    let total = cost.last().copied().unwrap_or(0);
     let mut out = Vec::with_capacity(nt + 1);
     out.push(0);
     for t in 1..nt {
         let target = total * t as u64 / nt as u64;
-        // first i with cost(i) >= target (cost is increasing)
-        let (mut lo, mut hi) = (*out.last().unwrap_or(&0), n);
-        while lo < hi {
-            let mid = (lo + hi) / 2;
-            if cost(mid) < target {
-                lo = mid + 1;
-            } else {
-                hi = mid;
-            }
-        }
-        out.push(lo);
+        // first i >= the previous offset with cost[i] >= target
+        let lo = out[out.len() - 1];
+        out.push(lo + cost[lo..n].partition_point(|&c| c < target));
     }
     out.push(n);
     out
@@ -152,15 +130,14 @@ mod tests {
 
     #[test]
     fn ranges_cover_and_balance() {
-        // 10 particles, all pairs in the first half
-        let row: Vec<u32> = (0..=10u32).map(|i| (i.min(5)) * 8).collect();
-        let inc = vec![0u32; 11];
-        let r = balanced_ranges(10, 2, &row, &inc);
-        assert_eq!(r.first(), Some(&0));
-        assert_eq!(r.last(), Some(&10));
-        // cost 4 i + 8 min(i, 5): total 80, half 40 at i = 4 (16 + 32 = 48 >= 40, i = 3: 36)
-        assert_eq!(r[1], 4);
-        assert_eq!(balanced_ranges(0, 2, &[], &[]), vec![0, 0, 0]);
+        // 10 particles, cost prefix 4 i + 8 min(i, 5): total 80, half 40 first reached at
+        // i = 4 (48; i = 3: 36)
+        let cost: Vec<u64> = (0..=10u64).map(|i| 4 * i + 8 * i.min(5)).collect();
+        let r = balanced_ranges(&cost, 2);
+        assert_eq!(r, vec![0, 4, 10]);
+        assert_eq!(balanced_ranges(&[0], 2), vec![0, 0, 0]);
+        let r3 = balanced_ranges(&cost, 3);
+        assert!(r3.windows(2).all(|w| w[0] <= w[1]) && r3[3] == 10);
     }
 
     #[test]

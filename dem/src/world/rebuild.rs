@@ -203,6 +203,11 @@ impl World {
             p.mat = permute(&p.mat, &order);
             p.id = permute(&p.id, &order);
             p.body = permute(&p.body, &order);
+            self.touch = if self.touch.len() == n_old {
+                permute(&self.touch, &order)
+            } else {
+                vec![]
+            };
             // bodies: drop removed ones, remap members and body indices
             let mut new_body_of_old = vec![u32::MAX; self.bodies.len()];
             let mut bodies = Vec::with_capacity(self.bodies.len());
