@@ -64,6 +64,11 @@ impl World {
                     nl.slot[q as usize] = pos as u32;
                 }
             }
+            if nl.live.len() != npairs {
+                // after a checkpoint load: nothing known, every pair writes once
+                nl.live.clear();
+                nl.live.resize(npairs, 1);
+            }
             let jo = &mut nl.jout.0;
             if jo.len() > 6 * npairs {
                 jo.truncate(6 * npairs);
@@ -73,6 +78,7 @@ impl World {
             let n = p.x.len();
             self.touch.resize(n, 0);
             let h_chunks = split_at_offsets(&mut nl.hist, &pair_off);
+            let l_chunks = split_at_offsets(&mut nl.live, &pair_off);
             let f_chunks = split_at_offsets(&mut p.f, &part_off);
             let t_chunks = split_at_offsets(&mut p.t, &part_off);
             let n_chunks = split_at_offsets(&mut self.touch, &part_off);
@@ -100,12 +106,13 @@ impl World {
             };
             let parts: Vec<_> = h_chunks
                 .into_iter()
+                .zip(l_chunks)
                 .zip(f_chunks)
                 .zip(t_chunks.into_iter().zip(n_chunks))
                 .collect();
-            par::each_part(parts, |c, ((hc, fc), (tc, nc))| {
+            par::each_part(parts, |c, (((hc, lc), fc), (tc, nc))| {
                 let mut blk = Block::new();
-                pair_chunk(&inp, part_off[c], pair_off[c], hc, fc, tc, nc, &mut blk);
+                pair_chunk(&inp, part_off[c], pair_off[c], hc, lc, fc, tc, nc, &mut blk);
             });
         }
         let t1 = std::time::Instant::now();

@@ -207,13 +207,15 @@ fn put(jout: &[AtomicU64], slot: u32, v: [f64; 6]) {
 /// Runs the pair kernel over particles `i0 .. i0 + fc.len()` (rows), whose pairs start at
 /// list index `q0`; `hc` is the chunk's history slice, `fc`/`tc` receive the i-side sums and
 /// the j side goes to each pair's incidence slot of [`Inputs::jout`]; `nc` receives the
-/// number of touching pairs of each row.
+/// number of touching pairs of each row; `lc` is the chunk's slice of
+/// [`super::PairList::live`] (1: the pair's history or j-side output may be non-zero).
 #[allow(clippy::needless_range_loop)]
 pub(crate) fn pair_chunk(
     inp: &Inputs,
     i0: usize,
     q0: usize,
     hc: &mut [V3],
+    lc: &mut [u8],
     fc: &mut [V3],
     tc: &mut [V3],
     nc: &mut [u32],
@@ -242,10 +244,17 @@ pub(crate) fn pair_chunk(
             let d2 = dx * dx + dy * dy + dz * dz;
             let lq = q - q0;
             if d2 >= rs * rs {
-                hc[lq] = V3::zeros();
-                put(inp.jout, inp.slot[q], [0.0; 6]);
+                // apart: clear the history and the j-side output only if it was touching
+                // (or after a rebuild): a pair that stays apart costs a 1-byte read, not
+                // 72 bytes of stores
+                if lc[lq] != 0 {
+                    lc[lq] = 0;
+                    hc[lq] = V3::zeros();
+                    put(inp.jout, inp.slot[q], [0.0; 6]);
+                }
                 continue;
             }
+            lc[lq] = 1;
             let c = blk.m;
             if inp.one_pair.is_none() {
                 let cidx = (inp.mat[i] as usize * inp.nm + inp.mat[j] as usize) as u32;

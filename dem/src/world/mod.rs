@@ -232,6 +232,10 @@ pub(crate) struct PairList {
     /// in incidence order, so each particle's gather reads one contiguous run.
     #[serde(skip)]
     pub jout: JOut,
+    /// Per pair (list order): 1 when its history or j-side output may be non-zero (it
+    /// touched in the last kernel, or the list was just rebuilt), 0 when both are zero.
+    #[serde(skip)]
+    pub live: Vec<u8>,
 }
 
 /// Per-pair j-side output written by the pair kernel at each pair's incidence slot (disjoint
@@ -1343,6 +1347,8 @@ impl World {
             + nl.out.capacity() * std::mem::size_of::<PairOut>()
             + nl.jout.0.capacity() * 8
             + nl.slot.capacity() * 4
+            + nl.live.capacity()
+            + self.touch.capacity() * 4
             + (nl.row_start.capacity() + nl.inc_start.capacity() + nl.inc.capacity()) * 4;
         let wc = &self.wc;
         let walls = (wc.start.capacity() + wc.wall.capacity() + wc.tri.capacity()) * 4

@@ -376,6 +376,7 @@ impl World {
             out: std::mem::take(&mut old.out),
             slot: std::mem::take(&mut old.slot),
             jout: std::mem::take(&mut old.jout),
+            live: std::mem::take(&mut old.live),
             row_start: std::mem::take(&mut old.row_start),
             inc_start: std::mem::take(&mut old.inc_start),
             inc: std::mem::take(&mut old.inc),
@@ -419,6 +420,9 @@ impl World {
         );
         nl.i = iv;
         nl.out = Vec::new();
+        // the j-side buffer is laid out anew: every pair writes its output once
+        nl.live.clear();
+        nl.live.resize(total, 1);
         // incidence: the pairs grouped by second particle (stable), and each pair's slot
         let (inc_start, inc, slot) = super::par::counting_sort(&nl.j, n);
         nl.inc_start = inc_start;
