@@ -84,7 +84,28 @@ pub(crate) fn counting_sort(keys: &[u32], nk: usize) -> (Vec<u32>, Vec<u32>, Vec
     use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
     let m = keys.len();
     let nt = threads().min(m.div_ceil(4096)).max(1);
+    if nt == 1 {
+        // serial: count, prefix, place
+        let mut start = vec![0u32; nk + 1];
+        for &k in keys {
+            start[k as usize + 1] += 1;
+        }
+        for k in 0..nk {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start[..nk].to_vec();
+        let mut order = vec![0u32; m];
+        let mut pos = vec![0u32; m];
+        for (e, &k) in keys.iter().enumerate() {
+            let f = fill[k as usize];
+            fill[k as usize] = f + 1;
+            order[f as usize] = e as u32;
+            pos[e] = f;
+        }
+        return (start, order, pos);
+    }
     let runs: Vec<usize> = (0..=nt).map(|t| m * t / nt).collect();
+    // 1. each run counts its keys
     let mut counts: Vec<Vec<u32>> = each_part((0..nt).collect(), |_, t: usize| {
         let mut c = vec![0u32; nk];
         for &k in &keys[runs[t]..runs[t + 1]] {
@@ -92,18 +113,48 @@ pub(crate) fn counting_sort(keys: &[u32], nk: usize) -> (Vec<u32>, Vec<u32>, Vec
         }
         c
     });
-    // start[k] and, per run, its first slot in each key (turned into fill cursors)
+    // 2. key ranges, one per thread: their totals (in parallel), their bases in order, then
+    // (in parallel) start[k] and each run's first slot in key k
+    let kr: Vec<usize> = (0..=nt).map(|u| nk * u / nt).collect();
+    let sums: Vec<u64> = {
+        let cref = &counts;
+        each_part((0..nt).collect(), |_, u: usize| {
+            cref.iter()
+                .map(|c| c[kr[u]..kr[u + 1]].iter().map(|&x| x as u64).sum::<u64>())
+                .sum()
+        })
+    };
+    let mut bases = Vec::with_capacity(nt);
+    let mut acc = 0u64;
+    for s in &sums {
+        bases.push(acc as u32);
+        acc += s;
+    }
     let mut start = vec![0u32; nk + 1];
-    let mut acc = 0u32;
-    for k in 0..nk {
-        start[k] = acc;
-        for c in counts.iter_mut() {
-            let n = c[k];
-            c[k] = acc;
-            acc += n;
+    start[nk] = acc as u32;
+    let mut by_range: Vec<(Vec<&mut [u32]>, &mut [u32])> = Vec::with_capacity(nt);
+    {
+        let mut per_run: Vec<std::vec::IntoIter<&mut [u32]>> = counts
+            .iter_mut()
+            .map(|c| split_at_offsets(c, &kr).into_iter())
+            .collect();
+        for st in split_at_offsets(&mut start[..nk], &kr) {
+            let cs: Vec<&mut [u32]> = per_run.iter_mut().filter_map(|it| it.next()).collect();
+            by_range.push((cs, st));
         }
     }
-    start[nk] = acc;
+    each_part(by_range, |u, (mut cs, st)| {
+        let mut acc = bases[u];
+        for k in 0..st.len() {
+            st[k] = acc;
+            for c in cs.iter_mut() {
+                let n = c[k];
+                c[k] = acc;
+                acc += n;
+            }
+        }
+    });
+    // 3. each run places its elements (cursors = relative first slot + range base)
     let order: Vec<AtomicU32> = (0..m).map(|_| AtomicU32::new(0)).collect();
     let mut pos = vec![0u32; m];
     let parts: Vec<_> = split_at_offsets(&mut pos, &runs)
@@ -113,10 +164,10 @@ pub(crate) fn counting_sort(keys: &[u32], nk: usize) -> (Vec<u32>, Vec<u32>, Vec
     each_part(parts, |t, (pc, mut fill)| {
         let e0 = runs[t];
         for (l, &k) in keys[e0..runs[t + 1]].iter().enumerate() {
-            let f = fill[k as usize];
-            fill[k as usize] = f + 1;
+            let k = k as usize;
+            let f = fill[k];
+            fill[k] = f + 1;
             pc[l] = f;
-            // distinct positions: relaxed stores are plain stores, read after the join
             order[f as usize].store((e0 + l) as u32, Relaxed);
         }
     });
