@@ -27,7 +27,44 @@ struct WallHit {
     feature: Feature,
 }
 
+/// What the pair kernel may assume about all particles (cached between list rebuilds).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct KernelHints {
+    /// The pair-constant index when every particle has the same material.
+    one_pair: Option<u32>,
+    /// (R*, m*) when every particle has the same radius and contact mass.
+    uniform: Option<(f64, f64)>,
+}
+
 impl World {
+    /// The [`KernelHints`] of the current particles (cached; cleared at each rebuild and
+    /// material change).
+    fn kernel_hints(&mut self) -> KernelHints {
+        if let Some(h) = self.hints {
+            return h;
+        }
+        let p = &self.p;
+        let nm = self.nm;
+        let one_pair = match p.mat.first() {
+            Some(&m0) if p.mat.iter().all(|&m| m == m0) => {
+                Some((m0 as usize * nm + m0 as usize) as u32)
+            }
+            _ => None,
+        };
+        let uniform = match (p.r.first(), p.m.first()) {
+            (Some(&r0), Some(&m0))
+                if p.r.iter().all(|&r| r == r0) && p.m.iter().all(|&m| m == m0) =>
+            {
+                // the kernel's own expressions with Ri = Rj, mi = mj
+                Some((r0 * r0 / (r0 + r0), m0 * m0 / (m0 + m0)))
+            }
+            _ => None,
+        };
+        let h = KernelHints { one_pair, uniform };
+        self.hints = Some(h);
+        h
+    }
+
     /// Geometry of wall candidate `k` of particle `i`: (overlap, normal wall→particle,
     /// contact point) if touching.
     pub(crate) fn wall_geometry(&self, i: usize, k: usize) -> Option<(f64, V3, V3)> {
@@ -45,6 +82,7 @@ impl World {
         let nm = self.nm;
         let t0 = std::time::Instant::now();
         let part_off = self.thread_ranges();
+        let hints = self.kernel_hints();
         // --- 1. pair kernel, by rows: particle i sums its own row in list order; the
         // j side goes to the per-pair buffer for the gather (one row range per thread)
         {
@@ -96,12 +134,8 @@ impl World {
                 slot: &nl.slot,
                 jout: &nl.jout.0,
                 kc: &kc,
-                one_pair: match p.mat.first() {
-                    Some(&m0) if p.mat.iter().all(|&m| m == m0) => {
-                        Some((m0 as usize * nm + m0 as usize) as u32)
-                    }
-                    _ => None,
-                },
+                one_pair: hints.one_pair,
+                uniform: hints.uniform,
                 dt,
             };
             let parts: Vec<_> = h_chunks

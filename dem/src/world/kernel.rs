@@ -76,6 +76,9 @@ pub(crate) struct BIn {
     rj: [f64; B],
     mi: [f64; B],
     mj: [f64; B],
+    /// R* and γ coefficient, filled by [`prep`] before the block pass.
+    reff: [f64; B],
+    gam: [f64; B],
     vx: [f64; B],
     vy: [f64; B],
     vz: [f64; B],
@@ -137,6 +140,8 @@ impl Block {
                 rj: [0.0; B],
                 mi: [0.0; B],
                 mj: [0.0; B],
+                reff: [0.0; B],
+                gam: [0.0; B],
                 vx: [0.0; B],
                 vy: [0.0; B],
                 vz: [0.0; B],
@@ -192,6 +197,8 @@ pub(crate) struct Inputs<'a> {
     pub jout: &'a [AtomicU64],
     /// The pair-constant index when every particle has the same material.
     pub one_pair: Option<u32>,
+    /// (R*, m*) when every particle has the same radius and contact mass.
+    pub uniform: Option<(f64, f64)>,
     pub dt: f64,
 }
 
@@ -314,6 +321,13 @@ fn flush(inp: &Inputs, blk: &mut Block, q0: usize, hc: &mut [V3], fc: &mut [V3],
     };
     let dt = inp.dt;
     match one.map(|c| inp.kc[c as usize]) {
+        Some(k) => prep(&mut blk.i, inp.uniform, |_| k),
+        None => {
+            let (kc, cidx) = (inp.kc, &blk.cidx);
+            prep(&mut blk.i, inp.uniform, |c| kc[cidx[c] as usize])
+        }
+    }
+    match one.map(|c| inp.kc[c as usize]) {
         // the common compositions with constants known at compile time: no cohesion,
         // tangential spring on, rolling lever R* (LIGGGHTS) or the particle radii (EDEM)
         Some(k) if k.coh == 0.0 && k.tmask == 1.0 && k.eff == 1.0 => {
@@ -344,6 +358,36 @@ fn flush(inp: &Inputs, blk: &mut Block, q0: usize, hc: &mut [V3], fc: &mut [V3],
     }
     blk.m = 0;
     blk.uniform = true;
+}
+
+/// R* = RiRj/(Ri+Rj) and the damping coefficient γ = damp·√(2E*·m*) of every lane (one
+/// value for all lanes when all particles are alike; the same expressions either way).
+#[inline(always)]
+fn prep<K: Fn(usize) -> KConst>(bi: &mut BIn, uniform: Option<(f64, f64)>, kc: K) {
+    match uniform {
+        Some((reff, m_eff)) => {
+            let k0 = kc(0);
+            let g0 = k0.damp * (k0.c_sn * m_eff).sqrt();
+            for c in 0..B {
+                let k = kc(c);
+                bi.reff[c] = reff;
+                bi.gam[c] = if k.damp == k0.damp && k.c_sn == k0.c_sn {
+                    g0
+                } else {
+                    k.damp * (k.c_sn * m_eff).sqrt()
+                };
+            }
+        }
+        None => {
+            for c in 0..B {
+                let k = kc(c);
+                let (ri, rj, mi, mj) = (bi.ri[c], bi.rj[c], bi.mi[c], bi.mj[c]);
+                bi.reff[c] = ri * rj / (ri + rj);
+                let m_eff = mi * mj / (mi + mj);
+                bi.gam[c] = k.damp * (k.c_sn * m_eff).sqrt();
+            }
+        }
+    }
 }
 
 /// Arithmetic of the block pass, written branch-free (selects) so the loop over the block
@@ -459,14 +503,8 @@ fn lanes<T: Lane, const FAST: bool, const EFF: bool, K: Fn(usize) -> KConst>(
     let dist = d2.sqrt();
     let inv = one / dist;
     let (nx, ny, nz) = (l(&bi.dx) * inv, l(&bi.dy) * inv, l(&bi.dz) * inv);
-    let (ri, rj) = (l(&bi.ri), l(&bi.rj));
-    // R* and m* recomputed per contact (cheaper than streaming them from memory per pair)
-    let reff = ri * rj / (ri + rj);
-    let (mi, mj) = (l(&bi.mi), l(&bi.mj));
-    let m_eff = mi * mj / (mi + mj);
-    let damp = T::from_fn(|q| kc(q).damp, c);
-    let c_sn = T::from_fn(|q| kc(q).c_sn, c);
-    let gam = damp * (c_sn * m_eff).sqrt();
+    // R* and γ: recomputed per contact by `prep` (not streamed from memory per pair)
+    let (ri, rj, reff, gam) = (l(&bi.ri), l(&bi.rj), l(&bi.reff), l(&bi.gam));
     let delta = ri + rj - dist;
     // Hertz + viscous damping (γn = gamma_coef·(R*δ)^¼)
     let sq = (reff * delta).sqrt();

@@ -450,6 +450,9 @@ pub struct World {
     /// balance only; carried through re-sorting, empty after a load).
     #[serde(skip)]
     pub(crate) touch: Vec<u32>,
+    /// Cached assumptions of the pair kernel (cleared at each rebuild and material change).
+    #[serde(skip)]
+    pub(crate) hints: Option<forces::KernelHints>,
 }
 
 /// Checkpoint magic. Version 2 has the same layout as 1 but leaves the (now unused) per-pair
@@ -500,6 +503,7 @@ impl World {
             exit_scan: None,
             tpart: vec![],
             touch: vec![],
+            hints: None,
         };
         w.set_materials(materials)?;
         Ok(w)
@@ -531,6 +535,7 @@ impl World {
         }
         self.pc = pc;
         self.nm = n;
+        self.hints = None;
         self.materials = materials;
         Ok(())
     }

@@ -437,8 +437,9 @@ impl World {
         for w in self.walls.iter_mut() {
             w.disp_since_rebuild = 0.0;
         }
-        // new pair counts: re-balance the thread ranges
+        // new pair counts: re-balance the thread ranges; particles may have changed
         self.tpart.clear();
+        self.hints = None;
         self.need_rebuild = false;
     }
 
