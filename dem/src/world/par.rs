@@ -45,6 +45,12 @@ pub(crate) fn each_part<P: Send, R: Send>(
     out.into_iter().map(|e| e.1).collect()
 }
 
+/// 0..n in one contiguous range of about equal length per thread of the current pool.
+pub(crate) fn even_ranges(n: usize) -> Vec<(usize, usize)> {
+    let nt = threads();
+    (0..nt).map(|t| (n * t / nt, n * (t + 1) / nt)).collect()
+}
+
 /// Splits `v` into consecutive mutable slices at the given (ascending) offsets (the first
 /// offset is the start of `v`).
 pub(crate) fn split_at_offsets<'a, T>(mut v: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {

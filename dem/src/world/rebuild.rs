@@ -303,67 +303,62 @@ impl World {
                 &oldh,
             )
         } else {
-            (0..n.div_ceil(CHUNK))
-                .into_par_iter()
-                .map(|c| {
-                    let mut lens = Vec::with_capacity(CHUNK);
-                    let mut js = Vec::with_capacity(CHUNK * 5);
-                    let mut hs = Vec::with_capacity(CHUNK * 5);
-                    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                        let before = js.len();
-                        let xi = p.x[i];
-                        let ri = p.r[i];
-                        let bi = p.body[i];
-                        let reach = ri + rmax + skin;
-                        // (1e-9: 0.09/0.09 must not round up to two cell layers)
-                        let kr = ((reach / g.cell - 1e-9).ceil() as isize).max(1);
-                        let ci = cells[i] as usize;
-                        let cx = (ci % g.dims[0]) as isize;
-                        let cy = ((ci / g.dims[0]) % g.dims[1]) as isize;
-                        let cz = (ci / (g.dims[0] * g.dims[1])) as isize;
-                        let rs0 = ri + skin;
-                        for dz in -kr..=kr {
-                            let z = cz + dz;
-                            if z < 0 || z >= g.dims[2] as isize {
+            super::par::each_part(super::par::even_ranges(n), |_, (ia, ib): (usize, usize)| {
+                let mut lens = Vec::with_capacity(CHUNK);
+                let mut js = Vec::with_capacity(CHUNK * 5);
+                let mut hs = Vec::with_capacity(CHUNK * 5);
+                for i in ia..ib {
+                    let before = js.len();
+                    let xi = p.x[i];
+                    let ri = p.r[i];
+                    let bi = p.body[i];
+                    let reach = ri + rmax + skin;
+                    // (1e-9: 0.09/0.09 must not round up to two cell layers)
+                    let kr = ((reach / g.cell - 1e-9).ceil() as isize).max(1);
+                    let ci = cells[i] as usize;
+                    let cx = (ci % g.dims[0]) as isize;
+                    let cy = ((ci / g.dims[0]) % g.dims[1]) as isize;
+                    let cz = (ci / (g.dims[0] * g.dims[1])) as isize;
+                    let rs0 = ri + skin;
+                    for dz in -kr..=kr {
+                        let z = cz + dz;
+                        if z < 0 || z >= g.dims[2] as isize {
+                            continue;
+                        }
+                        for dy in -kr..=kr {
+                            let y = cy + dy;
+                            if y < 0 || y >= g.dims[1] as isize {
                                 continue;
                             }
-                            for dy in -kr..=kr {
-                                let y = cy + dy;
-                                if y < 0 || y >= g.dims[1] as isize {
-                                    continue;
-                                }
-                                let x0 = (cx - kr).max(0) as usize;
-                                let x1 = ((cx + kr) as usize).min(g.dims[0] - 1);
-                                let row = (z as usize * g.dims[1] + y as usize) * g.dims[0];
-                                // cells x0..=x1 of one row are contiguous in the CSR
-                                let s = cell_start[row + x0] as usize;
-                                let e = cell_start[row + x1 + 1] as usize;
-                                for k in s..e {
-                                    let q = cpos[k];
-                                    let (dx, dy, dz) = (xi.x - q[0], xi.y - q[1], xi.z - q[2]);
-                                    let cut = rs0 + q[3];
-                                    if dx * dx + dy * dy + dz * dz < cut * cut {
-                                        let j = cell_items[k] as usize;
-                                        if j <= i
-                                            || (has_bodies && bi != NO_BODY && p.body[j] == bi)
-                                        {
-                                            continue;
-                                        }
-                                        js.push(j as u32);
+                            let x0 = (cx - kr).max(0) as usize;
+                            let x1 = ((cx + kr) as usize).min(g.dims[0] - 1);
+                            let row = (z as usize * g.dims[1] + y as usize) * g.dims[0];
+                            // cells x0..=x1 of one row are contiguous in the CSR
+                            let s = cell_start[row + x0] as usize;
+                            let e = cell_start[row + x1 + 1] as usize;
+                            for k in s..e {
+                                let q = cpos[k];
+                                let (dx, dy, dz) = (xi.x - q[0], xi.y - q[1], xi.z - q[2]);
+                                let cut = rs0 + q[3];
+                                if dx * dx + dy * dy + dz * dz < cut * cut {
+                                    let j = cell_items[k] as usize;
+                                    if j <= i || (has_bodies && bi != NO_BODY && p.body[j] == bi) {
+                                        continue;
                                     }
+                                    js.push(j as u32);
                                 }
                             }
                         }
-                        // stored sorted by j: deterministic and cache friendly
-                        js[before..].sort_unstable();
-                        for &j in &js[before..] {
-                            hs.push(oldh.find(i, j));
-                        }
-                        lens.push((js.len() - before) as u32);
                     }
-                    (lens, js, hs)
-                })
-                .collect()
+                    // stored sorted by j: deterministic and cache friendly
+                    js[before..].sort_unstable();
+                    for &j in &js[before..] {
+                        hs.push(oldh.find(i, j));
+                    }
+                    lens.push((js.len() - before) as u32);
+                }
+                (lens, js, hs)
+            })
         };
         drop(oldh);
         let total: usize = chunks.iter().map(|c| c.1.len()).sum();
@@ -472,12 +467,11 @@ impl World {
         let walls = &self.walls;
         let grid = &self.grid;
         let p = &self.p;
-        let chunks: Vec<(Vec<u32>, Vec<(u32, u32, V3)>)> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
+        let chunks: Vec<(Vec<u32>, Vec<(u32, u32, V3)>)> =
+            super::par::each_part(super::par::even_ranges(n), |_, (ia, ib): (usize, usize)| {
                 let mut lens = vec![];
                 let mut items: Vec<(u32, u32, V3)> = vec![];
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                for i in ia..ib {
                     let before = items.len();
                     let x = p.x[i];
                     let reach = p.r[i] + skin;
@@ -550,8 +544,7 @@ impl World {
                     lens.push((items.len() - before) as u32);
                 }
                 (lens, items)
-            })
-            .collect();
+            });
         let mut offs = Vec::with_capacity(chunks.len() + 1);
         offs.push(0usize);
         for (_, items) in &chunks {
@@ -695,11 +688,10 @@ fn half_shell_pairs(
         (1, 0, -1, 1),
         (1, 1, -1, 1),
     ];
-    let found: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| {
+    let found: Vec<Vec<(u32, u32)>> =
+        super::par::each_part(super::par::even_ranges(n), |_, (ia, ib): (usize, usize)| {
             let mut out = Vec::with_capacity(CHUNK * 4);
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+            for i in ia..ib {
                 let xi = p.x[i];
                 let ri = p.r[i];
                 let bi = p.body[i];
@@ -749,8 +741,7 @@ fn half_shell_pairs(
                 }
             }
             out
-        })
-        .collect();
+        });
     // rows by first index (stable counting sort), then each row sorted by j
     let found: Vec<(u32, u32)> = found.concat();
     let keys: Vec<u32> = found.par_iter().with_min_len(4096).map(|e| e.0).collect();
@@ -760,36 +751,27 @@ fn half_shell_pairs(
         .with_min_len(4096)
         .map(|&o| found[o as usize].1)
         .collect();
-    let nchunks = n.div_ceil(CHUNK);
-    let offs: Vec<usize> = (0..=nchunks)
-        .map(|c| start[(c * CHUNK).min(n)] as usize)
+    let ranges = super::par::even_ranges(n);
+    let offs: Vec<usize> = std::iter::once(0)
+        .chain(ranges.iter().map(|r| start[r.1] as usize))
         .collect();
-    let mut parts: Vec<&mut [u32]> = Vec::with_capacity(nchunks);
-    let mut rest: &mut [u32] = &mut js;
-    for w in offs.windows(2) {
-        let (a, b) = rest.split_at_mut(w[1] - w[0]);
-        parts.push(a);
-        rest = b;
-    }
-    parts
-        .into_par_iter()
-        .enumerate()
-        .map(|(c, part)| {
-            let i0 = c * CHUNK;
-            let i1 = ((c + 1) * CHUNK).min(n);
-            let base = start[i0] as usize;
-            let mut lens = Vec::with_capacity(i1 - i0);
-            let mut hs = Vec::with_capacity(part.len());
-            for i in i0..i1 {
-                let (a, b) = (start[i] as usize - base, start[i + 1] as usize - base);
-                let row = &mut part[a..b];
-                row.sort_unstable();
-                for &j in row.iter() {
-                    hs.push(oldh.find(i, j));
-                }
-                lens.push((b - a) as u32);
+    let parts: Vec<(&mut [u32], (usize, usize))> = super::par::split_at_offsets(&mut js, &offs)
+        .into_iter()
+        .zip(ranges.iter().copied())
+        .collect();
+    super::par::each_part(parts, |_, (part, (i0, i1))| {
+        let base = start[i0] as usize;
+        let mut lens = Vec::with_capacity(i1 - i0);
+        let mut hs = Vec::with_capacity(part.len());
+        for i in i0..i1 {
+            let (a, b) = (start[i] as usize - base, start[i + 1] as usize - base);
+            let row = &mut part[a..b];
+            row.sort_unstable();
+            for &j in row.iter() {
+                hs.push(oldh.find(i, j));
             }
-            (lens, part.to_vec(), hs)
-        })
-        .collect()
+            lens.push((b - a) as u32);
+        }
+        (lens, part.to_vec(), hs)
+    })
 }
