@@ -1110,25 +1110,36 @@ impl World {
     /// output and its gather), 25 per touching pair as first particle (contact law) and 10
     /// per wall candidate; touching counts from the last pair kernel ([`World::touch`]).
     fn work_prefix(&self) -> Vec<u64> {
+        use rayon::prelude::*;
         let n = self.p.len();
         let (rs, is, ws) = (&self.nl.row_start, &self.nl.inc_start, &self.wc.start);
         let pairs = rs.len() == n + 1 && is.len() == n + 1;
         let walls = ws.len() == n + 1;
-        let touch = (self.touch.len() == n).then_some(&self.touch);
+        let touch = self.touch.len() == n;
+        // work of each particle (in parallel), then the prefix sum
+        let w: Vec<u64> = (0..n)
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|i| {
+                let mut c = 6;
+                if pairs {
+                    c += 2 * ((rs[i + 1] - rs[i]) as u64 + (is[i + 1] - is[i]) as u64);
+                }
+                if walls {
+                    c += 10 * (ws[i + 1] - ws[i]) as u64;
+                }
+                if touch {
+                    c += 25 * self.touch[i] as u64;
+                }
+                c
+            })
+            .collect();
         let mut out = Vec::with_capacity(n + 1);
-        let mut t = 0u64;
-        for i in 0..=n {
-            let mut c = 6 * i as u64 + 25 * t;
-            if pairs {
-                c += 2 * (rs[i] as u64 + is[i] as u64);
-            }
-            if walls {
-                c += 10 * ws[i] as u64;
-            }
-            out.push(c);
-            if let Some(tc) = touch.and_then(|v| v.get(i)) {
-                t += *tc as u64;
-            }
+        let mut acc = 0u64;
+        out.push(0);
+        for c in w {
+            acc += c;
+            out.push(acc);
         }
         out
     }

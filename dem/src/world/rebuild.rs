@@ -233,6 +233,16 @@ impl World {
         }
         let n = self.p.len();
         self.remove = vec![false; n];
+        // one particle range per thread for the searches: the last step's thread ranges
+        // (balanced by pair work, which grows with the local density as the search does)
+        // while the particle count is unchanged, else equal counts
+        let nt = super::par::threads();
+        let ranges: Vec<(usize, usize)> =
+            if self.tpart.len() == nt + 1 && self.tpart.last() == Some(&n) {
+                self.tpart.windows(2).map(|w| (w[0], w[1])).collect()
+            } else {
+                super::par::even_ranges(n)
+            };
         // --- 2. cells
         let (cell_start, cell_items, cells) = self.bin();
         if !self.grid.tri_valid {
@@ -292,6 +302,7 @@ impl World {
         let chunks: Vec<(Vec<u32>, Vec<u32>, Vec<V3>)> = if half_shell {
             half_shell_pairs(
                 n,
+                &ranges,
                 g,
                 &cells,
                 &cell_start,
@@ -303,7 +314,7 @@ impl World {
                 &oldh,
             )
         } else {
-            super::par::each_part(super::par::even_ranges(n), |_, (ia, ib): (usize, usize)| {
+            super::par::each_part(ranges.to_vec(), |_, (ia, ib): (usize, usize)| {
                 let mut lens = Vec::with_capacity(CHUNK);
                 let mut js = Vec::with_capacity(CHUNK * 5);
                 let mut hs = Vec::with_capacity(CHUNK * 5);
@@ -427,7 +438,7 @@ impl World {
         nl.stat = Vec::new();
         self.nl = nl;
         // --- 5. wall candidates
-        self.build_wall_candidates(&new_of_old, identity, &cells);
+        self.build_wall_candidates(&new_of_old, identity, &cells, &ranges);
         self.ref_x = self.p.x.clone();
         for w in self.walls.iter_mut() {
             w.disp_since_rebuild = 0.0;
@@ -439,7 +450,13 @@ impl World {
     }
 
     /// `identity`: nothing was renumbered (the old candidates' rows are looked up directly).
-    fn build_wall_candidates(&mut self, new_of_old: &[u32], identity: bool, cells: &[u32]) {
+    fn build_wall_candidates(
+        &mut self,
+        new_of_old: &[u32],
+        identity: bool,
+        cells: &[u32],
+        ranges: &[(usize, usize)],
+    ) {
         let n = self.p.len();
         let old = std::mem::take(&mut self.wc);
         let same = identity && old.start.len() == n + 1;
@@ -468,7 +485,7 @@ impl World {
         let grid = &self.grid;
         let p = &self.p;
         let chunks: Vec<(Vec<u32>, Vec<(u32, u32, V3)>)> =
-            super::par::each_part(super::par::even_ranges(n), |_, (ia, ib): (usize, usize)| {
+            super::par::each_part(ranges.to_vec(), |_, (ia, ib): (usize, usize)| {
                 let mut lens = vec![];
                 let mut items: Vec<(u32, u32, V3)> = vec![];
                 for i in ia..ib {
@@ -669,6 +686,7 @@ fn bucket<T: Copy>(n: usize, items: &[T], key: impl Fn(&T) -> u32) -> (Vec<u32>,
 #[allow(clippy::too_many_arguments)]
 fn half_shell_pairs(
     n: usize,
+    ranges: &[(usize, usize)],
     g: &super::Grid,
     cells: &[u32],
     cell_start: &[u32],
@@ -689,7 +707,7 @@ fn half_shell_pairs(
         (1, 1, -1, 1),
     ];
     let found: Vec<Vec<(u32, u32)>> =
-        super::par::each_part(super::par::even_ranges(n), |_, (ia, ib): (usize, usize)| {
+        super::par::each_part(ranges.to_vec(), |_, (ia, ib): (usize, usize)| {
             let mut out = Vec::with_capacity(CHUNK * 4);
             for i in ia..ib {
                 let xi = p.x[i];
@@ -751,7 +769,12 @@ fn half_shell_pairs(
         .with_min_len(4096)
         .map(|&o| found[o as usize].1)
         .collect();
-    let ranges = super::par::even_ranges(n);
+    // rows split by pairs (+ 2 per particle)
+    let cost: Vec<u64> = (0..=n).map(|i| start[i] as u64 + 2 * i as u64).collect();
+    let ranges: Vec<(usize, usize)> = super::par::balanced_ranges(&cost, super::par::threads())
+        .windows(2)
+        .map(|w| (w[0], w[1]))
+        .collect();
     let offs: Vec<usize> = std::iter::once(0)
         .chain(ranges.iter().map(|r| start[r.1] as usize))
         .collect();
