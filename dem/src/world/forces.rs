@@ -1,7 +1,8 @@
-//! Force computation: the pair kernel (each pair once, in parallel, into a per-pair
-//! buffer), the per-particle gather in a fixed order (plus wall contacts), clump sums and the
-//! per-wall reduction in fixed chunks. No atomics and no thread-dependent float reductions,
-//! so results are bit-identical for any number of threads.
+//! Force computation: the pair kernel (each pair once, one particle range per thread, the
+//! j side into a per-pair buffer), the per-particle gather in a fixed order (plus wall
+//! contacts and the closing half kick), clump sums and the per-wall sums in candidate order.
+//! Every sum runs in an order fixed by the lists (never by the thread split), so results are
+//! bit-identical for any number of threads.
 
 use nalgebra::Vector3;
 use std::sync::atomic::Ordering::Relaxed;

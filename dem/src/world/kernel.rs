@@ -13,7 +13,7 @@
 //! - rolling: |τ| = min(μr Fn_el, |ω_rel| / (Δt ρ_lever)), i.e. the constant torque unless
 //!   it would reverse the relative rotation within one step (ρ_lever = 0 disables the limit).
 //!
-//! Sums run in pair-list order inside fixed particle chunks, so results do not depend on the
+//! Sums run in pair-list order whatever the particle range, so results do not depend on the
 //! number of threads.
 
 use nalgebra::Vector3;

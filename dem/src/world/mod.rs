@@ -361,7 +361,8 @@ pub struct ContactStats {
 /// loaded \[s\] (for profiling; not part of checkpoints).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Timings {
-    /// Velocity Verlet kicks and drift.
+    /// Opening velocity Verlet half kick and drift (the closing half kick is fused into
+    /// the gather, [`Timings::gather_walls_s`]).
     pub integrate_s: f64,
     /// Skin check, deletion checks and sources.
     pub checks_s: f64,
@@ -369,9 +370,9 @@ pub struct Timings {
     pub rebuild_s: f64,
     /// Pair kernel.
     pub pairs_s: f64,
-    /// Per-particle gather and wall contacts.
+    /// Per-particle gather, wall contacts and the closing half kick.
     pub gather_walls_s: f64,
-    /// Clump sums and per-wall reduction.
+    /// Clump sums and kick, per-wall sums.
     pub reduce_s: f64,
 }
 
