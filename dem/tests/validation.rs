@@ -690,11 +690,15 @@ fn fingerprint(w: &World) -> Vec<u64> {
 }
 
 #[test]
-fn bit_identical_for_one_and_two_threads() {
+fn bit_identical_for_one_two_and_three_threads() {
     let mut a = bed_world(1);
     let mut b = bed_world(2);
+    // three threads on two cores: uneven ranges, one thread waiting on another
+    let mut c = bed_world(3);
     a.run(1500);
     b.run(1500);
+    c.run(1500);
+    assert_eq!(fingerprint(&a), fingerprint(&c));
     assert!(
         a.contact_stats().pair_contacts > 300,
         "{:?}",
