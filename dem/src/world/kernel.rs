@@ -320,9 +320,15 @@ fn flush(inp: &Inputs, blk: &mut Block, q0: usize, hc: &mut [V3], fc: &mut [V3],
         None => None,
     };
     let dt = inp.dt;
-    match one.map(|c| inp.kc[c as usize]) {
-        Some(k) => prep(&mut blk.i, inp.uniform, |_| k),
-        None => {
+    match (one.map(|c| inp.kc[c as usize]), inp.uniform) {
+        // one material pair, alike particles: one R* and one γ for the whole block
+        (Some(k), Some((reff, m_eff))) => {
+            let g = k.damp * (k.c_sn * m_eff).sqrt();
+            blk.i.reff = [reff; B];
+            blk.i.gam = [g; B];
+        }
+        (Some(k), _) => prep(&mut blk.i, inp.uniform, |_| k),
+        (None, _) => {
             let (kc, cidx) = (inp.kc, &blk.cidx);
             prep(&mut blk.i, inp.uniform, |c| kc[cidx[c] as usize])
         }
@@ -366,16 +372,10 @@ fn flush(inp: &Inputs, blk: &mut Block, q0: usize, hc: &mut [V3], fc: &mut [V3],
 fn prep<K: Fn(usize) -> KConst>(bi: &mut BIn, uniform: Option<(f64, f64)>, kc: K) {
     match uniform {
         Some((reff, m_eff)) => {
-            let k0 = kc(0);
-            let g0 = k0.damp * (k0.c_sn * m_eff).sqrt();
             for c in 0..B {
                 let k = kc(c);
                 bi.reff[c] = reff;
-                bi.gam[c] = if k.damp == k0.damp && k.c_sn == k0.c_sn {
-                    g0
-                } else {
-                    k.damp * (k.c_sn * m_eff).sqrt()
-                };
+                bi.gam[c] = k.damp * (k.c_sn * m_eff).sqrt();
             }
         }
         None => {
