@@ -1,48 +1,49 @@
-//! Static, thread-affine work split: the particles are cut into one contiguous range per
-//! thread of the pool (balanced by particles and pairs), and every per-step phase (drift,
-//! pair kernel, gather, kick) runs range t on pool thread t via [`rayon::broadcast`]. A
-//! thread so keeps working on the same particles, pairs and histories from phase to phase
-//! and step to step (they stay in its core's cache; only the range boundaries are shared),
-//! where work stealing would hand a chunk to either core each phase.
+//! Thread-affine work split: the particles are cut into one contiguous range per thread of
+//! the pool (balanced by an estimate of the work), and every per-step phase (drift, pair
+//! kernel, gather and kick, neighbour search) runs range t as one task ([`each_part`]): the
+//! calling thread takes range 0 and an idle thread steals range 1, so in practice each
+//! thread keeps working on the same particles, pairs and histories from phase to phase and
+//! step to step (they stay in its core's cache; only the range boundaries are shared),
+//! where fine-grained work stealing hands each chunk to either core each phase.
 //!
 //! The split never changes a result: every per-particle sum runs in pair-list order
 //! whatever the range, and the pair law of one lane does not depend on the other lanes of
 //! its block, so results are bit-identical for any number of threads.
-
-use std::sync::Mutex;
 
 /// Threads of the current rayon pool.
 pub(crate) fn threads() -> usize {
     rayon::current_num_threads().max(1)
 }
 
-/// Runs `f(t, parts[t])` for every part, part t on thread t of the current pool (`parts`
-/// must have [`threads`] entries; extra parts are run by the last thread), and returns the
-/// results in part order.
+/// Runs `f(k, parts[k])` for every part and returns the results in part order. The caller
+/// runs part 0 and the other parts are offered to the pool's idle threads in order, so with
+/// one part per thread each thread normally takes the same part step after step (and keeps
+/// its data in cache), while a thread that is busy or descheduled (a shared machine) leaves
+/// its part to whichever thread gets to it first instead of stalling the others.
 pub(crate) fn each_part<P: Send, R: Send>(
-    mut parts: Vec<P>,
+    parts: Vec<P>,
     f: impl Fn(usize, P) -> R + Sync,
 ) -> Vec<R> {
-    let nt = threads();
-    if parts.len() <= 1 || nt == 1 {
-        return parts.drain(..).enumerate().map(|(t, p)| f(t, p)).collect();
+    if parts.len() <= 1 || threads() == 1 {
+        return parts
+            .into_iter()
+            .enumerate()
+            .map(|(k, p)| f(k, p))
+            .collect();
     }
-    let slots: Vec<Mutex<Option<P>>> = parts.into_iter().map(|p| Mutex::new(Some(p))).collect();
-    let take = |k: usize| slots[k].lock().ok().and_then(|mut g| g.take());
-    let per: Vec<Vec<(usize, R)>> = rayon::broadcast(|ctx| {
-        let t = ctx.index();
-        // the last thread also runs any parts beyond the pool size
-        let ks = if t + 1 == nt {
-            t..slots.len()
-        } else {
-            t..t + 1
-        };
-        ks.filter_map(|k| take(k).map(|p| (k, f(k, p))))
-            .collect::<Vec<_>>()
+    let mut out: Vec<Option<R>> = parts.iter().map(|_| None).collect();
+    let f = &f;
+    rayon::scope(|s| {
+        let mut it = parts.into_iter().zip(out.iter_mut()).enumerate();
+        let first = it.next();
+        for (k, (p, o)) in it {
+            s.spawn(move |_| *o = Some(f(k, p)));
+        }
+        if let Some((k, (p, o))) = first {
+            *o = Some(f(k, p));
+        }
     });
-    let mut out: Vec<(usize, R)> = per.into_iter().flatten().collect();
-    out.sort_by_key(|e| e.0);
-    out.into_iter().map(|e| e.1).collect()
+    out.into_iter().flatten().collect()
 }
 
 /// 0..n in one contiguous range of about equal length per thread of the current pool.
