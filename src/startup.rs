@@ -34,9 +34,10 @@ pub const SEED_FULL_SPEED_S: f64 = 4.0;
 /// Surrogate table file in `models/`.
 pub const SURROGATE_FILE: &str = "load_surrogate.toml";
 
-/// The load curve tabulated from the feeder DEM runs (`feeder calibrate --write-surrogate`),
-/// next to [`SURROGATE_FILE`]; run beside the default curve when it exists.
-pub const DEM_CURVE_FILE: &str = "load_surrogate_dem.toml";
+/// The site-level load curve (Roberts/AS 3774 Method 2 shape at the site's back-calculated
+/// 90.89 kN), next to [`SURROGATE_FILE`]: run beside the DEM-calibrated default when it
+/// exists, as a check of the drive alone (the load is the site's by construction).
+pub const SITE_CURVE_FILE: &str = "load_surrogate_site.toml";
 
 /// Errors of `feeder startup`.
 #[derive(Debug, thiserror::Error)]
@@ -123,9 +124,9 @@ pub struct StartupOptions {
     /// Load curve table for the surrogate (default: `load_surrogate.toml` next to the
     /// scenario, or the built-in one).
     pub load_curve: Option<PathBuf>,
-    /// With the surrogate, also run the full hopper on the DEM-tabulated curve
-    /// ([`DEM_CURVE_FILE`]) when it exists and is not the curve in use.
-    pub compare_dem_curve: bool,
+    /// With the surrogate, also run the full hopper on the site-level curve
+    /// ([`SITE_CURVE_FILE`]) when it exists and is not the curve in use (a drive check).
+    pub compare_site_curve: bool,
     /// Folder of the .fmu files (default `<workspace>/target/fmu`).
     pub fmu_dir: Option<PathBuf>,
     /// Master settings of the full-hopper run (`t_end_s` is its length).
@@ -145,7 +146,7 @@ impl Default for StartupOptions {
             drive: DriveChoice::Auto,
             load_fmu: false,
             load_curve: None,
-            compare_dem_curve: true,
+            compare_site_curve: true,
             fmu_dir: None,
             master: MasterOptions {
                 t_end_s: 15.0,
@@ -291,8 +292,8 @@ pub struct StartupReport {
     pub fmu_vs_inprocess: Option<(f64, f64)>,
     /// Step-halving check.
     pub step_check: Option<StepCheck>,
-    /// The full hopper on the DEM-tabulated load curve: its file and figures.
-    pub dem_curve: Option<(String, RunFigures)>,
+    /// The full hopper on the site-level load curve (drive check): its file and figures.
+    pub site_curve: Option<(String, RunFigures)>,
     /// Site-figure consistency.
     pub consistency: Consistency,
     /// Warnings for the user.
@@ -501,12 +502,12 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         Some(p) => (Some(p.clone()), false),
         None => surrogate_path(sc),
     };
-    let dem_curve_path = sp
+    let site_curve_path = sp
         .as_ref()
         .and_then(|p| p.parent())
-        .map(|d| d.join(DEM_CURVE_FILE))
+        .map(|d| d.join(SITE_CURVE_FILE))
         .filter(|d| {
-            opts.compare_dem_curve
+            opts.compare_site_curve
                 && opts.fidelity == Fidelity::Surrogate
                 && d.exists()
                 && sp.as_deref() != Some(d.as_path())
@@ -560,7 +561,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
     if drive_fmu.is_some() && opts.fidelity == Fidelity::Surrogate {
         total += opts.master.t_end_s;
     }
-    if dem_curve_path.is_some() {
+    if site_curve_path.is_some() {
         total += opts.master.t_end_s;
     }
 
@@ -620,11 +621,11 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         None
     };
 
-    let dem_curve = match &dem_curve_path {
+    let site_curve = match &site_curve_path {
         Some(p) => {
             let mut load = SurrogateLoad::load(Some(p), false)?;
             let r = run_one(
-                "full hopper, DEM load curve",
+                "full hopper, site-level load curve",
                 drive_fmu.as_deref(),
                 &loaded_setup,
                 &mut load,
@@ -686,7 +687,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         empty_fig,
         fmu_vs_inprocess,
         step_check,
-        dem_curve,
+        site_curve,
         consistency,
         warnings,
         wall_s: wall.elapsed().as_secs_f64(),
@@ -823,7 +824,7 @@ pub fn table(r: &StartupReport) -> Table {
             .seed(Some(SITE_SHEAR_N / 1e3))
             .note(match r.fidelity {
                 Fidelity::Surrogate => {
-                    "the surrogate's running level = the DEM calibration target, not a prediction"
+                    "the load curve's running level: the DEM's steady shear at the friction calibrated to 90.89 kN (so not an independent figure)"
                 }
                 Fidelity::Dem => "feeder DEM, mean over the macro steps of the last 2 s",
             }),
@@ -833,26 +834,21 @@ pub fn table(r: &StartupReport) -> Table {
             .seed(Some(0.70))
             .note("0.70 m/s is the zero-slip figure; coupling + motor slip"),
     );
-    if let Some((file, d)) = &r.dem_curve {
+    if let Some((file, d)) = &r.site_curve {
         s.push(
-            Row::new("loaded running current, DEM load curve", "A", d.current_a)
+            Row::new("loaded running current, site-level curve", "A", d.current_a)
                 .seed(Some(SITE_LOADED_CURRENT_A))
                 .note(format!(
-                    "the full hopper on {}, the feeder DEM's own shear force ({})",
+                    "drive check: the full hopper on {}, the site's back-calculated shear by construction",
                     Path::new(file)
                         .file_name()
                         .map(|f| f.to_string_lossy().into_owned())
                         .unwrap_or_else(|| file.clone()),
-                    if (d.shear_n / SITE_SHEAR_N - 1.0).abs() <= 0.02 {
-                        "within the +-2 % calibration"
-                    } else {
-                        "NOT calibrated: the DEM falls short of 90.89 kN, see the file"
-                    }
                 )),
         );
         s.push(
             Row::new(
-                "  hopper shear force, DEM load curve",
+                "  hopper shear force, site-level curve",
                 "kN",
                 d.shear_n / 1e3,
             )
@@ -1331,12 +1327,13 @@ pub struct StartupArgs {
     #[arg(long)]
     pub fmu_dir: Option<PathBuf>,
     /// Load curve table for `--fidelity surrogate` (default: load_surrogate.toml next to the
-    /// scenario, else models/load_surrogate.toml), e.g. models/load_surrogate_dem.toml.
+    /// scenario, else models/load_surrogate.toml), e.g. models/load_surrogate_site.toml.
     #[arg(long, value_name = "TOML")]
     pub load_curve: Option<PathBuf>,
-    /// Do not also run the full hopper on the DEM-tabulated curve (load_surrogate_dem.toml).
+    /// Do not also run the full hopper on the site-level curve (load_surrogate_site.toml,
+    /// the drive check).
     #[arg(long)]
-    pub no_dem_curve: bool,
+    pub no_site_curve: bool,
     /// Macro (communication) step [s]; default 2 ms (see feeder::cosim::DEFAULT_MACRO_STEP_S).
     #[arg(long, default_value_t = cosim::DEFAULT_MACRO_STEP_S)]
     pub macro_step: f64,
@@ -1373,7 +1370,7 @@ pub fn cli(a: &StartupArgs) -> std::result::Result<(), Box<dyn std::error::Error
         load_fmu: a.load_fmu,
         fmu_dir: a.fmu_dir.clone(),
         load_curve: a.load_curve.clone(),
-        compare_dem_curve: !a.no_dem_curve,
+        compare_site_curve: !a.no_site_curve,
         master: MasterOptions {
             macro_step_s: a.macro_step,
             t_end_s: a.t_end,

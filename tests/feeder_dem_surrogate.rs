@@ -52,8 +52,8 @@ fn table_parses_in_the_fmu_and_follows_the_run() {
     for (i, &v) in t.speed_mps.iter().enumerate() {
         let expect = if v < 0.01 {
             120.0
-        } else if v >= 0.7 {
-            74.0
+        } else if v >= surrogate::PLATEAU_FROM_FRACTION * 0.7 {
+            74.0 // the steady plateau from 92 % of full speed up
         } else {
             60.0 + 20.0 * v // bin means of a linear curve over a symmetric window
         };

@@ -39,6 +39,7 @@ fn startup_writes_csv_png_and_prints_the_report() {
         "INCONSISTENT",
         "interface energy",
         "wall time",
+        "site-level curve",
     ] {
         assert!(text.contains(needle), "missing {needle:?} in\n{text}");
     }
@@ -69,7 +70,21 @@ fn startup_writes_csv_png_and_prints_the_report() {
     assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]));
     let last = rows.last().unwrap();
     assert!(last[4] > 0.6 && last[4] < 0.70, "belt speed {}", last[4]);
-    assert!((last[6] - 90.89).abs() < 0.01, "running shear {}", last[6]);
+    // the running shear is the shipped curve's full-speed level (the DEM-calibrated table)
+    let table: toml::Value = toml::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/load_surrogate.toml"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let level = table["dynamic_shear_kn"].as_float().unwrap();
+    assert!(
+        (last[6] - level).abs() < 0.01 * level,
+        "running shear {} vs {level}",
+        last[6]
+    );
     assert!(dir.path().join("startup_empty.csv").exists());
     // PNG: the signature and a plausible size
     let png = std::fs::read(dir.path().join("startup.png")).unwrap();
@@ -171,7 +186,7 @@ fn load_curve_option_replaces_the_table() {
             "--drive",
             "inprocess",
             "--quiet",
-            "--no-dem-curve",
+            "--no-site-curve",
         ])
         .arg("--load-curve")
         .arg(&curve)
@@ -197,7 +212,7 @@ fn load_curve_option_replaces_the_table() {
     );
     let i = first_num("loaded running current");
     assert!(i > 65.0 && i < 125.0, "{i} A\n{text}");
-    assert!(!text.contains("DEM load curve"), "{text}");
+    assert!(!text.contains("site-level curve"), "{text}");
     // a missing curve file is named
     let out = feeder()
         .args(["startup", "--drive", "inprocess", "--quiet"])

@@ -9,7 +9,12 @@ use super::output::Row;
 use super::{FeederDemError, io_err};
 
 /// Speed axis of the table \[m/s\].
-pub const SPEED_AXIS_M_S: [f64; 10] = [0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.35, 0.5, 0.7, 1.0];
+pub const SPEED_AXIS_M_S: [f64; 11] = [0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.7, 1.0];
+/// Speeds from this fraction of full speed up take the steady plateau: a loaded drive runs
+/// 2–4 % below the DEM's prescribed full speed (coupling and motor slip), and the ramp rows
+/// there are a transient (the shear is still coming down from the start-up peak), while the
+/// steady Coulomb shear does not depend on the speed (Roberts, SPEC §3).
+pub const PLATEAU_FROM_FRACTION: f64 = 0.92;
 /// Acceleration axis \[m/s²\] (the start-up ramp has one acceleration; see the file note).
 pub const ACCEL_AXIS_M_S2: [f64; 3] = [-1.0, 0.0, 1.0];
 
@@ -59,7 +64,7 @@ pub fn tabulate(rows: &[Row], full_speed_m_s: f64, ramp_time_s: f64) -> Surrogat
     for &v in &SPEED_AXIS_M_S {
         let f = if v < bs * 0.5 {
             peak
-        } else if v >= full_speed_m_s * 0.999 {
+        } else if v >= full_speed_m_s * PLATEAU_FROM_FRACTION {
             dynamic
         } else {
             let w = (0.25 * v).max(0.005);
@@ -128,10 +133,13 @@ fn breakaway_note(s: &Surrogate) -> String {
     } else {
         format!(
             "# NO BREAKAWAY PEAK in this run: at rest the bed puts {:.2} kN on the belt, and the\n\
-             # shear is mobilised as the belt moves (the soft G = 1 MPa DEM bed deforms before it\n\
-             # slides), so the standstill row is {peak0:.2} kN (factor {:.3}). The low-speed rows are\n\
-             # therefore displacement- rather than speed-driven and hold for this ramp rate only.\n\
-             # The largest shear in the ramp is {:.2} kN at {:.2} m/s ({:.3} × the steady level).\n#\n",
+             # shear is mobilised as the belt moves (the DEM bed deforms before it slides), so the\n\
+             # standstill row is {peak0:.2} kN (factor {:.3}). The low-speed rows are therefore\n\
+             # displacement- rather than speed-driven and hold for this ramp rate only.\n\
+             # The largest shear in the ramp is {:.2} kN at {:.2} m/s ({:.3} × the steady level):\n\
+             # with the outlet servo this start-up peak is the arch of the locked slice releasing\n\
+             # onto the outlet before the servo gain comes down (README, feeder dem), so it is a\n\
+             # time-since-start effect of this model tabulated against speed.\n#\n",
             s.at_rest_kn,
             s.breakaway_factor,
             s.ramp_peak.0,
@@ -157,8 +165,8 @@ pub fn write(path: &Path, s: &Surrogate, source: &str) -> Result<(), FeederDemEr
          # STATUS: DEM-calibrated (issue 5), written by `feeder calibrate` from {source}.\n\
          # Rows: mean DEM shear force on the belt in speed bins of the start-up ramp (0 → full speed\n\
          # at {:.3} m/s²); the standstill row is the breakaway peak (largest shear while v < {} m/s);\n\
-         # speeds at and above full speed: the steady plateau. The DEM ran one ramp rate, so the\n\
-         # acceleration columns are equal (no acceleration dependence resolved; the accelerated\n\
+         # speeds from 92 % of full speed up: the steady plateau (the drive runs at 2–4 % slip).\n\
+         # The DEM ran one ramp rate, so the acceleration columns are equal (no acceleration dependence resolved; the accelerated\n\
          # mass of the load belongs to the drivetrain's belt mass).\n#\n{}\
          # Layout: force_kn[i][j] is the force at speed_mps[i] and accel_mps2[j]; bilinear\n\
          # interpolation inside, constant beyond the end points. The force is a magnitude resisting\n\
