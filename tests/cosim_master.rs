@@ -38,8 +38,15 @@ fn run(load: &mut dyn BeltLoad, s: &DriveSetup, o: MasterOptions) -> CoSimRun {
     cosim::run(&mut d, load, &o, None).unwrap()
 }
 
+/// The site-level table (`models/load_surrogate_site.toml`): a Coulomb plateau at the site's
+/// 90.89 kN with 1.25 × at standstill — a known analytic shape for checking the master's
+/// mechanics, whatever DEM-tabulated curve is the shipped default.
 fn surrogate() -> SurrogateLoad {
-    SurrogateLoad::load(None, true).unwrap()
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/load_surrogate_site.toml"
+    );
+    SurrogateLoad::load(Some(std::path::Path::new(p)), false).unwrap()
 }
 
 fn opts(h: f64, t_end: f64) -> MasterOptions {
