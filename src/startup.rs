@@ -119,7 +119,8 @@ pub struct StartupOptions {
     pub fidelity: Fidelity,
     /// Drive implementation.
     pub drive: DriveChoice,
-    /// Step the surrogate through `FeederLoadSurrogate.fmu` instead of in process.
+    /// Step the load through its FMU instead of in process (`FeederLoadSurrogate.fmu`, or with
+    /// `--fidelity dem` `FeederLoadDEM.fmu` of the scenario).
     pub load_fmu: bool,
     /// Load curve table for the surrogate (default: `load_surrogate.toml` next to the
     /// scenario, or the built-in one).
@@ -517,7 +518,25 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         Origin::Builtin(_) => None,
     });
     let make_load = |fmus: &Option<PathBuf>| -> Result<Box<dyn BeltLoad>> {
-        Ok(if opts.fidelity == Fidelity::Dem {
+        Ok(if opts.fidelity == Fidelity::Dem && opts.load_fmu {
+            // FeederLoadDEM.fmu of this scenario, packaged next to its fill cache (the fill
+            // comes from that cache, so this costs seconds once the fill exists)
+            let root = fmu::package::default_workspace_root();
+            let out = dem_cache.join("fmu");
+            eprintln!(
+                "feeder DEM through FeederLoadDEM.fmu: packaging it into {} (fill from the cache {}, computed once if missing)…",
+                out.display(),
+                dem_cache.display()
+            );
+            let scen = match &sc.origin {
+                Origin::File(p) => Some(p.as_path()),
+                Origin::Builtin(_) => None,
+            };
+            let p = fmu::package::build_dem(&root, Some(&out), scen).map_err(|e| {
+                StartupError::Unavailable(format!("building FeederLoadDEM.fmu failed: {e}"))
+            })?;
+            Box::new(FmuSurrogateLoad::new(&p)?)
+        } else if opts.fidelity == Fidelity::Dem {
             eprintln!(
                 "feeder DEM: restoring or computing the filled hopper (cache {})…",
                 dem_cache.display()
@@ -1320,7 +1339,8 @@ pub struct StartupArgs {
     /// than this program, else in process with a warning.
     #[arg(long, default_value = "auto", value_parser = |s: &str| s.parse::<DriveChoice>())]
     pub drive: DriveChoice,
-    /// Step the surrogate through FeederLoadSurrogate.fmu instead of in process.
+    /// Step the load through its FMU: FeederLoadSurrogate.fmu, or with --fidelity dem
+    /// FeederLoadDEM.fmu of the scenario (packaged next to its fill cache).
     #[arg(long)]
     pub load_fmu: bool,
     /// Folder of the .fmu files (default: target/fmu of the workspace).

@@ -131,6 +131,37 @@ fn dem_fidelity_couples_the_feeder_dem() {
     assert!(last[6] > 10.0 && last[6] < 300.0, "shear {} kN", last[6]);
 }
 
+/// `--fidelity dem --load-fmu`: the same coupled DEM start-up through FeederLoadDEM.fmu (the
+/// Rust `fmi` crate importing it) as with the DEM in process — the FMU wraps the same model
+/// and the same cached fill, so the CSVs agree to the last digit. Slow (two 2.5 s DEM runs at
+/// G 1e8, ≈ 2 min; the fill is computed once if missing): `tests/run --slow`.
+#[test]
+#[ignore = "DEM fidelity: minutes of wall time (tests/run --slow)"]
+fn dem_through_its_fmu_equals_dem_in_process() {
+    let run = |fmu: bool| -> String {
+        let dir = tempfile::tempdir().unwrap();
+        let mut c = feeder();
+        c.args(["startup", "--fidelity", "dem", "--quiet", "--t-end", "2.5"]);
+        if fmu {
+            c.arg("--load-fmu");
+        }
+        let out = c.arg("--out").arg(dir.path()).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{text}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        if fmu {
+            assert!(text.contains("FeederLoadDEM FMU"), "{text}");
+        }
+        std::fs::read_to_string(dir.path().join("startup.csv")).unwrap()
+    };
+    let (a, b) = (run(true), run(false));
+    assert!(a.lines().count() > 1000);
+    assert_eq!(a, b, "FMU and in-process DEM start-ups differ");
+}
+
 #[test]
 fn bad_options_are_errors_naming_the_option() {
     let dir = tempfile::tempdir().unwrap();

@@ -139,7 +139,9 @@ impl BeltLoad for SurrogateLoad {
     }
 }
 
-/// `FeederLoadSurrogate.fmu` through the Rust `fmi` crate.
+/// A belt-load FMU through the Rust `fmi` crate: input `belt_speed_mps`, output
+/// `shear_force_n` — `FeederLoadSurrogate.fmu` (`feeder startup --load-fmu`) or
+/// `FeederLoadDEM.fmu` (`feeder startup --fidelity dem --load-fmu`).
 #[derive(Debug)]
 pub struct FmuSurrogateLoad {
     slave: FmuSlave,
