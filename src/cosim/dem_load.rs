@@ -62,7 +62,8 @@ impl DemLoad {
 impl BeltLoad for DemLoad {
     fn describe(&self) -> String {
         format!(
-            "feeder DEM in process ({} particles, DEM step {:.2e} s, fill {})",
+            "feeder DEM in process ({} particles in the fill, {} left at the last step, DEM step {:.2e} s, fill {})",
+            self.dem.inserted_count,
             self.last.particles,
             self.dem.time_step_s(),
             if self.cached {
