@@ -127,8 +127,8 @@ pub struct GateStream {
     pub bulk_density_kg_m3: f64,
 }
 
-/// The stream through the slab past the gate (see [`GateStream`]).
-pub fn gate_stream(m: &FeederDem) -> GateStream {
+/// Σ m·vx and Σ m over the slab past the gate \[kg·m/s, kg\].
+fn gate_slab_sums(m: &FeederDem) -> (f64, f64) {
     let xa = m.geometry.x_front_m + 0.3;
     let w = &m.world;
     let mass = super::model::sphere_mass_shares(w);
@@ -139,7 +139,14 @@ pub fn gate_stream(m: &FeederDem) -> GateStream {
             mt += mi;
         }
     }
-    let h = m.bed_height_m();
+    (q, mt)
+}
+
+/// The stream through the slab past the gate (see [`GateStream`]); `bed_height_m` is the
+/// sample's [`FeederDem::bed_height_m`] (taken once per sample, not sorted again here).
+pub fn gate_stream(m: &FeederDem, bed_height_m: f64) -> GateStream {
+    let (q, mt) = gate_slab_sums(m);
+    let h = bed_height_m;
     let bs = 2.0 * m.geometry.skirt_half_width_m;
     GateStream {
         flow_kg_s: q / GATE_SLAB_M,
@@ -156,7 +163,7 @@ pub fn gate_stream(m: &FeederDem) -> GateStream {
 /// Mass flow through the plane just past the gate: Σ m·vx over the slab
 /// x ∈ [x_gate + 0.3, x_gate + 0.8] divided by its length \[kg/s\].
 pub fn gate_flow_kg_s(m: &FeederDem) -> f64 {
-    gate_stream(m).flow_kg_s
+    gate_slab_sums(m).0 / GATE_SLAB_M
 }
 
 /// Builds and fills the model, or loads the fill from the checkpoint in `out_dir`.
@@ -185,7 +192,7 @@ pub fn prepare(
     while m.time_s() < settings.fill_time_s - 0.5 * m.time_step_s() {
         m.advance(dt_out.min(settings.fill_time_s - m.time_s()))?;
         let s = m.take_sample()?;
-        let g = gate_stream(&m);
+        let g = gate_stream(&m, s.bed_height_m);
         rows.push(Row {
             s,
             stage: "fill",
@@ -262,7 +269,7 @@ pub fn run_belt(
         } else {
             "steady"
         };
-        let g = gate_stream(m);
+        let g = gate_stream(m, s.bed_height_m);
         rows.push(Row {
             s,
             stage,
