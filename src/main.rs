@@ -71,8 +71,9 @@ enum Command {
         /// Output folder (fills, runs, calibration.json).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Most search runs (each a fresh fill at its own friction + 4 s of belt, ≈ 12 s
-        /// simulated, 3–6 min on 2 cores); 0: use models/dem_calibration.toml as it is.
+        /// Most new search runs (each a fresh fill at its own friction + 4 s of belt, ≈ 12 s
+        /// simulated, 5–13 min on 2 cores); 0: no runs, re-fit and rewrite the earlier runs
+        /// of models/dem_calibration.toml (none: use its friction as it is).
         #[arg(long, default_value_t = 6)]
         max_runs: usize,
         /// Skip the three blind capacity predictions.
@@ -86,10 +87,21 @@ enum Command {
         /// (seed 9.4 measured the start-up condition).
         #[arg(long)]
         peak: bool,
-        /// Friction scale s of the first run (μ = s × the scenario's base friction; e.g. the
-        /// s of an earlier calibration to save the far-off first run).
-        #[arg(long, default_value_t = 1.0)]
-        start_scale: f64,
+        /// Friction scale s of the first new run (μ = s × the scenario's base friction;
+        /// default: s* of the pooled earlier runs, or 1 without them).
+        #[arg(long)]
+        start_scale: Option<f64>,
+        /// Also pool the runs of this calibration file (repeatable; the runs already in
+        /// models/dem_calibration.toml are always pooled unless --no-merge).
+        #[arg(long, value_name = "FILE")]
+        merge: Vec<PathBuf>,
+        /// Fresh start: pool no earlier run (the old file is copied to OUT first).
+        #[arg(long)]
+        no_merge: bool,
+        /// Also pool runs recorded without a settings fingerprint (files before
+        /// fingerprints), vouching they were made with the current model settings.
+        #[arg(long)]
+        merge_unfingerprinted: bool,
     },
     /// Compare a recording with the model and name the missing physics.
     Diagnose(feeder::diagnose::cli::DiagnoseArgs),
@@ -296,6 +308,9 @@ fn main() -> Result<()> {
             write_surrogate,
             peak,
             start_scale,
+            merge,
+            no_merge,
+            merge_unfingerprinted,
         } => Ok(feeder::feeder_dem::calibrate::cli(
             &feeder::feeder_dem::calibrate::CalibrateArgs {
                 scenario,
@@ -305,6 +320,9 @@ fn main() -> Result<()> {
                 write_surrogate,
                 peak,
                 start_scale,
+                merge,
+                no_merge,
+                merge_unfingerprinted,
             },
             &mut std::io::stdout(),
         )?),

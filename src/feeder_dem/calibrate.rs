@@ -1,14 +1,16 @@
 //! Calibration of the friction coefficients to the site shear force (`feeder calibrate`)
 //! and the calibration file `models/dem_calibration.toml`.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
 use super::{FeederDemError, Friction};
 
-/// The calibration file: the friction values and how they were found.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+/// The calibration file: the friction values, how they were found, and every run behind
+/// them.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationFile {
     /// Coal–coal μs.
@@ -19,13 +21,441 @@ pub struct CalibrationFile {
     pub mu_s_coal_rubber: f64,
     /// Rolling friction μr.
     pub mu_r: f64,
+    /// Fitted scale s* on the base friction (μ = s* × base), when written by a pooled fit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// Standard error of s*.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale_se: Option<f64>,
     /// Free text: target, achieved value, runs.
     #[serde(default)]
     pub note: String,
-    /// Every run of the search: [μs coal–coal, μs coal–steel, μs coal–rubber, μr, shear kN,
-    /// its standard error kN, wall time s] (older files: the first five).
-    #[serde(default)]
+    /// Older files: every run as [μs coal–coal, μs coal–steel, μs coal–rubber, μr, shear kN,
+    /// its standard error kN, wall time s] (no settings fingerprint, no fill seed). Read and
+    /// converted to [`RunRecord`]s; never written.
+    #[serde(default, skip_serializing)]
     pub runs: Vec<Vec<f64>>,
+    /// Every run (old and new), one table each.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub run: Vec<RunRecord>,
+    /// The model settings behind each fingerprint the runs name (field → value), so that a
+    /// skipped run can be told apart by field.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub fingerprints: BTreeMap<String, BTreeMap<String, String>>,
+}
+
+/// One calibration run as stored in the calibration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunRecord {
+    /// Scale s on the base friction (μ = s × base).
+    pub scale: f64,
+    /// Coal–coal μs.
+    pub mu_s_coal_coal: f64,
+    /// Coal–steel μs.
+    pub mu_s_coal_steel: f64,
+    /// Coal–rubber μs.
+    pub mu_s_coal_rubber: f64,
+    /// Rolling friction μr.
+    pub mu_r: f64,
+    /// Steady shear plateau (mean over the window) \[kN\].
+    pub shear_kn: f64,
+    /// Its standard error (block means) \[kN\].
+    pub shear_se_kn: f64,
+    /// Peak shear during the ramp \[kN\] (not recorded by older files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_kn: Option<f64>,
+    /// Wall time of the run \[s\] (NaN: not recorded).
+    pub wall_s: f64,
+    /// The fill's identity ([`fill_seed`]): two runs with the same fill seed and fingerprint
+    /// are the same fill, not independent samples.
+    pub fill_seed: String,
+    /// Settings fingerprint ([`Fingerprint`]); absent for runs made before fingerprints.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<String>,
+    /// The invocation that made the run (UTC time and command line).
+    pub made_by: String,
+    /// Whether the fit written with this file pooled the run.
+    #[serde(default)]
+    pub pooled: bool,
+    /// Why the fit left the run out (empty when pooled).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub skipped_because: String,
+    /// A run recorded without a fingerprint and pooled with `--merge-unfingerprinted` gets
+    /// the fingerprint of the settings it was pooled with, and here the invocation that
+    /// vouched for it (so a later change of the settings skips it like any other run).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub fingerprint_vouched_by: String,
+}
+
+impl RunRecord {
+    /// The run's friction.
+    pub fn friction(&self) -> Friction {
+        Friction {
+            mu_s_coal_coal: self.mu_s_coal_coal,
+            mu_s_coal_steel: self.mu_s_coal_steel,
+            mu_s_coal_rubber: self.mu_s_coal_rubber,
+            mu_r: self.mu_r,
+        }
+    }
+
+    /// (s, matched force, SE) for the response line: the plateau, or with `peak` the start-up
+    /// peak (None when the run has no peak recorded).
+    pub fn point(&self, peak: bool) -> Option<(f64, f64, f64)> {
+        let f = if peak { self.peak_kn? } else { self.shear_kn };
+        Some((self.scale, f, self.shear_se_kn))
+    }
+}
+
+/// The identity of a fill: FNV-1a of the friction rounded to the file's 4 decimals. The
+/// model's lattice fill (`FeederDem::lattice_fill`) starts from one fixed generator seed and
+/// a fill is a deterministic function of the settings and the friction (bit-identical for
+/// any thread count, and cached by its settings), so two runs with the same settings and the
+/// same friction are the same fill and the same result, not two samples. Runs at different
+/// friction start from the same lattice and part by the settling dynamics. When the model
+/// takes a generator seed, it is to be mixed in here.
+pub fn fill_seed(fr: &Friction) -> String {
+    let text = format!(
+        "lattice|{:.4}|{:.4}|{:.4}|{:.4}",
+        round4(fr.mu_s_coal_coal),
+        round4(fr.mu_s_coal_steel),
+        round4(fr.mu_s_coal_rubber),
+        round4(fr.mu_r)
+    );
+    format!("{:016x}", super::fnv1a(text.as_bytes()))
+}
+
+/// The model settings a calibration run's result depends on besides its friction scale and
+/// its fill: every [`DemSettings`] field except the friction itself, its source, VTK output
+/// and thread count (results are bit-identical for any thread count), plus the overburden
+/// law, the calibration times (fill, ramp, steady, window, blocks), the base friction the
+/// scale multiplies, [`FILL_REVISION`] and the crate version. `hash` is FNV-1a over the
+/// sorted `field=value` lines.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fingerprint {
+    /// 16 hex digits.
+    pub hash: String,
+    /// Field → value (flattened, e.g. `law.kfm`).
+    pub fields: BTreeMap<String, String>,
+}
+
+fn flatten(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, String>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&key, x, out);
+            }
+        }
+        serde_json::Value::String(s) => {
+            out.insert(prefix.to_string(), s.clone());
+        }
+        other => {
+            out.insert(prefix.to_string(), other.to_string());
+        }
+    }
+}
+
+/// Fingerprint of the runs made with `settings` (the per-run settings: fill, ramp and steady
+/// times already those of `times`), `law`, `times` and the base friction.
+pub fn fingerprint(
+    settings: &DemSettings,
+    law: Option<&RobertsPressure>,
+    times: &CalTimes,
+    base: &Friction,
+) -> Fingerprint {
+    let mut fields = BTreeMap::new();
+    if let Ok(v) = serde_json::to_value(settings) {
+        flatten("", &v, &mut fields);
+    }
+    fields.retain(|k, _| {
+        !(k.starts_with("friction.")
+            || matches!(
+                k.as_str(),
+                "friction" | "friction_source" | "vtk_interval_s" | "threads" | "fill_seed"
+            ))
+    });
+    match law.and_then(|l| serde_json::to_value(l).ok()) {
+        Some(v) => flatten("law", &v, &mut fields),
+        None => {
+            fields.insert("law".into(), "none".into());
+        }
+    }
+    if let Ok(v) = serde_json::to_value(times) {
+        flatten("cal", &v, &mut fields);
+    }
+    if let Ok(v) = serde_json::to_value(base) {
+        flatten("base", &v, &mut fields);
+    }
+    fields.insert("fill_revision".into(), FILL_REVISION.to_string());
+    fields.insert("crate_version".into(), env!("CARGO_PKG_VERSION").into());
+    Fingerprint {
+        hash: hash_fields(&fields),
+        fields,
+    }
+}
+
+/// FNV-1a over the sorted `field=value` lines.
+pub fn hash_fields(fields: &BTreeMap<String, String>) -> String {
+    let text: String = fields.iter().map(|(k, v)| format!("{k}={v}\n")).collect();
+    format!("{:016x}", super::fnv1a(text.as_bytes()))
+}
+
+/// The fields in which two settings maps differ, as `field a → b` (at most 6 named).
+pub fn settings_diff(old: &BTreeMap<String, String>, new: &BTreeMap<String, String>) -> String {
+    let mut d = vec![];
+    for k in old
+        .keys()
+        .chain(new.keys().filter(|k| !old.contains_key(*k)))
+    {
+        let (a, b) = (old.get(k), new.get(k));
+        if a != b {
+            d.push(format!(
+                "{k} {} → {}",
+                a.map_or("(not recorded)", |s| s.as_str()),
+                b.map_or("(none)", |s| s.as_str())
+            ));
+        }
+    }
+    let n = d.len();
+    if n > 6 {
+        d.truncate(6);
+        d.push(format!("and {} more", n - 6));
+    }
+    d.join(", ")
+}
+
+/// Converts the runs of an older file (`runs = [[μs cc, μs cs, μs cr, μr, shear, SE, wall]]`)
+/// to records: s is the projection of the four μ onto the path s × base (least squares,
+/// Σ μ·b / Σ b², rounded to 4 decimals), no fingerprint. A row needs at least the first six
+/// values (a run without a standard error cannot be weighted).
+pub fn legacy_records(rows: &[Vec<f64>], base: &Friction) -> Result<Vec<RunRecord>, String> {
+    let b = [
+        base.mu_s_coal_coal,
+        base.mu_s_coal_steel,
+        base.mu_s_coal_rubber,
+        base.mu_r,
+    ];
+    let bb: f64 = b.iter().map(|x| x * x).sum();
+    rows.iter()
+        .enumerate()
+        .map(|(k, r)| {
+            if r.len() < 6 {
+                return Err(format!(
+                    "runs[{k}] has {} values; a run needs [μs cc, μs cs, μs cr, μr, shear kN, SE kN (, wall s)]",
+                    r.len()
+                ));
+            }
+            let s: f64 = r[..4].iter().zip(&b).map(|(m, b)| m * b).sum::<f64>() / bb;
+            let fr = Friction {
+                mu_s_coal_coal: r[0],
+                mu_s_coal_steel: r[1],
+                mu_s_coal_rubber: r[2],
+                mu_r: r[3],
+            };
+            Ok(RunRecord {
+                scale: round4(s),
+                mu_s_coal_coal: r[0],
+                mu_s_coal_steel: r[1],
+                mu_s_coal_rubber: r[2],
+                mu_r: r[3],
+                shear_kn: r[4],
+                shear_se_kn: r[5],
+                peak_kn: None,
+                wall_s: r.get(6).copied().unwrap_or(f64::NAN),
+                fill_seed: fill_seed(&fr),
+                fingerprint: None,
+                made_by: "an invocation before per-run records (the file's `runs` array)".into(),
+                pooled: false,
+                skipped_because: String::new(),
+                fingerprint_vouched_by: String::new(),
+            })
+        })
+        .collect()
+}
+
+/// Largest |μ − s × base| of a run on the friction path \[-\] (the file keeps 4 decimals of
+/// μ and of s: 0.5e-4 each, times base ≤ 1).
+pub const PATH_TOLERANCE: f64 = 1.0e-4;
+
+/// Runs read from one file, for [`merge_runs`].
+#[derive(Debug, Clone)]
+pub struct RunSource {
+    /// File name, for the messages.
+    pub label: String,
+    /// Its runs.
+    pub records: Vec<RunRecord>,
+    /// Its fingerprints (hash → settings).
+    pub fingerprints: BTreeMap<String, BTreeMap<String, String>>,
+    /// The calibration file that will be rewritten: its skipped runs are written back too
+    /// (no run is lost); skipped runs of another `--merge` file stay in that file only.
+    pub is_target: bool,
+}
+
+/// What [`merge_runs`] decided.
+#[derive(Debug, Clone, Default)]
+pub struct Merged {
+    /// Runs pooled in the fit (pooled = true).
+    pub pooled: Vec<RunRecord>,
+    /// Runs left out, each with `skipped_because` set, and the file they came from.
+    pub skipped: Vec<(String, RunRecord)>,
+    /// Every run to write back, in file order (pooled ones and the target file's skipped
+    /// ones).
+    pub keep: Vec<RunRecord>,
+}
+
+/// Decides which earlier runs pool with the new ones: only runs made with the current
+/// settings (`current` fingerprint), on the path μ = s × `base`, with a finite shear and
+/// a positive standard error, and a fill not already pooled. Runs without a fingerprint
+/// (older files) pool only when `vouched_by` names the invocation that vouches they were
+/// made with the current settings (`--merge-unfingerprinted`); they must still lie on the
+/// path, and they take the current fingerprint with `fingerprint_vouched_by` set.
+pub fn merge_runs(
+    sources: &[RunSource],
+    current: &Fingerprint,
+    base: &Friction,
+    vouched_by: Option<&str>,
+    peak: bool,
+) -> Merged {
+    let accept_unfingerprinted = vouched_by.is_some();
+    let mut m = Merged::default();
+    let mut seen: Vec<(String, String, RunRecord)> = vec![]; // (seed, file, record) pooled
+    for src in sources {
+        for r in &src.records {
+            let why = skip_reason(r, src, current, base, accept_unfingerprinted, peak, &seen);
+            let mut r = r.clone();
+            match why {
+                None => {
+                    r.pooled = true;
+                    r.skipped_because.clear();
+                    if r.fingerprint.is_none() {
+                        r.fingerprint = Some(current.hash.clone());
+                        r.fingerprint_vouched_by = vouched_by.unwrap_or_default().to_string();
+                    }
+                    seen.push((r.fill_seed.clone(), src.label.clone(), r.clone()));
+                    m.pooled.push(r.clone());
+                    m.keep.push(r);
+                }
+                Some(w) => {
+                    r.pooled = false;
+                    r.skipped_because = w;
+                    if src.is_target {
+                        m.keep.push(r.clone());
+                    }
+                    m.skipped.push((src.label.clone(), r));
+                }
+            }
+        }
+    }
+    m
+}
+
+fn skip_reason(
+    r: &RunRecord,
+    src: &RunSource,
+    current: &Fingerprint,
+    base: &Friction,
+    accept_unfingerprinted: bool,
+    peak: bool,
+    seen: &[(String, String, RunRecord)],
+) -> Option<String> {
+    match &r.fingerprint {
+        Some(h) if *h != current.hash => {
+            let diff = src
+                .fingerprints
+                .get(h)
+                .map(|f| settings_diff(f, &current.fields))
+                .unwrap_or_else(|| format!("its settings are not listed in {}", src.label));
+            return Some(format!(
+                "made with other model settings (fingerprint {h}, now {}): {diff}",
+                current.hash
+            ));
+        }
+        Some(_) => {}
+        None if !accept_unfingerprinted => {
+            return Some(
+                "no settings fingerprint (made before fingerprints were recorded); \
+                 --merge-unfingerprinted pools it if it was made with the current settings"
+                    .into(),
+            );
+        }
+        None => {}
+    }
+    let fr = r.friction();
+    let path = [
+        (fr.mu_s_coal_coal, base.mu_s_coal_coal),
+        (fr.mu_s_coal_steel, base.mu_s_coal_steel),
+        (fr.mu_s_coal_rubber, base.mu_s_coal_rubber),
+        (fr.mu_r, base.mu_r),
+    ];
+    let off = path
+        .iter()
+        .map(|(m, b)| (m - r.scale * b).abs())
+        .fold(0.0, f64::max);
+    if off.is_nan() || off > PATH_TOLERANCE {
+        return Some(format!(
+            "not on the friction path μ = s × base at s = {} (μ off by up to {off:.2e}; base μs cc {}, cs {}, cr {}, μr {})",
+            r.scale, base.mu_s_coal_coal, base.mu_s_coal_steel, base.mu_s_coal_rubber, base.mu_r
+        ));
+    }
+    if !(r.shear_kn.is_finite() && r.shear_se_kn.is_finite() && r.shear_se_kn > 0.0) {
+        return Some(format!(
+            "no valid shear (shear {} ± {} kN)",
+            r.shear_kn, r.shear_se_kn
+        ));
+    }
+    if peak && r.peak_kn.is_none_or(|p| !p.is_finite()) {
+        return Some("no start-up peak recorded (--peak matches the peak)".into());
+    }
+    if r.fill_seed != fill_seed(&fr) {
+        return Some(format!(
+            "fill seed {} does not belong to its friction ({})",
+            r.fill_seed,
+            fill_seed(&fr)
+        ));
+    }
+    if let Some((_, file, first)) = seen.iter().find(|(s, _, _)| *s == r.fill_seed) {
+        return Some(
+            if first.shear_kn == r.shear_kn && first.shear_se_kn == r.shear_se_kn {
+                format!(
+                    "the same run as one already pooled from {file} (fill seed {})",
+                    r.fill_seed
+                )
+            } else {
+                format!(
+                    "fill seed {} already used by a run pooled from {file} (s {}, {:.2} kN): the same fill twice is not an independent sample",
+                    r.fill_seed, first.scale, first.shear_kn
+                )
+            },
+        );
+    }
+    None
+}
+
+/// Reads a calibration file's runs (older `runs` arrays converted with `base`).
+pub fn read_runs(
+    path: &Path,
+    base: &Friction,
+    is_target: bool,
+) -> Result<RunSource, FeederDemError> {
+    let bad = |m: String| FeederDemError::Calibration {
+        file: path.display().to_string(),
+        message: m,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let c: CalibrationFile = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let mut records = legacy_records(&c.runs, base).map_err(bad)?;
+    records.extend(c.run);
+    Ok(RunSource {
+        label: path.display().to_string(),
+        records,
+        fingerprints: c.fingerprints,
+        is_target,
+    })
 }
 
 /// Reads the friction values of a calibration file.
@@ -59,7 +489,7 @@ use std::time::Instant;
 
 use super::cli::print_summary;
 use super::output::Row;
-use super::run::{self, RunOptions, RunSummary, prepare, run_belt};
+use super::run::{self, FILL_REVISION, RunOptions, RunSummary, prepare, run_belt};
 use super::{DemSettings, FeederDem, RobertsPressure, io_err, overburden_law};
 use crate::scenario::Scenario;
 
@@ -232,11 +662,7 @@ pub fn calibration_run(
     scale: f64,
 ) -> Result<CalRun, FeederDemError> {
     let t0 = Instant::now();
-    let mut st = settings.clone();
-    st.friction = *fr;
-    st.fill_time_s = times.fill_s;
-    st.ramp_time_s = times.ramp_s;
-    st.steady_time_s = times.steady_s;
+    let st = run_settings(settings, fr, times);
     let (mut m, cached, mut rows, _) = prepare(&st, law, out_dir, true, None)?;
     let key = super::run::fill_key(&st, law.as_ref());
     let side = out_dir.join(format!("fill-{key:016x}.settle.json"));
@@ -294,27 +720,198 @@ pub struct Calibration {
     pub target: &'static str,
     /// Base friction vector (the scenario's `[dem]` values).
     pub base: Friction,
-    /// Fitted scale on the base vector.
+    /// Fitted scale on the base vector: s* of the pooled response line when it crosses the
+    /// target inside [`SCALE_BOUNDS`] with a positive slope, else the run nearest the target.
     pub scale: f64,
+    /// Standard error of s* (NaN without a response line).
+    pub scale_se: f64,
     /// Fitted friction.
     pub friction: Friction,
-    /// Matched force (plateau or start-up peak) of the run at the fitted friction \[kN\].
+    /// Matched force at the fitted friction \[kN\]: the line's F(s*) (the target), or the
+    /// nearest run's.
     pub shear_kn: f64,
-    /// Its standard error \[kN\].
+    /// Its standard error \[kN\] (the line's at s*, or the run's).
     pub shear_se_kn: f64,
-    /// Whether |shear − 90.89| ≤ 2 %.
+    /// Whether the fitted force is within ± 2 % of 90.89 kN: the line's SE at s* (pooled)
+    /// or the nearest run's |F − 90.89| (no line).
     pub within_tolerance: bool,
     /// Why the search stopped.
     pub stop: String,
     /// Run times.
     pub times: CalTimes,
-    /// Every run, in order.
+    /// The new runs of this invocation, in order.
     pub runs: Vec<CalRun>,
+    /// Earlier runs pooled with them.
+    pub prior: Vec<RunRecord>,
     /// dF/ds along the path at the fitted point (secant of the two nearest runs) \[kN per
     /// unit s\].
     pub slope_kn_per_scale: f64,
-    /// Weighted straight line through the runs near the target (None with < 2 runs).
+    /// Weighted straight line through the pooled runs near the target (None with < 2
+    /// distinct s).
     pub response: Option<ResponseLine>,
+}
+
+/// The model set-up of a calibration: settings, overburden law, base friction, run times
+/// and their fingerprint.
+#[derive(Debug, Clone)]
+pub struct CalSetup {
+    /// The scenario's DEM settings.
+    pub settings: DemSettings,
+    /// Overburden law.
+    pub law: Option<RobertsPressure>,
+    /// Base friction vector (the scenario's own `[dem]` values, not an earlier calibration).
+    pub base: Friction,
+    /// Run times.
+    pub times: CalTimes,
+    /// Fingerprint of the runs this set-up makes.
+    pub fingerprint: Fingerprint,
+    /// The calibration file next to the scenario.
+    pub file: PathBuf,
+}
+
+impl CalSetup {
+    /// The set-up of `scenario` with the default [`CAL_TIMES`].
+    pub fn new(scenario: &Scenario) -> Result<Self, FeederDemError> {
+        let settings = DemSettings::from_scenario(scenario)?;
+        let mut plain = scenario.clone();
+        if let Some(d) = plain.dem.as_mut() {
+            d.calibration_file = Some(String::new());
+        }
+        let base = DemSettings::from_scenario(&plain)?.friction;
+        let law = overburden_law(scenario, &settings)?.map(|l| l.0);
+        let times = CAL_TIMES;
+        let fingerprint = fingerprint(
+            &run_settings(&settings, &Friction::default(), &times),
+            law.as_ref(),
+            &times,
+            &base,
+        );
+        Ok(Self {
+            settings,
+            law,
+            base,
+            times,
+            fingerprint,
+            file: super::scenario_relative(scenario, super::CALIBRATION_FILE),
+        })
+    }
+}
+
+/// The settings of one calibration run: `settings` at the friction `fr` with the
+/// calibration times.
+pub fn run_settings(settings: &DemSettings, fr: &Friction, times: &CalTimes) -> DemSettings {
+    let mut st = settings.clone();
+    st.friction = *fr;
+    st.fill_time_s = times.fill_s;
+    st.ramp_time_s = times.ramp_s;
+    st.steady_time_s = times.steady_s;
+    st
+}
+
+/// Options of the search.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SearchOptions {
+    /// Most new runs (0: none, re-fit the pooled earlier runs).
+    pub max_runs: usize,
+    /// Match the start-up peak instead of the plateau.
+    pub peak: bool,
+    /// Scale of the first new run (None: s* of the pooled earlier runs, else 1).
+    pub start_scale: Option<f64>,
+}
+
+/// The response line of `pts` when it calibrates: a positive slope (more friction, more
+/// shear) and s* inside [`SCALE_BOUNDS`].
+pub fn adopted_line(pts: &[(f64, f64, f64)], target: f64) -> Option<ResponseLine> {
+    let (lo, hi) = SCALE_BOUNDS;
+    response_line(pts, target)
+        .filter(|l| l.slope_kn > 0.0 && l.s_star.is_finite() && (lo..=hi).contains(&l.s_star))
+}
+
+/// Step of the nearly-noiseless search of a first calibration: s from the ratio
+/// target/F after one run, then regula falsi inside a bracket or a secant step outside it.
+/// Err: why the search stops.
+fn search_step(pts: &[(f64, f64, f64)]) -> Result<f64, String> {
+    let (lo, hi) = SCALE_BOUNDS;
+    let by_distance = |a: &(f64, f64, f64), b: &(f64, f64, f64)| {
+        (a.1 - TARGET_SHEAR_KN)
+            .abs()
+            .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
+    };
+    let best = pts.iter().copied().min_by(by_distance).ok_or("no runs")?;
+    // bracket: nearest points below and above the target
+    let below = pts
+        .iter()
+        .copied()
+        .filter(|p| p.1 < TARGET_SHEAR_KN)
+        .max_by(|a, b| a.1.total_cmp(&b.1));
+    let above = pts
+        .iter()
+        .copied()
+        .filter(|p| p.1 > TARGET_SHEAR_KN)
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let next = match (below, above) {
+        (Some(a), Some(b)) => a.0 + (TARGET_SHEAR_KN - a.1) * (b.0 - a.0) / (b.1 - a.1),
+        _ if pts.len() == 1 => (best.0 * TARGET_SHEAR_KN / best.1.max(1.0)).clamp(lo, hi),
+        _ => {
+            // secant through the two points nearest the target
+            let mut q = pts.to_vec();
+            q.sort_by(by_distance);
+            let (a, b) = (q[0], q[1]);
+            let slope = (b.1 - a.1) / (b.0 - a.0);
+            if !(slope.is_finite()) || (b.1 - a.1).abs() < 2.0 * (a.2.hypot(b.2)) {
+                // response flat within the noise: try the far bound once
+                let far = if TARGET_SHEAR_KN > a.1 { hi } else { lo };
+                if pts.iter().any(|p| (p.0 - far).abs() < 1e-6) {
+                    return Err(format!(
+                        "shear does not respond to μ beyond its noise (ΔF {:.2} kN between s {:.3} and {:.3}, SE {:.2}); bound s = {far} already run",
+                        b.1 - a.1,
+                        a.0,
+                        b.0,
+                        a.2.hypot(b.2)
+                    ));
+                }
+                far
+            } else {
+                (a.0 + (TARGET_SHEAR_KN - a.1) / slope).clamp(lo, hi)
+            }
+        }
+    };
+    if pts.iter().any(|p| (p.0 - next).abs() < 1e-3) {
+        return Err(format!(
+            "the search returns to s = {next:.3}, already run: the target is not reachable in s ∈ [{lo}, {hi}]"
+        ));
+    }
+    Ok(next)
+}
+
+/// Step between candidate scales when a candidate's fill is already in the file.
+pub const SEED_NUDGE: f64 = 0.005;
+
+/// The scale nearest `s` (s, s + δ, s − δ, s + 2δ, … with δ = [`SEED_NUDGE`], inside
+/// [`SCALE_BOUNDS`]) whose fill seed is not in `used`: a new run must be a new fill. The
+/// nudge of 0.2 % in μ moves the shear by ≈ 0.2 kN (dF/ds ≈ 36 kN), far below the ≈ 4 kN
+/// scatter between fills. None when 21 candidates are all used.
+pub fn unused_scale(s: f64, base: &Friction, used: &BTreeSet<String>) -> Option<f64> {
+    let (lo, hi) = SCALE_BOUNDS;
+    (0..21)
+        .map(|k| {
+            let m = f64::from((k + 1) / 2) * if k % 2 == 1 { 1.0 } else { -1.0 };
+            s + m * SEED_NUDGE
+        })
+        .filter(|c| (lo..=hi).contains(c))
+        .find(|c| !used.contains(&fill_seed(&scaled(base, *c))))
+}
+
+/// Checks that a new run's fill is not one already in the file.
+pub fn check_new_seed(fr: &Friction, used: &BTreeSet<String>) -> Result<String, FeederDemError> {
+    let seed = fill_seed(fr);
+    if used.contains(&seed) {
+        return Err(FeederDemError::Invalid(format!(
+            "a new calibration run at μs cc {:.4}, cs {:.4}, cr {:.4}, μr {:.4} would repeat fill seed {seed}, a fill already in the calibration file (the same fill is not an independent sample)",
+            fr.mu_s_coal_coal, fr.mu_s_coal_steel, fr.mu_s_coal_rubber, fr.mu_r
+        )));
+    }
+    Ok(seed)
 }
 
 /// A straight response line F(s) = F0 + b·(s − s̄) fitted by weighted least squares (weights
@@ -334,14 +931,19 @@ pub struct ResponseLine {
     pub s_star: f64,
     /// Its standard error.
     pub s_star_se: f64,
+    /// Standard error of the line at s*, √(var F̄ + (s* − s̄)² var b) = |b|·SE(s*) \[kN\].
+    pub shear_se_kn: f64,
+    /// χ² per degree of freedom of the runs about the line, Σ w·(F − F̂)² / (n − 2) (NaN for
+    /// two runs): ≈ 1 when the runs scatter as their SEs say.
+    pub chi2_dof: f64,
 }
 
 /// One line on the response fit (for the calibration file and the log).
 pub fn response_text(r: Option<&ResponseLine>) -> String {
     match r {
         Some(r) => format!(
-            "response line over {} runs (weights 1/SE²): dF/ds {:.1} ± {:.1} kN, crosses {TARGET_SHEAR_KN} kN at s* = {:.3} ± {:.3}",
-            r.n, r.slope_kn, r.slope_se_kn, r.s_star, r.s_star_se
+            "response line over {} runs (weights 1/SE²): dF/ds {:.1} ± {:.1} kN, crosses {TARGET_SHEAR_KN} kN at s* = {:.4} ± {:.4}, i.e. F(s*) = {TARGET_SHEAR_KN} ± {:.2} kN; χ²/dof {:.2} about the line",
+            r.n, r.slope_kn, r.slope_se_kn, r.s_star, r.s_star_se, r.shear_se_kn, r.chi2_dof
         ),
         None => "response line: fewer than two runs".into(),
     }
@@ -394,6 +996,17 @@ pub fn response_line(pts: &[(f64, f64, f64)], target: f64) -> Option<ResponseLin
         slope_se_kn: var_b.sqrt(),
         s_star,
         s_star_se,
+        shear_se_kn: (var_f + d * d * var_b).sqrt(),
+        chi2_dof: if use_pts.len() > 2 {
+            use_pts
+                .iter()
+                .zip(&w)
+                .map(|(p, w)| w * (p.1 - fbar - b * (p.0 - sbar)).powi(2))
+                .sum::<f64>()
+                / (use_pts.len() - 2) as f64
+        } else {
+            f64::NAN
+        },
     })
 }
 
@@ -434,46 +1047,46 @@ pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun) {
 
 /// Calibrates along the path μ = s × base (the scenario's `[dem]` μs coal–coal, coal–steel,
 /// coal–rubber and μr scaled together; four coefficients, one measured force: the path
-/// fixes their ratios). Every candidate fills and settles at its own friction. Search on
-/// F(s) − 90.89 kN: s = 1, then s from the ratio target/F(1) (bounded by
-/// [`SCALE_BOUNDS`]), then regula falsi inside a bracket or secant steps outside it; stops
-/// within ± 2 %, when a step is below the noise (|ΔF| < 2 SE), at a bound, or after
-/// `max_runs`. `max_runs = 0`: no runs, the existing calibration file is used (capacities
-/// only).
+/// fixes their ratios). Every candidate fills and settles at its own friction, and a new
+/// run never repeats a fill in `used_seeds` (see [`unused_scale`]). The runs are pooled
+/// with the earlier runs `prior` in the response line F(s) ([`response_line`]).
+///
+/// Without earlier runs the search runs s = `start_scale` (default 1), then s from the
+/// ratio target/F, then regula falsi inside a bracket or secant steps outside it. With
+/// earlier runs every new run goes to s* of the pooled line (or `start_scale` first when
+/// given). It stops when a new run lands within ± 2 %, when the pooled line's F(s*) has an
+/// SE within ± 2 %, when a step is below the noise, at a bound, or after `max_runs` new
+/// runs. `max_runs = 0`: no runs; the earlier runs are re-fitted (none: the calibration
+/// file's friction is used as it is).
 pub fn calibrate(
-    scenario: &Scenario,
+    setup: &CalSetup,
     out_dir: &std::path::Path,
-    max_runs: usize,
-    peak: bool,
-    start_scale: f64,
+    opts: &SearchOptions,
+    prior: &[RunRecord],
+    used_seeds: &BTreeSet<String>,
     log: &mut dyn std::io::Write,
 ) -> Result<Calibration, FeederDemError> {
     let (lo, hi) = SCALE_BOUNDS;
-    if !(start_scale.is_finite() && (lo..=hi).contains(&start_scale)) {
+    if let Some(s0) = opts.start_scale
+        && !(s0.is_finite() && (lo..=hi).contains(&s0))
+    {
         return Err(FeederDemError::Invalid(format!(
-            "calibrate start scale = {start_scale}: must be in [{lo}, {hi}] (the search range of s)"
+            "--start-scale {s0}: must be in [{lo}, {hi}] (the search range of the friction scale s, μ = s × base)"
         )));
     }
+    let SearchOptions { max_runs, peak, .. } = *opts;
     let measure = |r: &CalRun| if peak { r.peak_kn } else { r.shear_kn };
-    let settings = DemSettings::from_scenario(scenario)?;
-    // the base vector is the scenario's own, not an earlier calibration
-    let mut plain = scenario.clone();
-    if let Some(d) = plain.dem.as_mut() {
-        d.calibration_file = Some(String::new());
-    }
-    let base = DemSettings::from_scenario(&plain)?.friction;
-    let law = overburden_law(scenario, &settings)?.map(|l| l.0);
-    let times = CAL_TIMES;
+    let (settings, law, base, times) = (&setup.settings, setup.law, setup.base, setup.times);
     let _ = writeln!(
         log,
-        "each run: fresh fill + settle {:.0} s at its own friction, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {} spheres, overburden at the {}",
+        "each run: fresh fill + settle {:.0} s at its own friction, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {}spheres, overburden at the {}; settings fingerprint {}",
         times.fill_s,
         times.ramp_s,
         times.steady_s,
         times.window_s,
         times.blocks,
         if settings.fine_clumps {
-            "clump fine layer +"
+            "clump fine layer + "
         } else {
             ""
         },
@@ -482,131 +1095,122 @@ pub fn calibrate(
         } else {
             "lid (pv at the lid width)"
         },
+        setup.fingerprint.hash,
     );
     let mut runs: Vec<CalRun> = vec![];
     let tol = TARGET_TOLERANCE * TARGET_SHEAR_KN;
-    let eval = |s: f64,
-                runs: &mut Vec<CalRun>,
-                log: &mut dyn std::io::Write|
-     -> Result<(f64, f64), FeederDemError> {
-        let r = calibration_run(
-            &settings,
-            law,
-            &scaled(&base, s),
-            &times,
-            out_dir,
-            "search",
-            s,
-        )?;
-        log_run(log, runs.len() + 1, &r);
-        runs.push(r);
-        Ok((measure(&r), r.shear_se_kn))
-    };
-    let mut pts: Vec<(f64, f64, f64)> = vec![]; // (s, F, SE)
+    let mut used = used_seeds.clone();
+    let mut pts: Vec<(f64, f64, f64)> = prior.iter().filter_map(|r| r.point(peak)).collect();
+    let n_prior = pts.len();
     let stop;
     if max_runs == 0 {
-        stop = "max_runs = 0: no search".to_string();
+        stop = if n_prior > 0 {
+            format!("--max-runs 0: no new runs, the {n_prior} earlier runs re-fitted")
+        } else {
+            "--max-runs 0: no runs, the calibration file's friction as it is".to_string()
+        };
     } else {
-        let (f1, e1) = eval(start_scale, &mut runs, log)?;
-        pts.push((start_scale, f1, e1));
+        let mut next = opts.start_scale.unwrap_or_else(|| {
+            adopted_line(&pts, TARGET_SHEAR_KN)
+                .map(|l| l.s_star)
+                .unwrap_or(1.0)
+        });
         loop {
-            let best = pts
-                .iter()
-                .copied()
-                .min_by(|a, b| {
-                    (a.1 - TARGET_SHEAR_KN)
-                        .abs()
-                        .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
-                })
-                .unwrap_or((start_scale, f1, e1));
-            if (best.1 - TARGET_SHEAR_KN).abs() <= tol {
-                stop = "within ± 2 %".into();
-                break;
-            }
-            if runs.len() >= max_runs {
-                stop = format!("max_runs = {max_runs} reached");
-                break;
-            }
-            // bracket: nearest points below and above the target
-            let below = pts
-                .iter()
-                .copied()
-                .filter(|p| p.1 < TARGET_SHEAR_KN)
-                .max_by(|a, b| a.1.total_cmp(&b.1));
-            let above = pts
-                .iter()
-                .copied()
-                .filter(|p| p.1 > TARGET_SHEAR_KN)
-                .min_by(|a, b| a.1.total_cmp(&b.1));
-            let next = match (below, above) {
-                (Some(a), Some(b)) => a.0 + (TARGET_SHEAR_KN - a.1) * (b.0 - a.0) / (b.1 - a.1),
-                _ if pts.len() == 1 => (best.0 * TARGET_SHEAR_KN / best.1.max(1.0)).clamp(lo, hi),
-                _ => {
-                    // secant through the two points nearest the target (by s order of runs)
-                    let mut q = pts.clone();
-                    q.sort_by(|a, b| {
-                        (a.1 - TARGET_SHEAR_KN)
-                            .abs()
-                            .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
-                    });
-                    let (a, b) = (q[0], q[1]);
-                    let slope = (b.1 - a.1) / (b.0 - a.0);
-                    if !(slope.is_finite()) || (b.1 - a.1).abs() < 2.0 * (a.2.hypot(b.2)) {
-                        // response flat within the noise: try the far bound once
-                        let far = if TARGET_SHEAR_KN > a.1 { hi } else { lo };
-                        if pts.iter().any(|p| (p.0 - far).abs() < 1e-6) {
-                            stop = format!(
-                                "shear does not respond to μ beyond its noise (ΔF {:.2} kN between s {:.3} and {:.3}, SE {:.2}); bound s = {far} already run",
-                                b.1 - a.1,
-                                a.0,
-                                b.0,
-                                a.2.hypot(b.2)
-                            );
-                            break;
-                        }
-                        far
-                    } else {
-                        (a.0 + (TARGET_SHEAR_KN - a.1) / slope).clamp(lo, hi)
-                    }
-                }
-            };
-            if pts.iter().any(|p| (p.0 - next).abs() < 1e-3) {
+            let Some(s) = unused_scale(next, &base, &used) else {
                 stop = format!(
-                    "the search returns to s = {next:.3}, already run: the target is not reachable in s ∈ [{lo}, {hi}]"
+                    "every candidate near s = {next:.4} repeats a fill already in the file"
+                );
+                break;
+            };
+            if (s - next).abs() > 1e-12 {
+                let _ = writeln!(
+                    log,
+                    "s = {next:.4} would repeat a fill already in the file (fill seed {}): running s = {s:.4}",
+                    fill_seed(&scaled(&base, next))
+                );
+            }
+            let fr = scaled(&base, s);
+            let seed = check_new_seed(&fr, &used)?;
+            let r = calibration_run(settings, law, &fr, &times, out_dir, "search", s)?;
+            log_run(log, runs.len() + 1, &r);
+            used.insert(seed);
+            pts.push((s, measure(&r), r.shear_se_kn));
+            runs.push(r);
+            let new_best = pts[n_prior..]
+                .iter()
+                .map(|p| (p.1 - TARGET_SHEAR_KN).abs())
+                .fold(f64::INFINITY, f64::min);
+            let line = adopted_line(&pts, TARGET_SHEAR_KN);
+            if let Some(l) = line {
+                let _ = writeln!(log, "  pooled: {}", response_text(Some(&l)));
+            }
+            if new_best <= tol {
+                stop = "a new run within ± 2 %".into();
+                break;
+            }
+            if let Some(l) = line.filter(|l| pts.len() >= 3 && l.shear_se_kn <= tol) {
+                stop = format!(
+                    "pooled over {} runs: F(s*) = {TARGET_SHEAR_KN} ± {:.2} kN, within ± 2 %",
+                    l.n, l.shear_se_kn
                 );
                 break;
             }
-            let (f, e) = eval(next, &mut runs, log)?;
-            pts.push((next, f, e));
+            if runs.len() >= max_runs {
+                stop = format!("--max-runs {max_runs} reached");
+                break;
+            }
+            next = match line.filter(|_| n_prior > 0) {
+                Some(l) => l.s_star,
+                None => match search_step(&pts) {
+                    Ok(x) => x,
+                    Err(why) => {
+                        stop = why;
+                        break;
+                    }
+                },
+            };
         }
     }
-    let file_friction = if pts.is_empty() {
-        Some(read_calibration(&super::scenario_relative(
-            scenario,
-            super::CALIBRATION_FILE,
-        ))?)
+    let line = response_line(&pts, TARGET_SHEAR_KN);
+    let adopted = adopted_line(&pts, TARGET_SHEAR_KN);
+    let mut q = pts.clone();
+    q.sort_by(|a, b| {
+        (a.1 - TARGET_SHEAR_KN)
+            .abs()
+            .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
+    });
+    let slope = if q.len() > 1 {
+        (q[1].1 - q[0].1) / (q[1].0 - q[0].0)
     } else {
-        None
+        f64::NAN
     };
-    let (best, slope) = if let Some(f) = file_friction {
-        (
-            (f.mu_s_coal_coal / base.mu_s_coal_coal, f64::NAN, f64::NAN),
-            f64::NAN,
-        )
-    } else {
-        let mut q = pts.clone();
-        q.sort_by(|a, b| {
-            (a.1 - TARGET_SHEAR_KN)
-                .abs()
-                .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
-        });
-        let slope = if q.len() > 1 {
-            (q[1].1 - q[0].1) / (q[1].0 - q[0].0)
-        } else {
-            f64::NAN
-        };
-        (q[0], slope)
+    let (scale, scale_se, shear, se, friction) = match (adopted, q.first()) {
+        (Some(l), _) => (
+            l.s_star,
+            l.s_star_se,
+            TARGET_SHEAR_KN,
+            l.shear_se_kn,
+            scaled(&base, l.s_star),
+        ),
+        (None, Some(p)) => (p.0, f64::NAN, p.1, p.2, scaled(&base, p.0)),
+        (None, None) => {
+            let f = read_calibration(&setup.file)?;
+            (
+                f.mu_s_coal_coal / base.mu_s_coal_coal,
+                f64::NAN,
+                f64::NAN,
+                f64::NAN,
+                f,
+            )
+        }
     };
+    if let (None, Some(l)) = (adopted, line) {
+        let _ = writeln!(
+            log,
+            "the response line does not calibrate (slope {:.1} kN, s* {:.3} outside [{lo}, {hi}] or slope ≤ 0): the run nearest the target is used",
+            l.slope_kn, l.s_star
+        );
+    }
     let _ = writeln!(log, "search stopped: {stop}");
     Ok(Calibration {
         target: if peak {
@@ -615,80 +1219,140 @@ pub fn calibrate(
             "steady plateau"
         },
         base,
-        scale: best.0,
-        friction: file_friction.unwrap_or_else(|| scaled(&base, best.0)),
-        shear_kn: best.1,
-        shear_se_kn: best.2,
-        within_tolerance: (best.1 - TARGET_SHEAR_KN).abs() <= tol,
+        scale,
+        scale_se,
+        friction,
+        shear_kn: shear,
+        shear_se_kn: se,
+        within_tolerance: if adopted.is_some() {
+            se <= tol
+        } else {
+            (shear - TARGET_SHEAR_KN).abs() <= tol
+        },
         stop,
         times,
         runs,
+        prior: prior.to_vec(),
         slope_kn_per_scale: slope,
-        response: response_line(&pts, TARGET_SHEAR_KN),
+        response: line,
     })
 }
 
-/// Writes the calibration file.
+/// A new run of this invocation as a file record.
+pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
+    RunRecord {
+        scale: (r.scale * 1e6).round() / 1e6,
+        mu_s_coal_coal: round4(r.friction.mu_s_coal_coal),
+        mu_s_coal_steel: round4(r.friction.mu_s_coal_steel),
+        mu_s_coal_rubber: round4(r.friction.mu_s_coal_rubber),
+        mu_r: round4(r.friction.mu_r),
+        shear_kn: (r.shear_kn * 100.0).round() / 100.0,
+        shear_se_kn: (r.shear_se_kn * 100.0).round() / 100.0,
+        peak_kn: Some((r.peak_kn * 100.0).round() / 100.0),
+        wall_s: r.wall_s.round(),
+        fill_seed: fill_seed(&r.friction),
+        fingerprint: Some(fingerprint.to_string()),
+        made_by: made_by.to_string(),
+        pooled: true,
+        skipped_because: String::new(),
+        fingerprint_vouched_by: String::new(),
+    }
+}
+
+/// Header of the calibration file.
+const FILE_HEADER: &str = "# DEM friction calibrated to the site shear force (written by `feeder calibrate`).\n\
+# μ = s* × base: s* where the weighted response line over the pooled runs crosses 90.89 kN.\n\
+# [[run]]: every run (old and new). scale = s; shear_kn ± shear_se_kn = plateau mean ± SE; peak_kn = start-up peak;\n\
+# fill_seed = the fill's identity (same seed + same fingerprint = the same fill); fingerprint = the model settings\n\
+# ([fingerprints.<hash>] lists them); made_by = the invocation that made the run; pooled = in the fit above.\n";
+
+/// Writes the calibration file: the fitted friction, the note, every run in `records` and
+/// the settings of every fingerprint they name (from `fingerprints`).
 pub fn write_calibration(
     path: &std::path::Path,
     c: &Calibration,
     scenario_note: &str,
+    records: &[RunRecord],
+    fingerprints: &BTreeMap<String, BTreeMap<String, String>>,
 ) -> Result<(), FeederDemError> {
+    let pooled = records.iter().filter(|r| r.pooled).count();
+    let fitted = c.response.is_some() && c.scale_se.is_finite();
     let f = CalibrationFile {
         mu_s_coal_coal: round4(c.friction.mu_s_coal_coal),
         mu_s_coal_steel: round4(c.friction.mu_s_coal_steel),
         mu_s_coal_rubber: round4(c.friction.mu_s_coal_rubber),
         mu_r: round4(c.friction.mu_r),
+        scale: Some(round4(c.scale)),
+        scale_se: fitted.then(|| round4(c.scale_se)),
         note: format!(
             "feeder calibrate ({}): CV014 after alteration, {} matched to {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4); {scenario_note}; \
-             path μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3}), fitted s = {:.4}; shear at the fitted \
-             point {:.2} ± {:.2} kN ({:+.1} %, {}); search stopped: {}; each run: fresh fill at its own friction \
-             ({:.0} s settle), {:.0} s ramp, {:.0} s steady, mean over the last {:.1} s; dF/ds near the fit {:.1} kN; {}",
+             path μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3}); {} of the {} runs listed pooled \
+             ({} new in this invocation); fitted s = {:.4}{}: {} {:.2} ± {:.2} kN ({}); search stopped: {}; each run: fresh fill \
+             at its own friction ({:.0} s settle), {:.0} s ramp, {:.0} s steady, mean over the last {:.1} s ± SE of {} blocks; {}",
             today(),
             c.target,
             c.base.mu_s_coal_coal,
             c.base.mu_s_coal_steel,
             c.base.mu_s_coal_rubber,
             c.base.mu_r,
+            pooled,
+            records.len(),
+            c.runs.len(),
             c.scale,
+            if fitted {
+                format!(" ± {:.4}", c.scale_se)
+            } else {
+                String::new()
+            },
+            if fitted {
+                "response line at s*"
+            } else {
+                "the run nearest the target"
+            },
             c.shear_kn,
             c.shear_se_kn,
-            100.0 * (c.shear_kn - TARGET_SHEAR_KN) / TARGET_SHEAR_KN,
             if c.within_tolerance {
-                "within tolerance"
+                "within ± 2 %"
             } else {
-                "NOT within tolerance"
+                "NOT within ± 2 %"
             },
             c.stop,
             c.times.fill_s,
             c.times.ramp_s,
             c.times.steady_s,
             c.times.window_s,
-            c.slope_kn_per_scale,
+            c.times.blocks,
             response_text(c.response.as_ref()),
         ),
-        runs: c
-            .runs
+        runs: vec![],
+        run: records.to_vec(),
+        fingerprints: fingerprints
             .iter()
-            .map(|r| {
-                vec![
-                    round4(r.friction.mu_s_coal_coal),
-                    round4(r.friction.mu_s_coal_steel),
-                    round4(r.friction.mu_s_coal_rubber),
-                    round4(r.friction.mu_r),
-                    (r.shear_kn * 100.0).round() / 100.0,
-                    (r.shear_se_kn * 100.0).round() / 100.0,
-                    r.wall_s.round(),
-                ]
-            })
+            .filter(|(h, _)| records.iter().any(|r| r.fingerprint.as_ref() == Some(*h)))
+            .map(|(h, m)| (h.clone(), m.clone()))
             .collect(),
     };
     let text = format!(
-        "# DEM friction calibrated to the site shear force (written by `feeder calibrate`).\n\
-         # runs = [μs coal-coal, μs coal-steel, μs coal-rubber, μr, plateau shear kN, SE kN, wall s] of every run.\n{}",
+        "{FILE_HEADER}{}",
         toml::to_string(&f).map_err(|e| io_err(path, e))?
     );
     std::fs::write(path, text).map_err(|e| io_err(path, e))
+}
+
+/// UTC time (YYYY-MM-DD hh:mm:ss) from the system clock.
+pub fn now_utc() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let t = secs.rem_euclid(86_400);
+    format!(
+        "{} {:02}:{:02}:{:02}",
+        date_of_unix(secs),
+        t / 3600,
+        t / 60 % 60,
+        t % 60
+    )
 }
 
 /// Today's date (UTC, YYYY-MM-DD) from the system clock.
@@ -753,7 +1417,8 @@ pub struct CalibrateArgs {
     pub scenario: Option<PathBuf>,
     /// Output folder (default out/calibrate).
     pub out_dir: Option<PathBuf>,
-    /// Most search runs; 0: use the calibration file as it is.
+    /// Most new search runs; 0: re-fit the earlier runs (none: the calibration file's
+    /// friction as it is).
     pub max_runs: usize,
     /// Skip the three blind capacity predictions.
     pub skip_capacities: bool,
@@ -761,12 +1426,94 @@ pub struct CalibrateArgs {
     pub write_surrogate: bool,
     /// Match the start-up peak instead of the steady plateau.
     pub peak: bool,
-    /// Friction scale s of the first run (1 = the scenario's base friction).
-    pub start_scale: f64,
+    /// Friction scale s of the first new run (None: s* of the pooled earlier runs, or 1 =
+    /// the scenario's base friction without them).
+    pub start_scale: Option<f64>,
+    /// More calibration files whose runs are merged (besides the calibration file itself).
+    pub merge: Vec<PathBuf>,
+    /// Fresh start: pool no earlier run; the file written holds only the new runs (the old
+    /// file is copied to OUT/dem_calibration.before-no-merge.toml).
+    pub no_merge: bool,
+    /// Also pool runs without a settings fingerprint (older files) — the user vouches they
+    /// were made with the current settings; they must still lie on the friction path.
+    pub merge_unfingerprinted: bool,
 }
 
-/// `feeder calibrate [SCENARIO]`: calibration on CV014 (or the given scenario), the
-/// calibration file, then the blind capacity predictions of the three built-in cases.
+/// The merged earlier runs, the seeds of the fills already made with the current settings,
+/// and the settings of every fingerprint named.
+pub type EarlierRuns = (
+    Merged,
+    BTreeSet<String>,
+    BTreeMap<String, BTreeMap<String, String>>,
+);
+
+/// The earlier runs of a calibration: read from the calibration file (unless `no_merge`)
+/// and every `merge` file, merged by [`merge_runs`]; with the seeds of every fill in them
+/// made with the current (or no recorded) settings, which a new run must not repeat, and
+/// the settings of every fingerprint named. `made_by`: this invocation.
+pub fn earlier_runs(
+    a: &CalibrateArgs,
+    setup: &CalSetup,
+    made_by: &str,
+) -> Result<EarlierRuns, FeederDemError> {
+    if a.no_merge && !a.merge.is_empty() {
+        return Err(FeederDemError::Invalid(
+            "--no-merge and --merge FILE contradict each other: --no-merge pools no earlier run"
+                .into(),
+        ));
+    }
+    if a.no_merge && a.merge_unfingerprinted {
+        return Err(FeederDemError::Invalid(
+            "--no-merge and --merge-unfingerprinted contradict each other: --no-merge pools no earlier run"
+                .into(),
+        ));
+    }
+    let mut sources = vec![];
+    let same = |p: &Path| std::fs::canonicalize(p).ok() == std::fs::canonicalize(&setup.file).ok();
+    if !a.no_merge && setup.file.exists() {
+        sources.push(read_runs(&setup.file, &setup.base, true)?);
+    }
+    for f in &a.merge {
+        if !f.exists() {
+            return Err(FeederDemError::Invalid(format!(
+                "--merge {}: no such file",
+                f.display()
+            )));
+        }
+        if same(f) && setup.file.exists() {
+            continue; // the calibration file itself is read above
+        }
+        sources.push(read_runs(f, &setup.base, false)?);
+    }
+    let merged = merge_runs(
+        &sources,
+        &setup.fingerprint,
+        &setup.base,
+        a.merge_unfingerprinted.then_some(made_by),
+        a.peak,
+    );
+    let used = sources
+        .iter()
+        .flat_map(|s| &s.records)
+        .filter(|r| {
+            r.fingerprint
+                .as_ref()
+                .is_none_or(|h| *h == setup.fingerprint.hash)
+        })
+        .map(|r| r.fill_seed.clone())
+        .collect();
+    let mut fps: BTreeMap<String, BTreeMap<String, String>> =
+        sources.into_iter().flat_map(|s| s.fingerprints).collect();
+    fps.insert(
+        setup.fingerprint.hash.clone(),
+        setup.fingerprint.fields.clone(),
+    );
+    Ok((merged, used, fps))
+}
+
+/// `feeder calibrate [SCENARIO]`: calibration on CV014 (or the given scenario), pooled with
+/// the earlier runs, the calibration file, then the blind capacity predictions of the three
+/// built-in cases.
 pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), FeederDemError> {
     let CalibrateArgs {
         max_runs,
@@ -778,6 +1525,13 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     } = *a;
     let out_dir = a.out_dir.clone();
     let s = super::cli::load_scenario(a.scenario.as_deref())?;
+    let setup = CalSetup::new(&s)?;
+    let made_by = format!(
+        "{} UTC: feeder {}",
+        now_utc(),
+        std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+    );
+    let (merged, used, fingerprints) = earlier_runs(a, &setup, &made_by)?;
     let dir = out_dir.unwrap_or_else(|| PathBuf::from("out/calibrate"));
     std::fs::create_dir_all(&dir).map_err(|e| io_err(&dir, e))?;
     let _ = writeln!(
@@ -794,11 +1548,47 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             "the steady shear-force plateau after the ramp"
         }
     );
-    let c = calibrate(&s, &dir.join("cv014"), max_runs, peak, start_scale, out)?;
-    let path = super::scenario_relative(&s, super::CALIBRATION_FILE);
-    let st = DemSettings::from_scenario(&s)?;
+    if a.no_merge {
+        let _ = writeln!(out, "--no-merge: no earlier run pooled");
+    } else {
+        let _ = writeln!(
+            out,
+            "earlier runs: {} merged, {} skipped",
+            merged.pooled.len(),
+            merged.skipped.len()
+        );
+        for r in &merged.pooled {
+            let _ = writeln!(
+                out,
+                "  merged  s {:.4}: {:.2} ± {:.2} kN (fill {}; {})",
+                r.scale, r.shear_kn, r.shear_se_kn, r.fill_seed, r.made_by
+            );
+        }
+        for (file, r) in &merged.skipped {
+            let _ = writeln!(
+                out,
+                "  skipped s {:.4} ({file}): {}",
+                r.scale, r.skipped_because
+            );
+        }
+    }
+    let opts = SearchOptions {
+        max_runs,
+        peak,
+        start_scale,
+    };
+    let c = calibrate(
+        &setup,
+        &dir.join("cv014"),
+        &opts,
+        &merged.pooled,
+        &used,
+        out,
+    )?;
+    let st = &setup.settings;
     let note = format!(
-        "{} fine layer, overburden at the {}",
+        "coal G {:.0e} Pa, {} fine layer, overburden at the {}",
+        st.coal_shear_modulus_pa,
         if st.fine_clumps {
             "3-sphere clump"
         } else {
@@ -810,20 +1600,50 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             "lid (Roberts pv at the lid width)"
         }
     );
-    if max_runs > 0 {
-        write_calibration(&path, &c, &note)?;
+    let mut records = merged.keep.clone();
+    records.extend(
+        c.runs
+            .iter()
+            .map(|r| record_of(r, &setup.fingerprint.hash, &made_by)),
+    );
+    // new runs: always written; no new runs: rewritten when the pooled earlier runs re-fit
+    let write = !c.runs.is_empty() || (!merged.pooled.is_empty() && c.response.is_some());
+    let path = &setup.file;
+    if write {
+        if a.no_merge && path.exists() {
+            let bak = dir.join("dem_calibration.before-no-merge.toml");
+            std::fs::copy(path, &bak).map_err(|e| io_err(&bak, e))?;
+            let _ = writeln!(
+                out,
+                "--no-merge: the earlier {} copied to {}",
+                path.display(),
+                bak.display()
+            );
+        }
+        write_calibration(path, &c, &note, &records, &fingerprints)?;
     }
     let _ = writeln!(
         out,
-        "fitted: μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3} (s = {:.3}) -> {:.2} ± {:.2} kN vs site {TARGET_SHEAR_KN} kN ({:+.1} %, {}); dF/ds {:.1} kN",
+        "fitted: μs coal-coal {:.4}, coal-steel {:.4}, coal-rubber {:.4}, μr {:.4} (s = {:.4}{}) -> {} {:.2} ± {:.2} kN vs site {TARGET_SHEAR_KN} kN ({}); dF/ds (secant) {:.1} kN",
         c.friction.mu_s_coal_coal,
         c.friction.mu_s_coal_steel,
         c.friction.mu_s_coal_rubber,
         c.friction.mu_r,
         c.scale,
+        if c.scale_se.is_finite() {
+            format!(" ± {:.4}", c.scale_se)
+        } else {
+            String::new()
+        },
+        if c.scale_se.is_finite() {
+            "line at s*"
+        } else if c.shear_kn.is_finite() {
+            "nearest run"
+        } else {
+            "the calibration file's friction, no run:"
+        },
         c.shear_kn,
         c.shear_se_kn,
-        100.0 * (c.shear_kn - TARGET_SHEAR_KN) / TARGET_SHEAR_KN,
         if c.within_tolerance {
             "within ± 2 %"
         } else {
@@ -832,8 +1652,18 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         c.slope_kn_per_scale
     );
     let _ = writeln!(out, "{}", response_text(c.response.as_ref()));
-    if max_runs > 0 {
-        let _ = writeln!(out, "wrote {}", path.display());
+    if write {
+        let _ = writeln!(
+            out,
+            "wrote {} ({} runs listed, {} pooled: {} earlier + {} new)",
+            path.display(),
+            records.len(),
+            records.iter().filter(|r| r.pooled).count(),
+            merged.pooled.len(),
+            c.runs.len()
+        );
+    } else {
+        let _ = writeln!(out, "{} left as it is", path.display());
     }
     let js = dir.join("calibration.json");
     std::fs::write(
@@ -997,6 +1827,402 @@ mod tests {
         assert_eq!(response_line(&p2, TARGET_SHEAR_KN).unwrap().n, 3);
         // one run: no line
         assert!(response_line(&pts[..1], TARGET_SHEAR_KN).is_none());
+    }
+
+    /// A run record of the current set-up at scale s with shear F ± se (friction on the path).
+    fn rec(base: &Friction, fp: &Fingerprint, s: f64, f: f64, se: f64) -> RunRecord {
+        let fr = scaled(base, s);
+        RunRecord {
+            scale: s,
+            mu_s_coal_coal: round4(fr.mu_s_coal_coal),
+            mu_s_coal_steel: round4(fr.mu_s_coal_steel),
+            mu_s_coal_rubber: round4(fr.mu_s_coal_rubber),
+            mu_r: round4(fr.mu_r),
+            shear_kn: f,
+            shear_se_kn: se,
+            peak_kn: Some(f + 5.0),
+            wall_s: 600.0,
+            fill_seed: fill_seed(&fr),
+            fingerprint: Some(fp.hash.clone()),
+            made_by: "test".into(),
+            pooled: false,
+            skipped_because: String::new(),
+            fingerprint_vouched_by: String::new(),
+        }
+    }
+
+    fn source(label: &str, records: Vec<RunRecord>, is_target: bool) -> RunSource {
+        RunSource {
+            label: label.into(),
+            records,
+            fingerprints: BTreeMap::new(),
+            is_target,
+        }
+    }
+
+    fn test_fingerprint(g: f64) -> Fingerprint {
+        let mut f = BTreeMap::new();
+        f.insert("coal_shear_modulus_pa".to_string(), g.to_string());
+        f.insert("fill_revision".to_string(), "2".to_string());
+        Fingerprint {
+            hash: hash_fields(&f),
+            fields: f,
+        }
+    }
+
+    /// The session-3 rows of models/dem_calibration.toml (before per-run records).
+    fn session3_rows() -> Vec<Vec<f64>> {
+        vec![
+            vec![1.43, 1.17, 1.56, 0.39, 97.22, 5.22, 315.0],
+            vec![1.3369, 1.0939, 1.4585, 0.3646, 83.85, 2.09, 538.0],
+            vec![1.386, 1.134, 1.5119, 0.378, 88.09, 1.76, 373.0],
+            vec![1.4053, 1.1498, 1.533, 0.3833, 85.59, 2.38, 759.0],
+            vec![1.4923, 1.221, 1.628, 0.407, 93.48, 4.51, 589.0],
+        ]
+    }
+
+    /// Weighted line through (s, F, SE) from the 2 × 2 normal equations in raw sums (not
+    /// the centred form of `response_line`): F = a + b s, w = 1/max(SE, 0.5)²; s* = (T − a)/b.
+    fn normal_equations_s_star(pts: &[(f64, f64, f64)], target: f64) -> f64 {
+        let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for &(x, y, e) in pts {
+            let w = 1.0 / e.max(MIN_SE_KN).powi(2);
+            sw += w;
+            sx += w * x;
+            sy += w * y;
+            sxx += w * x * x;
+            sxy += w * x * y;
+        }
+        let det = sw * sxx - sx * sx;
+        let b = (sw * sxy - sx * sy) / det;
+        let a = (sxx * sy - sx * sxy) / det;
+        (target - a) / b
+    }
+
+    #[test]
+    fn merged_and_new_runs_pool_like_one_fit_of_all() {
+        let base = Friction::default();
+        let fp = test_fingerprint(1e8);
+        // F = 90.89 + 36 (s − 2.6) ± scatter, SEs 1.5–4.5 kN
+        let all: Vec<(f64, f64, f64)> = [
+            (2.40, -3.1, 2.0),
+            (2.50, 2.4, 1.5),
+            (2.60, 4.0, 4.5),
+            (2.65, -2.2, 2.5),
+            (2.70, 1.1, 3.0),
+            (2.55, -0.7, 2.0),
+        ]
+        .iter()
+        .map(|&(s, e, se)| (s, TARGET_SHEAR_KN + 36.0 * (s - 2.6) + e, se))
+        .collect();
+        let earlier: Vec<RunRecord> = all[..4]
+            .iter()
+            .map(|p| rec(&base, &fp, p.0, p.1, p.2))
+            .collect();
+        let m = merge_runs(&[source("file", earlier, true)], &fp, &base, None, false);
+        assert_eq!((m.pooled.len(), m.skipped.len()), (4, 0), "{:?}", m.skipped);
+        let mut pts: Vec<_> = m.pooled.iter().filter_map(|r| r.point(false)).collect();
+        pts.extend_from_slice(&all[4..]);
+        let pooled = response_line(&pts, TARGET_SHEAR_KN).unwrap();
+        let once = response_line(&all, TARGET_SHEAR_KN).unwrap();
+        assert_eq!(pooled.n, 6);
+        assert!((pooled.s_star - once.s_star).abs() < 1e-12);
+        assert!((pooled.s_star_se - once.s_star_se).abs() < 1e-12);
+        // and both are the normal-equation solution
+        let want = normal_equations_s_star(&all, TARGET_SHEAR_KN);
+        assert!(
+            (once.s_star - want).abs() < 1e-9,
+            "{} vs {want}",
+            once.s_star
+        );
+        // the new runs alone give another crossing: the merge did change the fit
+        let alone = response_line(&all[4..], TARGET_SHEAR_KN).unwrap();
+        assert!((alone.s_star - once.s_star).abs() > 1e-3);
+    }
+
+    #[test]
+    fn mismatched_fingerprints_are_skipped_and_named() {
+        let base = Friction::default();
+        let now = test_fingerprint(1e8);
+        let old = test_fingerprint(1e6);
+        let mut target = source(
+            "models/dem_calibration.toml",
+            vec![
+                rec(&base, &old, 2.5, 88.0, 2.0),
+                rec(&base, &now, 2.6, 91.0, 2.0),
+            ],
+            true,
+        );
+        target
+            .fingerprints
+            .insert(old.hash.clone(), old.fields.clone());
+        let other = source("other.toml", vec![rec(&base, &old, 2.7, 94.0, 2.0)], false);
+        let m = merge_runs(&[target, other], &now, &base, None, false);
+        assert_eq!(m.pooled.len(), 1);
+        assert_eq!(m.pooled[0].scale, 2.6);
+        assert_eq!(m.skipped.len(), 2);
+        let why = &m.skipped[0].1.skipped_because;
+        assert!(
+            why.contains("other model settings")
+                && why.contains("coal_shear_modulus_pa 1000000 → 100000000"),
+            "{why}"
+        );
+        // the calibration file's skipped run is written back, the other file's is not
+        assert_eq!(m.keep.len(), 2);
+        assert!(!m.keep[0].pooled && m.keep[1].pooled);
+        // an unknown fingerprint is skipped too
+        let m = merge_runs(
+            &[source("f", vec![rec(&base, &old, 2.5, 88.0, 2.0)], true)],
+            &now,
+            &base,
+            None,
+            false,
+        );
+        assert!(m.skipped[0].1.skipped_because.contains("not listed"));
+    }
+
+    #[test]
+    fn unfingerprinted_runs_need_the_flag_and_the_path() {
+        let base = Friction::default();
+        let fp = test_fingerprint(1e8);
+        let legacy = legacy_records(&session3_rows(), &base).unwrap();
+        let src = || source("f", legacy.clone(), true);
+        let m = merge_runs(&[src()], &fp, &base, None, false);
+        assert_eq!((m.pooled.len(), m.skipped.len()), (0, 5));
+        assert!(
+            m.skipped[0]
+                .1
+                .skipped_because
+                .contains("--merge-unfingerprinted")
+        );
+        assert_eq!(
+            m.keep.len(),
+            5,
+            "skipped runs of the calibration file are kept"
+        );
+        let m = merge_runs(&[src()], &fp, &base, Some("inv"), false);
+        assert_eq!(m.pooled.len(), 5);
+        for r in &m.pooled {
+            assert_eq!(r.fingerprint.as_deref(), Some(fp.hash.as_str()));
+            assert_eq!(r.fingerprint_vouched_by, "inv");
+        }
+        // legacy runs record no peak: --peak cannot pool them
+        let m = merge_runs(&[src()], &fp, &base, Some("inv"), true);
+        assert_eq!(m.pooled.len(), 0);
+        // off the path (coal-steel μ of another base): skipped even when vouched for
+        let mut rows = session3_rows();
+        rows[0][1] = 1.30;
+        let off = legacy_records(&rows, &base).unwrap();
+        let m = merge_runs(&[source("f", off, true)], &fp, &base, Some("inv"), false);
+        assert_eq!(m.pooled.len(), 4);
+        assert!(
+            m.skipped[0]
+                .1
+                .skipped_because
+                .contains("not on the friction path")
+        );
+        // a row without its standard error cannot be weighted
+        let e = legacy_records(&[vec![1.43, 1.17, 1.56, 0.39, 97.22]], &base).unwrap_err();
+        assert!(e.contains("runs[0]"), "{e}");
+    }
+
+    #[test]
+    fn legacy_scale_is_the_projection_on_the_path() {
+        // each row's four μ are s × (0.55, 0.45, 0.60, 0.15) rounded to 4 decimals: every
+        // ratio μ/base agrees with the projected s within 0.5e-4/0.15 + 0.5e-4 (s rounding)
+        let base = Friction::default();
+        let b = [0.55, 0.45, 0.60, 0.15];
+        for (r, row) in legacy_records(&session3_rows(), &base)
+            .unwrap()
+            .iter()
+            .zip(session3_rows())
+        {
+            for k in 0..4 {
+                assert!((row[k] / b[k] - r.scale).abs() < 0.5e-4 / 0.15 + 0.5e-4);
+            }
+        }
+    }
+
+    #[test]
+    fn a_fill_is_pooled_once_and_never_run_again() {
+        let base = Friction::default();
+        let fp = test_fingerprint(1e8);
+        let a = rec(&base, &fp, 2.6, 91.0, 2.0);
+        // the same run in two files: pooled once
+        let m = merge_runs(
+            &[
+                source("a", vec![a.clone()], true),
+                source("b", vec![a.clone()], false),
+            ],
+            &fp,
+            &base,
+            None,
+            false,
+        );
+        assert_eq!(m.pooled.len(), 1);
+        assert!(m.skipped[0].1.skipped_because.contains("the same run"));
+        // another result for the same fill: refused
+        let mut b = a.clone();
+        b.shear_kn = 85.0;
+        let m = merge_runs(
+            &[source("a", vec![a.clone(), b], true)],
+            &fp,
+            &base,
+            None,
+            false,
+        );
+        assert_eq!(m.pooled.len(), 1);
+        assert!(m.skipped[0].1.skipped_because.contains("already used"));
+        // a seed that is not the fill of its friction: refused
+        let mut c = rec(&base, &fp, 2.7, 93.0, 2.0);
+        c.fill_seed = a.fill_seed.clone();
+        let m = merge_runs(&[source("a", vec![c], true)], &fp, &base, None, false);
+        assert!(m.skipped[0].1.skipped_because.contains("does not belong"));
+        // a new run must not repeat a fill in the file
+        let used: BTreeSet<String> = [a.fill_seed.clone()].into();
+        let err = check_new_seed(&scaled(&base, 2.6), &used).unwrap_err();
+        assert!(err.to_string().contains("fill seed"), "{err}");
+        assert!(check_new_seed(&scaled(&base, 2.61), &used).is_ok());
+        // the search steps aside by SEED_NUDGE: s + δ, then s − δ
+        assert_eq!(unused_scale(2.6, &base, &used), Some(2.6 + SEED_NUDGE));
+        let used2: BTreeSet<String> = [
+            a.fill_seed.clone(),
+            fill_seed(&scaled(&base, 2.6 + SEED_NUDGE)),
+        ]
+        .into();
+        assert_eq!(unused_scale(2.6, &base, &used2), Some(2.6 - SEED_NUDGE));
+        assert_eq!(unused_scale(2.61, &base, &used2), Some(2.61));
+        // fills 1e-4 apart in s differ in μ at the 4th decimal: different seeds
+        assert_ne!(
+            fill_seed(&scaled(&base, 2.6)),
+            fill_seed(&scaled(&base, 2.6002))
+        );
+    }
+
+    #[test]
+    fn fingerprint_follows_the_model_settings_only() {
+        let sc = Scenario::default_builtin().unwrap();
+        let setup = CalSetup::new(&sc).unwrap();
+        let t = &setup.times;
+        let fp = |st: &DemSettings| fingerprint(st, setup.law.as_ref(), t, &setup.base);
+        let st = run_settings(&setup.settings, &Friction::default(), t);
+        let f0 = fp(&st);
+        assert_eq!(f0, setup.fingerprint);
+        assert_eq!(f0.fields["fill_revision"], FILL_REVISION.to_string());
+        // friction (the scale), threads and VTK output do not change it
+        let mut a = run_settings(&setup.settings, &scaled(&setup.base, 2.6), t);
+        a.threads = 7;
+        a.vtk_interval_s = 0.1;
+        assert_eq!(fp(&a).hash, f0.hash);
+        // the coal stiffness and the fill time do, and the diff names them
+        let mut g = st.clone();
+        g.coal_shear_modulus_pa *= 10.0;
+        g.fill_time_s += 1.0;
+        let f1 = fp(&g);
+        assert_ne!(f1.hash, f0.hash);
+        let d = settings_diff(&f0.fields, &f1.fields);
+        assert!(
+            d.contains("coal_shear_modulus_pa") && d.contains("fill_time_s"),
+            "{d}"
+        );
+        assert!(!d.contains("hopper_length_m"), "{d}");
+    }
+
+    #[test]
+    fn refit_of_the_session3_runs_without_running() {
+        // --max-runs 0 with the five session-3 runs pooled: s* from the normal equations
+        // (independent of response_line's centred form); the hand pool used s rounded to
+        // 3 decimals (±5e-4 each), so it agrees within 1e-3
+        let sc = Scenario::default_builtin().unwrap();
+        let setup = CalSetup::new(&sc).unwrap();
+        let legacy = legacy_records(&session3_rows(), &setup.base).unwrap();
+        let m = merge_runs(
+            &[source("f", legacy, true)],
+            &setup.fingerprint,
+            &setup.base,
+            Some("test"),
+            false,
+        );
+        assert_eq!(m.pooled.len(), 5);
+        let opts = SearchOptions {
+            max_runs: 0,
+            ..Default::default()
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let mut log = vec![];
+        let c = calibrate(
+            &setup,
+            dir.path(),
+            &opts,
+            &m.pooled,
+            &BTreeSet::new(),
+            &mut log,
+        )
+        .unwrap();
+        assert!(c.runs.is_empty());
+        let pts: Vec<_> = m.pooled.iter().filter_map(|r| r.point(false)).collect();
+        let want = normal_equations_s_star(&pts, TARGET_SHEAR_KN);
+        assert!((c.scale - want).abs() < 1e-9, "{} vs {want}", c.scale);
+        assert!((c.scale - 2.6234).abs() < 1e-3, "{}", c.scale);
+        assert_eq!(c.friction, scaled(&setup.base, c.scale));
+        // F(s*) SE = |b|·SE(s*)
+        let l = c.response.unwrap();
+        assert!((l.shear_se_kn - l.slope_kn * l.s_star_se).abs() < 1e-9);
+        assert_eq!(c.within_tolerance, l.shear_se_kn <= 0.02 * TARGET_SHEAR_KN);
+        // written and read back: every run, the fingerprint's settings, the friction
+        let path = dir.path().join("dem_calibration.toml");
+        let mut fps = BTreeMap::new();
+        fps.insert(
+            setup.fingerprint.hash.clone(),
+            setup.fingerprint.fields.clone(),
+        );
+        write_calibration(&path, &c, "test", &m.keep, &fps).unwrap();
+        let back = read_runs(&path, &setup.base, true).unwrap();
+        assert_eq!(back.records, m.keep);
+        assert_eq!(back.fingerprints, fps);
+        let f = read_calibration(&path).unwrap();
+        assert!((f.mu_s_coal_coal - setup.base.mu_s_coal_coal * c.scale).abs() <= 0.5e-4);
+        // a second re-fit of the written file pools the same five runs without the flag
+        let m2 = merge_runs(&[back], &setup.fingerprint, &setup.base, None, false);
+        assert_eq!(m2.pooled.len(), 5);
+    }
+
+    #[test]
+    fn flag_errors_name_the_flag() {
+        let sc = Scenario::default_builtin().unwrap();
+        let setup = CalSetup::new(&sc).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        for bad in [5.0, 0.1, f64::NAN] {
+            let opts = SearchOptions {
+                max_runs: 1,
+                start_scale: Some(bad),
+                ..Default::default()
+            };
+            let e = calibrate(
+                &setup,
+                dir.path(),
+                &opts,
+                &[],
+                &BTreeSet::new(),
+                &mut vec![],
+            )
+            .unwrap_err()
+            .to_string();
+            assert!(e.contains("--start-scale"), "{e}");
+        }
+        let a = CalibrateArgs {
+            no_merge: true,
+            merge: vec![dir.path().join("x.toml")],
+            ..Default::default()
+        };
+        let e = earlier_runs(&a, &setup, "t").unwrap_err().to_string();
+        assert!(e.contains("--no-merge") && e.contains("--merge"), "{e}");
+        let a = CalibrateArgs {
+            merge: vec![dir.path().join("missing.toml")],
+            ..Default::default()
+        };
+        let e = earlier_runs(&a, &setup, "t").unwrap_err().to_string();
+        assert!(e.contains("--merge") && e.contains("missing.toml"), "{e}");
     }
 
     #[test]
