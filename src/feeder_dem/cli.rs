@@ -143,6 +143,25 @@ pub fn print_summary(
         g.bulk_density_kg_m3,
         100.0 * g.bulk_density_kg_m3 / o.bulk_density_kg_m3,
     )?;
+    if !r.gate_zones.is_empty() {
+        writeln!(
+            out,
+            "  flow through the opening 0.3 m in front of the gate, by height (gate_section.png):"
+        )?;
+        for z in &r.gate_zones {
+            writeln!(
+                out,
+                "    z {:.3}–{:.3} m {:<27} {:>7.0} t/h of plug flow {:>5.0} t/h ({:>3.0} %; open area {:.3} m²)",
+                z.z_m.0,
+                z.z_m.1,
+                z.name,
+                z.flow_tph,
+                z.plug_tph,
+                100.0 * z.flow_tph / z.plug_tph.max(1e-9),
+                z.area_m2
+            )?;
+        }
+    }
     writeln!(
         out,
         "  steady window {:.1}–{:.1} s; seed Fig 29 DEM: 96.03 kN (Table 16: 94.59 kN)",

@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod model;
 pub mod output;
 pub mod run;
+pub mod section;
 pub mod surrogate;
 
 use std::path::{Path, PathBuf};

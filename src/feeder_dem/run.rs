@@ -9,6 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::output::{self, Row};
+use super::section::{GateSection, Zone};
 use super::{
     DemSettings, FeederDem, FeederDemError, RobertsPressure, fnv1a, io_err, overburden_law,
 };
@@ -71,6 +72,9 @@ pub struct RunSummary {
     /// The stream past the gate over the steady window (means of h, v̄, ρ̄; flow as
     /// `capacity_tph`): Q ≈ ρ̄·Bs·h·v̄.
     pub gate_stream_steady: GateStream,
+    /// The flow through the opening in front of the gate split into height zones, each
+    /// beside plug flow through its open area (see [`GateSection::zones`]).
+    pub gate_zones: Vec<Zone>,
     /// Steady window \[s\].
     pub steady_window_s: (f64, f64),
     /// Mass balance at the end: in the system, discharged, lost \[kg\].
@@ -240,6 +244,20 @@ pub fn run_belt(
     bar: Option<&ProgressBar>,
     files: &mut Vec<PathBuf>,
 ) -> Result<(), FeederDemError> {
+    run_belt_observed(m, t_end_s, rows, vtk_dir, bar, files, &mut |_| {})
+}
+
+/// [`run_belt`] that also hands the model to `observe` after every sample (e.g. to average
+/// the [`GateSection`] maps over the steady window).
+pub fn run_belt_observed(
+    m: &mut FeederDem,
+    t_end_s: f64,
+    rows: &mut Vec<Row>,
+    vtk_dir: Option<&Path>,
+    bar: Option<&ProgressBar>,
+    files: &mut Vec<PathBuf>,
+    observe: &mut dyn FnMut(&FeederDem),
+) -> Result<(), FeederDemError> {
     let st = m.settings.clone();
     let dt_out = st.sample_interval_s;
     let mut next_vtk = m.time_s();
@@ -270,6 +288,7 @@ pub fn run_belt(
             "steady"
         };
         let g = gate_stream(m, s.bed_height_m);
+        observe(m);
         rows.push(Row {
             s,
             stage,
@@ -379,24 +398,30 @@ pub fn run_startup_rows(
     if opts.write_vtk {
         std::fs::create_dir_all(&vtk_dir).map_err(|e| io_err(&vtk_dir, e))?;
     }
+    let t_ramp_end = settings.fill_time_s + settings.ramp_time_s;
+    let win = (
+        t_ramp_end + 1.0_f64.min(0.5 * settings.steady_time_s),
+        t_end,
+    );
+    let mut section = GateSection::new(&m.geometry);
     let t0 = Instant::now();
-    run_belt(
+    run_belt_observed(
         &mut m,
         t_end,
         &mut rows,
         opts.write_vtk.then_some(vtk_dir.as_path()),
         bar.as_ref(),
         &mut files,
+        &mut |m| {
+            if m.time_s() >= win.0 - 1e-9 && m.time_s() <= win.1 + 1e-9 {
+                section.add_sample(m);
+            }
+        },
     )?;
     let wall_run = t0.elapsed().as_secs_f64();
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let t_ramp_end = settings.fill_time_s + settings.ramp_time_s;
-    let win = (
-        t_ramp_end + 1.0_f64.min(0.5 * settings.steady_time_s),
-        t_end,
-    );
     let means = window_means(&rows, win.0, win.1);
     let peak = rows
         .iter()
@@ -433,6 +458,27 @@ pub fn run_startup_rows(
         scenario.outlet.measured_capacity_kg_s.map(|q| q * 3.6),
     )?;
     files.push(png);
+    let rho_site = scenario.outlet.bulk_density_kg_m3;
+    let gate_zones = section.zones(rho_site, settings.belt_speed_m_s);
+    if section.opening.samples() > 0 {
+        let p = out.join("gate_section.csv");
+        section.write_csv(&p)?;
+        files.push(p);
+        let p = out.join("gate_section.png");
+        section.plot(
+            &p,
+            &format!(
+                "{}: where the stream through the gate comes from (mean over {:.1}–{:.1} s, {} samples)",
+                scenario.meta.name,
+                win.0,
+                win.1,
+                section.opening.samples()
+            ),
+            rho_site,
+            settings.belt_speed_m_s,
+        )?;
+        files.push(p);
+    }
     let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
     let mut coal = dem::Material::coal_optimised();
     coal.shear_modulus_pa = settings.coal_shear_modulus_pa;
@@ -464,6 +510,7 @@ pub fn run_startup_rows(
             mean_speed_m_s: means[6],
             bulk_density_kg_m3: means[7],
         },
+        gate_zones,
         steady_window_s: win,
         mass_balance_kg: m.mass_balance_kg()?,
         friction: settings.friction,
