@@ -884,6 +884,17 @@ fn search_step(pts: &[(f64, f64, f64)]) -> Result<f64, String> {
     Ok(next)
 }
 
+/// Scale of the first new run: `start_scale` (--start-scale), else s* of the earlier runs
+/// `pts`, else a search step from them, else s = 1.
+pub fn first_scale(start_scale: Option<f64>, pts: &[(f64, f64, f64)]) -> f64 {
+    start_scale.unwrap_or_else(|| {
+        adopted_line(pts, TARGET_SHEAR_KN)
+            .map(|l| l.s_star)
+            .or_else(|| search_step(pts).ok())
+            .unwrap_or(1.0)
+    })
+}
+
 /// Step between candidate scales when a candidate's fill is already in the file.
 pub const SEED_NUDGE: f64 = 0.005;
 
@@ -1054,16 +1065,17 @@ pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun) {
 /// Without earlier runs the search runs s = `start_scale` (default 1), then s from the
 /// ratio target/F, then regula falsi inside a bracket or secant steps outside it. With
 /// earlier runs every new run goes to s* of the pooled line (or `start_scale` first when
-/// given). It stops when a new run lands within ± 2 %, when the pooled line's F(s*) has an
+/// given; without a line through them, the search step from them). It stops when a new run lands within ± 2 %, when the pooled line's F(s*) has an
 /// SE within ± 2 %, when a step is below the noise, at a bound, or after `max_runs` new
 /// runs. `max_runs = 0`: no runs; the earlier runs are re-fitted (none: the calibration
-/// file's friction is used as it is).
+/// file's friction is used as it is). `on_run` sees every new run as soon as it is done.
 pub fn calibrate(
     setup: &CalSetup,
     out_dir: &std::path::Path,
     opts: &SearchOptions,
     prior: &[RunRecord],
     used_seeds: &BTreeSet<String>,
+    on_run: &mut dyn FnMut(&CalRun),
     log: &mut dyn std::io::Write,
 ) -> Result<Calibration, FeederDemError> {
     let (lo, hi) = SCALE_BOUNDS;
@@ -1110,11 +1122,7 @@ pub fn calibrate(
             "--max-runs 0: no runs, the calibration file's friction as it is".to_string()
         };
     } else {
-        let mut next = opts.start_scale.unwrap_or_else(|| {
-            adopted_line(&pts, TARGET_SHEAR_KN)
-                .map(|l| l.s_star)
-                .unwrap_or(1.0)
-        });
+        let mut next = first_scale(opts.start_scale, &pts);
         loop {
             let Some(s) = unused_scale(next, &base, &used) else {
                 stop = format!(
@@ -1135,6 +1143,7 @@ pub fn calibrate(
             log_run(log, runs.len() + 1, &r);
             used.insert(seed);
             pts.push((s, measure(&r), r.shear_se_kn));
+            on_run(&r);
             runs.push(r);
             let new_best = pts[n_prior..]
                 .iter()
@@ -1577,12 +1586,40 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         peak,
         start_scale,
     };
+    // every new run is saved as soon as it is done, so that a failure later in the search
+    // loses none: `--max-runs 0 --merge OUT/calibration_runs.toml` pools them
+    let partial = dir.join("calibration_runs.toml");
+    let mut done: Vec<RunRecord> = vec![];
+    let mut save = |r: &CalRun| {
+        done.push(record_of(r, &setup.fingerprint.hash, &made_by));
+        let f = CalibrationFile {
+            mu_s_coal_coal: round4(r.friction.mu_s_coal_coal),
+            mu_s_coal_steel: round4(r.friction.mu_s_coal_steel),
+            mu_s_coal_rubber: round4(r.friction.mu_s_coal_rubber),
+            mu_r: round4(r.friction.mu_r),
+            note: format!(
+                "the new runs of `{made_by}` so far (μ above: its last run, not a fit); pool them with `feeder calibrate --max-runs 0 --merge {}`",
+                partial.display()
+            ),
+            run: done.clone(),
+            fingerprints: [(
+                setup.fingerprint.hash.clone(),
+                setup.fingerprint.fields.clone(),
+            )]
+            .into(),
+            ..Default::default()
+        };
+        if let Ok(t) = toml::to_string(&f) {
+            let _ = std::fs::write(&partial, t);
+        }
+    };
     let c = calibrate(
         &setup,
         &dir.join("cv014"),
         &opts,
         &merged.pooled,
         &used,
+        &mut save,
         out,
     )?;
     let st = &setup.settings;
@@ -2156,6 +2193,7 @@ mod tests {
             &opts,
             &m.pooled,
             &BTreeSet::new(),
+            &mut |_| {},
             &mut log,
         )
         .unwrap();
@@ -2188,6 +2226,21 @@ mod tests {
     }
 
     #[test]
+    fn first_new_run_starts_from_the_earlier_runs() {
+        assert_eq!(first_scale(None, &[]), 1.0);
+        assert_eq!(first_scale(Some(2.5), &[(2.6, 97.22, 5.22)]), 2.5);
+        // one earlier run: the ratio step s·T/F
+        let one = first_scale(None, &[(2.6, 97.22, 5.22)]);
+        assert!((one - 2.6 * TARGET_SHEAR_KN / 97.22).abs() < 1e-12);
+        // a line through them: its crossing (F = 40 s − 10 → s* = 100.89/40)
+        let pts: Vec<_> = [2.4, 2.8]
+            .iter()
+            .map(|&s| (s, 40.0 * s - 10.0, 1.0))
+            .collect();
+        assert!((first_scale(None, &pts) - 100.89 / 40.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn flag_errors_name_the_flag() {
         let sc = Scenario::default_builtin().unwrap();
         let setup = CalSetup::new(&sc).unwrap();
@@ -2204,6 +2257,7 @@ mod tests {
                 &opts,
                 &[],
                 &BTreeSet::new(),
+                &mut |_| {},
                 &mut vec![],
             )
             .unwrap_err()
