@@ -142,6 +142,20 @@ struct DemArgs {
     /// Scenario runs: steady running time after the ramp [s] (default: dem.steady_time_s).
     #[arg(long)]
     steady: Option<f64>,
+    /// Instead of the start-up: the coarse DEM of the whole hopper at rest, its vertical
+    /// stress profile and outlet load against Roberts (out/dem-<stem>/full-hopper).
+    #[arg(long)]
+    full_hopper: bool,
+    /// --full-hopper: sphere radius [m] (CV014: 19 766 spheres at 0.16).
+    #[arg(long, default_value_t = feeder::feeder_dem::full_hopper::DEFAULT_RADIUS_M)]
+    full_hopper_radius: f64,
+    /// --full-hopper: end walls "steel" (as the feeder slice) or "frictionless" (Roberts'
+    /// plane flow has no end walls).
+    #[arg(long, default_value = "steel")]
+    end_walls: String,
+    /// --full-hopper: seed of the fill (another seed, another packing: the scatter).
+    #[arg(long, default_value_t = 0)]
+    full_hopper_seed: u64,
 }
 
 /// `feeder bench …` targets.
@@ -186,6 +200,28 @@ fn run_dem(a: DemArgs) -> Result<()> {
             Ok(())
         }
         (Some(other), _) => bail!("unknown example {other:?}; available: belt-heap"),
+        (None, scenario) if a.full_hopper => {
+            use feeder::feeder_dem::full_hopper as fh;
+            let end_walls = fh::WallFriction::parse(&a.end_walls).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--end-walls {:?}: must be \"steel\" or \"frictionless\"",
+                    a.end_walls
+                )
+            })?;
+            let s = feeder::feeder_dem::cli::load_scenario(scenario.as_deref())?;
+            let opts = fh::FullHopperOptions {
+                out_dir: (a.out != Path::new("out/belt-heap")).then_some(a.out),
+                radius_m: a.full_hopper_radius,
+                end_walls,
+                seed: a.full_hopper_seed,
+                threads: a.threads,
+                use_cache: !a.no_cache,
+                write_vtk: !a.no_vtk,
+                progress: true,
+            };
+            fh::run_cli(&s, &opts, &mut std::io::stdout())?;
+            Ok(())
+        }
         (None, scenario) => {
             // the example's default folder is not used for scenario runs (out/dem-<stem>)
             let out = (a.out != Path::new("out/belt-heap")).then_some(a.out);

@@ -45,7 +45,8 @@ pub struct DemTable {
     /// Relative spread of the radii (uniform ±) (default 0.1).
     pub radius_spread: Option<f64>,
     /// Overburden on the slice: "roberts" (Roberts/AS 3774 corrected pressure at the lid
-    /// level, default), "roberts-seed-literal", "none".
+    /// level, default), "roberts-seed-literal", "none", "full-hopper" (the outlet servo's
+    /// target is the outlet load of the coarse full-hopper DEM at rest).
     pub overburden: Option<String>,
     /// Multiplier on the overburden pressure (default 1).
     pub overburden_factor: Option<f64>,
@@ -96,6 +97,10 @@ pub enum Overburden {
     RobertsSeedLiteral,
     /// No lid: the slice's own weight only.
     None,
+    /// Same servo, but the outlet target is the outlet load measured at rest in the coarse
+    /// full-hopper DEM ([`super::full_hopper`]) instead of Roberts' Vf (the lid keeps the
+    /// Roberts pressure shape, scaled to the DEM's pvod).
+    FullHopper,
 }
 
 /// Fully resolved DEM settings (SI, radians).
@@ -286,7 +291,9 @@ impl DemTable {
             return Err(DemKeyError {
                 key: "dem.overburden".into(),
                 value: format!("{o:?}"),
-                reason: "must be \"roberts\", \"roberts-seed-literal\" or \"none\"".into(),
+                reason:
+                    "must be \"roberts\", \"roberts-seed-literal\", \"full-hopper\" or \"none\""
+                        .into(),
             });
         }
         if let Some(o) = &self.overburden_at
@@ -334,6 +341,7 @@ pub fn parse_overburden(s: &str) -> Option<Overburden> {
         "roberts" => Some(Overburden::Roberts),
         "roberts-seed-literal" => Some(Overburden::RobertsSeedLiteral),
         "none" => Some(Overburden::None),
+        "full-hopper" => Some(Overburden::FullHopper),
         _ => None,
     }
 }

@@ -13,6 +13,7 @@
 pub mod calibrate;
 pub mod cli;
 pub mod config;
+pub mod full_hopper;
 pub mod geometry;
 pub mod model;
 pub mod output;
@@ -196,7 +197,7 @@ pub fn overburden_law(
 ) -> Result<Option<(RobertsPressure, calc::Method2)>, FeederDemError> {
     let variant = match settings.overburden {
         Overburden::None => return Ok(None),
-        Overburden::Roberts => Variant::Corrected,
+        Overburden::Roberts | Overburden::FullHopper => Variant::Corrected,
         Overburden::RobertsSeedLiteral => Variant::SeedLiteral,
     };
     let hopper = match &s.hopper {
@@ -211,10 +212,14 @@ pub fn overburden_law(
     };
     let theta = s.feeder.as_ref().map(|f| f.inclination_rad).unwrap_or(0.0);
     let m2 = calc::method2(&hopper, &s.material, theta, variant)?;
-    Ok(Some((
-        RobertsPressure::from_method2(&m2, &hopper, s.material.specific_weight_n_m3),
-        m2,
-    )))
+    let mut law = RobertsPressure::from_method2(&m2, &hopper, s.material.specific_weight_n_m3);
+    if settings.overburden == Overburden::FullHopper {
+        // same shape, scaled so pv at the outlet width is the DEM's pvod: the outlet servo
+        // target pv(wo)·wo·Lh becomes the floor force of the full-hopper DEM at rest
+        let pv_dem = full_hopper::outlet_pressure_for(s, settings)?;
+        law.kfm *= pv_dem / law.pressure_pa(settings.outlet_width_m);
+    }
+    Ok(Some((law, m2)))
 }
 
 /// FNV-1a 64-bit hash (stable across Rust versions; keys the fill checkpoint).
