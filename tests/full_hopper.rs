@@ -76,8 +76,8 @@ fn frictionless_bin_floor_carries_the_weight() {
 /// hydrostatic bottom pressure is W/A). The frictionless bin of (a) puts 1 ± 0.02 of the
 /// weight on the floor, so "below" is asserted as < 0.97. Janssen's slice balance bounds it
 /// from below: even a passive K = 1.5 with the full μw leaves `janssen_factor(1.5, …)` on
-/// the floor. (Measured: ≈ 0.89, i.e. K·μw ≈ 0.04 — the settled coarse packing has a low
-/// lateral pressure ratio; Janssen with K 0.4 would give ≈ 0.6.)
+/// the floor. (Measured: 0.83 at a 1.73 m fill, i.e. K·μw ≈ 0.06 — the settled coarse packing has
+/// a low lateral pressure ratio; Janssen with K 0.4 would give ≈ 0.6.)
 #[test]
 fn wall_friction_unloads_the_floor() {
     let spec = bin(WallFriction::Steel);
@@ -96,6 +96,7 @@ fn wall_friction_unloads_the_floor() {
     let fill_h = tops[(tops.len() as f64 * 0.95) as usize];
     assert!(fill_h > 1.0 && fill_h < 2.1, "fill height {fill_h}");
     let ratio = r.floor_n / r.weight_n;
+    eprintln!("steel bin: fill height {fill_h:.2} m, floor / weight {ratio:.3}");
     assert!(ratio < 0.97, "floor / weight = {ratio}");
     let lower = janssen_factor(1.5, 0.45, fill_h, spec.length_m, spec.outlet_width_m);
     assert!(
@@ -184,4 +185,63 @@ fn bad_spec_names_the_field() {
     s.half_angle_rad = -0.1;
     let e = FullHopper::new(&s).unwrap_err().to_string();
     assert!(e.contains("half_angle_rad"), "{e}");
+}
+
+fn cv014() -> (feeder::scenario::Scenario, feeder::feeder_dem::DemSettings) {
+    let s = feeder::scenario::Scenario::load(std::path::Path::new("models/cv014.toml")).unwrap();
+    let st = feeder::feeder_dem::DemSettings::from_scenario(&s).unwrap();
+    (s, st)
+}
+
+/// The CV014 full hopper is Roberts' geometry: the wedge from the outlet wo (0.890 m) at
+/// α 30° reaches D = 10.2 m after hw = (D − wo)/(2 tan α) = 8.063 m (seed Hh 8.10 m), then
+/// H = 0.5 m of vertical walls and a 38° heap (Hs = D·tan φr/2 = 3.98 m); the profile is cut
+/// at the slice-lid level 1.3 m.
+#[test]
+fn cv014_full_hopper_is_the_roberts_geometry() {
+    let (s, st) = cv014();
+    let spec = FullHopperSpec::from_scenario(&s, &st, 0.16).unwrap();
+    let hw = (10.2 - 0.890) / (2.0 * 30f64.to_radians().tan());
+    assert!((spec.wedge_height_m - hw).abs() < 1e-9);
+    assert!(
+        (hw - 8.10).abs() < 0.05,
+        "Roberts' wedge vs the seed's Hh: {hw}"
+    );
+    assert!((spec.top_width_m() - 10.2).abs() < 1e-9);
+    assert!((spec.vertical_height_m - 0.5).abs() < 1e-12);
+    let hs = 10.2 * 38f64.to_radians().tan() / 2.0;
+    assert!((spec.apex_m() - (hw + 0.5 + hs)).abs() < 1e-9);
+    assert!((spec.length_m - 8.72).abs() < 1e-12);
+    let levels = spec.levels_m();
+    assert!(levels.iter().any(|z| (z - 1.3).abs() < 1e-9));
+    assert!(levels.iter().any(|z| (z - hw).abs() < 1e-9));
+    assert!(levels.windows(2).all(|w| w[1] > w[0]));
+}
+
+/// `overburden = "full-hopper"`: the slice's outlet-servo target pv(wo)·wo·Lh is the floor
+/// force of the CV014 full hopper at rest, and that floor force is the weight minus the
+/// wall support (static balance, 2 %). Slow: runs the ≈ 6 min full hopper when
+/// out/dem-cv014/full-hopper holds no cached result (`feeder dem models/cv014.toml
+/// --full-hopper` makes it), so #[ignore] (tests/run --slow).
+#[test]
+#[ignore]
+fn full_hopper_overburden_targets_the_dem_outlet_load() {
+    use feeder::feeder_dem::full_hopper::{DEFAULT_RADIUS_M, default_dir, run_or_load};
+    let (mut s, _) = cv014();
+    let mut d = s.dem.clone().unwrap();
+    d.overburden = Some("full-hopper".into());
+    s.dem = Some(d);
+    let st = feeder::feeder_dem::DemSettings::from_scenario(&s).unwrap();
+    let (law, _) = feeder::feeder_dem::overburden_law(&s, &st)
+        .unwrap()
+        .unwrap();
+    let spec = FullHopperSpec::from_scenario(&s, &st, DEFAULT_RADIUS_M).unwrap();
+    let (_, r, _) = run_or_load(&spec, &default_dir(&s), true, false, None).unwrap();
+    let target = law.pressure_pa(st.outlet_width_m) * st.outlet_width_m * st.hopper_length_m;
+    assert!(
+        (target / r.floor_n - 1.0).abs() < 1e-9,
+        "{target} vs {}",
+        r.floor_n
+    );
+    assert!(((r.weight_n - r.walls_n) / r.floor_n - 1.0).abs() < 0.02);
 }

@@ -370,6 +370,8 @@ pub struct AnalyticLaws {
     pub method2_pvod_pa: f64,
     /// Method 2 Vf = pvod·BF·Lh \[N\].
     pub method2_vf_n: f64,
+    /// The BF of Method 2 (`hopper.front_width_m`) \[m\].
+    pub method2_bf_m: f64,
 }
 
 impl AnalyticLaws {
@@ -397,6 +399,7 @@ impl AnalyticLaws {
             gamma_n_m3: gamma,
             method2_pvod_pa: m2.pvod_pa,
             method2_vf_n: m2.vertical_load_n,
+            method2_bf_m: h.front_width_m,
         })
     }
 
@@ -1206,7 +1209,7 @@ pub fn print_report(
         pct(r.floor_n, fl * a),
         fi.unwrap_or(f64::NAN) * a / 1e3,
         pct(r.floor_n, fi.unwrap_or(f64::NAN) * a),
-        spec.outlet_width_m,
+        laws.method2_bf_m,
         laws.method2_pvod_pa / 1e3,
         laws.method2_vf_n / 1e3
     )?;
