@@ -602,7 +602,12 @@ impl FeederDem {
             .map(|((_, xa, xb), &z)| (xb - xa) * 2.0 * self.geometry.hopper_half_width_m(z))
             .sum();
         let lid_f = if self.acc.n == 0 {
-            0.0
+            // instantaneous (e.g. right after a checkpoint restored the contact forces)
+            let mut lf = 0.0;
+            for (w, _, _) in &self.layout.lids {
+                lf += self.world.wall_force(*w)?.z;
+            }
+            lf
         } else {
             self.acc.lid_f / n
         };
