@@ -68,9 +68,14 @@ pub fn print_summary(
         r.friction_source
     )?;
     if let Some(p) = r.pvod_kpa {
+        let law = match s.dem.as_ref().and_then(|d| d.overburden.as_deref()) {
+            Some("full-hopper") => "coarse full-hopper DEM at rest",
+            Some("roberts-seed-literal") => "Roberts, seed-literal surcharge",
+            _ => "Roberts",
+        };
         writeln!(
             out,
-            "  overburden: Roberts pvod at the outlet {p:.2} kPa; lid at rest {:.2} kPa",
+            "  overburden: pvod at the outlet {p:.2} kPa ({law}); lid at rest {:.2} kPa",
             r.lid_pressure_kpa
         )?;
     }
