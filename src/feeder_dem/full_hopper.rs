@@ -554,19 +554,6 @@ fn quad(tris: &mut Vec<[Vec3; 3]>, a: Vec3, b: Vec3, c: Vec3, d: Vec3) {
     tris.push([a, c, d]);
 }
 
-/// Small deterministic generator (lattice jitter and radii).
-struct Lcg(u64);
-
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 impl FullHopper {
     /// Builds the walls (banded), the floor and the first lattice fill.
     pub fn new(spec: &FullHopperSpec) -> Result<Self, FeederDemError> {
@@ -697,9 +684,11 @@ impl FullHopper {
             let t = &mut top[j * nx + i];
             *t = t.max(p.z + ri);
         }
-        let mut rng = Lcg(0x9e37_79b9_7f4a_7c15
-            ^ (round as u64).wrapping_mul(0x2545_f491)
-            ^ s.seed.wrapping_mul(0x9e37_79b9));
+        let mut rng = super::model::Lcg(
+            0x9e37_79b9_7f4a_7c15
+                ^ (round as u64).wrapping_mul(0x2545_f491)
+                ^ s.seed.wrapping_mul(0x9e37_79b9),
+        );
         let mut added = 0;
         for k in 0..nz {
             for j in 0..ny {

@@ -200,16 +200,7 @@ pub fn overburden_law(
         Overburden::Roberts | Overburden::FullHopper => Variant::Corrected,
         Overburden::RobertsSeedLiteral => Variant::SeedLiteral,
     };
-    let hopper = match &s.hopper {
-        Some(h) => h.clone(),
-        None => {
-            let base = Scenario::default_builtin()?;
-            let mut h = base.require_hopper("the DEM overburden")?.clone();
-            h.front_width_m = s.outlet.outlet_width_m;
-            h.skirt_width_m = s.outlet.skirt_width_m;
-            h
-        }
-    };
+    let hopper = full_hopper::scenario_hopper(s)?;
     let theta = s.feeder.as_ref().map(|f| f.inclination_rad).unwrap_or(0.0);
     let m2 = calc::method2(&hopper, &s.material, theta, variant)?;
     let mut law = RobertsPressure::from_method2(&m2, &hopper, s.material.specific_weight_n_m3);

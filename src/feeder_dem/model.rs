@@ -742,10 +742,11 @@ fn one() -> f64 {
 }
 
 /// Small deterministic generator for the lattice jitter (no dependency on rand's API).
-struct Lcg(u64);
+pub(crate) struct Lcg(pub(crate) u64);
 
 impl Lcg {
-    fn unit(&mut self) -> f64 {
+    /// Uniform in [0, 1).
+    pub(crate) fn unit(&mut self) -> f64 {
         self.0 = self
             .0
             .wrapping_mul(6_364_136_223_846_793_005)

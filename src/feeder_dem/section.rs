@@ -298,7 +298,6 @@ impl GateSection {
         v_m_s: f64,
     ) -> Result<(), FeederDemError> {
         use plotters::prelude::*;
-        use plotters::style::colors::colormaps::ViridisRGB;
         let e = |m: String| io_err(path, m);
         let root = BitMapBackend::new(path, (1400, 1100)).into_drawing_area();
         root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
@@ -313,42 +312,19 @@ impl GateSection {
 
         // side view: speed along the belt
         let s = &self.side;
-        let (x0, z0) = s.origin;
-        let (x1, z1) = (x0 + s.n.0 as f64 * s.cell_m, z0 + s.n.1 as f64 * s.cell_m);
-        let mut c = ChartBuilder::on(&top)
-            .caption(
-                format!(
-                    "side view, band |y| < {SIDE_BAND_HALF_M} m: speed along the belt (0 → {v_m_s} m/s), white = void (< {void:.0} kg/m³)"
-                ),
-                ("sans-serif", 16),
-            )
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(50)
-            .build_cartesian_2d(x0..x1, z0..z1)
-            .map_err(|x| e(x.to_string()))?;
-        c.configure_mesh()
-            .disable_mesh()
-            .x_desc("x along the belt [m] (gate at the red line)")
-            .y_desc("z [m]")
-            .draw()
-            .map_err(|x| e(x.to_string()))?;
-        let cells = (0..s.n.1).flat_map(|j| (0..s.n.0).map(move |i| (i, j)));
-        c.draw_series(
-            cells
-                .filter(|&(i, j)| s.density(i, j) >= void)
-                .map(|(i, j)| {
-                    let (u, z) = s.centre(i, j);
-                    let h = 0.5 * s.cell_m;
-                    let col = ViridisRGB.get_color_normalized(
-                        s.speed(i, j).clamp(0.0, v_m_s),
-                        0.0,
-                        v_m_s,
-                    );
-                    Rectangle::new([(u - h, z - h), (u + h, z + h)], col.filled())
-                }),
+        let caption = format!(
+            "side view, band |y| < {SIDE_BAND_HALF_M} m: speed along the belt (0 → {v_m_s} m/s), white = void (< {void:.0} kg/m³)"
+        );
+        let mut c = heat_map(
+            &top,
+            s,
+            &caption,
+            "x along the belt [m] (gate at the red line)",
+            void,
+            &|i, j| s.speed(i, j) / v_m_s,
         )
-        .map_err(|x| e(x.to_string()))?;
+        .map_err(e)?;
+        let (x0, z1) = (s.origin.0, s.origin.1 + s.n.1 as f64 * s.cell_m);
         let xg = self.x_gate;
         c.draw_series(LineSeries::new(
             [(xg, self.front_h), (xg, z1)],
@@ -362,77 +338,111 @@ impl GateSection {
         .map_err(|x| e(x.to_string()))?
         .label("top of the modelled slice (lid at rest)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(x.to_string()))?;
+        legend(&mut c).map_err(e)?;
 
         // cross-sections: mass flux against plug flow
         for (area, map, what) in [
             (&bl, &self.opening, "in front of the gate"),
             (&br, &self.past, "past the gate (capacity slab)"),
         ] {
-            let (y0, z0) = map.origin;
-            let (y1, z1) = (
-                y0 + map.n.0 as f64 * map.cell_m,
-                z0 + map.n.1 as f64 * map.cell_m,
-            );
-            let mut c = ChartBuilder::on(area)
-                .caption(
-                    format!("{what}: mass flux / plug flow ρ·v = {plug:.0} kg/(m²·s), 0 → 1.2"),
-                    ("sans-serif", 15),
-                )
-                .margin(10)
-                .x_label_area_size(30)
-                .y_label_area_size(50)
-                .build_cartesian_2d(y0..y1, z0..z1)
-                .map_err(|x| e(x.to_string()))?;
-            c.configure_mesh()
-                .disable_mesh()
-                .x_desc("y across the belt [m]")
-                .y_desc("z [m]")
-                .draw()
-                .map_err(|x| e(x.to_string()))?;
-            let cells = (0..map.n.1).flat_map(|j| (0..map.n.0).map(move |i| (i, j)));
-            c.draw_series(
-                cells
-                    .filter(|&(i, j)| map.density(i, j) >= void)
-                    .map(|(i, j)| {
-                        let (u, z) = map.centre(i, j);
-                        let h = 0.5 * map.cell_m;
-                        let f = (map.flux(i, j) / plug).clamp(0.0, 1.2);
-                        let col = ViridisRGB.get_color_normalized(f, 0.0, 1.2);
-                        Rectangle::new([(u - h, z - h), (u + h, z + h)], col.filled())
-                    }),
+            let caption =
+                format!("{what}: mass flux / plug flow ρ·v = {plug:.0} kg/(m²·s), 0 → 1.2");
+            let mut c = heat_map(
+                area,
+                map,
+                &caption,
+                "y across the belt [m]",
+                void,
+                &|i, j| map.flux(i, j) / plug / 1.2,
             )
-            .map_err(|x| e(x.to_string()))?;
+            .map_err(e)?;
             // outline of the open gate cross-section
-            let mut outline = vec![];
             let n = 60;
-            for k in 0..=n {
-                let z = self.front_h * k as f64 / n as f64;
-                outline.push((-self.open_half_width_m(z - 1e-9), z));
-            }
-            outline.push((self.open_half_width_m(self.front_h - 1e-9), self.front_h));
-            for k in (0..=n).rev() {
-                let z = self.front_h * k as f64 / n as f64;
-                outline.push((self.open_half_width_m(z - 1e-9), z));
-            }
+            let z_at = |k: usize| self.front_h * k as f64 / n as f64;
+            let outline: Vec<(f64, f64)> = (0..=n)
+                .map(|k| (-self.open_half_width_m(z_at(k) - 1e-9), z_at(k)))
+                .chain(
+                    (0..=n)
+                        .rev()
+                        .map(|k| (self.open_half_width_m(z_at(k) - 1e-9), z_at(k))),
+                )
+                .collect();
             c.draw_series(LineSeries::new(outline, RED.stroke_width(2)))
                 .map_err(|x| e(x.to_string()))?
                 .label("open cross-section at the gate")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-            c.configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|x| e(x.to_string()))?;
+            legend(&mut c).map_err(e)?;
         }
         root.present().map_err(|x| e(x.to_string()))
     }
+}
+
+type Chart<'a, 'b> = plotters::chart::ChartContext<
+    'a,
+    plotters::prelude::BitMapBackend<'b>,
+    plotters::prelude::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// A chart over the map's extent with its non-void cells coloured by `value(i, j)` in [0, 1]
+/// (viridis, clamped).
+fn heat_map<'a, 'b>(
+    area: &'a plotters::prelude::DrawingArea<
+        plotters::prelude::BitMapBackend<'b>,
+        plotters::coord::Shift,
+    >,
+    map: &PlaneMap,
+    caption: &str,
+    x_desc: &str,
+    void_kg_m3: f64,
+    value: &dyn Fn(usize, usize) -> f64,
+) -> Result<Chart<'a, 'b>, String> {
+    use plotters::prelude::*;
+    use plotters::style::colors::colormaps::ViridisRGB;
+    let (u0, z0) = map.origin;
+    let (u1, z1) = (
+        u0 + map.n.0 as f64 * map.cell_m,
+        z0 + map.n.1 as f64 * map.cell_m,
+    );
+    let mut c = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 15))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(50)
+        .build_cartesian_2d(u0..u1, z0..z1)
+        .map_err(|x| x.to_string())?;
+    c.configure_mesh()
+        .disable_mesh()
+        .x_desc(x_desc)
+        .y_desc("z [m]")
+        .draw()
+        .map_err(|x| x.to_string())?;
+    let h = 0.5 * map.cell_m;
+    let cells = (0..map.n.1).flat_map(|j| (0..map.n.0).map(move |i| (i, j)));
+    c.draw_series(
+        cells
+            .filter(|&(i, j)| map.density(i, j) >= void_kg_m3)
+            .map(|(i, j)| {
+                let (u, z) = map.centre(i, j);
+                let col = ViridisRGB.get_color_normalized(value(i, j).clamp(0.0, 1.0), 0.0, 1.0);
+                Rectangle::new([(u - h, z - h), (u + h, z + h)], col.filled())
+            }),
+    )
+    .map_err(|x| x.to_string())?;
+    Ok(c)
+}
+
+/// The series legend in the upper right corner.
+fn legend<'a, 'b: 'a>(c: &mut Chart<'a, 'b>) -> Result<(), String> {
+    use plotters::prelude::*;
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|x| x.to_string())
 }
 
 #[cfg(test)]
@@ -465,6 +475,30 @@ mod tests {
         assert!((plug - 860.0 * 0.7 * area * 3.6).abs() < 1.0, "{plug}");
         // no samples yet: no flow
         assert!(z.iter().all(|z| z.flow_tph == 0.0));
+
+        // a plug filling the lowest zone at belt speed carries its plug flow there, nothing above
+        let mut sec = sec;
+        let m = 860.0 * CELL_M * CELL_M * OPENING_SLAB_M; // one cell's mass at 860 kg/m³
+        for _ in 0..4 {
+            let mut y = -bs / 2.0 + 0.05;
+            while y < bs / 2.0 {
+                for j in 0..6 {
+                    sec.opening.add(y, 0.05 + 0.1 * j as f64, m, 0.7);
+                }
+                y += 0.1;
+            }
+            sec.opening.end_sample();
+        }
+        let z = sec.zones(860.0, 0.7);
+        // the grid covers the skirt width in whole cells: 18 × 0.1 m against Bs 1.765 m
+        let covered = 18.0 * 0.1 * 0.6 / (bs * 0.6);
+        let share = z[0].flow_tph / z[0].plug_tph;
+        assert!((share - covered * 0.6 / h0).abs() < 0.01, "{share}");
+        assert_eq!(z[1].flow_tph, 0.0);
+        let png = std::env::temp_dir().join(format!("gate_section_{}.png", std::process::id()));
+        sec.plot(&png, "test", 860.0, 0.7).unwrap();
+        assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+        let _ = std::fs::remove_file(&png);
     }
 
     #[test]
