@@ -29,6 +29,7 @@ fn main() {
             w.energy().kinetic_translational_j,
             w.memory_per_sphere_bytes()
         );
-        println!("  {:?}", w.timings());
+        println!("{}", w.timings());
+        w.reset_timings();
     }
 }

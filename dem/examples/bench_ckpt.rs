@@ -45,7 +45,7 @@ fn main() {
         e.kinetic_translational_j,
         w.memory_per_sphere_bytes()
     );
-    println!("  {:?}", w.timings());
+    println!("{}", w.timings());
     // FNV-1a over the bits of every position and velocity: equal for any thread count
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
     for (x, v) in w.positions().iter().zip(w.velocities()) {

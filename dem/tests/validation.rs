@@ -712,6 +712,23 @@ fn bit_identical_for_one_two_and_three_threads() {
 }
 
 #[test]
+fn run_equals_repeated_single_steps() {
+    // `run` lets one step's gather do the next step's drift; `step` never does
+    let mut a = bed_world(2);
+    let mut b = bed_world(1);
+    a.run(600);
+    for _ in 0..600 {
+        b.step();
+    }
+    assert_eq!(fingerprint(&a), fingerprint(&b));
+    assert_eq!(a.contact_stats(), b.contact_stats());
+    assert_eq!(
+        a.wall_force(dem::WallId(5)).unwrap().x.to_bits(),
+        b.wall_force(dem::WallId(5)).unwrap().x.to_bits()
+    );
+}
+
+#[test]
 fn checkpoint_restart_is_bit_identical() {
     let mut a = bed_world(2);
     a.run(700);

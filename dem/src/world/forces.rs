@@ -76,11 +76,16 @@ impl World {
 
     /// Contact forces and torques of every particle and wall; with `kick_h`, also the
     /// closing half kick v += (F/m + g)·h, ω += τ/I·h of the free spheres (fused into the
-    /// gather) and of the clump bodies.
-    pub(crate) fn compute_forces(&mut self, kick_h: Option<f64>) {
+    /// gather) and of the clump bodies. With `next_drift` (only with `kick_h`, inside
+    /// [`World::run`] where nothing can happen between two steps) the gather also does the
+    /// next step's opening half kick and drift of the free spheres, with the arithmetic of
+    /// [`World::drift`] (which then only moves the clumps), and leaves its results in
+    /// [`World::predrift`].
+    pub(crate) fn compute_forces(&mut self, kick_h: Option<f64>, next_drift: bool) {
         let dt = self.cfg.time_step_s;
         let g = self.cfg.gravity_m_s2;
         let nm = self.nm;
+        super::par::take_part_stats();
         let t0 = std::time::Instant::now();
         let part_off = self.thread_ranges();
         let hints = self.kernel_hints();
@@ -151,16 +156,22 @@ impl World {
             });
         }
         let t1 = std::time::Instant::now();
+        let s_pairs = par::take_part_stats();
         // --- 2. per-particle gather (j side) + wall contacts (+ the closing half kick of
         // the free spheres), one particle range per thread
         let cand_off: Vec<usize> = part_off
             .iter()
             .map(|&i| self.wc.start[i] as usize)
             .collect();
-        {
+        let next_drift = next_drift && kick_h.is_some();
+        let have_ref = self.ref_x.len() == self.p.len();
+        let predrift: Vec<(f64, bool)> = {
             let p = &mut self.p;
             let nl = &self.nl;
             let jout = &nl.jout.0;
+            let refx = &self.ref_x;
+            let (lo, hi) = (self.cfg.domain_min_m, self.cfg.domain_max_m);
+            let discharges = &self.discharges;
             let walls = &self.walls;
             let pc = &self.pc;
             let wc = &mut self.wc;
@@ -169,134 +180,186 @@ impl World {
             let t_chunks = split_at_offsets(&mut p.t, &part_off);
             let v_chunks = split_at_offsets(&mut p.v, &part_off);
             let w_chunks = split_at_offsets(&mut p.w, &part_off);
+            let x_chunks = split_at_offsets(&mut p.x, &part_off);
             let h_chunks = split_at_offsets(&mut wc.hist, &cand_off);
             let fw_chunks = split_at_offsets(&mut wc.fw, &cand_off);
             let tw_chunks = split_at_offsets(&mut wc.tw, &cand_off);
-            let (x, r, m, inv_m, inv_i, mat) = (&p.x, &p.r, &p.m, &p.inv_m, &p.inv_i, &p.mat);
+            let (r, m, inv_m, inv_i, mat) = (&p.r, &p.m, &p.inv_m, &p.inv_i, &p.mat);
             let parts: Vec<_> = f_chunks
                 .into_iter()
                 .zip(t_chunks)
-                .zip(v_chunks.into_iter().zip(w_chunks))
+                .zip(v_chunks.into_iter().zip(w_chunks).zip(x_chunks))
                 .zip(h_chunks.into_iter().zip(fw_chunks).zip(tw_chunks))
                 .collect();
-            par::each_part(parts, |c, (((fc, tc), (vc, wv)), ((hc, fwc), twc))| {
-                let i0 = part_off[c];
-                let k0 = cand_off[c];
-                let mut hits: Vec<WallHit> = Vec::new();
-                let mut old_h: Vec<V3> = Vec::new();
-                for li in 0..fc.len() {
-                    let i = i0 + li;
-                    // j side: this particle's contiguous run of incidence slots, in order
-                    let (mut fx, mut fy, mut fz) = (fc[li].x, fc[li].y, fc[li].z);
-                    let (mut tx, mut ty, mut tz) = (tc[li].x, tc[li].y, tc[li].z);
-                    let run = &jout[6 * nl.inc_start[i] as usize..6 * nl.inc_start[i + 1] as usize];
-                    for o in run.chunks_exact(6) {
-                        fx -= f64::from_bits(o[0].load(Relaxed));
-                        fy -= f64::from_bits(o[1].load(Relaxed));
-                        fz -= f64::from_bits(o[2].load(Relaxed));
-                        tx += f64::from_bits(o[3].load(Relaxed));
-                        ty += f64::from_bits(o[4].load(Relaxed));
-                        tz += f64::from_bits(o[5].load(Relaxed));
-                    }
-                    let mut f = V3::new(fx, fy, fz);
-                    let mut t = V3::new(tx, ty, tz);
-                    let (vi, wi) = (vc[li], wv[li]);
-                    let (ks, ke) = (cstart[i] as usize, cstart[i + 1] as usize);
-                    if ke > ks {
-                        hits.clear();
-                        old_h.clear();
-                        for k in ks..ke {
-                            let lk = k - k0;
-                            old_h.push(hc[lk]);
-                            hc[lk] = V3::zeros();
-                            fwc[lk] = V3::zeros();
-                            twc[lk] = V3::zeros();
-                            let wall = &walls[cwall[k] as usize];
-                            if let Some(h) = wall_hit(&wall.shape, ctri[k], x[i], r[i], k) {
-                                hits.push(h);
-                            }
+            par::each_part(
+                parts,
+                |c, (((fc, tc), ((vc, wv), xc)), ((hc, fwc), twc))| {
+                    let i0 = part_off[c];
+                    let k0 = cand_off[c];
+                    let mut hits: Vec<WallHit> = Vec::new();
+                    let mut old_h: Vec<V3> = Vec::new();
+                    // the fused next drift: largest squared displacement, a free sphere out
+                    let mut md2 = 0.0f64;
+                    let mut out = false;
+                    let rc = if have_ref && next_drift {
+                        &refx[i0..i0 + fc.len()]
+                    } else {
+                        &[]
+                    };
+                    for li in 0..fc.len() {
+                        let i = i0 + li;
+                        // j side: this particle's contiguous run of incidence slots, in order
+                        let (mut fx, mut fy, mut fz) = (fc[li].x, fc[li].y, fc[li].z);
+                        let (mut tx, mut ty, mut tz) = (tc[li].x, tc[li].y, tc[li].z);
+                        let run =
+                            &jout[6 * nl.inc_start[i] as usize..6 * nl.inc_start[i + 1] as usize];
+                        for o in run.chunks_exact(6) {
+                            fx -= f64::from_bits(o[0].load(Relaxed));
+                            fy -= f64::from_bits(o[1].load(Relaxed));
+                            fz -= f64::from_bits(o[2].load(Relaxed));
+                            tx += f64::from_bits(o[3].load(Relaxed));
+                            ty += f64::from_bits(o[4].load(Relaxed));
+                            tz += f64::from_bits(o[5].load(Relaxed));
                         }
-                        dedup_mesh_hits(&mut hits, cwall, walls);
-                        for h in hits.iter() {
-                            let k = h.k;
-                            let lk = k - k0;
-                            let wall = &walls[cwall[k] as usize];
-                            // history: own, or inherited from a candidate of the same
-                            // wall that was touching last step and is not any more
-                            let mut hist = old_h[k - ks];
-                            if hist == V3::zeros() {
-                                for kk in ks..ke {
-                                    if cwall[kk] == cwall[k]
-                                        && old_h[kk - ks] != V3::zeros()
-                                        && !hits.iter().any(|o| o.k == kk)
-                                    {
-                                        hist = old_h[kk - ks];
-                                        old_h[kk - ks] = V3::zeros();
-                                        break;
-                                    }
+                        let mut f = V3::new(fx, fy, fz);
+                        let mut t = V3::new(tx, ty, tz);
+                        let (vi, wi) = (vc[li], wv[li]);
+                        let (ks, ke) = (cstart[i] as usize, cstart[i + 1] as usize);
+                        if ke > ks {
+                            hits.clear();
+                            old_h.clear();
+                            for k in ks..ke {
+                                let lk = k - k0;
+                                old_h.push(hc[lk]);
+                                hc[lk] = V3::zeros();
+                                fwc[lk] = V3::zeros();
+                                twc[lk] = V3::zeros();
+                                let wall = &walls[cwall[k] as usize];
+                                if let Some(h) = wall_hit(&wall.shape, ctri[k], xc[li], r[i], k) {
+                                    hits.push(h);
                                 }
                             }
-                            let cc = &pc[mat[i] as usize * nm + wall.material as usize];
-                            let mut vw = wall.motion.velocity_at(h.cp);
-                            let conv = wall.conveyor_m_s;
-                            vw += conv - h.n * conv.dot(&h.n);
-                            let ri = r[i];
-                            let o = contact_core(
-                                cc,
-                                h.n,
-                                h.delta,
-                                ri,
-                                cc.gamma_coef(m[i]),
-                                vi - vw,
-                                wi * ri,
-                                h.delta * (2.0 * ri - h.delta),
-                                &mut hist,
-                                dt,
-                            );
-                            hc[lk] = hist;
-                            let mut tq = -h.n.cross(&o.ft) * ri;
-                            let mut tw_roll = V3::zeros();
-                            if cc.mu_r > 0.0 {
-                                let u = rolling_torque(
-                                    cc.mu_r,
-                                    o.fn_el,
+                            dedup_mesh_hits(&mut hits, cwall, walls);
+                            for h in hits.iter() {
+                                let k = h.k;
+                                let lk = k - k0;
+                                let wall = &walls[cwall[k] as usize];
+                                // history: own, or inherited from a candidate of the same
+                                // wall that was touching last step and is not any more
+                                let mut hist = old_h[k - ks];
+                                if hist == V3::zeros() {
+                                    for kk in ks..ke {
+                                        if cwall[kk] == cwall[k]
+                                            && old_h[kk - ks] != V3::zeros()
+                                            && !hits.iter().any(|o| o.k == kk)
+                                        {
+                                            hist = old_h[kk - ks];
+                                            old_h[kk - ks] = V3::zeros();
+                                            break;
+                                        }
+                                    }
+                                }
+                                let cc = &pc[mat[i] as usize * nm + wall.material as usize];
+                                let mut vw = wall.motion.velocity_at(h.cp);
+                                let conv = wall.conveyor_m_s;
+                                vw += conv - h.n * conv.dot(&h.n);
+                                let ri = r[i];
+                                let o = contact_core(
+                                    cc,
                                     h.n,
-                                    wi - wall.motion.angular_velocity_rad_s,
-                                    if cc.rolling_limited {
-                                        ri * inv_i[i]
-                                    } else {
-                                        0.0
-                                    },
+                                    h.delta,
+                                    ri,
+                                    cc.gamma_coef(m[i]),
+                                    vi - vw,
+                                    wi * ri,
+                                    h.delta * (2.0 * ri - h.delta),
+                                    &mut hist,
                                     dt,
-                                    cc.rolling_effective,
                                 );
-                                tq -= u * ri;
-                                tw_roll = u * ri;
+                                hc[lk] = hist;
+                                let mut tq = -h.n.cross(&o.ft) * ri;
+                                let mut tw_roll = V3::zeros();
+                                if cc.mu_r > 0.0 {
+                                    let u = rolling_torque(
+                                        cc.mu_r,
+                                        o.fn_el,
+                                        h.n,
+                                        wi - wall.motion.angular_velocity_rad_s,
+                                        if cc.rolling_limited {
+                                            ri * inv_i[i]
+                                        } else {
+                                            0.0
+                                        },
+                                        dt,
+                                        cc.rolling_effective,
+                                    );
+                                    tq -= u * ri;
+                                    tw_roll = u * ri;
+                                }
+                                f += o.force;
+                                t += tq;
+                                fwc[lk] = -o.force;
+                                twc[lk] = (h.cp - wall.torque_ref).cross(&(-o.force)) + tw_roll;
                             }
-                            f += o.force;
-                            t += tq;
-                            fwc[lk] = -o.force;
-                            twc[lk] = (h.cp - wall.torque_ref).cross(&(-o.force)) + tw_roll;
+                        }
+                        fc[li] = f;
+                        tc[li] = t;
+                        // closing half kick of a free sphere (the same arithmetic as the
+                        // opening one in `World::drift`)
+                        let im = inv_m[i];
+                        if let (Some(h), true) = (kick_h, im > 0.0) {
+                            let v1 = V3::new(
+                                vi.x + (f.x * im + g.x) * h,
+                                vi.y + (f.y * im + g.y) * h,
+                                vi.z + (f.z * im + g.z) * h,
+                            );
+                            let ih = inv_i[i] * h;
+                            let w1 = V3::new(wi.x + t.x * ih, wi.y + t.y * ih, wi.z + t.z * ih);
+                            if next_drift {
+                                // the next step's opening half kick and drift (`World::drift`)
+                                let v = V3::new(
+                                    v1.x + (f.x * im + g.x) * h,
+                                    v1.y + (f.y * im + g.y) * h,
+                                    v1.z + (f.z * im + g.z) * h,
+                                );
+                                vc[li] = v;
+                                wv[li] = V3::new(w1.x + t.x * ih, w1.y + t.y * ih, w1.z + t.z * ih);
+                                let x0 = xc[li];
+                                let x = V3::new(x0.x + v.x * dt, x0.y + v.y * dt, x0.z + v.z * dt);
+                                xc[li] = x;
+                                if let Some(r) = rc.get(li) {
+                                    let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
+                                    md2 = md2.max(dx * dx + dy * dy + dz * dz);
+                                }
+                                out |= !((x.x >= lo.x)
+                                    & (x.y >= lo.y)
+                                    & (x.z >= lo.z)
+                                    & (x.x <= hi.x)
+                                    & (x.y <= hi.y)
+                                    & (x.z <= hi.z));
+                                if !discharges.is_empty() {
+                                    out |= discharges.iter().any(|d| {
+                                        (0..3).all(|a| x[a] >= d.min[a] && x[a] <= d.max[a])
+                                    });
+                                }
+                            } else {
+                                vc[li] = v1;
+                                wv[li] = w1;
+                            }
                         }
                     }
-                    fc[li] = f;
-                    tc[li] = t;
-                    // closing half kick of a free sphere (the same arithmetic as the
-                    // opening one in `World::drift`)
-                    let im = inv_m[i];
-                    if let (Some(h), true) = (kick_h, im > 0.0) {
-                        vc[li] = V3::new(
-                            vi.x + (f.x * im + g.x) * h,
-                            vi.y + (f.y * im + g.y) * h,
-                            vi.z + (f.z * im + g.z) * h,
-                        );
-                        let ih = inv_i[i] * h;
-                        wv[li] = V3::new(wi.x + t.x * ih, wi.y + t.y * ih, wi.z + t.z * ih);
-                    }
-                }
-            });
-        }
+                    (md2, out)
+                },
+            )
+        };
+        self.predrift = next_drift.then(|| {
+            (
+                predrift.iter().map(|q| q.0).fold(0.0, f64::max),
+                predrift.iter().any(|q| q.1),
+            )
+        });
         let t2 = std::time::Instant::now();
+        let s_gather = par::take_part_stats();
         // --- 3. clump sums (member order fixed)
         if !self.bodies.is_empty() {
             let p = &self.p;
@@ -330,9 +393,12 @@ impl World {
             }
         }
         let t3 = std::time::Instant::now();
-        self.timings.pairs_s += (t1 - t0).as_secs_f64();
-        self.timings.gather_walls_s += (t2 - t1).as_secs_f64();
-        self.timings.reduce_s += (t3 - t2).as_secs_f64();
+        let s_reduce = par::take_part_stats();
+        self.timings.pairs.add((t1 - t0).as_secs_f64(), s_pairs);
+        self.timings
+            .gather_walls
+            .add((t2 - t1).as_secs_f64(), s_gather);
+        self.timings.reduce.add((t3 - t2).as_secs_f64(), s_reduce);
         debug_assert!(
             self.p
                 .body

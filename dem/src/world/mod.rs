@@ -357,23 +357,132 @@ pub struct ContactStats {
     pub lost_count: u64,
 }
 
+/// Time spent in one phase of [`World::step`] \[s\], summed over the steps. The parallel
+/// parts of a phase run as one particle range per thread; `busy_s` is the sum of the
+/// ranges' run times, so `busy_s / (par_wall_s × threads)` is the parallel efficiency of
+/// those parts and `wall_s − par_wall_s` the time spent outside them (serial code, or
+/// rayon iterators in the rebuild).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PhaseTiming {
+    /// Wall-clock time of the phase.
+    pub wall_s: f64,
+    /// Wall-clock time inside its per-thread-range parts.
+    pub par_wall_s: f64,
+    /// Sum over the parts of their run times (thread busy time).
+    pub busy_s: f64,
+    /// Sum over the calls of (longest − shortest part run time): the imbalance.
+    pub spread_s: f64,
+    /// Sum over the calls of the delay until the last part started (thread wake-up).
+    pub start_delay_s: f64,
+    /// Parallel calls (with more than one part).
+    pub calls: u64,
+    /// Parallel calls whose parts all ran on the calling thread (no other thread took its
+    /// part in time: that call ran serially).
+    pub serialised: u64,
+}
+
+impl PhaseTiming {
+    fn add(&mut self, wall_s: f64, st: par::PartStats) {
+        self.wall_s += wall_s;
+        self.par_wall_s += st.par_wall_s;
+        self.busy_s += st.busy_s;
+        self.spread_s += st.spread_s;
+        self.start_delay_s += st.start_delay_s;
+        self.calls += st.calls;
+        self.serialised += st.serialised;
+    }
+
+    /// Wall time outside the per-thread parts \[s\].
+    pub fn outside_s(&self) -> f64 {
+        (self.wall_s - self.par_wall_s).max(0.0)
+    }
+}
+
 /// Wall-clock time spent in each phase of [`World::step`] since the world was created or
-/// loaded \[s\] (for profiling; not part of checkpoints).
+/// loaded (for profiling; not part of checkpoints; [`World::reset_timings`] clears it).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Timings {
-    /// Opening velocity Verlet half kick and drift (the closing half kick is fused into
-    /// the gather, [`Timings::gather_walls_s`]).
-    pub integrate_s: f64,
+    /// Steps timed.
+    pub steps: u64,
+    /// Threads of the pool of the last step.
+    pub threads: usize,
+    /// Opening velocity Verlet half kick, drift and mesh motion (the closing half kick is
+    /// fused into the gather, [`Timings::gather_walls`]).
+    pub drift: PhaseTiming,
     /// Skin check, deletion checks and sources.
-    pub checks_s: f64,
+    pub checks: PhaseTiming,
     /// Verlet list rebuilds (incl. sorting and wall candidates).
-    pub rebuild_s: f64,
+    pub rebuild: PhaseTiming,
     /// Pair kernel.
-    pub pairs_s: f64,
+    pub pairs: PhaseTiming,
     /// Per-particle gather, wall contacts and the closing half kick.
-    pub gather_walls_s: f64,
-    /// Clump sums and kick, per-wall sums.
-    pub reduce_s: f64,
+    pub gather_walls: PhaseTiming,
+    /// Clump sums and kick, per-wall sums (serial).
+    pub reduce: PhaseTiming,
+}
+
+impl Timings {
+    /// The phases with their names, in step order.
+    pub fn phases(&self) -> [(&'static str, PhaseTiming); 6] {
+        [
+            ("drift", self.drift),
+            ("checks", self.checks),
+            ("rebuild", self.rebuild),
+            ("pairs", self.pairs),
+            ("gather+walls", self.gather_walls),
+            ("reduce", self.reduce),
+        ]
+    }
+
+    /// Wall-clock time of all phases \[s\].
+    pub fn total_s(&self) -> f64 {
+        self.phases().iter().map(|p| p.1.wall_s).sum()
+    }
+}
+
+impl std::fmt::Display for Timings {
+    /// One line per phase: wall time per step, share of the step, time outside the
+    /// parallel parts, busy share of the threads in them, imbalance, start delay, and
+    /// the calls that ran serially.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let st = self.steps.max(1) as f64;
+        let tot = self.total_s().max(1e-300);
+        let nt = self.threads.max(1) as f64;
+        writeln!(
+            f,
+            "{:<13} {:>9} {:>6} {:>9} {:>6} {:>9} {:>9} {:>9}",
+            "phase", "us/step", "share", "outside", "busy", "spread", "delay", "serial"
+        )?;
+        for (name, p) in self.phases() {
+            let eff = if p.par_wall_s > 0.0 {
+                format!("{:.0}%", 100.0 * p.busy_s / (p.par_wall_s * nt))
+            } else {
+                "-".into()
+            };
+            writeln!(
+                f,
+                "{:<13} {:>9.1} {:>5.1}% {:>9.1} {:>6} {:>9.1} {:>9.1} {:>4}/{:<4}",
+                name,
+                1e6 * p.wall_s / st,
+                100.0 * p.wall_s / tot,
+                1e6 * p.outside_s() / st,
+                eff,
+                1e6 * p.spread_s / st,
+                1e6 * p.start_delay_s / st,
+                p.serialised,
+                p.calls
+            )?;
+        }
+        write!(
+            f,
+            "total {:.1} us/step over {} steps on {} thread(s) (us/step: wall; outside: not in a \
+             per-thread part; busy: thread busy share inside the parts; spread: longest - \
+             shortest part; delay: until the last part started; serial: calls run on one thread)",
+            1e6 * tot / st,
+            self.steps,
+            self.threads
+        )
+    }
 }
 
 /// Why the time step may be unsafe (returned, never printed).
@@ -443,6 +552,11 @@ pub struct World {
     /// region (consumed by the exit check, which then skips its own scan).
     #[serde(skip)]
     pub(crate) exit_scan: Option<bool>,
+    /// Set by a gather that did the next step's drift of the free spheres
+    /// ([`World::compute_forces`]): (largest squared displacement since the last rebuild,
+    /// whether a free sphere left the domain or entered a discharge region).
+    #[serde(skip)]
+    pub(crate) predrift: Option<(f64, bool)>,
     /// Particle range of each pool thread (threads + 1 offsets; see [`par`]); recomputed
     /// when stale (after a rebuild or a change of the thread count).
     #[serde(skip)]
@@ -502,6 +616,7 @@ impl World {
             pool: None,
             timings: Timings::default(),
             exit_scan: None,
+            predrift: None,
             tpart: vec![],
             touch: vec![],
             hints: None,
@@ -1018,35 +1133,38 @@ impl World {
     /// list rebuild if needed, contact forces, half kick, wall force reduction.
     pub fn step(&mut self) {
         match self.pool.clone() {
-            Some(pool) => pool.install(|| self.step_inner()),
-            None => self.step_inner(),
+            Some(pool) => pool.install(|| self.step_inner(false)),
+            None => self.step_inner(false),
         }
     }
 
-    /// Runs `n` steps.
+    /// Runs `n` steps (the same results as `n` calls of [`World::step`]; between two of
+    /// its steps the gather of one does the drift of the next, see
+    /// [`World::compute_forces`]).
     pub fn run(&mut self, n: u64) {
-        match self.pool.clone() {
-            Some(pool) => pool.install(|| {
-                for _ in 0..n {
-                    self.step_inner()
-                }
-            }),
-            None => {
-                for _ in 0..n {
-                    self.step_inner()
-                }
+        let steps = |w: &mut Self| {
+            for k in 0..n {
+                w.step_inner(k + 1 < n)
             }
+        };
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| steps(self)),
+            None => steps(self),
         }
     }
 
-    fn step_inner(&mut self) {
+    /// One step; `more`: another step follows with nothing in between, so the gather may
+    /// do its drift.
+    fn step_inner(&mut self, more: bool) {
         let dt = self.cfg.time_step_s;
         if !self.forces_valid {
+            self.predrift = None;
             self.apply_removals_and_sources(false);
             self.rebuild();
-            self.compute_forces(None);
+            self.compute_forces(None, false);
             self.forces_valid = true;
         }
+        par::take_part_stats();
         let t0 = std::time::Instant::now();
         let max_disp2 = self.drift(0.5 * dt);
         for w in self.walls.iter_mut() {
@@ -1062,19 +1180,29 @@ impl World {
         self.steps += 1;
         self.steps_since_sort += 1;
         let t1 = std::time::Instant::now();
+        let s_drift = par::take_part_stats();
         self.apply_removals_and_sources(true);
         let rebuild = self.need_rebuild || self.displacement_exceeds_skin(max_disp2);
         let t2 = std::time::Instant::now();
+        let s_checks = par::take_part_stats();
         if rebuild {
             self.rebuild();
         }
         let t3 = std::time::Instant::now();
+        let s_rebuild = par::take_part_stats();
         // forces, and the closing half kick fused into their gather
-        self.compute_forces(Some(0.5 * dt));
+        self.compute_forces(Some(0.5 * dt), more);
         let tm = &mut self.timings;
-        tm.integrate_s += (t1 - t0).as_secs_f64();
-        tm.checks_s += (t2 - t1).as_secs_f64();
-        tm.rebuild_s += (t3 - t2).as_secs_f64();
+        tm.steps += 1;
+        tm.threads = par::threads();
+        tm.drift.add((t1 - t0).as_secs_f64(), s_drift);
+        tm.checks.add((t2 - t1).as_secs_f64(), s_checks);
+        tm.rebuild.add((t3 - t2).as_secs_f64(), s_rebuild);
+    }
+
+    /// Clears the [`Timings`].
+    pub fn reset_timings(&mut self) {
+        self.timings = Timings::default();
     }
 
     /// Time spent per phase so far.
@@ -1151,6 +1279,11 @@ impl World {
     /// a discharge region (for the exit check). The closing half kick is fused into the
     /// force gather ([`World::compute_forces`]).
     fn drift(&mut self, h: f64) -> f64 {
+        if let Some((maxd2, out)) = self.predrift.take() {
+            // the free spheres were drifted by the last gather
+            self.exit_scan = Some(out);
+            return maxd2.max(self.kick_bodies(h, true));
+        }
         let g = self.cfg.gravity_m_s2;
         let dt = self.cfg.time_step_s;
         let tp = self.thread_ranges();

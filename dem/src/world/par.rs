@@ -15,35 +15,119 @@ pub(crate) fn threads() -> usize {
     rayon::current_num_threads().max(1)
 }
 
+/// What the [`each_part`] calls of the calling thread measured since the last
+/// [`take_part_stats`] (per-part run times; see [`super::PhaseTiming`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct PartStats {
+    /// Wall time inside `each_part` calls \[s\].
+    pub par_wall_s: f64,
+    /// Sum of the run times of all parts \[s\].
+    pub busy_s: f64,
+    /// Sum over calls of (longest part − shortest part) \[s\] (imbalance and late starts).
+    pub spread_s: f64,
+    /// Sum over calls of the delay from the call to the start of the last part to start \[s\].
+    pub start_delay_s: f64,
+    /// Calls with more than one part.
+    pub calls: u64,
+    /// Calls in which the calling thread ran more than one part (another thread did not
+    /// take its part in time, so the work ran serially).
+    pub serialised: u64,
+}
+
+thread_local! {
+    static STATS: std::cell::Cell<PartStats> = const {
+        std::cell::Cell::new(PartStats {
+            par_wall_s: 0.0,
+            busy_s: 0.0,
+            spread_s: 0.0,
+            start_delay_s: 0.0,
+            calls: 0,
+            serialised: 0,
+        })
+    };
+}
+
+/// The calling thread's [`PartStats`] since the last call (and resets them).
+pub(crate) fn take_part_stats() -> PartStats {
+    STATS.with(|c| c.replace(PartStats::default()))
+}
+
 /// Runs `f(k, parts[k])` for every part and returns the results in part order. The caller
 /// runs part 0 and the other parts are offered to the pool's idle threads in order, so with
 /// one part per thread each thread normally takes the same part step after step (and keeps
 /// its data in cache), while a thread that is busy or descheduled (a shared machine) leaves
 /// its part to whichever thread gets to it first instead of stalling the others.
+/// Each part's start and run time are added to the calling thread's [`PartStats`].
 pub(crate) fn each_part<P: Send, R: Send>(
     parts: Vec<P>,
     f: impl Fn(usize, P) -> R + Sync,
 ) -> Vec<R> {
     if parts.len() <= 1 || threads() == 1 {
-        return parts
+        let t0 = std::time::Instant::now();
+        let out: Vec<R> = parts
             .into_iter()
             .enumerate()
             .map(|(k, p)| f(k, p))
             .collect();
+        let dt = t0.elapsed().as_secs_f64();
+        STATS.with(|c| {
+            let mut s = c.get();
+            s.par_wall_s += dt;
+            s.busy_s += dt;
+            c.set(s);
+        });
+        return out;
     }
-    let mut out: Vec<Option<R>> = parts.iter().map(|_| None).collect();
+    // per part: (result, start offset, run time, thread index)
+    type Slot<R> = Option<(R, f64, f64, Option<usize>)>;
+    let mut out: Vec<Slot<R>> = parts.iter().map(|_| None).collect();
     let f = &f;
+    let t0 = std::time::Instant::now();
+    let run = move |k: usize, p: P| {
+        let s = std::time::Instant::now();
+        let r = f(k, p);
+        let e = std::time::Instant::now();
+        (
+            r,
+            (s - t0).as_secs_f64(),
+            (e - s).as_secs_f64(),
+            rayon::current_thread_index(),
+        )
+    };
+    let run = &run;
     rayon::scope(|s| {
         let mut it = parts.into_iter().zip(out.iter_mut()).enumerate();
         let first = it.next();
         for (k, (p, o)) in it {
-            s.spawn(move |_| *o = Some(f(k, p)));
+            s.spawn(move |_| *o = Some(run(k, p)));
         }
         if let Some((k, (p, o))) = first {
-            *o = Some(f(k, p));
+            *o = Some(run(k, p));
         }
     });
-    out.into_iter().flatten().collect()
+    let wall = t0.elapsed().as_secs_f64();
+    let me = rayon::current_thread_index();
+    let mut st = STATS.with(|c| c.get());
+    st.par_wall_s += wall;
+    st.calls += 1;
+    let (mut lo, mut hi, mut last_start, mut mine) = (f64::INFINITY, 0.0f64, 0.0f64, 0);
+    let res: Vec<R> = out
+        .into_iter()
+        .flatten()
+        .map(|(r, start, dt, th)| {
+            st.busy_s += dt;
+            lo = lo.min(dt);
+            hi = hi.max(dt);
+            last_start = last_start.max(start);
+            mine += usize::from(th == me);
+            r
+        })
+        .collect();
+    st.spread_s += hi - lo;
+    st.start_delay_s += last_start;
+    st.serialised += u64::from(mine > 1);
+    STATS.with(|c| c.set(st));
+    res
 }
 
 /// 0..n in one contiguous range of about equal length per thread of the current pool.
