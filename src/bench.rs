@@ -34,6 +34,11 @@ pub struct BenchOptions {
     pub peer: bool,
     /// Another deck than the shipped copy.
     pub deck: Option<PathBuf>,
+    /// Runs of each case (ours and LIGGGHTS alternately, back to back); the table shows
+    /// the medians and the ratio is the median of the back-to-back pair ratios.
+    pub repeat: usize,
+    /// Print our engine's per-phase time breakdown ([`dem::Timings`]) after each run.
+    pub phases: bool,
 }
 
 /// One phase's throughput.
@@ -58,6 +63,8 @@ pub struct RunResult {
     pub contacts: Option<f64>,
     /// Bytes per particle (our arrays).
     pub mem_per_particle: Option<f64>,
+    /// Our engine's per-phase times of the settle and bed phases.
+    pub timings: Option<[dem::Timings; 2]>,
 }
 
 /// NX, NY, NZ of the lattice for N particles: NZ = 20 and NX/NY as close to 5:4 as the
@@ -108,7 +115,9 @@ pub fn run_ours(n: usize, threads: usize, settle: u64, bed: u64) -> Result<RunRe
     let mut w = bench_world(nx, ny, nz, threads)?;
     let np = w.sphere_count() as f64;
     let mut res = RunResult::default();
+    let mut timings = [dem::Timings::default(); 2];
     for (phase, steps) in [(0, settle), (1, bed)] {
+        w.reset_timings();
         let c0 = cpu_seconds(false);
         let t0 = Instant::now();
         w.run(steps);
@@ -122,6 +131,7 @@ pub fn run_ours(n: usize, threads: usize, settle: u64, bed: u64) -> Result<RunRe
             rate: np * steps as f64 / wall,
             cpu_frac: cpu,
         };
+        timings[phase] = w.timings();
         if phase == 0 {
             res.settle = pr;
         } else {
@@ -130,6 +140,7 @@ pub fn run_ours(n: usize, threads: usize, settle: u64, bed: u64) -> Result<RunRe
     }
     res.contacts = Some(w.contact_stats().pair_contacts as f64);
     res.mem_per_particle = Some(w.memory_per_sphere_bytes());
+    res.timings = Some(timings);
     Ok(res)
 }
 
@@ -267,7 +278,35 @@ pub fn run_liggghts(
         bed: mk(loops[1]),
         contacts: ncont,
         mem_per_particle: None,
+        timings: None,
     })
+}
+
+/// Median of the values (the mean of the middle two for an even count); `None` if empty.
+pub fn median(v: &[f64]) -> Option<f64> {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return None;
+    }
+    s.sort_by(f64::total_cmp);
+    let m = s.len() / 2;
+    Some(if s.len() % 2 == 1 {
+        s[m]
+    } else {
+        0.5 * (s[m - 1] + s[m])
+    })
+}
+
+/// The run of one phase with the median rate and CPU fraction of the repetitions.
+fn median_phase(v: &[PhaseRate]) -> PhaseRate {
+    let rates: Vec<f64> = v.iter().map(|p| p.rate).collect();
+    let walls: Vec<f64> = v.iter().map(|p| p.wall_s).collect();
+    let cpus: Vec<f64> = v.iter().filter_map(|p| p.cpu_frac).collect();
+    PhaseRate {
+        wall_s: median(&walls).unwrap_or(0.0),
+        rate: median(&rates).unwrap_or(0.0),
+        cpu_frac: median(&cpus),
+    }
 }
 
 fn pct(x: Option<f64>) -> String {
@@ -282,6 +321,9 @@ pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
     }
     if opts.threads.contains(&0) {
         bail!("--threads: counts must be >= 1");
+    }
+    if opts.repeat == 0 {
+        bail!("--repeat: must be >= 1");
     }
     let peer = opts.peer && liggghts_available();
     writeln!(
@@ -312,36 +354,113 @@ pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
     let mut peer_rates: Vec<(usize, usize, f64, f64)> = vec![];
     let mut ratios1: Vec<f64> = vec![];
     let mut mem = None;
+    let repeat = opts.repeat.max(1);
+    let mut spreads: Vec<String> = vec![];
     for &n in &opts.n {
         for &th in &opts.threads {
-            let ours = run_ours(n, th, opts.settle_steps, opts.bed_steps)?;
-            mem = ours.mem_per_particle.or(mem);
-            let lig = if peer {
-                match run_liggghts(
-                    n,
-                    th,
-                    opts.settle_steps,
-                    opts.bed_steps,
-                    opts.deck.as_deref(),
-                ) {
-                    Ok(r) => Some(r),
-                    Err(e) => {
-                        writeln!(out, "LIGGGHTS run failed: {e:#}")?;
-                        None
+            // ours and LIGGGHTS alternately, back to back (the order swapped every other
+            // repetition so that a steady drift of the machine's speed cancels)
+            let mut runs: Vec<(RunResult, Option<RunResult>)> = vec![];
+            for k in 0..repeat {
+                let peer_run = |out: &mut dyn Write| -> Result<Option<RunResult>> {
+                    if !peer {
+                        return Ok(None);
+                    }
+                    match run_liggghts(
+                        n,
+                        th,
+                        opts.settle_steps,
+                        opts.bed_steps,
+                        opts.deck.as_deref(),
+                    ) {
+                        Ok(r) => Ok(Some(r)),
+                        Err(e) => {
+                            writeln!(out, "LIGGGHTS run failed: {e:#}")?;
+                            Ok(None)
+                        }
+                    }
+                };
+                let (o, l) = if k % 2 == 1 {
+                    let l = peer_run(out)?;
+                    (run_ours(n, th, opts.settle_steps, opts.bed_steps)?, l)
+                } else {
+                    let o = run_ours(n, th, opts.settle_steps, opts.bed_steps)?;
+                    (o, peer_run(out)?)
+                };
+                if opts.phases {
+                    if let Some(t) = &o.timings {
+                        for (name, tm) in ["settle", "bed"].iter().zip(t) {
+                            writeln!(
+                                out,
+                                "-- our phases, N {n}, {th} thread(s), {name}{}:\n{tm}",
+                                if repeat > 1 {
+                                    format!(", run {}/{repeat}", k + 1)
+                                } else {
+                                    String::new()
+                                }
+                            )?;
+                        }
                     }
                 }
-            } else {
-                None
+                runs.push((o, l));
+            }
+            // per phase: the back-to-back pair ratios of the repetitions
+            let pair_ratios = |bed: bool| -> Vec<f64> {
+                runs.iter()
+                    .filter_map(|(o, l)| {
+                        l.as_ref().map(|l| {
+                            if bed {
+                                o.bed.rate / l.bed.rate
+                            } else {
+                                o.settle.rate / l.settle.rate
+                            }
+                        })
+                    })
+                    .collect()
             };
+            let (rs, rb) = (pair_ratios(false), pair_ratios(true));
+            let ours = RunResult {
+                settle: median_phase(&runs.iter().map(|r| r.0.settle).collect::<Vec<_>>()),
+                bed: median_phase(&runs.iter().map(|r| r.0.bed).collect::<Vec<_>>()),
+                contacts: runs[0].0.contacts,
+                mem_per_particle: runs[0].0.mem_per_particle,
+                timings: None,
+            };
+            let ligs: Vec<&RunResult> = runs.iter().filter_map(|r| r.1.as_ref()).collect();
+            let lig = (!ligs.is_empty()).then(|| RunResult {
+                settle: median_phase(&ligs.iter().map(|r| r.settle).collect::<Vec<_>>()),
+                bed: median_phase(&ligs.iter().map(|r| r.bed).collect::<Vec<_>>()),
+                contacts: ligs[0].contacts,
+                mem_per_particle: None,
+                timings: None,
+            });
+            if repeat > 1 && !rs.is_empty() {
+                let mm = |v: &[f64]| {
+                    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = v.iter().copied().fold(0.0, f64::max);
+                    format!(
+                        "median {:.2}x (min {lo:.2}x, max {hi:.2}x)",
+                        median(v).unwrap_or(f64::NAN)
+                    )
+                };
+                spreads.push(format!(
+                    "N {n}, {th} thread(s), {} back-to-back pairs: settle {}, bed {}",
+                    rs.len(),
+                    mm(&rs),
+                    mm(&rb)
+                ));
+            }
+            mem = ours.mem_per_particle.or(mem);
             ours_rates.push((n, th, ours.settle.rate, ours.bed.rate));
             if let Some(l) = &lig {
                 peer_rates.push((n, th, l.settle.rate, l.bed.rate));
             }
-            for (name, o, l) in [
-                ("settle", ours.settle, lig.as_ref().map(|l| l.settle)),
-                ("bed", ours.bed, lig.as_ref().map(|l| l.bed)),
+            for (name, o, l, pr) in [
+                ("settle", ours.settle, lig.as_ref().map(|l| l.settle), &rs),
+                ("bed", ours.bed, lig.as_ref().map(|l| l.bed), &rb),
             ] {
-                let ratio = l.map(|l| o.rate / l.rate);
+                // the median of the back-to-back pair ratios (one run: that pair's ratio)
+                let ratio = l.and(median(pr));
                 if th == 1 {
                     if let Some(r) = ratio {
                         ratios1.push(r);
@@ -401,6 +520,15 @@ pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
         }
         s
     };
+    if !spreads.is_empty() {
+        writeln!(
+            out,
+            "ratio = median of the back-to-back pair ratios (rates in the table: medians of {repeat} runs):"
+        )?;
+        for s in &spreads {
+            writeln!(out, "  {s}")?;
+        }
+    }
     for (who, v) in [("ours", &ours_rates), ("LIGGGHTS", &peer_rates)] {
         for line in speedups(v) {
             writeln!(out, "speed-up 1 -> 2 threads ({who}): {line}")?;
@@ -449,6 +577,13 @@ mod tests {
         assert_eq!(l.len(), 2);
         assert_eq!(l[0], (11.6865, 3000, 10000));
         assert_eq!(c, Some(26500.5));
+    }
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(&[]), None);
     }
 
     #[test]

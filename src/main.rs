@@ -178,6 +178,13 @@ enum BenchTarget {
         /// Use another LIGGGHTS deck than the shipped copy of bench_box.in.
         #[arg(long)]
         deck: Option<PathBuf>,
+        /// Runs per case, ours and LIGGGHTS alternately; prints the median of the
+        /// back-to-back pair ratios and their min/max (the machine's speed drifts).
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
+        /// Print our engine's per-phase wall-time breakdown after each run.
+        #[arg(long)]
+        phases: bool,
     },
 }
 
@@ -246,6 +253,8 @@ fn run_bench(t: BenchTarget) -> Result<()> {
             steps,
             no_peer,
             deck,
+            repeat,
+            phases,
         } => {
             let opts = feeder::bench::BenchOptions {
                 n,
@@ -254,6 +263,8 @@ fn run_bench(t: BenchTarget) -> Result<()> {
                 bed_steps: steps,
                 peer: !no_peer,
                 deck,
+                repeat,
+                phases,
             };
             feeder::bench::run(&opts, &mut std::io::stdout())
         }

@@ -87,7 +87,7 @@ impl World {
         let nm = self.nm;
         super::par::take_part_stats();
         let t0 = std::time::Instant::now();
-        let part_off = self.thread_ranges();
+        let part_off = self.thread_ranges(super::PHASE_PAIRS);
         let hints = self.kernel_hints();
         // --- 1. pair kernel, by rows: particle i sums its own row in list order; the
         // j side goes to the per-pair buffer for the gather (one row range per thread)
@@ -150,22 +150,26 @@ impl World {
                 .zip(f_chunks)
                 .zip(t_chunks.into_iter().zip(n_chunks))
                 .collect();
-            par::each_part(parts, |c, (((hc, lc), fc), (tc, nc))| {
+            let (_, times) = par::each_part_timed(parts, |c, (((hc, lc), fc), (tc, nc))| {
                 let mut blk = Block::new();
                 pair_chunk(&inp, part_off[c], pair_off[c], hc, lc, fc, tc, nc, &mut blk);
             });
+            if self.bal[super::PHASE_PAIRS].observe(&times) {
+                self.tpart[super::PHASE_PAIRS].clear();
+            }
         }
         let t1 = std::time::Instant::now();
         let s_pairs = par::take_part_stats();
         // --- 2. per-particle gather (j side) + wall contacts (+ the closing half kick of
         // the free spheres), one particle range per thread
+        let part_off = self.thread_ranges(super::PHASE_GATHER);
         let cand_off: Vec<usize> = part_off
             .iter()
             .map(|&i| self.wc.start[i] as usize)
             .collect();
         let next_drift = next_drift && kick_h.is_some();
         let have_ref = self.ref_x.len() == self.p.len();
-        let predrift: Vec<(f64, bool)> = {
+        let (predrift, gather_times): (Vec<(f64, bool)>, Vec<f64>) = {
             let p = &mut self.p;
             let nl = &self.nl;
             let jout = &nl.jout.0;
@@ -191,7 +195,7 @@ impl World {
                 .zip(v_chunks.into_iter().zip(w_chunks).zip(x_chunks))
                 .zip(h_chunks.into_iter().zip(fw_chunks).zip(tw_chunks))
                 .collect();
-            par::each_part(
+            par::each_part_timed(
                 parts,
                 |c, (((fc, tc), ((vc, wv), xc)), ((hc, fwc), twc))| {
                     let i0 = part_off[c];
@@ -352,6 +356,9 @@ impl World {
                 },
             )
         };
+        if self.bal[super::PHASE_GATHER].observe(&gather_times) {
+            self.tpart[super::PHASE_GATHER].clear();
+        }
         self.predrift = next_drift.then(|| {
             (
                 predrift.iter().map(|q| q.0).fold(0.0, f64::max),

@@ -24,6 +24,11 @@ type V3 = Vector3<f64>;
 
 pub(crate) const NO_BODY: u32 = u32::MAX;
 
+/// Index of the pair kernel's thread ranges ([`World::tpart`]).
+pub(crate) const PHASE_PAIRS: usize = 0;
+/// Index of the gather's thread ranges.
+pub(crate) const PHASE_GATHER: usize = 1;
+
 /// Id of a wall (plane, cylinder or mesh).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct WallId(pub u32);
@@ -557,10 +562,17 @@ pub struct World {
     /// whether a free sphere left the domain or entered a discharge region).
     #[serde(skip)]
     pub(crate) predrift: Option<(f64, bool)>,
-    /// Particle range of each pool thread (threads + 1 offsets; see [`par`]); recomputed
-    /// when stale (after a rebuild or a change of the thread count).
+    /// Particle range of each pool thread (threads + 1 offsets; see [`par`]) for the pair
+    /// kernel (and the neighbour search) and for the gather (and the drift); recomputed
+    /// when stale (after a rebuild, a change of the thread count or a balance move).
     #[serde(skip)]
-    pub(crate) tpart: Vec<usize>,
+    pub(crate) tpart: [Vec<usize>; 2],
+    /// Estimated work prefix of each of those phases (cleared at each rebuild).
+    #[serde(skip)]
+    pub(crate) wprefix: [Vec<u64>; 2],
+    /// Measured-time balance of each of those phases.
+    #[serde(skip)]
+    pub(crate) bal: [par::Balance; 2],
     /// Touching pairs of each particle's row in the last pair kernel (for the thread
     /// balance only; carried through re-sorting, empty after a load).
     #[serde(skip)]
@@ -617,7 +629,9 @@ impl World {
             timings: Timings::default(),
             exit_scan: None,
             predrift: None,
-            tpart: vec![],
+            tpart: Default::default(),
+            wprefix: Default::default(),
+            bal: Default::default(),
             touch: vec![],
             hints: None,
         };
@@ -1223,52 +1237,62 @@ impl World {
         half <= 0.0 || max_disp2 > half * half || self.ref_x.len() != self.p.len()
     }
 
-    /// Particle range of each thread of the current pool (see [`par`]).
-    pub(crate) fn thread_ranges(&mut self) -> Vec<usize> {
+    /// Particle range of each thread of the current pool for `phase` ([`PHASE_PAIRS`] or
+    /// [`PHASE_GATHER`]; see [`par`]).
+    pub(crate) fn thread_ranges(&mut self, phase: usize) -> Vec<usize> {
         let nt = par::threads();
         let n = self.p.len();
-        if self.tpart.len() != nt + 1 || self.tpart.last() != Some(&n) {
-            self.tpart = par::balanced_ranges(&self.work_prefix(), nt);
+        let tp = &self.tpart[phase];
+        if tp.len() != nt + 1 || tp.last() != Some(&n) {
+            if self.wprefix[phase].len() != n + 1 {
+                self.wprefix = self.work_prefixes();
+            }
+            self.tpart[phase] = self.bal[phase].ranges(&self.wprefix[phase], nt);
         }
-        self.tpart.clone()
+        self.tpart[phase].clone()
     }
 
-    /// Prefix sum (n + 1) of the estimated work per particle for [`par::balanced_ranges`],
-    /// weights from the instruction counts of the phases: 6 per particle (drift, gather),
-    /// 2 per pair in the list as first or second particle (distance test, j-side
-    /// output and its gather), 25 per touching pair as first particle (contact law) and 10
-    /// per wall candidate; touching counts from the last pair kernel ([`World::touch`]).
-    fn work_prefix(&self) -> Vec<u64> {
+    /// Prefix sums (n + 1) of the estimated work per particle in the pair kernel and in the
+    /// gather, weights from the instruction counts of the phases: pair kernel 3 per
+    /// particle, 2 per pair in its row (distance test, j-side output) and 25 per touching
+    /// pair in its row (contact law, counts from the last kernel, [`World::touch`]);
+    /// gather 8 per particle (gather, kick, drift), 2 per pair as second particle and 10
+    /// per wall candidate. [`par::Balance`] corrects them by measured times.
+    fn work_prefixes(&self) -> [Vec<u64>; 2] {
         use rayon::prelude::*;
         let n = self.p.len();
         let (rs, is, ws) = (&self.nl.row_start, &self.nl.inc_start, &self.wc.start);
         let pairs = rs.len() == n + 1 && is.len() == n + 1;
         let walls = ws.len() == n + 1;
         let touch = self.touch.len() == n;
-        // work of each particle (in parallel), then the prefix sum
-        let w: Vec<u64> = (0..n)
+        // work of each particle (in parallel), then the prefix sums
+        let w: Vec<(u32, u32)> = (0..n)
             .into_par_iter()
             .with_min_len(4096)
             .map(|i| {
-                let mut c = 6;
+                let (mut a, mut b) = (3, 8);
                 if pairs {
-                    c += 2 * ((rs[i + 1] - rs[i]) as u64 + (is[i + 1] - is[i]) as u64);
+                    a += 2 * (rs[i + 1] - rs[i]);
+                    b += 2 * (is[i + 1] - is[i]);
                 }
                 if walls {
-                    c += 10 * (ws[i + 1] - ws[i]) as u64;
+                    b += 10 * (ws[i + 1] - ws[i]);
                 }
                 if touch {
-                    c += 25 * self.touch[i] as u64;
+                    a += 25 * self.touch[i];
                 }
-                c
+                (a, b)
             })
             .collect();
-        let mut out = Vec::with_capacity(n + 1);
-        let mut acc = 0u64;
-        out.push(0);
-        for c in w {
-            acc += c;
-            out.push(acc);
+        let mut out = [Vec::with_capacity(n + 1), Vec::with_capacity(n + 1)];
+        let (mut acc_a, mut acc_b) = (0u64, 0u64);
+        out[0].push(0);
+        out[1].push(0);
+        for (a, b) in w {
+            acc_a += a as u64;
+            acc_b += b as u64;
+            out[0].push(acc_a);
+            out[1].push(acc_b);
         }
         out
     }
@@ -1286,7 +1310,7 @@ impl World {
         }
         let g = self.cfg.gravity_m_s2;
         let dt = self.cfg.time_step_s;
-        let tp = self.thread_ranges();
+        let tp = self.thread_ranges(PHASE_GATHER);
         let p = &mut self.p;
         let have_ref = self.ref_x.len() == p.x.len();
         let refx = &self.ref_x;

@@ -62,6 +62,15 @@ pub(crate) fn each_part<P: Send, R: Send>(
     parts: Vec<P>,
     f: impl Fn(usize, P) -> R + Sync,
 ) -> Vec<R> {
+    each_part_timed(parts, f).0
+}
+
+/// [`each_part`], also returning the run time of each part \[s\] (empty when the parts
+/// ran on one thread without timing).
+pub(crate) fn each_part_timed<P: Send, R: Send>(
+    parts: Vec<P>,
+    f: impl Fn(usize, P) -> R + Sync,
+) -> (Vec<R>, Vec<f64>) {
     if parts.len() <= 1 || threads() == 1 {
         let t0 = std::time::Instant::now();
         let out: Vec<R> = parts
@@ -76,7 +85,7 @@ pub(crate) fn each_part<P: Send, R: Send>(
             s.busy_s += dt;
             c.set(s);
         });
-        return out;
+        return (out, vec![]);
     }
     // per part: (result, start offset, run time, thread index)
     type Slot<R> = Option<(R, f64, f64, Option<usize>)>;
@@ -111,10 +120,12 @@ pub(crate) fn each_part<P: Send, R: Send>(
     st.par_wall_s += wall;
     st.calls += 1;
     let (mut lo, mut hi, mut last_start, mut mine) = (f64::INFINITY, 0.0f64, 0.0f64, 0);
+    let mut times = Vec::with_capacity(out.len());
     let res: Vec<R> = out
         .into_iter()
         .flatten()
         .map(|(r, start, dt, th)| {
+            times.push(dt);
             st.busy_s += dt;
             lo = lo.min(dt);
             hi = hi.max(dt);
@@ -127,7 +138,101 @@ pub(crate) fn each_part<P: Send, R: Send>(
     st.start_delay_s += last_start;
     st.serialised += u64::from(mine > 1);
     STATS.with(|c| c.set(st));
-    res
+    (res, times)
+}
+
+/// Steps whose measured split targets are pooled before a [`Balance`] moves its boundaries.
+const BALANCE_WINDOW: usize = 8;
+
+/// Measured-time balance of one phase's per-thread ranges: the boundaries are kept as
+/// fractions of the phase's estimated work (a prefix sum, so they carry over a list
+/// rebuild), and every [`BALANCE_WINDOW`] steps they move half-way to the median of the
+/// splits that would have equalised the measured part times (the work assumed uniform
+/// within each part). A thread slowed for a moment by another process moves the median
+/// little. The split never changes a result (see the module notes).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Balance {
+    /// nt + 1 boundaries as fractions of the estimated work (0 first, 1 last).
+    phi: Vec<f64>,
+    /// One-shot targets of the last steps (nt + 1 each).
+    window: Vec<Vec<f64>>,
+}
+
+impl Balance {
+    /// The fractions for `nt` threads (reset to equal work when the count changed).
+    pub(crate) fn fractions(&mut self, nt: usize) -> &[f64] {
+        if self.phi.len() != nt + 1 {
+            self.phi = (0..=nt).map(|k| k as f64 / nt as f64).collect();
+            self.window.clear();
+        }
+        &self.phi
+    }
+
+    /// Ranges (nt + 1 offsets) over 0..n for the fractions of the work `prefix` (n + 1).
+    pub(crate) fn ranges(&mut self, prefix: &[u64], nt: usize) -> Vec<usize> {
+        let n = prefix.len().saturating_sub(1);
+        let total = prefix.last().copied().unwrap_or(0) as f64;
+        let phi = self.fractions(nt.max(1)).to_vec();
+        let mut out = Vec::with_capacity(phi.len());
+        out.push(0);
+        for &f in &phi[1..phi.len() - 1] {
+            let lo = out[out.len() - 1];
+            let target = (f * total) as u64;
+            out.push(lo + prefix[lo..n].partition_point(|&c| c < target));
+        }
+        out.push(n);
+        out
+    }
+
+    /// Records the run time of each part of one call (as many as fractions − 1; others
+    /// are ignored) and returns whether the boundaries moved.
+    pub(crate) fn observe(&mut self, times: &[f64]) -> bool {
+        let nt = self.phi.len().saturating_sub(1);
+        if nt < 2 || times.len() != nt {
+            return false;
+        }
+        let total: f64 = times.iter().sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return false;
+        }
+        // cumulative time over the fractions, piecewise linear; invert at k·total/nt
+        let mut target = Vec::with_capacity(nt + 1);
+        target.push(0.0);
+        let mut k = 0;
+        let mut acc = 0.0;
+        for j in 1..nt {
+            let c = total * j as f64 / nt as f64;
+            while k < nt - 1 && acc + times[k] < c {
+                acc += times[k];
+                k += 1;
+            }
+            let width = self.phi[k + 1] - self.phi[k];
+            let f = if times[k] > 0.0 {
+                self.phi[k] + width * ((c - acc) / times[k]).clamp(0.0, 1.0)
+            } else {
+                self.phi[k + 1]
+            };
+            target.push(f.max(target[j - 1]));
+        }
+        target.push(1.0);
+        self.window.push(target);
+        if self.window.len() < BALANCE_WINDOW {
+            return false;
+        }
+        let min_w = 0.05 / nt as f64;
+        for j in 1..nt {
+            let mut v: Vec<f64> = self.window.iter().map(|t| t[j]).collect();
+            v.sort_by(f64::total_cmp);
+            let med = v[v.len() / 2];
+            let f = self.phi[j] + 0.5 * (med - self.phi[j]);
+            // keep every part at least min_w wide
+            let lo = self.phi[j - 1] + min_w;
+            let hi = 1.0 - min_w * (nt - j) as f64;
+            self.phi[j] = f.clamp(lo, hi.max(lo));
+        }
+        self.window.clear();
+        true
+    }
 }
 
 /// 0..n in one contiguous range of about equal length per thread of the current pool.

@@ -238,8 +238,8 @@ impl World {
         // while the particle count is unchanged, else equal counts
         let nt = super::par::threads();
         let ranges: Vec<(usize, usize)> =
-            if self.tpart.len() == nt + 1 && self.tpart.last() == Some(&n) {
-                self.tpart.windows(2).map(|w| (w[0], w[1])).collect()
+            if self.tpart[0].len() == nt + 1 && self.tpart[0].last() == Some(&n) {
+                self.tpart[0].windows(2).map(|w| (w[0], w[1])).collect()
             } else {
                 super::par::even_ranges(n)
             };
@@ -444,7 +444,8 @@ impl World {
             w.disp_since_rebuild = 0.0;
         }
         // new pair counts: re-balance the thread ranges; particles may have changed
-        self.tpart.clear();
+        self.tpart = Default::default();
+        self.wprefix = Default::default();
         self.hints = None;
         self.need_rebuild = false;
     }
