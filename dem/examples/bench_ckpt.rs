@@ -2,6 +2,7 @@
 //! `valgrind --tool=callgrind`) sees only bed steps. The set-up is [`dem::deck::bench_box`].
 //! Usage: cargo run --release -p dem --example bench_ckpt -- CKPT THREADS STEPS [NX NY NZ]
 //! (when CKPT does not exist: builds the deck, runs 3000 settle steps and writes it).
+//! DEM_SIMD=0 runs the baseline build of the hot loops instead of the CPU's AVX2 clone.
 use std::time::Instant;
 
 use dem::World;
@@ -30,6 +31,8 @@ fn main() {
         w
     };
     w.set_num_threads(th).expect("threads");
+    // DEM_SIMD=0: the baseline build of the hot loops only (same results)
+    w.set_simd_dispatch(std::env::var("DEM_SIMD").map_or(true, |v| v != "0"));
     let n = w.sphere_count() as f64;
     let r0 = w.contact_stats().rebuilds;
     let t0 = Instant::now();

@@ -729,6 +729,22 @@ fn run_equals_repeated_single_steps() {
 }
 
 #[test]
+fn simd_clone_and_baseline_give_the_same_bits() {
+    // on a CPU with AVX2 the pair kernel runs its AVX2 clone unless told otherwise; on
+    // one without, both runs take the baseline and the test is trivially true
+    let mut a = bed_world(2);
+    let mut b = bed_world(2);
+    b.set_simd_dispatch(false);
+    a.run(500);
+    b.run(500);
+    assert_eq!(fingerprint(&a), fingerprint(&b));
+    assert_eq!(
+        a.energy().total_j().to_bits(),
+        b.energy().total_j().to_bits()
+    );
+}
+
+#[test]
 fn checkpoint_restart_is_bit_identical() {
     let mut a = bed_world(2);
     a.run(700);

@@ -11,6 +11,7 @@ use rayon::prelude::*;
 
 use super::kernel::{Block, Inputs, KConst, pair_chunk};
 use super::par::{self, split_at_offsets};
+use super::simd;
 use super::{NO_BODY, WallShape, World};
 use crate::contact::{contact_core, rolling_torque};
 use crate::geometry::{Feature, closest_on_triangle};
@@ -89,6 +90,7 @@ impl World {
         let t0 = std::time::Instant::now();
         let part_off = self.thread_ranges(super::PHASE_PAIRS);
         let hints = self.kernel_hints();
+        let simd = !self.no_simd;
         // --- 1. pair kernel, by rows: particle i sums its own row in list order; the
         // j side goes to the per-pair buffer for the gather (one row range per thread)
         {
@@ -152,7 +154,11 @@ impl World {
                 .collect();
             let (_, times) = par::each_part_timed(parts, |c, (((hc, lc), fc), (tc, nc))| {
                 let mut blk = Block::new();
-                pair_chunk(&inp, part_off[c], pair_off[c], hc, lc, fc, tc, nc, &mut blk);
+                simd::run(
+                    simd,
+                    #[inline(always)]
+                    || pair_chunk(&inp, part_off[c], pair_off[c], hc, lc, fc, tc, nc, &mut blk),
+                );
             });
             if self.bal[super::PHASE_PAIRS].observe(&times) {
                 self.tpart[super::PHASE_PAIRS].clear();
@@ -198,161 +204,179 @@ impl World {
             par::each_part_timed(
                 parts,
                 |c, (((fc, tc), ((vc, wv), xc)), ((hc, fwc), twc))| {
-                    let i0 = part_off[c];
-                    let k0 = cand_off[c];
-                    let mut hits: Vec<WallHit> = Vec::new();
-                    let mut old_h: Vec<V3> = Vec::new();
-                    // the fused next drift: largest squared displacement, a free sphere out
-                    let mut md2 = 0.0f64;
-                    let mut out = false;
-                    let rc = if have_ref && next_drift {
-                        &refx[i0..i0 + fc.len()]
-                    } else {
-                        &[]
-                    };
-                    for li in 0..fc.len() {
-                        let i = i0 + li;
-                        // j side: this particle's contiguous run of incidence slots, in order
-                        let (mut fx, mut fy, mut fz) = (fc[li].x, fc[li].y, fc[li].z);
-                        let (mut tx, mut ty, mut tz) = (tc[li].x, tc[li].y, tc[li].z);
-                        let run =
-                            &jout[6 * nl.inc_start[i] as usize..6 * nl.inc_start[i + 1] as usize];
-                        for o in run.chunks_exact(6) {
-                            fx -= f64::from_bits(o[0].load(Relaxed));
-                            fy -= f64::from_bits(o[1].load(Relaxed));
-                            fz -= f64::from_bits(o[2].load(Relaxed));
-                            tx += f64::from_bits(o[3].load(Relaxed));
-                            ty += f64::from_bits(o[4].load(Relaxed));
-                            tz += f64::from_bits(o[5].load(Relaxed));
-                        }
-                        let mut f = V3::new(fx, fy, fz);
-                        let mut t = V3::new(tx, ty, tz);
-                        let (vi, wi) = (vc[li], wv[li]);
-                        let (ks, ke) = (cstart[i] as usize, cstart[i + 1] as usize);
-                        if ke > ks {
-                            hits.clear();
-                            old_h.clear();
-                            for k in ks..ke {
-                                let lk = k - k0;
-                                old_h.push(hc[lk]);
-                                hc[lk] = V3::zeros();
-                                fwc[lk] = V3::zeros();
-                                twc[lk] = V3::zeros();
-                                let wall = &walls[cwall[k] as usize];
-                                if let Some(h) = wall_hit(&wall.shape, ctri[k], xc[li], r[i], k) {
-                                    hits.push(h);
+                    simd::run(
+                        simd,
+                        #[inline(always)]
+                        || {
+                            let i0 = part_off[c];
+                            let k0 = cand_off[c];
+                            let mut hits: Vec<WallHit> = Vec::new();
+                            let mut old_h: Vec<V3> = Vec::new();
+                            // the fused next drift: largest squared displacement, a free sphere out
+                            let mut md2 = 0.0f64;
+                            let mut out = false;
+                            let rc = if have_ref && next_drift {
+                                &refx[i0..i0 + fc.len()]
+                            } else {
+                                &[]
+                            };
+                            for li in 0..fc.len() {
+                                let i = i0 + li;
+                                // j side: this particle's contiguous run of incidence slots, in order
+                                let (mut fx, mut fy, mut fz) = (fc[li].x, fc[li].y, fc[li].z);
+                                let (mut tx, mut ty, mut tz) = (tc[li].x, tc[li].y, tc[li].z);
+                                let run = &jout[6 * nl.inc_start[i] as usize
+                                    ..6 * nl.inc_start[i + 1] as usize];
+                                for o in run.chunks_exact(6) {
+                                    fx -= f64::from_bits(o[0].load(Relaxed));
+                                    fy -= f64::from_bits(o[1].load(Relaxed));
+                                    fz -= f64::from_bits(o[2].load(Relaxed));
+                                    tx += f64::from_bits(o[3].load(Relaxed));
+                                    ty += f64::from_bits(o[4].load(Relaxed));
+                                    tz += f64::from_bits(o[5].load(Relaxed));
                                 }
-                            }
-                            dedup_mesh_hits(&mut hits, cwall, walls);
-                            for h in hits.iter() {
-                                let k = h.k;
-                                let lk = k - k0;
-                                let wall = &walls[cwall[k] as usize];
-                                // history: own, or inherited from a candidate of the same
-                                // wall that was touching last step and is not any more
-                                let mut hist = old_h[k - ks];
-                                if hist == V3::zeros() {
-                                    for kk in ks..ke {
-                                        if cwall[kk] == cwall[k]
-                                            && old_h[kk - ks] != V3::zeros()
-                                            && !hits.iter().any(|o| o.k == kk)
+                                let mut f = V3::new(fx, fy, fz);
+                                let mut t = V3::new(tx, ty, tz);
+                                let (vi, wi) = (vc[li], wv[li]);
+                                let (ks, ke) = (cstart[i] as usize, cstart[i + 1] as usize);
+                                if ke > ks {
+                                    hits.clear();
+                                    old_h.clear();
+                                    for k in ks..ke {
+                                        let lk = k - k0;
+                                        old_h.push(hc[lk]);
+                                        hc[lk] = V3::zeros();
+                                        fwc[lk] = V3::zeros();
+                                        twc[lk] = V3::zeros();
+                                        let wall = &walls[cwall[k] as usize];
+                                        if let Some(h) =
+                                            wall_hit(&wall.shape, ctri[k], xc[li], r[i], k)
                                         {
-                                            hist = old_h[kk - ks];
-                                            old_h[kk - ks] = V3::zeros();
-                                            break;
+                                            hits.push(h);
                                         }
                                     }
+                                    dedup_mesh_hits(&mut hits, cwall, walls);
+                                    for h in hits.iter() {
+                                        let k = h.k;
+                                        let lk = k - k0;
+                                        let wall = &walls[cwall[k] as usize];
+                                        // history: own, or inherited from a candidate of the same
+                                        // wall that was touching last step and is not any more
+                                        let mut hist = old_h[k - ks];
+                                        if hist == V3::zeros() {
+                                            for kk in ks..ke {
+                                                if cwall[kk] == cwall[k]
+                                                    && old_h[kk - ks] != V3::zeros()
+                                                    && !hits.iter().any(|o| o.k == kk)
+                                                {
+                                                    hist = old_h[kk - ks];
+                                                    old_h[kk - ks] = V3::zeros();
+                                                    break;
+                                                }
+                                            }
+                                        }
+                                        let cc = &pc[mat[i] as usize * nm + wall.material as usize];
+                                        let mut vw = wall.motion.velocity_at(h.cp);
+                                        let conv = wall.conveyor_m_s;
+                                        vw += conv - h.n * conv.dot(&h.n);
+                                        let ri = r[i];
+                                        let o = contact_core(
+                                            cc,
+                                            h.n,
+                                            h.delta,
+                                            ri,
+                                            cc.gamma_coef(m[i]),
+                                            vi - vw,
+                                            wi * ri,
+                                            h.delta * (2.0 * ri - h.delta),
+                                            &mut hist,
+                                            dt,
+                                        );
+                                        hc[lk] = hist;
+                                        let mut tq = -h.n.cross(&o.ft) * ri;
+                                        let mut tw_roll = V3::zeros();
+                                        if cc.mu_r > 0.0 {
+                                            let u = rolling_torque(
+                                                cc.mu_r,
+                                                o.fn_el,
+                                                h.n,
+                                                wi - wall.motion.angular_velocity_rad_s,
+                                                if cc.rolling_limited {
+                                                    ri * inv_i[i]
+                                                } else {
+                                                    0.0
+                                                },
+                                                dt,
+                                                cc.rolling_effective,
+                                            );
+                                            tq -= u * ri;
+                                            tw_roll = u * ri;
+                                        }
+                                        f += o.force;
+                                        t += tq;
+                                        fwc[lk] = -o.force;
+                                        twc[lk] =
+                                            (h.cp - wall.torque_ref).cross(&(-o.force)) + tw_roll;
+                                    }
                                 }
-                                let cc = &pc[mat[i] as usize * nm + wall.material as usize];
-                                let mut vw = wall.motion.velocity_at(h.cp);
-                                let conv = wall.conveyor_m_s;
-                                vw += conv - h.n * conv.dot(&h.n);
-                                let ri = r[i];
-                                let o = contact_core(
-                                    cc,
-                                    h.n,
-                                    h.delta,
-                                    ri,
-                                    cc.gamma_coef(m[i]),
-                                    vi - vw,
-                                    wi * ri,
-                                    h.delta * (2.0 * ri - h.delta),
-                                    &mut hist,
-                                    dt,
-                                );
-                                hc[lk] = hist;
-                                let mut tq = -h.n.cross(&o.ft) * ri;
-                                let mut tw_roll = V3::zeros();
-                                if cc.mu_r > 0.0 {
-                                    let u = rolling_torque(
-                                        cc.mu_r,
-                                        o.fn_el,
-                                        h.n,
-                                        wi - wall.motion.angular_velocity_rad_s,
-                                        if cc.rolling_limited {
-                                            ri * inv_i[i]
-                                        } else {
-                                            0.0
-                                        },
-                                        dt,
-                                        cc.rolling_effective,
+                                fc[li] = f;
+                                tc[li] = t;
+                                // closing half kick of a free sphere (the same arithmetic as the
+                                // opening one in `World::drift`)
+                                let im = inv_m[i];
+                                if let (Some(h), true) = (kick_h, im > 0.0) {
+                                    let v1 = V3::new(
+                                        vi.x + (f.x * im + g.x) * h,
+                                        vi.y + (f.y * im + g.y) * h,
+                                        vi.z + (f.z * im + g.z) * h,
                                     );
-                                    tq -= u * ri;
-                                    tw_roll = u * ri;
+                                    let ih = inv_i[i] * h;
+                                    let w1 =
+                                        V3::new(wi.x + t.x * ih, wi.y + t.y * ih, wi.z + t.z * ih);
+                                    if next_drift {
+                                        // the next step's opening half kick and drift (`World::drift`)
+                                        let v = V3::new(
+                                            v1.x + (f.x * im + g.x) * h,
+                                            v1.y + (f.y * im + g.y) * h,
+                                            v1.z + (f.z * im + g.z) * h,
+                                        );
+                                        vc[li] = v;
+                                        wv[li] = V3::new(
+                                            w1.x + t.x * ih,
+                                            w1.y + t.y * ih,
+                                            w1.z + t.z * ih,
+                                        );
+                                        let x0 = xc[li];
+                                        let x = V3::new(
+                                            x0.x + v.x * dt,
+                                            x0.y + v.y * dt,
+                                            x0.z + v.z * dt,
+                                        );
+                                        xc[li] = x;
+                                        if let Some(r) = rc.get(li) {
+                                            let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
+                                            md2 = md2.max(dx * dx + dy * dy + dz * dz);
+                                        }
+                                        out |= !((x.x >= lo.x)
+                                            & (x.y >= lo.y)
+                                            & (x.z >= lo.z)
+                                            & (x.x <= hi.x)
+                                            & (x.y <= hi.y)
+                                            & (x.z <= hi.z));
+                                        if !discharges.is_empty() {
+                                            out |= discharges.iter().any(|d| {
+                                                (0..3).all(|a| x[a] >= d.min[a] && x[a] <= d.max[a])
+                                            });
+                                        }
+                                    } else {
+                                        vc[li] = v1;
+                                        wv[li] = w1;
+                                    }
                                 }
-                                f += o.force;
-                                t += tq;
-                                fwc[lk] = -o.force;
-                                twc[lk] = (h.cp - wall.torque_ref).cross(&(-o.force)) + tw_roll;
                             }
-                        }
-                        fc[li] = f;
-                        tc[li] = t;
-                        // closing half kick of a free sphere (the same arithmetic as the
-                        // opening one in `World::drift`)
-                        let im = inv_m[i];
-                        if let (Some(h), true) = (kick_h, im > 0.0) {
-                            let v1 = V3::new(
-                                vi.x + (f.x * im + g.x) * h,
-                                vi.y + (f.y * im + g.y) * h,
-                                vi.z + (f.z * im + g.z) * h,
-                            );
-                            let ih = inv_i[i] * h;
-                            let w1 = V3::new(wi.x + t.x * ih, wi.y + t.y * ih, wi.z + t.z * ih);
-                            if next_drift {
-                                // the next step's opening half kick and drift (`World::drift`)
-                                let v = V3::new(
-                                    v1.x + (f.x * im + g.x) * h,
-                                    v1.y + (f.y * im + g.y) * h,
-                                    v1.z + (f.z * im + g.z) * h,
-                                );
-                                vc[li] = v;
-                                wv[li] = V3::new(w1.x + t.x * ih, w1.y + t.y * ih, w1.z + t.z * ih);
-                                let x0 = xc[li];
-                                let x = V3::new(x0.x + v.x * dt, x0.y + v.y * dt, x0.z + v.z * dt);
-                                xc[li] = x;
-                                if let Some(r) = rc.get(li) {
-                                    let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
-                                    md2 = md2.max(dx * dx + dy * dy + dz * dz);
-                                }
-                                out |= !((x.x >= lo.x)
-                                    & (x.y >= lo.y)
-                                    & (x.z >= lo.z)
-                                    & (x.x <= hi.x)
-                                    & (x.y <= hi.y)
-                                    & (x.z <= hi.z));
-                                if !discharges.is_empty() {
-                                    out |= discharges.iter().any(|d| {
-                                        (0..3).all(|a| x[a] >= d.min[a] && x[a] <= d.max[a])
-                                    });
-                                }
-                            } else {
-                                vc[li] = v1;
-                                wv[li] = w1;
-                            }
-                        }
-                    }
-                    (md2, out)
+                            (md2, out)
+                        },
+                    )
                 },
             )
         };

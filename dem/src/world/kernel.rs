@@ -216,7 +216,10 @@ fn put(jout: &[AtomicU64], slot: u32, v: [f64; 6]) {
 /// the j side goes to each pair's incidence slot of [`Inputs::jout`]; `nc` receives the
 /// number of touching pairs of each row; `lc` is the chunk's slice of
 /// [`super::PairList::live`] (1: the pair's history or j-side output may be non-zero).
-#[allow(clippy::needless_range_loop)]
+/// Inlined into its caller's [`super::simd::run`] so that it and the block arithmetic
+/// are compiled for each clone's CPU features.
+#[allow(clippy::needless_range_loop, clippy::too_many_arguments)]
+#[inline(always)]
 pub(crate) fn pair_chunk(
     inp: &Inputs,
     i0: usize,
@@ -312,6 +315,7 @@ pub(crate) fn pair_chunk(
     }
 }
 
+#[inline(always)]
 fn flush(inp: &Inputs, blk: &mut Block, q0: usize, hc: &mut [V3], fc: &mut [V3], tc: &mut [V3]) {
     let m = blk.m;
     let one = match inp.one_pair {

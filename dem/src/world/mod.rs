@@ -6,6 +6,7 @@ mod kernel;
 mod par;
 mod populate;
 mod rebuild;
+mod simd;
 
 use std::sync::Arc;
 
@@ -562,6 +563,10 @@ pub struct World {
     /// whether a free sphere left the domain or entered a discharge region).
     #[serde(skip)]
     pub(crate) predrift: Option<(f64, bool)>,
+    /// Run the hot loops' baseline build even when the CPU has the features of a faster
+    /// clone ([`World::set_simd_dispatch`]).
+    #[serde(skip)]
+    pub(crate) no_simd: bool,
     /// Particle range of each pool thread (threads + 1 offsets; see [`par`]) for the pair
     /// kernel (and the neighbour search) and for the gather (and the drift); recomputed
     /// when stale (after a rebuild, a change of the thread count or a balance move).
@@ -629,6 +634,7 @@ impl World {
             timings: Timings::default(),
             exit_scan: None,
             predrift: None,
+            no_simd: false,
             tpart: Default::default(),
             wprefix: Default::default(),
             bal: Default::default(),
@@ -689,6 +695,13 @@ impl World {
             ))
         };
         Ok(())
+    }
+
+    /// Whether the hot loops may run their clone for the CPU's vector extensions (AVX2 on
+    /// x86-64, chosen at run time; default `true`), or only the baseline build. Results
+    /// are bit-identical either way (tested); this is for measuring and testing.
+    pub fn set_simd_dispatch(&mut self, enabled: bool) {
+        self.no_simd = !enabled;
     }
 
     /// The configuration.

@@ -388,6 +388,30 @@ mod tests {
     }
 
     #[test]
+    fn balance_moves_work_from_the_slow_part() {
+        let mut b = Balance::default();
+        // 100 particles of equal estimated work
+        let prefix: Vec<u64> = (0..=100u64).collect();
+        assert_eq!(b.ranges(&prefix, 2), vec![0, 50, 100]);
+        // part 0 measured 3x as long as part 1: the equalising split puts the boundary at
+        // 2/3 of part 0 (fraction 1/3); after a window the boundary moves half-way there
+        for k in 0..BALANCE_WINDOW {
+            let moved = b.observe(&[3e-4, 1e-4]);
+            assert_eq!(moved, k + 1 == BALANCE_WINDOW);
+        }
+        let f = b.fractions(2)[1];
+        assert!((f - (0.5 + 0.5 * (1.0 / 3.0 - 0.5))).abs() < 1e-12, "{f}");
+        assert_eq!(b.ranges(&prefix, 2), vec![0, 41, 100]);
+        // one outlier in a window does not move the median
+        let mut c = Balance::default();
+        c.fractions(2);
+        for k in 0..BALANCE_WINDOW {
+            c.observe(if k == 3 { &[9e-3, 1e-4] } else { &[1e-4, 1e-4] });
+        }
+        assert!((c.fractions(2)[1] - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
     fn counting_sort_is_stable_and_thread_independent() {
         let keys: Vec<u32> = (0..20_000u32).map(|i| (i * 7919 + i / 3) % 97).collect();
         let serial = counting_sort(&keys, 97);
