@@ -10,6 +10,12 @@
 //! whatever the range, and the pair law of one lane does not depend on the other lanes of
 //! its block, so results are bit-identical for any number of threads.
 
+use std::sync::atomic::AtomicUsize;
+use std::sync::atomic::Ordering::{AcqRel, Acquire};
+
+/// Longest a thread done with its part of an [`each_part`] call spins for the others \[s\].
+const SPIN_S: f64 = 2e-4;
+
 /// Threads of the current rayon pool.
 pub(crate) fn threads() -> usize {
     rayon::current_num_threads().max(1)
@@ -104,14 +110,37 @@ pub(crate) fn each_part_timed<P: Send, R: Send>(
         )
     };
     let run = &run;
+    // a thread done with its part waits (spinning, bounded) for the other parts while all
+    // of them are running, so that it is awake for the next call instead of asleep in the
+    // pool (waking a sleeping thread costs tens of microseconds per call)
+    let nparts = parts.len();
+    let (started, done) = (AtomicUsize::new(1), AtomicUsize::new(0));
+    let wait_others = || {
+        done.fetch_add(1, AcqRel);
+        let t = std::time::Instant::now();
+        let mut k = 0u32;
+        while done.load(Acquire) < nparts && started.load(Acquire) == nparts {
+            std::hint::spin_loop();
+            k = k.wrapping_add(1);
+            if k % 64 == 0 && t.elapsed().as_secs_f64() > SPIN_S {
+                break;
+            }
+        }
+    };
+    let (started, wait_others) = (&started, &wait_others);
     rayon::scope(|s| {
         let mut it = parts.into_iter().zip(out.iter_mut()).enumerate();
         let first = it.next();
         for (k, (p, o)) in it {
-            s.spawn(move |_| *o = Some(run(k, p)));
+            s.spawn(move |_| {
+                started.fetch_add(1, AcqRel);
+                *o = Some(run(k, p));
+                wait_others();
+            });
         }
         if let Some((k, (p, o))) = first {
             *o = Some(run(k, p));
+            wait_others();
         }
     });
     let wall = t0.elapsed().as_secs_f64();

@@ -40,11 +40,20 @@ impl World {
 
     fn setup_grid(&mut self) {
         let n = self.p.len();
-        let (mut rmin, mut rmax) = (f64::INFINITY, 0.0f64);
-        for i in 0..n {
-            rmin = rmin.min(self.p.r[i]);
-            rmax = rmax.max(self.p.r[i]);
-        }
+        // (min and max do not depend on the order of evaluation)
+        let (mut rmin, mut rmax) = self
+            .p
+            .r
+            .par_iter()
+            .with_min_len(4096)
+            .fold(
+                || (f64::INFINITY, 0.0f64),
+                |(a, b), &r| (a.min(r), b.max(r)),
+            )
+            .reduce(
+                || (f64::INFINITY, 0.0f64),
+                |(a, b), (c, d)| (a.min(c), b.max(d)),
+            );
         if n == 0 {
             rmin = 0.05;
             rmax = 0.05;
@@ -439,7 +448,10 @@ impl World {
         self.nl = nl;
         // --- 5. wall candidates
         self.build_wall_candidates(&new_of_old, identity, &cells, &ranges);
-        self.ref_x = self.p.x.clone();
+        // (in parallel: 24 B per particle)
+        self.ref_x.clear();
+        self.ref_x
+            .par_extend(self.p.x.par_iter().with_min_len(4096).copied());
         for w in self.walls.iter_mut() {
             w.disp_since_rebuild = 0.0;
         }
@@ -761,8 +773,21 @@ fn half_shell_pairs(
             }
             out
         });
-    // rows by first index (stable counting sort), then each row sorted by j
-    let found: Vec<(u32, u32)> = found.concat();
+    // rows by first index (stable counting sort), then each row sorted by j; the parts
+    // concatenated in parallel
+    let found: Vec<(u32, u32)> = {
+        let mut offs = Vec::with_capacity(found.len() + 1);
+        offs.push(0usize);
+        for f in &found {
+            offs.push(offs[offs.len() - 1] + f.len());
+        }
+        let mut all = vec![(0u32, 0u32); offs[offs.len() - 1]];
+        super::par::split_at_offsets(&mut all, &offs)
+            .into_par_iter()
+            .zip(found.par_iter())
+            .for_each(|(d, f)| d.copy_from_slice(f));
+        all
+    };
     let keys: Vec<u32> = found.par_iter().with_min_len(4096).map(|e| e.0).collect();
     let (start, order, _) = super::par::counting_sort(&keys, n);
     let mut js: Vec<u32> = order
