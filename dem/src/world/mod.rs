@@ -1168,11 +1168,16 @@ impl World {
     /// Runs `n` steps (the same results as `n` calls of [`World::step`]; between two of
     /// its steps the gather of one does the drift of the next, see
     /// [`World::compute_forces`]).
+    ///
+    /// With more than one thread, the pool's other threads stay awake (spinning between
+    /// the parallel parts) for the whole run (see `par::with_team`).
     pub fn run(&mut self, n: u64) {
         let steps = |w: &mut Self| {
-            for k in 0..n {
-                w.step_inner(k + 1 < n)
-            }
+            par::with_team(|| {
+                for k in 0..n {
+                    w.step_inner(k + 1 < n)
+                }
+            })
         };
         match self.pool.clone() {
             Some(pool) => pool.install(|| steps(self)),

@@ -11,10 +11,66 @@
 //! its block, so results are bit-identical for any number of threads.
 
 use std::sync::atomic::AtomicUsize;
-use std::sync::atomic::Ordering::{AcqRel, Acquire};
+use std::sync::atomic::Ordering::{AcqRel, Acquire, Release};
 
 /// Longest a thread done with its part of an [`each_part`] call spins for the others \[s\].
 const SPIN_S: f64 = 2e-4;
+
+thread_local! {
+    /// Whether this thread runs a [`with_team`] loop.
+    static IN_TEAM: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` on the calling thread while the pool's other threads stay awake: each of them
+/// runs a loop that takes and runs pending work of the pool (the parts of [`each_part`]
+/// and the rebuild's parallel iterators) and spins in between, until `f` returns. A pool
+/// thread that falls asleep (rayon parks idle threads after a few microseconds; on a
+/// virtual machine an idle vCPU halts) takes tens to hundreds of microseconds to wake, far
+/// longer than a step's phases on 10k particles, so without this the calling thread often
+/// ran the other part itself. Like MPI's busy polling, this keeps the cores busy for the
+/// whole run. A loop that lands on the calling thread, or on a thread already in a loop,
+/// ends at once (so it never blocks `f`).
+pub(crate) fn with_team<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    use std::sync::atomic::AtomicBool;
+    let nt = threads();
+    if nt == 1 || rayon::current_thread_index().is_none() {
+        return f();
+    }
+    let stop = AtomicBool::new(false);
+    let me = rayon::current_thread_index();
+    rayon::scope(|s| {
+        let stop = &stop;
+        for _ in 1..nt {
+            s.spawn(move |_| {
+                if rayon::current_thread_index() == me || IN_TEAM.with(|c| c.get()) {
+                    return;
+                }
+                IN_TEAM.with(|c| c.set(true));
+                let mut idle = 0u32;
+                while !stop.load(Acquire) {
+                    match rayon::yield_now() {
+                        Some(rayon::Yield::Executed) => idle = 0,
+                        Some(rayon::Yield::Idle) => {
+                            // on a busy machine, let a waiting thread have this core now
+                            // and then (returns at once on an idle core)
+                            idle = idle.wrapping_add(1);
+                            if idle % 16 == 0 {
+                                std::thread::yield_now();
+                            } else {
+                                std::hint::spin_loop();
+                            }
+                        }
+                        None => break,
+                    }
+                }
+                IN_TEAM.with(|c| c.set(false));
+            });
+        }
+        let r = f();
+        stop.store(true, Release);
+        r
+    })
+}
 
 /// Threads of the current rayon pool.
 pub(crate) fn threads() -> usize {
