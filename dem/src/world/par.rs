@@ -66,9 +66,15 @@ pub(crate) fn with_team<R: Send>(f: impl FnOnce() -> R + Send) -> R {
                 IN_TEAM.with(|c| c.set(false));
             });
         }
-        let r = f();
-        stop.store(true, Release);
-        r
+        // the loops end when `f` returns or unwinds (else a panic would hang the scope)
+        struct StopOnDrop<'a>(&'a AtomicBool);
+        impl Drop for StopOnDrop<'_> {
+            fn drop(&mut self) {
+                self.0.store(true, Release);
+            }
+        }
+        let _stop = StopOnDrop(stop);
+        f()
     })
 }
 
@@ -516,6 +522,27 @@ mod tests {
         for (e, &p) in pos.iter().enumerate() {
             assert_eq!(order[p as usize] as usize, e);
         }
+    }
+
+    #[test]
+    fn team_runs_the_parts_and_ends_on_return_and_on_panic() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let out = pool.install(|| {
+            with_team(|| {
+                (0..50)
+                    .map(|s| each_part(vec![s, s + 1], |k, p: usize| k + p))
+                    .collect::<Vec<_>>()
+            })
+        });
+        assert_eq!(out[49], vec![49, 51]);
+        // a panic in the run ends the loops and reaches the caller (no hang)
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.install(|| with_team(|| panic!("step failed")))
+        }));
+        assert!(r.is_err());
     }
 
     #[test]
