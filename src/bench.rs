@@ -550,7 +550,7 @@ pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
     }
     writeln!(
         out,
-        "CPU% = CPU time / (wall x threads); below ~95% other processes shared the cores. CPU-nrm = ratio of\n particle-steps per CPU-second (fairer on a shared machine); compare only rows run back to back."
+        "CPU% = CPU time / (wall x threads); below ~95% other processes shared the cores. CPU-nrm = ratio of\n particle-steps per CPU-second (fairer on a shared machine); compare only rows run back to back.\n With 2+ threads both engines keep idle threads spinning between parallel parts (MPI polling; our\n pool's team loop), so CPU% counts that waiting too: --phases shows our threads' busy share."
     )?;
     writeln!(
         out,

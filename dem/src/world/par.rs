@@ -28,8 +28,9 @@ thread_local! {
 /// virtual machine an idle vCPU halts) takes tens to hundreds of microseconds to wake, far
 /// longer than a step's phases on 10k particles, so without this the calling thread often
 /// ran the other part itself. Like MPI's busy polling, this keeps the cores busy for the
-/// whole run. A loop that lands on the calling thread, or on a thread already in a loop,
-/// ends at once (so it never blocks `f`).
+/// whole run; a loop without work for [`IDLE_SPIN_S`] polls with 0.1 ms sleeps instead.
+/// A loop that lands on the calling thread, or on a thread already in a loop, ends at
+/// once (so it never blocks `f`).
 pub(crate) fn with_team<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     use std::sync::atomic::AtomicBool;
     let nt = threads();
@@ -47,17 +48,25 @@ pub(crate) fn with_team<R: Send>(f: impl FnOnce() -> R + Send) -> R {
                 }
                 IN_TEAM.with(|c| c.set(true));
                 let mut idle = 0u32;
+                let mut idle_since = std::time::Instant::now();
                 while !stop.load(Acquire) {
                     match rayon::yield_now() {
                         Some(rayon::Yield::Executed) => idle = 0,
                         Some(rayon::Yield::Idle) => {
-                            // on a busy machine, let a waiting thread have this core now
-                            // and then (returns at once on an idle core)
+                            if idle == 0 {
+                                idle_since = std::time::Instant::now();
+                            }
                             idle = idle.wrapping_add(1);
-                            if idle % 16 == 0 {
+                            if idle % 16 != 0 {
+                                std::hint::spin_loop();
+                            } else if idle_since.elapsed().as_secs_f64() < IDLE_SPIN_S {
+                                // on a busy machine, let a waiting thread have this core
+                                // now and then (returns at once on an idle core)
                                 std::thread::yield_now();
                             } else {
-                                std::hint::spin_loop();
+                                // nothing to do for a while (a long serial stretch, or the
+                                // caller descheduled): poll gently
+                                std::thread::sleep(std::time::Duration::from_micros(100));
                             }
                         }
                         None => break,
@@ -77,6 +86,9 @@ pub(crate) fn with_team<R: Send>(f: impl FnOnce() -> R + Send) -> R {
         f()
     })
 }
+
+/// How long a [`with_team`] loop spins without work before it polls with short sleeps \[s\].
+const IDLE_SPIN_S: f64 = 2e-3;
 
 /// Threads of the current rayon pool.
 pub(crate) fn threads() -> usize {
