@@ -47,6 +47,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         vtk_interval_s: 0.0,
         sample_interval_s: 0.01,
         threads: 1,
+        fill_seed: feeder::feeder_dem::config::DEFAULT_FILL_SEED,
     }
 }
 
@@ -249,4 +250,26 @@ fn cv014_full_startup_runs() {
     assert!(r.shear_steady_kn > 0.0 && r.capacity_tph > 0.0);
     let (a, b, c) = r.mass_balance_kg;
     assert!((a + b + c - r.inserted_t * 1e3).abs() < 1e-6 * r.inserted_t * 1e3);
+}
+
+/// `[dem] fill_seed`: another seed is another packing of the same settings (replicate
+/// runs), the default seed is the packing every earlier fill had, and a seed is reproducible.
+#[test]
+fn fill_seed_gives_an_independent_reproducible_packing() {
+    let st = small(0.3, 0.45);
+    let positions = |seed: u64| {
+        let mut s = st.clone();
+        s.fill_seed = seed;
+        let m = FeederDem::new(&s, Some(constant(2000.0))).unwrap();
+        m.world.positions().to_vec()
+    };
+    let a = positions(feeder::feeder_dem::config::DEFAULT_FILL_SEED);
+    let a2 = positions(feeder::feeder_dem::config::DEFAULT_FILL_SEED);
+    let b = positions(12345);
+    assert!(!a.is_empty());
+    assert_eq!(a, a2, "the same seed must give the same packing");
+    // the jitter differs: (almost) every particle of the same lattice site moves
+    let n = a.len().min(b.len());
+    let moved = (0..n).filter(|&i| (a[i] - b[i]).norm() > 1e-6).count();
+    assert!(moved as f64 > 0.9 * n as f64, "{moved} of {n} moved");
 }

@@ -86,6 +86,10 @@ pub struct DemTable {
     pub sample_interval_s: Option<f64>,
     /// Worker threads (default 2; 0 = rayon's global pool).
     pub threads: Option<usize>,
+    /// Seed of the fill's lattice jitter and radii (default the fixed seed every earlier
+    /// fill used): another seed gives an independent packing of the same settings, for
+    /// replicate runs.
+    pub fill_seed: Option<u64>,
 }
 
 /// Which overburden boundary is applied at the top of the modelled slice.
@@ -174,7 +178,12 @@ pub struct DemSettings {
     pub sample_interval_s: f64,
     /// Threads.
     pub threads: usize,
+    /// Seed of the fill's lattice jitter and radii.
+    pub fill_seed: u64,
 }
+
+/// The fill seed of every fill before `[dem] fill_seed` existed (and its default).
+pub const DEFAULT_FILL_SEED: u64 = 0x9e37_79b9_7f4a_7c15;
 
 /// The four calibrated friction coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

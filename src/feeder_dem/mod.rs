@@ -184,6 +184,7 @@ impl DemSettings {
             vtk_interval_s: d.vtk_interval_s.unwrap_or(0.5),
             sample_interval_s: d.sample_interval_s.unwrap_or(0.01),
             threads: d.threads.unwrap_or(2),
+            fill_seed: d.fill_seed.unwrap_or(config::DEFAULT_FILL_SEED),
         })
     }
 }

@@ -315,7 +315,7 @@ impl FeederDem {
         let g = self.geometry.clone();
         let s = self.settings.clone();
         let z_fine = g.h0_m.max(g.h1_m) + s.fine_layer_m;
-        let mut rng = Lcg(0x9e37_79b9_7f4a_7c15);
+        let mut rng = Lcg(s.fill_seed);
         let template = if s.fine_clumps {
             let t = coal_clump(1.0)?;
             Some((self.world.add_clump_template(t.clone()), t))
