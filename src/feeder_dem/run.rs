@@ -437,10 +437,15 @@ pub fn run_startup_rows(
         .iter()
         .copied()
         .fold(f64::INFINITY, f64::min);
-    if zmin.is_finite() && zmin < m.geometry.h0_m.max(m.geometry.h1_m) + settings.fine_layer_m {
+    // depleted: a lid went down into the fine layer, or through half the slice where the fine
+    // layer fills it (a lid starts inside a fine layer that reaches the slice top)
+    let h_out = m.geometry.h0_m.max(m.geometry.h1_m);
+    let z_warn = h_out + settings.fine_layer_m.min(0.5 * settings.slice_height_m);
+    if zmin.is_finite() && zmin < z_warn {
         warnings.push(format!(
-            "a lid segment reached z = {zmin:.2} m, inside the fine layer: the slice is depleted; \
-             raise dem.slice_height_m or shorten dem.steady_time_s"
+            "a lid segment reached z = {zmin:.2} m (below {z_warn:.2} m: into the fine layer or \
+             through half the slice): the slice is depleted; raise dem.slice_height_m or shorten \
+             dem.steady_time_s"
         ));
     }
     let csv = out.join("feeder_dem.csv");
