@@ -13,6 +13,7 @@ use super::kernel::{Block, Inputs, KConst, pair_chunk};
 use super::par::{self, split_at_offsets};
 use super::simd;
 use super::{NO_BODY, WallShape, World};
+use super::{drift_one, half_kick};
 use crate::contact::{contact_core, rolling_torque};
 use crate::geometry::{Feature, closest_on_triangle};
 
@@ -325,44 +326,18 @@ impl World {
                                 // opening one in `World::drift`)
                                 let im = inv_m[i];
                                 if let (Some(h), true) = (kick_h, im > 0.0) {
-                                    let v1 = V3::new(
-                                        vi.x + (f.x * im + g.x) * h,
-                                        vi.y + (f.y * im + g.y) * h,
-                                        vi.z + (f.z * im + g.z) * h,
-                                    );
                                     let ih = inv_i[i] * h;
-                                    let w1 =
-                                        V3::new(wi.x + t.x * ih, wi.y + t.y * ih, wi.z + t.z * ih);
+                                    let (v1, w1) = half_kick(vi, wi, f, t, im, ih, g, h);
                                     if next_drift {
                                         // the next step's opening half kick and drift (`World::drift`)
-                                        let v = V3::new(
-                                            v1.x + (f.x * im + g.x) * h,
-                                            v1.y + (f.y * im + g.y) * h,
-                                            v1.z + (f.z * im + g.z) * h,
-                                        );
+                                        let (v, w) = half_kick(v1, w1, f, t, im, ih, g, h);
                                         vc[li] = v;
-                                        wv[li] = V3::new(
-                                            w1.x + t.x * ih,
-                                            w1.y + t.y * ih,
-                                            w1.z + t.z * ih,
-                                        );
-                                        let x0 = xc[li];
-                                        let x = V3::new(
-                                            x0.x + v.x * dt,
-                                            x0.y + v.y * dt,
-                                            x0.z + v.z * dt,
-                                        );
+                                        wv[li] = w;
+                                        let (x, d2, o) =
+                                            drift_one(xc[li], v, dt, rc.get(li), lo, hi);
                                         xc[li] = x;
-                                        if let Some(r) = rc.get(li) {
-                                            let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
-                                            md2 = md2.max(dx * dx + dy * dy + dz * dz);
-                                        }
-                                        out |= !((x.x >= lo.x)
-                                            & (x.y >= lo.y)
-                                            & (x.z >= lo.z)
-                                            & (x.x <= hi.x)
-                                            & (x.y <= hi.y)
-                                            & (x.z <= hi.z));
+                                        md2 = md2.max(d2);
+                                        out |= o;
                                         if !discharges.is_empty() {
                                             out |= discharges.iter().any(|d| {
                                                 (0..3).all(|a| x[a] >= d.min[a] && x[a] <= d.max[a])

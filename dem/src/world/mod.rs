@@ -1352,29 +1352,13 @@ impl World {
             for k in 0..xc.len() {
                 let im = imc[k];
                 if im > 0.0 {
-                    let (f, t, v0, w0) = (fc[k], tc[k], vc[k], wc[k]);
-                    let v = V3::new(
-                        v0.x + (f.x * im + g.x) * h,
-                        v0.y + (f.y * im + g.y) * h,
-                        v0.z + (f.z * im + g.z) * h,
-                    );
+                    let (v, w) = half_kick(vc[k], wc[k], fc[k], tc[k], im, iic[k] * h, g, h);
                     vc[k] = v;
-                    let ih = iic[k] * h;
-                    wc[k] = V3::new(w0.x + t.x * ih, w0.y + t.y * ih, w0.z + t.z * ih);
-                    let x0 = xc[k];
-                    let x = V3::new(x0.x + v.x * dt, x0.y + v.y * dt, x0.z + v.z * dt);
+                    wc[k] = w;
+                    let (x, d2, o) = drift_one(xc[k], v, dt, rc.get(k), lo, hi);
                     xc[k] = x;
-                    if let Some(r) = rc.get(k) {
-                        let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
-                        md2 = md2.max(dx * dx + dy * dy + dz * dz);
-                    }
-                    // non-short-circuit: one predictable test per sphere
-                    out |= !((x.x >= lo.x)
-                        & (x.y >= lo.y)
-                        & (x.z >= lo.z)
-                        & (x.x <= hi.x)
-                        & (x.y <= hi.y)
-                        & (x.z <= hi.z));
+                    md2 = md2.max(d2);
+                    out |= o;
                 }
             }
             if !discharges.is_empty() {
@@ -1586,4 +1570,38 @@ impl World {
         }
         Ok(w)
     }
+}
+
+/// Half kick of one free sphere: v + (f·m⁻¹ + g)·h and ω + t·ih with ih = I⁻¹·h, component by
+/// component (the arithmetic of every kick, so the fused and the plain paths give the same bits).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn half_kick(v: V3, w: V3, f: V3, t: V3, im: f64, ih: f64, g: V3, h: f64) -> (V3, V3) {
+    (
+        V3::new(
+            v.x + (f.x * im + g.x) * h,
+            v.y + (f.y * im + g.y) * h,
+            v.z + (f.z * im + g.z) * h,
+        ),
+        V3::new(w.x + t.x * ih, w.y + t.y * ih, w.z + t.z * ih),
+    )
+}
+
+/// Drift of one sphere x + v·dt: the new position, its squared displacement from the
+/// neighbour-list reference `r` (0 without one) and whether it left the box [lo, hi].
+#[inline(always)]
+pub(super) fn drift_one(x0: V3, v: V3, dt: f64, r: Option<&V3>, lo: V3, hi: V3) -> (V3, f64, bool) {
+    let x = V3::new(x0.x + v.x * dt, x0.y + v.y * dt, x0.z + v.z * dt);
+    let d2 = r.map_or(0.0, |r| {
+        let (dx, dy, dz) = (x.x - r.x, x.y - r.y, x.z - r.z);
+        dx * dx + dy * dy + dz * dz
+    });
+    // non-short-circuit: one predictable test per sphere
+    let out = !((x.x >= lo.x)
+        & (x.y >= lo.y)
+        & (x.z >= lo.z)
+        & (x.x <= hi.x)
+        & (x.y <= hi.y)
+        & (x.z <= hi.z));
+    (x, d2, out)
 }
