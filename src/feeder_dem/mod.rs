@@ -15,6 +15,7 @@ pub mod cli;
 pub mod config;
 pub mod full_hopper;
 pub mod geometry;
+pub mod lab;
 pub mod model;
 pub mod output;
 pub mod run;
