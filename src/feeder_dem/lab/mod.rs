@@ -14,6 +14,51 @@
 
 use serde::Serialize;
 
+use super::config::{DemSettings, Friction};
+
+/// The particles and contact law every laboratory test uses: the feeder run's shear-zone
+/// (fine) particles with its stiffness, time step fraction and friction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LabMaterial {
+    /// Nominal sphere radius \[m\] (the scenario's `fine_radius_m`).
+    pub radius_m: f64,
+    /// Relative radius spread (uniform ±).
+    pub radius_spread: f64,
+    /// 3-sphere clumps instead of spheres (`fine_particles = "clumps"`).
+    pub clumps: bool,
+    /// Coal shear modulus G \[Pa\].
+    pub coal_shear_modulus_pa: f64,
+    /// Δt as a fraction of the Rayleigh time.
+    pub time_step_fraction: f64,
+    /// Friction coefficients (μs coal–coal, coal–steel, coal–rubber, μr).
+    pub friction: Friction,
+    /// Worker threads.
+    pub threads: usize,
+    /// Seed of the random packing.
+    pub seed: u64,
+}
+
+impl LabMaterial {
+    /// The fine particles and the friction of a resolved feeder DEM setting.
+    pub fn from_settings(st: &DemSettings) -> Self {
+        Self {
+            radius_m: st.fine_radius_m,
+            radius_spread: st.radius_spread,
+            clumps: st.fine_clumps,
+            coal_shear_modulus_pa: st.coal_shear_modulus_pa,
+            time_step_fraction: st.time_step_fraction,
+            friction: st.friction,
+            threads: st.threads,
+            seed: st.fill_seed,
+        }
+    }
+
+    /// The same particles with another friction.
+    pub fn with_friction(self, friction: Friction) -> Self {
+        Self { friction, ..self }
+    }
+}
+
 /// One measured property of the DEM material beside the laboratory's value.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LabFigure {
