@@ -12,6 +12,8 @@
 //! Every test returns [`LabFigure`]s: the DEM value beside the laboratory's, printed by
 //! [`figure_table`].
 
+pub mod shear_cell;
+
 use serde::Serialize;
 
 use super::config::{DemSettings, Friction};
