@@ -48,6 +48,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         sample_interval_s: 0.01,
         threads: 1,
         fill_seed: feeder::feeder_dem::config::DEFAULT_FILL_SEED,
+        resupply: false,
     }
 }
 
@@ -143,6 +144,52 @@ fn outlet_servo_puts_vf_through_the_outlet_at_rest() {
             );
         }
     }
+}
+
+#[test]
+fn resupply_keeps_the_slice_full_and_conserves_mass() {
+    // [dem] resupply: with the belt draining the box, each lid segment that has gone one
+    // coarse layer (d = 2.06 R) below its height at belt start gets a layer of spheres, so
+    // it never ends far below that height; without resupply the same run drains the lid
+    // further. Mass: inserted (fill + resupply) = in system + discharged + lost.
+    let run = |resupply: bool| {
+        let mut st = small(0.3, 0.4);
+        // a slice deep enough for the lid to go several layers down
+        st.slice_height_m = 0.9;
+        st.resupply = resupply;
+        let mut m = FeederDem::new(&st, Some(constant(2000.0))).unwrap();
+        m.set_belt_speed(0.0).unwrap();
+        m.advance(2.5).unwrap();
+        m.set_belt_speed(0.7).unwrap();
+        let home = m.lid_heights_m();
+        m.advance(3.0).unwrap();
+        let z = m.lid_heights_m();
+        let s = m.take_sample().unwrap();
+        (st, m, home, z, s)
+    };
+    let (st, m, home, z, s) = run(true);
+    let d = 2.0 * st.coarse_radius_m * 1.03;
+    let (sys, dis, lost) = m.mass_balance_kg().unwrap();
+    assert!(m.resupplied_kg > 0.0, "nothing resupplied");
+    assert!((s.resupplied_kg - m.resupplied_kg).abs() < 1e-9);
+    assert!(
+        (sys + dis + lost - m.inserted_kg).abs() < 1e-6 * m.inserted_kg,
+        "mass: in system {sys:.2} + discharged {dis:.2} + lost {lost:.2} vs inserted {:.2} kg",
+        m.inserted_kg
+    );
+    for (zk, hk) in z.iter().zip(&home) {
+        // one layer before a refill, plus what the lid sinks while the new layer settles
+        assert!(*zk > hk - 2.0 * d, "lid at {zk:.3} m, started at {hk:.3} m (layer {d:.3} m)");
+    }
+    let (_, m0, home0, z0, _) = run(false);
+    let drop = |z: &[f64], h: &[f64]| z.iter().zip(h).map(|(a, b)| b - a).fold(0.0, f64::max);
+    assert!(
+        drop(&z0, &home0) > drop(&z, &home) + 0.5 * d,
+        "without resupply the lid should drain deeper: {:.3} vs {:.3} m",
+        drop(&z0, &home0),
+        drop(&z, &home)
+    );
+    assert_eq!(m0.resupplied_kg, 0.0);
 }
 
 #[test]

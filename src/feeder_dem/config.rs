@@ -90,6 +90,12 @@ pub struct DemTable {
     /// fill used): another seed gives an independent packing of the same settings, for
     /// replicate runs.
     pub fill_seed: Option<u64>,
+    /// Resupply the slice from above during the belt run (default false): whenever a lid
+    /// segment has descended one coarse-particle layer below its height at belt start, a
+    /// layer of coarse particles is inserted under it and the segment carries on one layer
+    /// higher — the hopper above feeding the slice instead of the lid following the
+    /// material down until the slice runs out.
+    pub resupply: Option<bool>,
 }
 
 /// Which overburden boundary is applied at the top of the modelled slice.
@@ -180,6 +186,10 @@ pub struct DemSettings {
     pub threads: usize,
     /// Seed of the fill's lattice jitter and radii.
     pub fill_seed: u64,
+    /// Resupply the slice from above during the belt run (`[dem] resupply`). Not serialised
+    /// when off, so the calibration fingerprints of runs without it stay as they were.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub resupply: bool,
 }
 
 /// The fill seed of every fill before `[dem] fill_seed` existed (and its default).

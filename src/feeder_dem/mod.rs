@@ -186,6 +186,7 @@ impl DemSettings {
             sample_interval_s: d.sample_interval_s.unwrap_or(0.01),
             threads: d.threads.unwrap_or(2),
             fill_seed: d.fill_seed.unwrap_or(config::DEFAULT_FILL_SEED),
+            resupply: d.resupply.unwrap_or(false),
         })
     }
 }

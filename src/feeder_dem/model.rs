@@ -121,6 +121,8 @@ pub struct Sample {
     /// Overburden gain: lid pressure = gain × factor × Roberts pv(lid width) (1 for
     /// `overburden_at = "lid"`; servoed to Vf through the outlet for `"outlet"`).
     pub lid_gain: f64,
+    /// Mass resupplied from above so far (`[dem] resupply`) \[kg\].
+    pub resupplied_kg: f64,
 }
 
 /// Servo lid speed per unit relative force error \[m/s\] (see [`FeederDem::advance`]).
@@ -163,10 +165,16 @@ pub struct FeederDem {
     pub inserted_kg: f64,
     /// Particles inserted.
     pub inserted_count: usize,
+    /// Mass inserted by the resupply from above during the belt run \[kg\] (part of
+    /// `inserted_kg`).
+    pub resupplied_kg: f64,
+    /// Lid segment heights when the belt first moved (the resupply's reference) \[m\].
+    lid_home_z: Option<Vec<f64>>,
     belt_speed_m_s: f64,
     lid_gain: f64,
     acc: Acc,
     gain_acc: (u64, f64),
+    resupply_steps: u64,
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -298,10 +306,13 @@ impl FeederDem {
             overburden,
             inserted_kg: 0.0,
             inserted_count: 0,
+            resupplied_kg: 0.0,
+            lid_home_z: None,
             belt_speed_m_s: 0.0,
             lid_gain: 1.0,
             acc: Acc::default(),
             gain_acc: (0, 0.0),
+            resupply_steps: 0,
         };
         s.lattice_fill()?;
         Ok(s)
@@ -407,6 +418,9 @@ impl FeederDem {
         self.world
             .set_conveyor_velocity(self.wall(Part::Belt), Vec3::new(v_m_s, 0.0, 0.0))?;
         self.belt_speed_m_s = v_m_s;
+        if v_m_s != 0.0 && self.lid_home_z.is_none() && !self.layout.lids.is_empty() {
+            self.lid_home_z = Some(self.lid_heights_m());
+        }
         Ok(())
     }
 
@@ -513,6 +527,86 @@ impl FeederDem {
                     self.update_gain()?;
                 }
             }
+            if self.settings.resupply {
+                self.resupply_steps += 1;
+                if self.resupply_steps as f64 * self.world.time_step_s() >= GAIN_UPDATE_S {
+                    self.resupply_steps = 0;
+                    self.resupply()?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Resupply from above (`[dem] resupply`): every lid segment that has descended one
+    /// coarse lattice layer d = 2.06·R_coarse below its height at belt start gets a layer of
+    /// coarse spheres (radii as in the fill) on a jittered square lattice of pitch d between
+    /// its height and one layer higher (lattice points outside the hopper, or closer to an
+    /// existing sphere than the sum of the radii, are skipped; if the material has run away
+    /// from under the lid the layer falls onto it); the segment is replaced by one a layer
+    /// higher, so the servo carries on pressing the new layer. Checked every
+    /// [`GAIN_UPDATE_S`], so a lid that has drained several layers catches up in a few checks. Mass inserted
+    /// counts in `inserted_kg` (mass conservation) and `resupplied_kg`.
+    fn resupply(&mut self) -> Result<(), FeederDemError> {
+        let Some(home) = self.lid_home_z.clone() else {
+            return Ok(());
+        };
+        let rc = self.settings.coarse_radius_m;
+        let d = 2.0 * rc * 1.03;
+        let z = self.lid_heights_m();
+        let g = self.geometry.clone();
+        let mut rng = Lcg(self.settings.fill_seed ^ self.world.steps().wrapping_mul(0x9e37_79b9));
+        for k in 0..self.layout.lids.len() {
+            let (wall, xa, xb) = self.layout.lids[k];
+            if z[k] > home[k] - d {
+                continue;
+            }
+            let zc = z[k] + 0.5 * d;
+            let near: Vec<(Vec3, f64)> = self
+                .world
+                .positions()
+                .iter()
+                .zip(self.world.radii())
+                .filter(|(p, _)| {
+                    p.x > xa - 2.0 * rc && p.x < xb + 2.0 * rc && p.z > z[k] - 3.0 * rc
+                })
+                .map(|(p, r)| (*p, *r))
+                .collect();
+            let nx = ((xb - xa) / d).floor().max(1.0) as i64;
+            let half = g.hopper_half_width_m(zc);
+            let ny = (2.0 * half / d).floor() as i64;
+            let x0 = 0.5 * (xa + xb) - 0.5 * (nx - 1) as f64 * d;
+            let y0 = -0.5 * ny as f64 * d;
+            for j in 0..=ny {
+                for i in 0..nx {
+                    let p = Vec3::new(
+                        x0 + i as f64 * d + rng.jitter(0.01 * rc),
+                        y0 + j as f64 * d + rng.jitter(0.01 * rc),
+                        zc,
+                    );
+                    let r = rc * (1.0 - self.settings.radius_spread * rng.unit());
+                    if !g.inside_hopper(p, r + 0.005)
+                        || near.iter().any(|(q, rq)| (p - q).norm() < r + rq)
+                    {
+                        continue;
+                    }
+                    let id = self.world.add_sphere(
+                        p,
+                        Vec3::zeros(),
+                        Vec3::zeros(),
+                        r,
+                        self.layout.coal,
+                    )?;
+                    let m = self.world.mass_of(self.world.index_of(id)?);
+                    self.inserted_kg += m;
+                    self.resupplied_kg += m;
+                    self.inserted_count += 1;
+                }
+            }
+            let mesh = lid_mesh(&g, xa + 0.005, xb - 0.005, z[k] + d + 0.005)?;
+            let new = self.world.add_mesh(mesh, self.layout.steel)?;
+            self.world.set_wall_enabled(wall, false)?;
+            self.layout.lids[k].0 = new;
         }
         Ok(())
     }
@@ -634,6 +728,7 @@ impl FeederDem {
             w_below_outlet_n: w_below,
             outlet_load_n: -f[0].z - w_down - w_below,
             lid_gain: self.lid_gain,
+            resupplied_kg: self.resupplied_kg,
         })
     }
 
@@ -681,6 +776,8 @@ impl FeederDem {
             inserted_count: self.inserted_count,
             belt_speed_m_s: self.belt_speed_m_s,
             lid_gain: self.lid_gain,
+            resupplied_kg: self.resupplied_kg,
+            lid_home_z: self.lid_home_z.clone(),
         })
         .map_err(|e| FeederDemError::Checkpoint(e.to_string()))?;
         let mut out = (meta.len() as u64).to_le_bytes().to_vec();
@@ -721,8 +818,11 @@ impl FeederDem {
             inserted_count: meta.inserted_count,
             belt_speed_m_s: meta.belt_speed_m_s,
             lid_gain: meta.lid_gain,
+            resupplied_kg: meta.resupplied_kg,
+            lid_home_z: meta.lid_home_z,
             acc: Acc::default(),
             gain_acc: (0, 0.0),
+            resupply_steps: 0,
         })
     }
 }
@@ -735,6 +835,10 @@ struct CkptMeta {
     belt_speed_m_s: f64,
     #[serde(default = "one")]
     lid_gain: f64,
+    #[serde(default)]
+    resupplied_kg: f64,
+    #[serde(default)]
+    lid_home_z: Option<Vec<f64>>,
 }
 
 fn one() -> f64 {

@@ -105,12 +105,16 @@ pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
     s.sample_interval_s = 0.0;
     s.threads = 0;
     s.friction_source = String::new();
+    // resupply acts only once the belt runs: not part of the fill's identity (and the text
+    // without it keeps the keys of the fills cached before the option existed)
+    s.resupply = false;
     let text = format!(
         "{}|r{FILL_REVISION}|{:?}|{:?}",
         env!("CARGO_PKG_VERSION"),
         s,
         law
-    );
+    )
+    .replace(", resupply: false", "");
     fnv1a(text.as_bytes())
 }
 
