@@ -103,6 +103,31 @@ enum Command {
         #[arg(long)]
         merge_unfingerprinted: bool,
     },
+    /// DEM laboratory tests of the feeder's particles (poured bulk density, angle of
+    /// repose, tilting plate, Jenike shear cell) beside the case study's lab values.
+    Lab {
+        /// Scenario TOML (default: the built-in CV014 after alteration).
+        scenario: Option<PathBuf>,
+        /// Tests to run, comma-separated: density,repose,tilt,shear,wall (default: all).
+        #[arg(long, value_name = "LIST")]
+        tests: Option<String>,
+        /// Friction μ = S × the scenario's base friction (default: the calibrated friction
+        /// the scenario resolves to).
+        #[arg(long, value_name = "S", conflicts_with = "base")]
+        scale: Option<f64>,
+        /// The uncalibrated base friction (the scenario's [dem] values or the defaults).
+        #[arg(long)]
+        base: bool,
+        /// Output folder (default out/lab-<scenario stem>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Worker threads (default: the scenario's).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
     /// Compare a recording with the model and name the missing physics.
     Diagnose(feeder::diagnose::cli::DiagnoseArgs),
     /// Benchmarks against peer tools.
@@ -373,6 +398,30 @@ fn main() -> Result<()> {
             },
             &mut std::io::stdout(),
         )?),
+        Command::Lab {
+            scenario,
+            tests,
+            scale,
+            base,
+            out,
+            json,
+            threads,
+        } => {
+            feeder::feeder_dem::lab::cli::run(
+                &feeder::feeder_dem::lab::cli::LabArgs {
+                    scenario,
+                    tests,
+                    scale,
+                    base,
+                    out_dir: out,
+                    progress: !json,
+                    json,
+                    threads,
+                },
+                &mut std::io::stdout(),
+            )?;
+            Ok(())
+        }
         Command::Diagnose(args) => feeder::diagnose::cli::run(&args),
         Command::Bench { target } => run_bench(target),
     }
