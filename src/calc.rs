@@ -19,7 +19,7 @@ mod shear;
 mod site;
 mod summary;
 
-pub use capacity::{CapacityCase, capacity_case, plug_flow_capacity};
+pub use capacity::{CapacityCase, capacity_case, plug_flow_capacity, skirt_channel_capacity};
 pub use power::{Chain, DesignChain, design_chain};
 pub use resistance::{Resistance, ResistanceGroup, ResistanceItem, conveyor_resistance};
 pub use shear::{Method1, Method2, Variant, method1, method2};

@@ -314,6 +314,22 @@ fn plug_flow_capacity_of_the_three_site_cases() {
         close(file, c.measured_kg_s.unwrap() * 3.6, measured, 1e-12);
         close(file, c.ratio.unwrap(), spec_tph / measured, TOL);
     }
+    // The skirt channel under the side ledges full at belt speed: side height × Bs × v × ρ,
+    // from the SPEC §5 table; the three site cases lie within −4 … +3 % of it.
+    for (file, channel_m3_s, measured) in [
+        ("models/cv013_before.toml", 0.615 * 1.765 * 0.7, 2374.0),
+        ("models/cv014.toml", 0.805 * 1.765 * 0.7, 2995.0),
+        ("models/cv404.toml", 0.615 * 1.950 * 0.8, 3093.0),
+    ] {
+        let c = calc::capacity_case(&Scenario::builtin(file).unwrap());
+        let q = channel_m3_s * 860.0 * 3.6;
+        close(file, c.channel_estimate_kg_s * 3.6, q, 1e-12);
+        let r = c.channel_ratio.unwrap();
+        assert!(
+            (r - q / measured).abs() < 1e-12 && (r - 1.0).abs() < 0.05,
+            "{file}: {r}"
+        );
+    }
     // The report's capacity list holds all three, in SPEC order.
     let r = calc::run(
         &Scenario::default_builtin().unwrap(),

@@ -179,7 +179,10 @@ fn resupply_keeps_the_slice_full_and_conserves_mass() {
     );
     for (zk, hk) in z.iter().zip(&home) {
         // one layer before a refill, plus what the lid sinks while the new layer settles
-        assert!(*zk > hk - 2.0 * d, "lid at {zk:.3} m, started at {hk:.3} m (layer {d:.3} m)");
+        assert!(
+            *zk > hk - 2.0 * d,
+            "lid at {zk:.3} m, started at {hk:.3} m (layer {d:.3} m)"
+        );
     }
     let (_, m0, home0, z0, _) = run(false);
     let drop = |z: &[f64], h: &[f64]| z.iter().zip(h).map(|(a, b)| b - a).fold(0.0, f64::max);

@@ -166,6 +166,10 @@ pub struct CapacityJson {
     pub measured_tph: Option<f64>,
     /// estimate / measured.
     pub ratio: Option<f64>,
+    /// Skirt-channel estimate (side height × skirt width × speed × ρ), t/h.
+    pub channel_estimate_tph: f64,
+    /// channel estimate / measured.
+    pub channel_ratio: Option<f64>,
 }
 
 /// The chain the options select, repeated for convenience.
@@ -382,6 +386,8 @@ impl CalcReport {
                     estimate_tph: c.estimate_kg_s * 3.6,
                     measured_tph: c.measured_kg_s.map(|m| m * 3.6),
                     ratio: c.ratio,
+                    channel_estimate_tph: c.channel_estimate_kg_s * 3.6,
+                    channel_ratio: c.channel_ratio,
                 })
                 .collect(),
             method2_literal: self.method2_literal.clone(),
@@ -699,6 +705,16 @@ impl CalcReport {
         if let Some(r) = c.ratio {
             s.push(Row::new("estimate / measured", "", r).decimals(3));
         }
+        s.push(
+            Row::new(
+                format!("{}: skirt channel side height × Bs × v × ρ", c.case),
+                "t/h",
+                c.channel_estimate_kg_s * 3.6,
+            )
+            .seed(c.measured_kg_s.map(|m| m * 3.6))
+            .decimals(0)
+            .note("not in the case study: the channel under the side ledges full at belt speed; the three site cases lie within −4 … +3 % of it"),
+        );
         s.note("the flow profile under the front gate is what the DEM must get right; the JSON `capacity` list holds all three site cases.");
         t.push(s);
 

@@ -131,18 +131,26 @@ pub fn print_summary(
     if let Some(q) = s.seed.capacity_estimate_tph {
         row(out, "plug-flow estimate (SPEC §5) [t/h]", q, cap)?;
     }
+    row(
+        out,
+        "skirt channel full, side height × Bs × v × ρ [t/h]",
+        crate::calc::skirt_channel_capacity(&s.outlet) * 3.6,
+        cap,
+    )?;
     let g = &r.gate_stream_steady;
     let o = &s.outlet;
     writeln!(
         out,
         "  stream past the gate, Q = ρ̄·Bs·h·v̄ (plug flow: ρ {:.0} kg/m³, h = gate {:.3} m, v = belt {:.2} m/s):\n    \
-         bed height {:.3} m ({:.0} % of the gate), mean speed {:.3} m/s ({:.0} % of the belt), \
+         bed height {:.3} m ({:.0} % of the gate, {:.0} % of the side height {:.3} m), mean speed {:.3} m/s ({:.0} % of the belt), \
          bulk density {:.0} kg/m³ ({:.0} % of the site's)",
         o.bulk_density_kg_m3,
         o.front_height_m,
         o.belt_speed_m_s,
         g.bed_height_m,
         100.0 * g.bed_height_m / o.front_height_m,
+        100.0 * g.bed_height_m / o.side_height_m,
+        o.side_height_m,
         g.mean_speed_m_s,
         100.0 * g.mean_speed_m_s / o.belt_speed_m_s,
         g.bulk_density_kg_m3,
