@@ -91,8 +91,8 @@ pub struct DemTable {
     /// replicate runs.
     pub fill_seed: Option<u64>,
     /// Resupply the slice from above during the belt run (default false): whenever a lid
-    /// segment has descended one coarse-particle layer below its height at belt start, a
-    /// layer of coarse particles is inserted under it and the segment carries on one layer
+    /// segment has descended one particle layer below its height at belt start, a
+    /// layer of particles of the fill's size there is inserted under it and the segment carries on one layer
     /// higher — the hopper above feeding the slice instead of the lid following the
     /// material down until the slice runs out.
     pub resupply: Option<bool>,

@@ -539,8 +539,9 @@ impl FeederDem {
     }
 
     /// Resupply from above (`[dem] resupply`): every lid segment that has descended one
-    /// coarse lattice layer d = 2.06·R_coarse below its height at belt start gets a layer of
-    /// coarse spheres (radii as in the fill) on a jittered square lattice of pitch d between
+    /// lattice layer d = 2.06·R below its height at belt start gets a layer of spheres of the
+    /// fill's size there (coarse above the fine layer, fine within it; radii as in the fill)
+    /// on a jittered square lattice of pitch d between
     /// its height and one layer higher (lattice points outside the hopper, or closer to an
     /// existing sphere than the sum of the radii, are skipped; if the material has run away
     /// from under the lid the layer falls onto it); the segment is replaced by one a layer
@@ -551,13 +552,19 @@ impl FeederDem {
         let Some(home) = self.lid_home_z.clone() else {
             return Ok(());
         };
-        let rc = self.settings.coarse_radius_m;
-        let d = 2.0 * rc * 1.03;
         let z = self.lid_heights_m();
         let g = self.geometry.clone();
+        // the fill's particle size at the top of the slice: coarse above the fine layer
+        let z_fine = g.h0_m.max(g.h1_m) + self.settings.fine_layer_m;
         let mut rng = Lcg(self.settings.fill_seed ^ self.world.steps().wrapping_mul(0x9e37_79b9));
         for k in 0..self.layout.lids.len() {
             let (wall, xa, xb) = self.layout.lids[k];
+            let rc = if home[k] > z_fine {
+                self.settings.coarse_radius_m
+            } else {
+                self.settings.fine_radius_m
+            };
+            let d = 2.0 * rc * 1.03;
             if z[k] > home[k] - d {
                 continue;
             }
