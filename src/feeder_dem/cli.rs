@@ -183,11 +183,16 @@ pub fn print_summary(
     let (a, b, c) = r.mass_balance_kg;
     writeln!(
         out,
-        "  mass: {:.1} kg inserted = {:.1} in system + {:.1} discharged + {:.1} lost",
+        "  mass: {:.1} kg inserted = {:.1} in system + {:.1} discharged + {:.1} lost{}",
         r.inserted_t * 1e3,
         a,
         b,
-        c
+        c,
+        if r.resupplied_t > 0.0 {
+            format!(" ({:.1} kg of it resupplied from above)", r.resupplied_t * 1e3)
+        } else {
+            String::new()
+        }
     )?;
     for w in &r.warnings {
         writeln!(out, "  warning: {w}")?;

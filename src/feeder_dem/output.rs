@@ -93,7 +93,7 @@ pub fn particles_vtk(w: &World) -> String {
 }
 
 /// CSV header of [`Sample`] rows (SI units in the names; `stage` is fill / ramp / steady).
-pub const CSV_HEADER: [&str; 23] = [
+pub const CSV_HEADER: [&str; 24] = [
     "t_s",
     "stage",
     "v_belt_mps",
@@ -117,6 +117,7 @@ pub const CSV_HEADER: [&str; 23] = [
     "lid_gain",
     "gate_speed_mps",
     "gate_bulk_density_kg_m3",
+    "resupplied_t",
 ];
 
 /// A sample with its stage and mass flows, as written to the CSV.
@@ -167,6 +168,7 @@ pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), FeederDemError> {
             format!("{:.4}", s.lid_gain),
             format!("{:.4}", r.gate_speed_m_s),
             format!("{:.1}", r.gate_density_kg_m3),
+            format!("{:.5}", s.resupplied_kg / 1e3),
         ];
         w.write_record(&rec).map_err(|e| io_err(path, e))?;
     }

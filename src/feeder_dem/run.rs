@@ -37,10 +37,12 @@ pub struct RunSummary {
     pub scenario: String,
     /// Fidelity preset.
     pub fidelity: String,
-    /// Particles after the fill.
+    /// Spheres inserted (the fill and any resupply).
     pub particles: usize,
-    /// Mass inserted \[t\].
+    /// Mass inserted (the fill and any resupply) \[t\].
     pub inserted_t: f64,
+    /// Of it, resupplied from above during the belt run (`[dem] resupply`) \[t\].
+    pub resupplied_t: f64,
     /// DEM time step \[s\].
     pub time_step_s: f64,
     /// Δt / T_R of the smallest particle.
@@ -497,6 +499,7 @@ pub fn run_startup_rows(
         fidelity: settings.fidelity.clone(),
         particles: m.inserted_count,
         inserted_t: m.inserted_kg / 1e3,
+        resupplied_t: m.resupplied_kg / 1e3,
         time_step_s: m.time_step_s(),
         time_step_fraction: m.time_step_s() / tr,
         fill_from_cache: cached,
