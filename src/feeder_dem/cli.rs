@@ -189,7 +189,10 @@ pub fn print_summary(
         b,
         c,
         if r.resupplied_t > 0.0 {
-            format!(" ({:.1} kg of it resupplied from above)", r.resupplied_t * 1e3)
+            format!(
+                " ({:.1} kg of it resupplied from above)",
+                r.resupplied_t * 1e3
+            )
         } else {
             String::new()
         }
