@@ -20,9 +20,10 @@
 //!
 //! What the angle means: a bed that cannot deform slides as a block at tan θ = μ of the
 //! plate contact; a bed that can roll or shear internally moves earlier (its rolling
-//! threshold or internal friction). The ratio of the mean speed of the top half to the
-//! bottom half of the core at the sliding angle tells which (≈ 1: block sliding; ≫ 1:
-//! internal flow). The lab's φw 46° is a Jenike wall test (seed 7.1.2) under a normal
+//! threshold or internal friction). The slip share at the sliding angle, the mean speed of
+//! the core spheres touching the plate over that of the whole core, tells which (≈ 1:
+//! the bed slides on the plate as a block; ≪ 1: the bed shears or rolls above a bottom
+//! layer that lags). The lab's φw 46° is a Jenike wall test (seed 7.1.2) under a normal
 //! stress; the tilting plate is the seed's unloaded DEM proxy for it.
 
 use std::collections::HashMap;
@@ -86,8 +87,10 @@ pub struct Bed {
     pub mu_plate: f64,
     /// Sliding angle \[deg\] (`None`: did not slide up to the largest tilt).
     pub slide_deg: Option<f64>,
-    /// Mean top-half / bottom-half speed of the core at the sliding angle.
-    pub top_bottom_speed_ratio: Option<f64>,
+    /// Slip share at the sliding angle: mean down-slope speed of the core spheres touching
+    /// the plate (centre below 1.2 R) / mean speed of the whole core (≈ 1: the bed slides
+    /// on the plate as a block; ≪ 1: it shears or rolls inside, the bottom layer stays).
+    pub slip_share: Option<f64>,
     /// (tilt \[deg\], mean down-slope displacement of the core \[m\], its mean speed \[m/s\]).
     pub series: Vec<(f64, f64, f64)>,
     /// Particles in the bed, in its core.
@@ -122,9 +125,13 @@ impl TiltResult {
                         "no lab value; seed 8.4.1 belt μ 0.4".to_string(),
                     )
                 };
-                let how = match b.top_bottom_speed_ratio {
-                    Some(r) if r < 1.5 => format!("moved as a block (top/bottom speed {r:.2})"),
-                    Some(r) => format!("sheared / rolled inside the bed (top/bottom speed {r:.2})"),
+                let how = match b.slip_share {
+                    Some(r) if r > 0.5 => format!(
+                        "slid on the plate as a block (bottom-layer / bed speed {r:.2})"
+                    ),
+                    Some(r) => format!(
+                        "sheared / rolled inside the bed, bottom layer lagging (bottom-layer / bed speed {r:.2})"
+                    ),
                     None => String::new(),
                 };
                 LabFigure {
@@ -162,7 +169,7 @@ impl TiltResult {
 struct Tracker {
     /// id → initial x of the core particles
     core: HashMap<u64, f64>,
-    z_mid: f64,
+    z_bottom: f64,
     slide_deg: Option<f64>,
     ratio: Option<f64>,
     above: usize,
@@ -171,19 +178,16 @@ struct Tracker {
 }
 
 impl Tracker {
-    /// Mean displacement and speed along +x of the core, and the top / bottom speed ratio.
+    /// Mean displacement and speed along +x of the core, and the slip share.
     fn measure(&self, w: &World) -> (f64, f64, f64) {
         let (mut dx, mut vx, mut n) = (0.0, 0.0, 0usize);
-        let (mut vt, mut nt, mut vb, mut nb) = (0.0, 0usize, 0.0, 0usize);
+        let (mut vb, mut nb) = (0.0, 0usize);
         for ((id, p), v) in w.ids().iter().zip(w.positions()).zip(w.velocities()) {
             if let Some(x0) = self.core.get(id) {
                 dx += p.x - x0;
                 vx += v.x;
                 n += 1;
-                if p.z > self.z_mid {
-                    vt += v.x;
-                    nt += 1;
-                } else {
+                if p.z < self.z_bottom {
                     vb += v.x;
                     nb += 1;
                 }
@@ -192,8 +196,8 @@ impl Tracker {
         if n == 0 {
             return (f64::NAN, f64::NAN, f64::NAN);
         }
-        let ratio = if nt > 0 && nb > 0 && (vb / nb as f64).abs() > 1e-9 {
-            (vt / nt as f64) / (vb / nb as f64)
+        let ratio = if nb > 0 && vx.abs() > 1e-12 {
+            (vb / nb as f64) / (vx / n as f64)
         } else {
             f64::NAN
         };
@@ -275,21 +279,17 @@ pub fn run(m: &LabMaterial, o: &TiltOptions) -> Result<TiltResult, FeederDemErro
     // the core of each bed, from the settled positions
     for (n, _, _, (ya, yb)) in &counts {
         let mut core = HashMap::new();
-        let mut zs = vec![];
         for (id, p) in lw.world.ids().iter().zip(lw.world.positions()) {
             if p.y > *ya && p.y < *yb {
-                zs.push(p.z);
                 if p.x > 2.0 * d && p.x < lb - 2.0 * d && p.y > ya + 2.0 * d && p.y < yb - 2.0 * d {
                     core.insert(*id, p.x);
                 }
             }
         }
-        zs.sort_by(|a, b| a.total_cmp(b));
-        let z_mid = zs.get(zs.len() / 2).copied().unwrap_or(0.0);
         let _ = n;
         trackers.push(Tracker {
             core,
-            z_mid,
+            z_bottom: 1.2 * m.radius_m,
             slide_deg: None,
             ratio: None,
             above: 0,
@@ -351,7 +351,7 @@ pub fn run(m: &LabMaterial, o: &TiltOptions) -> Result<TiltResult, FeederDemErro
             plate: name.to_string(),
             mu_plate: *mu,
             slide_deg: t.slide_deg,
-            top_bottom_speed_ratio: t.ratio,
+            slip_share: t.ratio,
             series: t.series,
             particles: (c.0, t.core.len()),
         })
