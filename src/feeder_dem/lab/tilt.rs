@@ -280,10 +280,8 @@ pub fn run(m: &LabMaterial, o: &TiltOptions) -> Result<TiltResult, FeederDemErro
     for (n, _, _, (ya, yb)) in &counts {
         let mut core = HashMap::new();
         for (id, p) in lw.world.ids().iter().zip(lw.world.positions()) {
-            if p.y > *ya && p.y < *yb {
-                if p.x > 2.0 * d && p.x < lb - 2.0 * d && p.y > ya + 2.0 * d && p.y < yb - 2.0 * d {
-                    core.insert(*id, p.x);
-                }
+            if p.x > 2.0 * d && p.x < lb - 2.0 * d && p.y > ya + 2.0 * d && p.y < yb - 2.0 * d {
+                core.insert(*id, p.x);
             }
         }
         let _ = n;
