@@ -142,9 +142,9 @@ fn bed_that_cannot_roll_slides_at_atan_mu() {
             "{} plate: slid at {got:.2}° vs atan {mu} = {expect:.2}°",
             bed.plate
         );
-        // it slid on the plate as a block: the spheres touching the plate move with the bed
-        // (> 0.5 of its mean speed; a bed shearing above a resting layer gives ≪ 1, a
-        // uniform shear through the bed 2 R / bed height ≈ 0.3)
+        // it slid on the plate as a block: the slip at the plate (vx − R ωy of the spheres
+        // touching it) is most of the bed's speed (> 0.5; rolling on the bottom layer or
+        // shearing above it gives ≈ 0)
         let share = bed.slip_share.unwrap();
         assert!(share > 0.5, "{} plate: slip share {share}", bed.plate);
     }

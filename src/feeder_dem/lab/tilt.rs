@@ -20,10 +20,10 @@
 //!
 //! What the angle means: a bed that cannot deform slides as a block at tan θ = μ of the
 //! plate contact; a bed that can roll or shear internally moves earlier (its rolling
-//! threshold or internal friction). The slip share at the sliding angle, the mean speed of
-//! the core spheres touching the plate over that of the whole core, tells which (≈ 1:
-//! the bed slides on the plate as a block; ≪ 1: the bed shears or rolls above a bottom
-//! layer that lags). The lab's φw 46° is a Jenike wall test (seed 7.1.2) under a normal
+//! threshold or internal friction). The slip share over the 3° after it, the mean slip
+//! speed at the plate of the core spheres touching it (vx − R·ωy) over the mean speed of
+//! the whole core, tells which (≈ 1: the bed slides on the plate as a block; ≪ 1: it rolls
+//! on its bottom layer or shears above it). The lab's φw 46° is a Jenike wall test (seed 7.1.2) under a normal
 //! stress; the tilting plate is the seed's unloaded DEM proxy for it.
 
 use std::collections::HashMap;
@@ -87,9 +87,10 @@ pub struct Bed {
     pub mu_plate: f64,
     /// Sliding angle \[deg\] (`None`: did not slide up to the largest tilt).
     pub slide_deg: Option<f64>,
-    /// Slip share at the sliding angle: mean down-slope speed of the core spheres touching
-    /// the plate (centre below 1.2 R) / mean speed of the whole core (≈ 1: the bed slides
-    /// on the plate as a block; ≪ 1: it shears or rolls inside, the bottom layer stays).
+    /// Slip share over the 3° after the sliding angle (mean of the samples): mean slip speed at the plate of the core spheres
+    /// touching it (centre below 1.2 R; slip = vx − R·ωy, the down-slope speed of the
+    /// contact point) / mean speed of the whole core. ≈ 1: the bed slides on the plate as
+    /// a block; ≪ 1: it rolls on its bottom layer or shears above it.
     pub slip_share: Option<f64>,
     /// (tilt \[deg\], mean down-slope displacement of the core \[m\], its mean speed \[m/s\]).
     pub series: Vec<(f64, f64, f64)>,
@@ -127,10 +128,10 @@ impl TiltResult {
                 };
                 let how = match b.slip_share {
                     Some(r) if r > 0.5 => format!(
-                        "slid on the plate as a block (bottom-layer / bed speed {r:.2})"
+                        "slid on the plate (slip at the plate / bed speed {r:.2})"
                     ),
                     Some(r) => format!(
-                        "sheared / rolled inside the bed, bottom layer lagging (bottom-layer / bed speed {r:.2})"
+                        "rolled on its bottom layer or sheared above it (slip at the plate / bed speed {r:.2})"
                     ),
                     None => String::new(),
                 };
@@ -171,7 +172,7 @@ struct Tracker {
     core: HashMap<u64, f64>,
     z_bottom: f64,
     slide_deg: Option<f64>,
-    ratio: Option<f64>,
+    ratios: Vec<f64>,
     above: usize,
     first_above: Option<(f64, f64)>,
     series: Vec<(f64, f64, f64)>,
@@ -182,13 +183,21 @@ impl Tracker {
     fn measure(&self, w: &World) -> (f64, f64, f64) {
         let (mut dx, mut vx, mut n) = (0.0, 0.0, 0usize);
         let (mut vb, mut nb) = (0.0, 0usize);
-        for ((id, p), v) in w.ids().iter().zip(w.positions()).zip(w.velocities()) {
+        for ((((id, p), v), om), r) in w
+            .ids()
+            .iter()
+            .zip(w.positions())
+            .zip(w.velocities())
+            .zip(w.angular_velocities())
+            .zip(w.radii())
+        {
             if let Some(x0) = self.core.get(id) {
                 dx += p.x - x0;
                 vx += v.x;
                 n += 1;
                 if p.z < self.z_bottom {
-                    vb += v.x;
+                    // the contact point's velocity: v + ω × (−R ẑ), x component vx − R ωy
+                    vb += v.x - r * om.y;
                     nb += 1;
                 }
             }
@@ -289,7 +298,7 @@ pub fn run(m: &LabMaterial, o: &TiltOptions) -> Result<TiltResult, FeederDemErro
             core,
             z_bottom: 1.2 * m.radius_m,
             slide_deg: None,
-            ratio: None,
+            ratios: vec![],
             above: 0,
             first_above: None,
             series: vec![],
@@ -310,17 +319,20 @@ pub fn run(m: &LabMaterial, o: &TiltOptions) -> Result<TiltResult, FeederDemErro
                 if vx > v_th {
                     if t.above == 0 {
                         t.first_above = Some((theta, ratio));
+                        t.ratios.clear();
                     }
+                    t.ratios.push(ratio);
                     t.above += 1;
                     if t.above >= 3 {
-                        if let Some((a, r)) = t.first_above {
+                        if let Some((a, _)) = t.first_above {
                             t.slide_deg = Some(a);
-                            t.ratio = r.is_finite().then_some(r);
                         }
                     }
                 } else {
                     t.above = 0;
                 }
+            } else if t.slide_deg.is_some_and(|a| theta <= a + 3.0) {
+                t.ratios.push(ratio);
             }
             // watch 3° past the slide for the plot
             done &= t.slide_deg.is_some_and(|a| theta > a + 3.0);
@@ -349,7 +361,11 @@ pub fn run(m: &LabMaterial, o: &TiltOptions) -> Result<TiltResult, FeederDemErro
             plate: name.to_string(),
             mu_plate: *mu,
             slide_deg: t.slide_deg,
-            slip_share: t.ratio,
+            slip_share: {
+                let r: Vec<f64> = t.ratios.iter().copied().filter(|x| x.is_finite()).collect();
+                (t.slide_deg.is_some() && !r.is_empty())
+                    .then(|| r.iter().sum::<f64>() / r.len() as f64)
+            },
             series: t.series,
             particles: (c.0, t.core.len()),
         })
