@@ -84,7 +84,29 @@
 //! ring with its material over the liner; only the relative motion matters). On the plate:
 //! `tan φw = τ_w/σ_w = −T_plate / (r_eff · F_plate)`, `r_eff = J/A` (uniform σ over the
 //! annulus). If the material is weaker than the wall it shears internally instead (the
-//! velocity profile shows it; the detail says so).
+//! velocity profile shows it: the detail gives the speed of the layer on the plate, u₀, as a
+//! fraction of the plate's; 1 − u₀ is the share of the motion that slides at the wall).
+//!
+//! A bed on the plate mobilises less than the particle–plate μ: the exact bound is
+//! τw/σw ≤ μ (every contact |Ft| ≤ μ·Fn), and one caged sphere on the rotating plate gives
+//! μ to 4 digits, but a bed of spheres that cannot roll (μr 1) or of 3-sphere clumps gives
+//! ≈ 0.55–0.65 μ at μ 0.3 (the bottom particles stick and slip). The DEM's bulk wall
+//! friction is therefore a property of the bed, which is why this test is worth a target.
+//!
+//! # Measured
+//!
+//! 2026-12-14, this 2-core machine under load 4–7 (other builds and runs), with
+//! `cargo test --release -p feeder --test feeder_dem_shear_cell measure -- --ignored
+//! --nocapture`. Default options, G 1e8 Pa, 3207 spheres (coal–coal) / 2383 (wall), Δt 8.6e-5 s,
+//! 10.8 s simulated per test:
+//!
+//! | friction                                   | δ (lab 57°)  | φw (lab 46°) | wall time |
+//! |--------------------------------------------|--------------|--------------|-----------|
+//! | calibrated μs 1.43/1.17/1.56, μr 0.39      | 27.5 ± 2.0°  | 23.6 ± 0.9°  | 227 s     |
+//! | base μs 0.55/0.45/0.60, μr 0.15            | 25.9 ± 0.5°  | 18.1 ± 0.7°  | 133 s     |
+//!
+//! Scaling every friction coefficient by 2.6 raises δ by only 1.6°: above μs ≈ 0.5 the
+//! spheres roll instead of sliding, and the bulk friction is set by μr and the shape.
 
 use std::time::Instant;
 
@@ -1270,12 +1292,14 @@ impl ShearCellReport {
                     Some(s.angle_se_deg),
                     None,
                     format!(
-                        "σw {:.0} Pa (lid {:.0}), τw {:.0} Pa, drift {:+.1} %, bed {:.0} kg/m³",
+                        "σw {:.0} Pa (lid {:.0}), τw {:.0} Pa, drift {:+.1} %, bed {:.0} kg/m³, \
+                         layer on the plate at u₀ {:.2} of the plate speed",
                         s.sigma_pa,
                         s.lid_pa,
                         s.tau_pa,
                         100.0 * s.ratio_drift,
-                        s.bed_density_kg_m3
+                        s.bed_density_kg_m3,
+                        s.profile.first().map_or(f64::NAN, |p| p.1)
                     ),
                 ));
             }
