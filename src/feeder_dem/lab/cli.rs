@@ -308,7 +308,13 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
                     .map(|t| t.name())
                     .collect();
                 let name = format!("shear cell ({})", want.join(", "));
-                match shear_cell::figures(&m, &ShearCellOptions::default()) {
+                // only the cell(s) asked for: coal on coal (δ) and/or the steel plate (φw)
+                let opts = ShearCellOptions {
+                    internal: tests.contains(&LabTest::Shear),
+                    wall: tests.contains(&LabTest::Wall),
+                    ..ShearCellOptions::default()
+                };
+                match shear_cell::figures(&m, &opts) {
                     Ok(f) => figures.extend(f),
                     Err(e) => record(&name, e, &mut failures),
                 }
