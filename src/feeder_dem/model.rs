@@ -868,17 +868,22 @@ impl Lcg {
         a * (2.0 * self.unit() - 1.0)
     }
     /// Uniformly random rotation (Shoemake's method).
-    fn rotation(&mut self) -> nalgebra::UnitQuaternion<f64> {
-        let (u1, u2, u3) = (self.unit(), self.unit(), self.unit());
-        let tau = std::f64::consts::TAU;
-        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            b * (tau * u3).cos(),
-            a * (tau * u2).sin(),
-            a * (tau * u2).cos(),
-            b * (tau * u3).sin(),
-        ))
+    pub(crate) fn rotation(&mut self) -> nalgebra::UnitQuaternion<f64> {
+        shoemake_rotation(self.unit(), self.unit(), self.unit())
     }
+}
+
+/// The rotation of Shoemake's method for three uniform numbers in [0, 1): uniformly random
+/// over SO(3) when they are.
+pub(crate) fn shoemake_rotation(u1: f64, u2: f64, u3: f64) -> nalgebra::UnitQuaternion<f64> {
+    let tau = std::f64::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        b * (tau * u3).cos(),
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+    ))
 }
 
 /// The coal clump of the fine layer at sphere radius `r_m`: three overlapping spheres of

@@ -260,16 +260,7 @@ mod tests {
 
     #[test]
     fn bad_options_are_named() {
-        let m = LabMaterial {
-            radius_m: 0.05,
-            radius_spread: 0.1,
-            clumps: false,
-            coal_shear_modulus_pa: 1e7,
-            time_step_fraction: 0.15,
-            friction: crate::feeder_dem::Friction::default(),
-            threads: 1,
-            seed: 1,
-        };
+        let m = super::super::test_material();
         let o = DensityOptions {
             container_diameters: 2.0,
             ..Default::default()

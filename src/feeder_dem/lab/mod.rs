@@ -305,17 +305,25 @@ impl LabWorld {
     }
 }
 
+/// The unit tests' material: R 0.05 m spheres ± 10 %, G 1e7 Pa, base friction, one thread.
+#[cfg(test)]
+pub(crate) fn test_material() -> LabMaterial {
+    LabMaterial {
+        radius_m: 0.05,
+        radius_spread: 0.1,
+        clumps: false,
+        coal_shear_modulus_pa: 1e7,
+        time_step_fraction: 0.15,
+        friction: Friction::default(),
+        threads: 1,
+        seed: 1,
+    }
+}
+
 /// Uniformly random rotation (Shoemake's method).
 fn random_rotation(rng: &mut ChaCha8Rng) -> nalgebra::UnitQuaternion<f64> {
     let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
-    let tau = std::f64::consts::TAU;
-    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        b * (tau * u3).cos(),
-        a * (tau * u2).sin(),
-        a * (tau * u2).cos(),
-        b * (tau * u3).sin(),
-    ))
+    crate::feeder_dem::model::shoemake_rotation(u1, u2, u3)
 }
 
 /// Mean speed of the spheres \[m/s\] (0 without spheres).

@@ -446,16 +446,7 @@ mod tests {
     fn mesh_and_options() {
         let m = cylinder_mesh(0.5, 0.0, 1.0, 12).unwrap();
         assert_eq!(m.triangles.len(), 24);
-        let mat = LabMaterial {
-            radius_m: 0.05,
-            radius_spread: 0.1,
-            clumps: false,
-            coal_shear_modulus_pa: 1e7,
-            time_step_fraction: 0.15,
-            friction: crate::feeder_dem::Friction::default(),
-            threads: 1,
-            seed: 1,
-        };
+        let mat = super::super::test_material();
         let e = run(
             &mat,
             &ReposeOptions {

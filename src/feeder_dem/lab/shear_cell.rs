@@ -611,19 +611,6 @@ fn vane_distance(p: Vec3, n: usize) -> f64 {
     rho * dth.sin().abs()
 }
 
-/// Uniformly random rotation (Shoemake).
-fn random_rotation(rng: &mut Lcg) -> nalgebra::UnitQuaternion<f64> {
-    let (u1, u2, u3) = (rng.unit(), rng.unit(), rng.unit());
-    let tau = std::f64::consts::TAU;
-    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        b * (tau * u3).cos(),
-        a * (tau * u2).sin(),
-        a * (tau * u2).cos(),
-        b * (tau * u3).sin(),
-    ))
-}
-
 impl Cell {
     fn new(
         m: &LabMaterial,
@@ -761,7 +748,7 @@ impl Cell {
                     let r = m.radius_m * (1.0 - m.radius_spread * rng.unit());
                     match template {
                         Some(t) => {
-                            let q = random_rotation(&mut rng);
+                            let q = rng.rotation();
                             self.world
                                 .add_clump(t, r, p, q, Vec3::zeros(), Vec3::zeros(), coal)?;
                         }

@@ -468,16 +468,7 @@ mod tests {
     #[test]
     fn reference_angles_and_bad_options() {
         assert!((method1_belt_friction_deg() - 21.801).abs() < 0.01);
-        let m = LabMaterial {
-            radius_m: 0.05,
-            radius_spread: 0.1,
-            clumps: false,
-            coal_shear_modulus_pa: 1e7,
-            time_step_fraction: 0.15,
-            friction: crate::feeder_dem::Friction::default(),
-            threads: 1,
-            seed: 1,
-        };
+        let m = super::super::test_material();
         for (o, f) in [
             (
                 TiltOptions {
