@@ -1416,8 +1416,9 @@ fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64)
     )
 }
 
-/// (case, DEM capacity, site, plug-flow estimate, run) of the capacity table.
-type CapacityLine = (String, f64, Option<f64>, Option<f64>, RunSummary);
+/// (case, DEM capacity, site, plug-flow estimate, skirt-channel estimate, side height, run)
+/// of the capacity table.
+type CapacityLine = (String, f64, Option<f64>, Option<f64>, f64, f64, RunSummary);
 
 /// Options of `feeder calibrate`.
 #[derive(Debug, Clone, Default)]
@@ -1792,26 +1793,42 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             r.capacity_tph,
             sc.outlet.measured_capacity_kg_s.map(|q| q * 3.6),
             sc.seed.capacity_estimate_tph,
+            crate::calc::skirt_channel_capacity(&sc.outlet) * 3.6,
+            sc.outlet.side_height_m,
             r,
         ));
     }
     let _ = writeln!(
         out,
-        "\n{:<30} {:>10} {:>10} {:>8} {:>12} {:>8}",
-        "case", "DEM t/h", "site t/h", "diff", "plug t/h", "diff"
+        "\n{:<30} {:>10} {:>10} {:>8} {:>12} {:>8} {:>12} {:>8} {:>10}",
+        "case",
+        "DEM t/h",
+        "site t/h",
+        "diff",
+        "plug t/h",
+        "diff",
+        "channel t/h",
+        "diff",
+        "bed/side"
     );
-    for (name, q, site, plug, _) in &table {
+    for (name, q, site, plug, channel, side_m, r) in &table {
         let d = |x: Option<f64>, y: Option<f64>| match (x, y) {
             (Some(a), Some(b)) => format!("{:+.1} %", 100.0 * (a - b) / b),
             _ => "-".into(),
         };
+        // the skirt channel full at belt speed (side height × Bs × v × ρ), and the DEM bed
+        // past the gate as a share of the side height
+        let bed = r.gate_stream_steady.bed_height_m / side_m;
         let _ = writeln!(
             out,
-            "{name:<30} {q:>10.0} {:>10} {:>8} {:>12} {:>8}",
+            "{name:<30} {q:>10.0} {:>10} {:>8} {:>12} {:>8} {:>12} {:>8} {:>10}",
             site.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
             d(Some(*q), *site),
             plug.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
-            d(*plug, *site)
+            d(*plug, *site),
+            format!("{channel:.0}"),
+            d(Some(*channel), *site),
+            format!("{:.0} %", 100.0 * bed),
         );
     }
     Ok(())
