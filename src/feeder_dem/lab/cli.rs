@@ -198,10 +198,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
     std::fs::create_dir_all(&out_dir).map_err(|e| io_err(&out_dir, e))?;
     let (table, [coal, ..]) =
         crate::feeder_dem::model::materials(&m.friction, m.coal_shear_modulus_pa)?;
-    let dt = m.time_step_fraction
-        * table
-            .material(coal)?
-            .rayleigh_time_s(m.radius_m * (1.0 - m.radius_spread));
+    let dt = m.time_step_s(&table, coal)?;
     let w = |e: std::io::Error| io_err(Path::new("stdout"), e);
     if !args.json {
         writeln!(
@@ -214,7 +211,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
             out,
             "  particles: R {:.3} m (radii {:.3}–{:.3} m){}, coal G {:.1e} Pa, Δt {:.3e} s ({:.0} % of the Rayleigh time), {} threads",
             m.radius_m,
-            m.radius_m * (1.0 - m.radius_spread),
+            m.min_radius_m(),
             m.radius_m,
             if m.clumps { ", 3-sphere clumps" } else { ", spheres" },
             m.coal_shear_modulus_pa,

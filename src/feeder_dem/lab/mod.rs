@@ -18,7 +18,7 @@ pub mod repose;
 pub mod shear_cell;
 pub mod tilt;
 
-use dem::{ClumpTemplate, MaterialId, Vec3, World, WorldConfig};
+use dem::{ClumpTemplate, MaterialId, MaterialTable, Vec3, World, WorldConfig};
 use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -74,7 +74,7 @@ impl LabMaterial {
     pub fn check(&self) -> Result<(), FeederDemError> {
         let bad = |f: &str, v: f64, r: &str| {
             Err(FeederDemError::Invalid(format!(
-                "lab material: {f} = {v}: {r}"
+                "lab material.{f} = {v}: {r}"
             )))
         };
         if !(self.radius_m.is_finite() && self.radius_m > 0.0) {
@@ -114,6 +114,17 @@ impl LabMaterial {
         Ok(())
     }
 
+    /// Smallest sphere radius R(1 − spread) \[m\].
+    pub fn min_radius_m(&self) -> f64 {
+        self.radius_m * (1.0 - self.radius_spread)
+    }
+
+    /// Δt = `time_step_fraction` × the Rayleigh time of the smallest sphere of `coal` in
+    /// `table` \[s\].
+    pub fn time_step_s(&self, table: &MaterialTable, coal: MaterialId) -> Result<f64, dem::Error> {
+        Ok(self.time_step_fraction * table.material(coal)?.rayleigh_time_s(self.min_radius_m()))
+    }
+
     /// Mean radius of a sphere \[m\]: radii are uniform in [R(1 − spread), R]
     /// (as the feeder fill draws them).
     pub fn mean_radius_m(&self) -> f64 {
@@ -139,8 +150,7 @@ impl LabWorld {
     pub fn new(m: &LabMaterial, lo: Vec3, hi: Vec3) -> Result<Self, FeederDemError> {
         m.check()?;
         let (table, [coal, steel, rubber]) = materials(&m.friction, m.coal_shear_modulus_pa)?;
-        let r_min = m.radius_m * (1.0 - m.radius_spread);
-        let dt = m.time_step_fraction * table.material(coal)?.rayleigh_time_s(r_min);
+        let dt = m.time_step_s(&table, coal)?;
         let mut cfg = WorldConfig::new(lo, hi, dt);
         // skin R/4 (the engine's default 0.01 m is for the 0.05 m feeder spheres)
         cfg.skin_m = (0.25 * m.radius_m).min(0.01);

@@ -220,11 +220,9 @@ fn invalid(field: &str, v: f64, why: &str) -> FeederDemError {
 impl ShearCellOptions {
     /// Checks the options against the particles (the error names the field).
     pub fn validate(&self, m: &LabMaterial) -> Result<(), FeederDemError> {
+        m.check()?;
         let d = 2.0 * m.radius_m * if m.clumps { 1.5 } else { 1.0 };
         for (f, v) in [
-            ("material.radius_m", m.radius_m),
-            ("material.coal_shear_modulus_pa", m.coal_shear_modulus_pa),
-            ("material.time_step_fraction", m.time_step_fraction),
             ("inner_radius_m", self.inner_radius_m),
             ("outer_radius_m", self.outer_radius_m),
             ("bed_height_m", self.bed_height_m),
@@ -241,18 +239,12 @@ impl ShearCellOptions {
                 return Err(invalid(f, v, "must be a finite number > 0"));
             }
         }
-        if !(m.radius_spread >= 0.0 && m.radius_spread < 0.5) {
+        // stricter than LabMaterial::check's [0, 0.9)
+        if m.radius_spread >= 0.5 {
             return Err(invalid(
                 "material.radius_spread",
                 m.radius_spread,
                 "must lie in [0, 0.5)",
-            ));
-        }
-        if m.time_step_fraction > 0.5 {
-            return Err(invalid(
-                "material.time_step_fraction",
-                m.time_step_fraction,
-                "must be ≤ 0.5 of the Rayleigh time",
             ));
         }
         if self.normal_stresses_pa.is_empty() {
@@ -647,8 +639,7 @@ impl Cell {
             Interaction::new(0.6, fr.mu_s_coal_coal, fr.mu_r),
         )?;
         let rho_p = table.material(coal)?.density_kg_m3;
-        let r_min = m.radius_m * (1.0 - m.radius_spread);
-        let dt = m.time_step_fraction * table.material(coal)?.rayleigh_time_s(r_min);
+        let dt = m.time_step_s(&table, coal)?;
         let (ri, ro, hv, nv, ns) = (
             opts.inner_radius_m,
             opts.outer_radius_m,
