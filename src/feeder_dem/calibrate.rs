@@ -1416,9 +1416,21 @@ fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64)
     )
 }
 
-/// (case, DEM capacity, site, plug-flow estimate, skirt-channel estimate, side height, run)
-/// of the capacity table.
-type CapacityLine = (String, f64, Option<f64>, Option<f64>, f64, f64, RunSummary);
+/// One line of the blind-capacity table.
+struct CapacityLine {
+    /// Case name.
+    name: String,
+    /// Site capacity \[t/h\].
+    site_tph: Option<f64>,
+    /// SPEC §5 plug-flow estimate \[t/h\].
+    plug_tph: Option<f64>,
+    /// Skirt channel full at belt speed \[t/h\].
+    channel_tph: f64,
+    /// Side height at the gate \[m\].
+    side_m: f64,
+    /// The start-up run (capacity, stream past the gate).
+    run: RunSummary,
+}
 
 /// Options of `feeder calibrate`.
 #[derive(Debug, Clone, Default)]
@@ -1788,15 +1800,14 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
                 let _ = writeln!(out, "wrote {}", m.display());
             }
         }
-        table.push((
-            sc.meta.name.clone(),
-            r.capacity_tph,
-            sc.outlet.measured_capacity_kg_s.map(|q| q * 3.6),
-            sc.seed.capacity_estimate_tph,
-            crate::calc::skirt_channel_capacity(&sc.outlet) * 3.6,
-            sc.outlet.side_height_m,
-            r,
-        ));
+        table.push(CapacityLine {
+            name: sc.meta.name.clone(),
+            site_tph: sc.outlet.measured_capacity_kg_s.map(|q| q * 3.6),
+            plug_tph: sc.seed.capacity_estimate_tph,
+            channel_tph: crate::calc::skirt_channel_capacity(&sc.outlet) * 3.6,
+            side_m: sc.outlet.side_height_m,
+            run: r,
+        });
     }
     let _ = writeln!(
         out,
@@ -1811,23 +1822,24 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         "diff",
         "bed/side"
     );
-    for (name, q, site, plug, channel, side_m, r) in &table {
+    for l in &table {
         let d = |x: Option<f64>, y: Option<f64>| match (x, y) {
             (Some(a), Some(b)) => format!("{:+.1} %", 100.0 * (a - b) / b),
             _ => "-".into(),
         };
-        // the skirt channel full at belt speed (side height × Bs × v × ρ), and the DEM bed
-        // past the gate as a share of the side height
-        let bed = r.gate_stream_steady.bed_height_m / side_m;
+        let q = l.run.capacity_tph;
+        // the DEM bed past the gate as a share of the side height
+        let bed = l.run.gate_stream_steady.bed_height_m / l.side_m;
         let _ = writeln!(
             out,
-            "{name:<30} {q:>10.0} {:>10} {:>8} {:>12} {:>8} {:>12} {:>8} {:>10}",
-            site.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
-            d(Some(*q), *site),
-            plug.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
-            d(*plug, *site),
-            format!("{channel:.0}"),
-            d(Some(*channel), *site),
+            "{:<30} {q:>10.0} {:>10} {:>8} {:>12} {:>8} {:>12.0} {:>8} {:>10}",
+            l.name,
+            l.site_tph.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
+            d(Some(q), l.site_tph),
+            l.plug_tph.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
+            d(l.plug_tph, l.site_tph),
+            l.channel_tph,
+            d(Some(l.channel_tph), l.site_tph),
             format!("{:.0} %", 100.0 * bed),
         );
     }
