@@ -98,6 +98,11 @@ enum Command {
         /// Fresh start: pool no earlier run (the old file is copied to OUT first).
         #[arg(long)]
         no_merge: bool,
+        /// After the search, N replicate runs at the fitted s*, each a fresh fill from its own
+        /// generator seed: the fill-to-fill scatter (pooled like every run; with
+        /// --max-runs 0 only the replicates run).
+        #[arg(long, default_value_t = 0, value_name = "N")]
+        replicates: usize,
         /// Also pool runs recorded without a settings fingerprint (files before
         /// fingerprints), vouching they were made with the current model settings.
         #[arg(long)]
@@ -383,6 +388,7 @@ fn main() -> Result<()> {
             merge,
             no_merge,
             merge_unfingerprinted,
+            replicates,
         } => Ok(feeder::feeder_dem::calibrate::cli(
             &feeder::feeder_dem::calibrate::CalibrateArgs {
                 scenario,
@@ -395,6 +401,7 @@ fn main() -> Result<()> {
                 merge,
                 no_merge,
                 merge_unfingerprinted,
+                replicates,
             },
             &mut std::io::stdout(),
         )?),

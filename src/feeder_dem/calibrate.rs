@@ -6,6 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::config::DEFAULT_FILL_SEED;
 use super::{FeederDemError, Friction};
 
 /// The calibration file: the friction values, how they were found, and every run behind
@@ -70,6 +71,10 @@ pub struct RunRecord {
     /// The fill's identity ([`fill_seed`]): two runs with the same fill seed and fingerprint
     /// are the same fill, not independent samples.
     pub fill_seed: String,
+    /// Generator seed of the fill's lattice jitter and radii (`[dem] fill_seed`; absent:
+    /// [`DEFAULT_FILL_SEED`], the seed of every run before replicates existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generator_seed: Option<u64>,
     /// Settings fingerprint ([`Fingerprint`]); absent for runs made before fingerprints.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fingerprint: Option<String>,
@@ -113,7 +118,7 @@ impl RunRecord {
 /// any thread count, and cached by its settings), so two runs with the same settings and the
 /// same friction are the same fill and the same result, not two samples. Runs at different
 /// friction start from the same lattice and part by the settling dynamics. When the model
-/// takes a generator seed, it is to be mixed in here.
+/// A generator seed other than the default is mixed in by [`fill_identity`].
 pub fn fill_seed(fr: &Friction) -> String {
     let text = format!(
         "lattice|{:.4}|{:.4}|{:.4}|{:.4}",
@@ -123,6 +128,30 @@ pub fn fill_seed(fr: &Friction) -> String {
         round4(fr.mu_r)
     );
     format!("{:016x}", super::fnv1a(text.as_bytes()))
+}
+
+/// The identity of a fill at friction `fr` from generator seed `generator` (`[dem]
+/// fill_seed`): [`fill_seed`] for the default seed (so the runs stored before replicates keep
+/// their identity), else the same text with the seed appended. Two fills at the same friction
+/// from different generator seeds are independent packings: replicates.
+pub fn fill_identity(fr: &Friction, generator: u64) -> String {
+    if generator == DEFAULT_FILL_SEED {
+        return fill_seed(fr);
+    }
+    let text = format!(
+        "lattice|{:.4}|{:.4}|{:.4}|{:.4}|g{generator:016x}",
+        round4(fr.mu_s_coal_coal),
+        round4(fr.mu_s_coal_steel),
+        round4(fr.mu_s_coal_rubber),
+        round4(fr.mu_r)
+    );
+    format!("{:016x}", super::fnv1a(text.as_bytes()))
+}
+
+/// Generator seed of replicate `k` (1, 2, …) of a calibration run: the default seed mixed
+/// with k by a 64-bit odd constant (splitmix64's multiplier), so replicates are reproducible.
+pub fn replicate_seed(k: u64) -> u64 {
+    DEFAULT_FILL_SEED ^ k.wrapping_mul(0xbf58_476d_1ce4_e5b9)
 }
 
 /// The model settings a calibration run's result depends on besides its friction scale and
@@ -268,6 +297,7 @@ pub fn legacy_records(rows: &[Vec<f64>], base: &Friction) -> Result<Vec<RunRecor
                 peak_kn: None,
                 wall_s: r.get(6).copied().unwrap_or(f64::NAN),
                 fill_seed: fill_seed(&fr),
+                generator_seed: None,
                 fingerprint: None,
                 made_by: "an invocation before per-run records (the file's `runs` array)".into(),
                 pooled: false,
@@ -411,11 +441,11 @@ fn skip_reason(
     if peak && r.peak_kn.is_none_or(|p| !p.is_finite()) {
         return Some("no start-up peak recorded (--peak matches the peak)".into());
     }
-    if r.fill_seed != fill_seed(&fr) {
+    let own = fill_identity(&fr, r.generator_seed.unwrap_or(DEFAULT_FILL_SEED));
+    if r.fill_seed != own {
         return Some(format!(
-            "fill seed {} does not belong to its friction ({})",
-            r.fill_seed,
-            fill_seed(&fr)
+            "fill seed {} does not belong to its friction and generator seed ({own})",
+            r.fill_seed
         ));
     }
     if let Some((_, file, first)) = seen.iter().find(|(s, _, _)| *s == r.fill_seed) {
@@ -580,6 +610,8 @@ pub struct CalRun {
     pub fill_cached: bool,
     /// Wall time (fill + belt) \[s\].
     pub wall_s: f64,
+    /// Generator seed of the fill (`[dem] fill_seed`).
+    pub generator_seed: u64,
 }
 
 /// Friction scaled along the search path: μ = s × base (all four coefficients together).
@@ -710,6 +742,7 @@ pub fn calibration_run(
         settle,
         fill_cached: cached,
         wall_s: t0.elapsed().as_secs_f64(),
+        generator_seed: st.fill_seed,
     })
 }
 
@@ -817,6 +850,9 @@ pub struct SearchOptions {
     pub peak: bool,
     /// Scale of the first new run (None: s* of the pooled earlier runs, else 1).
     pub start_scale: Option<f64>,
+    /// Replicate runs at the fitted s* after the search, each from its own fill generator
+    /// seed ([`replicate_seed`]): the fill-to-fill scatter, pooled like every run.
+    pub replicates: usize,
 }
 
 /// The response line of `pts` when it calibrates: a positive slope (more friction, more
@@ -902,7 +938,12 @@ pub const SEED_NUDGE: f64 = 0.005;
 /// [`SCALE_BOUNDS`]) whose fill seed is not in `used`: a new run must be a new fill. The
 /// nudge of 0.2 % in μ moves the shear by ≈ 0.2 kN (dF/ds ≈ 36 kN), far below the ≈ 4 kN
 /// scatter between fills. None when 21 candidates are all used.
-pub fn unused_scale(s: f64, base: &Friction, used: &BTreeSet<String>) -> Option<f64> {
+pub fn unused_scale(
+    s: f64,
+    base: &Friction,
+    used: &BTreeSet<String>,
+    generator: u64,
+) -> Option<f64> {
     let (lo, hi) = SCALE_BOUNDS;
     (0..21)
         .map(|k| {
@@ -910,12 +951,16 @@ pub fn unused_scale(s: f64, base: &Friction, used: &BTreeSet<String>) -> Option<
             s + m * SEED_NUDGE
         })
         .filter(|c| (lo..=hi).contains(c))
-        .find(|c| !used.contains(&fill_seed(&scaled(base, *c))))
+        .find(|c| !used.contains(&fill_identity(&scaled(base, *c), generator)))
 }
 
 /// Checks that a new run's fill is not one already in the file.
-pub fn check_new_seed(fr: &Friction, used: &BTreeSet<String>) -> Result<String, FeederDemError> {
-    let seed = fill_seed(fr);
+pub fn check_new_seed(
+    fr: &Friction,
+    used: &BTreeSet<String>,
+    generator: u64,
+) -> Result<String, FeederDemError> {
+    let seed = fill_identity(fr, generator);
     if used.contains(&seed) {
         return Err(FeederDemError::Invalid(format!(
             "a new calibration run at μs cc {:.4}, cs {:.4}, cr {:.4}, μr {:.4} would repeat fill seed {seed}, a fill already in the calibration file (the same fill is not an independent sample)",
@@ -1124,7 +1169,7 @@ pub fn calibrate(
     } else {
         let mut next = first_scale(opts.start_scale, &pts);
         loop {
-            let Some(s) = unused_scale(next, &base, &used) else {
+            let Some(s) = unused_scale(next, &base, &used, settings.fill_seed) else {
                 stop = format!(
                     "every candidate near s = {next:.4} repeats a fill already in the file"
                 );
@@ -1134,11 +1179,11 @@ pub fn calibrate(
                 let _ = writeln!(
                     log,
                     "s = {next:.4} would repeat a fill already in the file (fill seed {}): running s = {s:.4}",
-                    fill_seed(&scaled(&base, next))
+                    fill_identity(&scaled(&base, next), settings.fill_seed)
                 );
             }
             let fr = scaled(&base, s);
-            let seed = check_new_seed(&fr, &used)?;
+            let seed = check_new_seed(&fr, &used, settings.fill_seed)?;
             let r = calibration_run(settings, law, &fr, &times, out_dir, "search", s)?;
             log_run(log, runs.len() + 1, &r);
             used.insert(seed);
@@ -1179,6 +1224,10 @@ pub fn calibrate(
                 },
             };
         }
+    }
+    if opts.replicates > 0 {
+        let reps = replicate_runs(setup, opts, out_dir, log, &mut used, &mut pts, &mut *on_run)?;
+        runs.extend(reps);
     }
     let line = response_line(&pts, TARGET_SHEAR_KN);
     let adopted = adopted_line(&pts, TARGET_SHEAR_KN);
@@ -1247,6 +1296,124 @@ pub fn calibrate(
     })
 }
 
+/// Replicates after the search (`--replicates N`): N runs at the fitted s* of the pooled line
+/// (else at the run nearest the target), rounded to 4 decimals, each from its own fill
+/// generator seed ([`replicate_seed`], skipping any fill already in the file). Each is a
+/// fresh fill of the same settings and friction, so their spread is the fill-to-fill scatter
+/// that the block SE of one run (a time average over one packing) does not see. Logs each
+/// against the line's prediction before the replicates, and with two or more their SD against
+/// their mean block SE. The replicates are pooled like any run.
+pub fn replicate_runs(
+    setup: &CalSetup,
+    opts: &SearchOptions,
+    out_dir: &Path,
+    log: &mut dyn std::io::Write,
+    used: &mut BTreeSet<String>,
+    pts: &mut Vec<(f64, f64, f64)>,
+    on_run: &mut dyn FnMut(&CalRun),
+) -> Result<Vec<CalRun>, FeederDemError> {
+    let before = adopted_line(pts, TARGET_SHEAR_KN);
+    let s = match before {
+        Some(l) => l.s_star,
+        None => pts
+            .iter()
+            .min_by(|a, b| {
+                (a.1 - TARGET_SHEAR_KN)
+                    .abs()
+                    .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
+            })
+            .map(|p| p.0)
+            .ok_or_else(|| {
+                FeederDemError::Invalid(
+                    "--replicates: no run to replicate (no earlier run pooled and no new run made); give --max-runs 1 or more"
+                        .into(),
+                )
+            })?,
+    };
+    let s = round4(s);
+    let fr = scaled(&setup.base, s);
+    let _ = writeln!(
+        log,
+        "replicates: {} fresh fills at s = {s:.4} from their own generator seeds (fill-to-fill scatter)",
+        opts.replicates
+    );
+    let mut reps: Vec<CalRun> = vec![];
+    let mut k = 0u64;
+    while reps.len() < opts.replicates {
+        k += 1;
+        let g = replicate_seed(k);
+        let id = fill_identity(&fr, g);
+        if used.contains(&id) {
+            continue; // this replicate is already in the file: the next seed
+        }
+        let mut st = setup.settings.clone();
+        st.fill_seed = g;
+        let r = calibration_run(&st, setup.law, &fr, &setup.times, out_dir, "replicate", s)?;
+        log_run(log, reps.len() + 1, &r);
+        let f = if opts.peak { r.peak_kn } else { r.shear_kn };
+        if let Some(l) = before {
+            let _ = writeln!(
+                log,
+                "  replicate {k} (generator seed {g:016x}): {f:.2} ± {:.2} kN vs the line before the replicates, {TARGET_SHEAR_KN:.2} ± {:.2} kN at s*: {:+.1} combined SE",
+                r.shear_se_kn,
+                l.shear_se_kn,
+                (f - TARGET_SHEAR_KN) / r.shear_se_kn.hypot(l.shear_se_kn)
+            );
+        }
+        used.insert(id);
+        pts.push((s, f, r.shear_se_kn));
+        on_run(&r);
+        reps.push(r);
+    }
+    if let Some(sc) = fill_scatter(&reps, opts.peak) {
+        let _ = writeln!(
+            log,
+            "fill-to-fill scatter at s = {s:.4}: mean {:.2} kN, SD {:.2} kN over {} fills vs their mean block SE {:.2} kN (SD/SE {:.2}: {})",
+            sc.mean_kn,
+            sc.sd_kn,
+            reps.len(),
+            sc.block_se_kn,
+            sc.sd_kn / sc.block_se_kn,
+            if sc.sd_kn > 2.0 * sc.block_se_kn {
+                "the packing scatters more than one run's time average; a run's SE understates its error"
+            } else {
+                "consistent with the block SE of one run"
+            }
+        );
+    }
+    Ok(reps)
+}
+
+/// Spread of replicate runs ([`replicate_runs`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FillScatter {
+    /// Mean matched force \[kN\].
+    pub mean_kn: f64,
+    /// Sample standard deviation between the fills \[kN\].
+    pub sd_kn: f64,
+    /// Mean block SE of the runs \[kN\].
+    pub block_se_kn: f64,
+}
+
+/// The spread of `reps` (None for fewer than two).
+pub fn fill_scatter(reps: &[CalRun], peak: bool) -> Option<FillScatter> {
+    if reps.len() < 2 {
+        return None;
+    }
+    let f: Vec<f64> = reps
+        .iter()
+        .map(|r| if peak { r.peak_kn } else { r.shear_kn })
+        .collect();
+    let n = f.len() as f64;
+    let mean = f.iter().sum::<f64>() / n;
+    let var = f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    Some(FillScatter {
+        mean_kn: mean,
+        sd_kn: var.sqrt(),
+        block_se_kn: reps.iter().map(|r| r.shear_se_kn).sum::<f64>() / n,
+    })
+}
+
 /// A new run of this invocation as a file record.
 pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
     RunRecord {
@@ -1259,7 +1426,8 @@ pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
         shear_se_kn: (r.shear_se_kn * 100.0).round() / 100.0,
         peak_kn: Some((r.peak_kn * 100.0).round() / 100.0),
         wall_s: r.wall_s.round(),
-        fill_seed: fill_seed(&r.friction),
+        fill_seed: fill_identity(&r.friction, r.generator_seed),
+        generator_seed: (r.generator_seed != DEFAULT_FILL_SEED).then_some(r.generator_seed),
         fingerprint: Some(fingerprint.to_string()),
         made_by: made_by.to_string(),
         pooled: true,
@@ -1459,6 +1627,8 @@ pub struct CalibrateArgs {
     /// Also pool runs without a settings fingerprint (older files) — the user vouches they
     /// were made with the current settings; they must still lie on the friction path.
     pub merge_unfingerprinted: bool,
+    /// Replicate runs at the fitted s* after the search ([`SearchOptions::replicates`]).
+    pub replicates: usize,
 }
 
 /// The merged earlier runs, the seeds of the fills already made with the current settings,
@@ -1543,6 +1713,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         write_surrogate,
         peak,
         start_scale,
+        replicates,
         ..
     } = *a;
     let out_dir = a.out_dir.clone();
@@ -1598,6 +1769,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         max_runs,
         peak,
         start_scale,
+        replicates,
     };
     // every new run is saved as soon as it is done, so that a failure later in the search
     // loses none: `--max-runs 0 --merge OUT/calibration_runs.toml` pools them
@@ -1909,6 +2081,7 @@ mod tests {
             peak_kn: Some(f + 5.0),
             wall_s: 600.0,
             fill_seed: fill_seed(&fr),
+            generator_seed: None,
             fingerprint: Some(fp.hash.clone()),
             made_by: "test".into(),
             pooled: false,
@@ -2146,18 +2319,27 @@ mod tests {
         assert!(m.skipped[0].1.skipped_because.contains("does not belong"));
         // a new run must not repeat a fill in the file
         let used: BTreeSet<String> = [a.fill_seed.clone()].into();
-        let err = check_new_seed(&scaled(&base, 2.6), &used).unwrap_err();
+        let err = check_new_seed(&scaled(&base, 2.6), &used, DEFAULT_FILL_SEED).unwrap_err();
         assert!(err.to_string().contains("fill seed"), "{err}");
-        assert!(check_new_seed(&scaled(&base, 2.61), &used).is_ok());
+        assert!(check_new_seed(&scaled(&base, 2.61), &used, DEFAULT_FILL_SEED).is_ok());
         // the search steps aside by SEED_NUDGE: s + δ, then s − δ
-        assert_eq!(unused_scale(2.6, &base, &used), Some(2.6 + SEED_NUDGE));
+        assert_eq!(
+            unused_scale(2.6, &base, &used, DEFAULT_FILL_SEED),
+            Some(2.6 + SEED_NUDGE)
+        );
         let used2: BTreeSet<String> = [
             a.fill_seed.clone(),
             fill_seed(&scaled(&base, 2.6 + SEED_NUDGE)),
         ]
         .into();
-        assert_eq!(unused_scale(2.6, &base, &used2), Some(2.6 - SEED_NUDGE));
-        assert_eq!(unused_scale(2.61, &base, &used2), Some(2.61));
+        assert_eq!(
+            unused_scale(2.6, &base, &used2, DEFAULT_FILL_SEED),
+            Some(2.6 - SEED_NUDGE)
+        );
+        assert_eq!(
+            unused_scale(2.61, &base, &used2, DEFAULT_FILL_SEED),
+            Some(2.61)
+        );
         // fills 1e-4 apart in s differ in μ at the 4th decimal: different seeds
         assert_ne!(
             fill_seed(&scaled(&base, 2.6)),
@@ -2306,6 +2488,80 @@ mod tests {
         };
         let e = earlier_runs(&a, &setup, "t").unwrap_err().to_string();
         assert!(e.contains("--merge") && e.contains("missing.toml"), "{e}");
+    }
+
+    #[test]
+    fn replicates_are_new_fills_of_the_same_friction() {
+        let base = Friction::default();
+        let fp = test_fingerprint(1e8);
+        let fr = scaled(&base, 2.6);
+        // the default generator keeps the identity every stored run has
+        assert_eq!(fill_identity(&fr, DEFAULT_FILL_SEED), fill_seed(&fr));
+        // replicate seeds: distinct, none the default, each a distinct fill identity
+        let ids: BTreeSet<String> = (1..=20)
+            .map(|k| {
+                assert_ne!(replicate_seed(k), DEFAULT_FILL_SEED);
+                fill_identity(&fr, replicate_seed(k))
+            })
+            .chain([fill_seed(&fr)])
+            .collect();
+        assert_eq!(ids.len(), 21);
+        // two replicates at the same friction pool beside the default-seed run ...
+        let a = rec(&base, &fp, 2.6, 91.0, 2.0);
+        let mut b = rec(&base, &fp, 2.6, 89.0, 2.0);
+        b.generator_seed = Some(replicate_seed(1));
+        b.fill_seed = fill_identity(&fr, replicate_seed(1));
+        let mut c = b.clone();
+        c.generator_seed = Some(replicate_seed(2));
+        c.fill_seed = fill_identity(&fr, replicate_seed(2));
+        c.shear_kn = 93.0;
+        let m = merge_runs(
+            &[source("a", vec![a.clone(), b.clone(), c], true)],
+            &fp,
+            &base,
+            None,
+            false,
+        );
+        assert_eq!(m.pooled.len(), 3, "{:?}", m.skipped);
+        // ... but a record whose identity is not that of its generator seed is refused
+        let mut d = b.clone();
+        d.generator_seed = Some(replicate_seed(3));
+        let m = merge_runs(&[source("a", vec![a, d], true)], &fp, &base, None, false);
+        assert_eq!(m.pooled.len(), 1);
+        assert!(m.skipped[0].1.skipped_because.contains("generator seed"));
+        // a new run refuses a used identity of its own generator only
+        let used: BTreeSet<String> = [fill_identity(&fr, replicate_seed(1))].into();
+        assert!(check_new_seed(&fr, &used, replicate_seed(1)).is_err());
+        assert!(check_new_seed(&fr, &used, DEFAULT_FILL_SEED).is_ok());
+    }
+
+    #[test]
+    fn fill_scatter_is_the_sample_sd_of_the_replicates() {
+        let run = |f: f64, se: f64| CalRun {
+            purpose: "replicate",
+            scale: 2.6,
+            friction: Friction::default(),
+            shear_kn: f,
+            shear_se_kn: se,
+            peak_kn: f + 40.0,
+            belt_load_kn: 0.0,
+            outlet_load_kn: 0.0,
+            fx_walls_kn: [0.0; 3],
+            gate_flow_tph: 0.0,
+            settle: Settle::default(),
+            fill_cached: false,
+            wall_s: 0.0,
+            generator_seed: DEFAULT_FILL_SEED,
+        };
+        assert!(fill_scatter(&[run(90.0, 2.0)], false).is_none());
+        // 88, 90, 95: mean 91, deviations −3, −1, 4 → s² = 26/2 = 13
+        let reps = [run(88.0, 1.0), run(90.0, 2.0), run(95.0, 3.0)];
+        let sc = fill_scatter(&reps, false).unwrap();
+        assert!((sc.mean_kn - 91.0).abs() < 1e-12);
+        assert!((sc.sd_kn - 13f64.sqrt()).abs() < 1e-12);
+        assert!((sc.block_se_kn - 2.0).abs() < 1e-12);
+        // the peak is matched with --peak
+        assert!((fill_scatter(&reps, true).unwrap().mean_kn - 131.0).abs() < 1e-12);
     }
 
     #[test]
