@@ -60,11 +60,13 @@ def test_surrogate_force_against_speed(fmu_dir):
     # every sample: the table at the speed input and the estimated acceleration
     expect = np.array([bilinear(speed, accel, force, vi, ai) for vi, ai in zip(v, a)])
     assert np.allclose(f, expect, rtol=1e-9, atol=1e-6), np.abs(f - expect).max()
-    # at rest: the breakaway level, not accelerating
+    # at rest: the breakaway level, not accelerating (the factor is written with 4 decimals:
+    # ± 0.5e-4 of the dynamic level, + 1 N for the kN rounding of the table)
     standstill = tt < 0.95
     assert np.all(v[standstill] == 0.0) and np.all(a[standstill] == 0.0)
-    assert np.allclose(f[standstill], t["breakaway_factor"] * t["dynamic_shear_kn"] * 1e3,
-                       rtol=1e-4, atol=1.0)
+    dyn = t["dynamic_shear_kn"] * 1e3
+    assert np.allclose(f[standstill], t["breakaway_factor"] * dyn, rtol=0.0,
+                       atol=0.5e-4 * dyn + 1.0)
     # running at full speed (acceleration decayed): the dynamic level
     running = tt > 2.5
     assert np.allclose(v[running], FULL_SPEED_MPS, rtol=1e-12)
