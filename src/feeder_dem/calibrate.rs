@@ -72,8 +72,9 @@ pub struct RunRecord {
     /// are the same fill, not independent samples.
     pub fill_seed: String,
     /// Generator seed of the fill's lattice jitter and radii (`[dem] fill_seed`; absent:
-    /// [`DEFAULT_FILL_SEED`], the seed of every run before replicates existed).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// [`DEFAULT_FILL_SEED`], the seed of every run before replicates existed). Written as
+    /// 16 hex digits: a TOML integer is signed 64-bit, and most seeds are above 2⁶³.
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "hex_seed")]
     pub generator_seed: Option<u64>,
     /// Settings fingerprint ([`Fingerprint`]); absent for runs made before fingerprints.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -91,6 +92,27 @@ pub struct RunRecord {
     /// vouched for it (so a later change of the settings skips it like any other run).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub fingerprint_vouched_by: String,
+}
+
+/// `Option<u64>` as a string of 16 hex digits (serde `with`).
+mod hex_seed {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+
+    pub fn serialize<S: Serializer>(v: &Option<u64>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            Some(x) => s.serialize_str(&format!("{x:016x}")),
+            None => s.serialize_none(),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<u64>, D::Error> {
+        let t = String::deserialize(d)?;
+        u64::from_str_radix(&t, 16).map(Some).map_err(|e| {
+            D::Error::custom(format!(
+                "generator_seed \"{t}\": not a 64-bit hex number ({e})"
+            ))
+        })
+    }
 }
 
 impl RunRecord {
@@ -1225,8 +1247,15 @@ pub fn calibrate(
             };
         }
     }
+    let mut stop = stop;
     if opts.replicates > 0 {
         let reps = replicate_runs(setup, opts, out_dir, log, &mut used, &mut pts, &mut *on_run)?;
+        stop = format!(
+            "{stop}; then {} replicate{} at s = {:.4}",
+            reps.len(),
+            if reps.len() == 1 { "" } else { "s" },
+            reps.first().map_or(f64::NAN, |r| r.scale)
+        );
         runs.extend(reps);
     }
     let line = response_line(&pts, TARGET_SHEAR_KN);
@@ -1237,11 +1266,13 @@ pub fn calibrate(
             .abs()
             .total_cmp(&(b.1 - TARGET_SHEAR_KN).abs())
     });
-    let slope = if q.len() > 1 {
-        (q[1].1 - q[0].1) / (q[1].0 - q[0].0)
-    } else {
-        f64::NAN
-    };
+    // secant through the run nearest the target and the next nearest at another s
+    // (replicates share their s)
+    let slope = q
+        .iter()
+        .skip(1)
+        .find(|p| (p.0 - q[0].0).abs() > 1e-9)
+        .map_or(f64::NAN, |p| (p.1 - q[0].1) / (p.0 - q[0].0));
     let (scale, scale_se, shear, se, friction) = match (adopted, q.first()) {
         (Some(l), _) => (
             l.s_star,
@@ -2529,6 +2560,23 @@ mod tests {
         let m = merge_runs(&[source("a", vec![a, d], true)], &fp, &base, None, false);
         assert_eq!(m.pooled.len(), 1);
         assert!(m.skipped[0].1.skipped_because.contains("generator seed"));
+        // the seed is stored as hex text (above 2⁶³: no TOML integer) and reads back
+        #[derive(Serialize, Deserialize)]
+        struct One {
+            run: Vec<RunRecord>,
+        }
+        let text = toml::to_string(&One {
+            run: vec![b.clone()],
+        })
+        .unwrap();
+        assert!(
+            text.contains(&format!("generator_seed = \"{:016x}\"", replicate_seed(1))),
+            "{text}"
+        );
+        assert_eq!(toml::from_str::<One>(&text).unwrap().run[0], b);
+        let bad = text.replace(&format!("{:016x}", replicate_seed(1)), "xyz");
+        let e = toml::from_str::<One>(&bad).err().unwrap().to_string();
+        assert!(e.contains("generator_seed"), "{e}");
         // a new run refuses a used identity of its own generator only
         let used: BTreeSet<String> = [fill_identity(&fr, replicate_seed(1))].into();
         assert!(check_new_seed(&fr, &used, replicate_seed(1)).is_err());
