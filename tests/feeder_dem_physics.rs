@@ -49,6 +49,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         threads: 1,
         fill_seed: feeder::feeder_dem::config::DEFAULT_FILL_SEED,
         resupply: false,
+        particle_density_kg_m3: None,
     }
 }
 
@@ -322,4 +323,93 @@ fn fill_seed_gives_an_independent_reproducible_packing() {
     let n = a.len().min(b.len());
     let moved = (0..n).filter(|&i| (a[i] - b[i]).norm() > 1e-6).count();
     assert!(moved as f64 > 0.9 * n as f64, "{moved} of {n} moved");
+}
+
+/// `[dem] particle_density_kg_m3`: the same fill (same spheres, same places) with every
+/// sphere's mass m = ρp·(4/3)πR³ scaled by the stated density, the data-sheet 1357 kg/m³
+/// when it is absent, and the Rayleigh time step Δt ∝ √ρp (T_R = πR√(ρ/G)/(0.1631ν + 0.8766)).
+#[test]
+fn particle_density_scales_the_mass_inserted() {
+    let st = small(0.3, 0.45);
+    let build = |rho: Option<f64>| {
+        let mut s = st.clone();
+        s.particle_density_kg_m3 = rho;
+        FeederDem::new(&s, Some(constant(2000.0))).unwrap()
+    };
+    let base = build(None);
+    let sheet = build(Some(1357.0));
+    let heavy = build(Some(2.0 * 1357.0));
+    assert!(base.inserted_count > 100);
+    assert_eq!(base.inserted_count, heavy.inserted_count);
+    assert_eq!(base.world.positions(), heavy.world.positions());
+    // volume of the spheres inserted, independently of the code's masses
+    let volume: f64 = base
+        .world
+        .radii()
+        .iter()
+        .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum();
+    assert!(
+        (base.inserted_kg - 1357.0 * volume).abs() < 1e-9 * base.inserted_kg,
+        "default: {} kg vs 1357 × {volume} m³",
+        base.inserted_kg
+    );
+    assert!((sheet.inserted_kg - base.inserted_kg).abs() < 1e-9 * base.inserted_kg);
+    assert!(
+        (heavy.inserted_kg / base.inserted_kg - 2.0).abs() < 1e-9,
+        "{} vs {}",
+        heavy.inserted_kg,
+        base.inserted_kg
+    );
+    let ratio = heavy.time_step_s() / base.time_step_s();
+    assert!((ratio - 2f64.sqrt()).abs() < 1e-9, "Δt ratio {ratio}");
+}
+
+/// `[dem] particle_density_kg_m3` in a scenario: a bad value is an error naming the key and
+/// the file; a good one reaches the feeder DEM, the full-hopper DEM and `feeder lab`; absent,
+/// every one of them uses the data sheet's 1357 kg/m³ (SPEC Table 12).
+#[test]
+fn particle_density_key_is_checked_and_reaches_every_model() {
+    use feeder::feeder_dem::full_hopper::FullHopperSpec;
+    use feeder::feeder_dem::lab::LabMaterial;
+    use feeder::scenario::{Origin, Scenario};
+    let base = include_str!("../models/cv014.toml");
+    let anchor = "fill_time_s = 10.0";
+    assert!(base.contains(anchor));
+    for bad in ["0.0", "-1357.0", "nan", "inf"] {
+        let text = base.replace(anchor, &format!("{anchor}\nparticle_density_kg_m3 = {bad}"));
+        let e = Scenario::from_toml(&text, Origin::Builtin("density-test.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("dem.particle_density_kg_m3") && e.contains("density-test.toml"),
+            "{bad}: {e}"
+        );
+    }
+    let plain = Scenario::from_toml(base, Origin::Builtin("models/cv014.toml")).unwrap();
+    let st = DemSettings::from_scenario(&plain).unwrap();
+    assert_eq!(st.particle_density_kg_m3, None);
+    assert_eq!(st.coal_density_kg_m3(), 1357.0);
+    assert_eq!(LabMaterial::from_settings(&st).coal_density_kg_m3(), 1357.0);
+    let text = base.replace(
+        anchor,
+        &format!("{anchor}\nparticle_density_kg_m3 = 1879.4"),
+    );
+    let s = Scenario::from_toml(&text, Origin::Builtin("models/cv014.toml")).unwrap();
+    let st = DemSettings::from_scenario(&s).unwrap();
+    assert_eq!(st.particle_density_kg_m3, Some(1879.4));
+    assert_eq!(st.coal_density_kg_m3(), 1879.4);
+    let lab = LabMaterial::from_settings(&st);
+    assert_eq!(lab.coal_density_kg_m3(), 1879.4);
+    lab.check().unwrap();
+    let fh = FullHopperSpec::from_scenario(&s, &st, 0.16).unwrap();
+    assert_eq!(fh.coal_density_kg_m3(), 1879.4);
+    let fh0 =
+        FullHopperSpec::from_scenario(&plain, &DemSettings::from_scenario(&plain).unwrap(), 0.16)
+            .unwrap();
+    assert_eq!(fh0.coal_density_kg_m3(), 1357.0);
+    assert_ne!(
+        feeder::feeder_dem::full_hopper::cache_key(&fh),
+        feeder::feeder_dem::full_hopper::cache_key(&fh0)
+    );
 }

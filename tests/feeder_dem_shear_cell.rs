@@ -21,6 +21,7 @@ fn spheres(friction: Friction) -> LabMaterial {
         friction,
         threads: 2,
         seed: 7,
+        particle_density_kg_m3: None,
     }
 }
 

@@ -37,6 +37,7 @@ fn bin(walls: WallFriction) -> FullHopperSpec {
         average_s: 0.1,
         seed: 0,
         threads: 2,
+        particle_density_kg_m3: None,
     }
 }
 

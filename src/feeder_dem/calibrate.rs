@@ -2192,6 +2192,21 @@ mod tests {
             "{d}"
         );
         assert!(!d.contains("hopper_length_m"), "{d}");
+        // `[dem] particle_density_kg_m3`: absent, no field (the fingerprint and the fill key
+        // of the runs made before the option); stated, both change and the diff names it
+        assert!(st.particle_density_kg_m3.is_none());
+        assert!(!f0.fields.keys().any(|k| k.contains("particle_density")));
+        let mut r = st.clone();
+        r.particle_density_kg_m3 = Some(1879.0);
+        let f2 = fp(&r);
+        assert_ne!(f2.hash, f0.hash);
+        let d = settings_diff(&f0.fields, &f2.fields);
+        assert!(d.contains("particle_density_kg_m3"), "{d}");
+        let law = setup.law.as_ref();
+        assert_ne!(
+            super::super::run::fill_key(&r, law),
+            super::super::run::fill_key(&st, law)
+        );
     }
 
     #[test]

@@ -49,6 +49,11 @@ pub fn print_summary(
     )?;
     writeln!(
         out,
+        "  coal particle density: {}",
+        super::config::particle_density_label(r.particle_density_kg_m3)
+    )?;
+    writeln!(
+        out,
         "  wall time: fill {:.0} s{}, ramp + steady {:.0} s",
         r.wall_fill_s,
         if r.fill_from_cache {

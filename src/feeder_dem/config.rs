@@ -96,6 +96,13 @@ pub struct DemTable {
     /// higher — the hopper above feeding the slice instead of the lid following the
     /// material down until the slice runs out.
     pub resupply: Option<bool>,
+    /// Solid (particle) density of the coal spheres ρp \[kg/m³\] (default: the data sheet's
+    /// 1357, SPEC Table 12 — [`super::COAL_PARTICLE_DENSITY_KG_M3`]). A stated value is the
+    /// usual DEM calibration of the bulk density (EDEM/LIGGGHTS practice): ρp chosen so that
+    /// the spheres' poured bulk density (`feeder lab --tests density`) is the lab's, when
+    /// near-monosized spheres cannot reach the coal's solid fraction. It changes the particle
+    /// mass (and the Rayleigh time step ∝ √ρp), nothing else.
+    pub particle_density_kg_m3: Option<f64>,
 }
 
 /// Which overburden boundary is applied at the top of the modelled slice.
@@ -190,6 +197,34 @@ pub struct DemSettings {
     /// when off, so the calibration fingerprints of runs without it stay as they were.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub resupply: bool,
+    /// Stated coal particle density ρp (`[dem] particle_density_kg_m3`) \[kg/m³\]; `None`:
+    /// the data sheet's [`super::COAL_PARTICLE_DENSITY_KG_M3`]. Not serialised when `None`
+    /// (and left out of the fill key), so the fingerprints and cached fills of runs without
+    /// it stay as they were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particle_density_kg_m3: Option<f64>,
+}
+
+impl DemSettings {
+    /// Coal particle density used \[kg/m³\]: the stated one, else the data sheet's.
+    pub fn coal_density_kg_m3(&self) -> f64 {
+        self.particle_density_kg_m3
+            .unwrap_or(super::COAL_PARTICLE_DENSITY_KG_M3)
+    }
+}
+
+/// How a report names the coal particle density: the value and where it comes from.
+pub fn particle_density_label(stated: Option<f64>) -> String {
+    match stated {
+        None => format!(
+            "ρp {:.0} kg/m³ (data sheet, SPEC Table 12)",
+            super::COAL_PARTICLE_DENSITY_KG_M3
+        ),
+        Some(r) => format!(
+            "ρp {r:.0} kg/m³ (stated, [dem] particle_density_kg_m3: bulk-density matched; data sheet {:.0})",
+            super::COAL_PARTICLE_DENSITY_KG_M3
+        ),
+    }
 }
 
 /// The fill seed of every fill before `[dem] fill_seed` existed (and its default).
@@ -248,6 +283,7 @@ impl DemTable {
             ("fill_time_s", self.fill_time_s),
             ("ramp_time_s", self.ramp_time_s),
             ("sample_interval_s", self.sample_interval_s),
+            ("particle_density_kg_m3", self.particle_density_kg_m3),
         ];
         for (k, v) in pos {
             if let Some(v) = v
@@ -362,5 +398,36 @@ pub fn parse_overburden(s: &str) -> Option<Overburden> {
         "none" => Some(Overburden::None),
         "full-hopper" => Some(Overburden::FullHopper),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn particle_density_must_be_finite_and_positive() {
+        for bad in [0.0, -1357.0, f64::NAN, f64::INFINITY] {
+            let t = DemTable {
+                particle_density_kg_m3: Some(bad),
+                ..Default::default()
+            };
+            let e = t.check().unwrap_err();
+            assert_eq!(e.key, "dem.particle_density_kg_m3", "{bad}");
+        }
+        let ok = DemTable {
+            particle_density_kg_m3: Some(1879.0),
+            ..Default::default()
+        };
+        assert!(ok.check().is_ok());
+        assert!(DemTable::default().check().is_ok());
+    }
+
+    #[test]
+    fn particle_density_label_says_where_it_comes_from() {
+        let d = particle_density_label(None);
+        assert!(d.contains("1357") && d.contains("data sheet"), "{d}");
+        let s = particle_density_label(Some(1879.0));
+        assert!(s.contains("1879") && s.contains("stated"), "{s}");
     }
 }

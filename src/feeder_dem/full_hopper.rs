@@ -127,9 +127,20 @@ pub struct FullHopperSpec {
     pub seed: u64,
     /// Worker threads (0 = rayon's pool).
     pub threads: usize,
+    /// Stated coal particle density \[kg/m³\] (`[dem] particle_density_kg_m3`); `None`: the
+    /// data sheet's [`super::COAL_PARTICLE_DENSITY_KG_M3`] (then left out of the cache key,
+    /// which stays that of the full hoppers cached before the option existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particle_density_kg_m3: Option<f64>,
 }
 
 impl FullHopperSpec {
+    /// Coal particle density used \[kg/m³\]: the stated one, else the data sheet's.
+    pub fn coal_density_kg_m3(&self) -> f64 {
+        self.particle_density_kg_m3
+            .unwrap_or(super::COAL_PARTICLE_DENSITY_KG_M3)
+    }
+
     /// Top width D \[m\].
     pub fn top_width_m(&self) -> f64 {
         self.outlet_width_m + 2.0 * self.wedge_height_m * self.half_angle_rad.tan()
@@ -192,6 +203,7 @@ impl FullHopperSpec {
             ("round_time_s", self.round_time_s),
             ("ke_tolerance", self.ke_tolerance),
             ("average_s", self.average_s),
+            ("particle_density_kg_m3", self.coal_density_kg_m3()),
         ];
         for (f, v) in pos {
             if !(v.is_finite() && v > 0.0) {
@@ -303,6 +315,7 @@ impl FullHopperSpec {
             average_s: 0.25,
             seed: 0,
             threads: settings.threads,
+            particle_density_kg_m3: settings.particle_density_kg_m3,
         };
         spec.validate()?;
         Ok(spec)
@@ -558,8 +571,11 @@ impl FullHopper {
     /// Builds the walls (banded), the floor and the first lattice fill.
     pub fn new(spec: &FullHopperSpec) -> Result<Self, FeederDemError> {
         spec.validate()?;
-        let (mut table, [coal, steel, rubber]) =
-            materials(&spec.friction, spec.coal_shear_modulus_pa)?;
+        let (mut table, [coal, steel, rubber]) = materials(
+            &spec.friction,
+            spec.coal_shear_modulus_pa,
+            spec.coal_density_kg_m3(),
+        )?;
         let st = table.material(steel)?.clone();
         let smooth = table.add_material(Material::new(
             "steel (frictionless)",
@@ -979,6 +995,7 @@ pub fn cache_key(spec: &FullHopperSpec) -> u64 {
             "{}|fh{FULL_HOPPER_REVISION}|{s:?}",
             env!("CARGO_PKG_VERSION")
         )
+        .replace(", particle_density_kg_m3: None", "")
         .as_bytes(),
     )
 }

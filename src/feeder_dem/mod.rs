@@ -77,6 +77,10 @@ pub(crate) fn io_err(file: &Path, e: impl std::fmt::Display) -> FeederDemError {
 /// The seed's "optimised" coal shear modulus (SPEC §6, Tables 12–13) \[Pa\].
 pub const COAL_G_OPTIMISED_PA: f64 = 1e6;
 
+/// Coal particle (solid) density of the data sheet, SPEC §6 Table 12 \[kg/m³\] (the
+/// default of `[dem] particle_density_kg_m3`; `dem::Material::coal_optimised`'s value).
+pub const COAL_PARTICLE_DENSITY_KG_M3: f64 = 1357.0;
+
 /// Default calibration file name (in `models/`, next to the scenario).
 pub const CALIBRATION_FILE: &str = "dem_calibration.toml";
 
@@ -187,6 +191,7 @@ impl DemSettings {
             threads: d.threads.unwrap_or(2),
             fill_seed: d.fill_seed.unwrap_or(config::DEFAULT_FILL_SEED),
             resupply: d.resupply.unwrap_or(false),
+            particle_density_kg_m3: d.particle_density_kg_m3,
         })
     }
 }

@@ -207,17 +207,21 @@ pub fn sphere_mass_shares(w: &World) -> Vec<f64> {
 
 /// The material table: coal, steel, rubber of SPEC §6 Tables 14–15 (the seed's optimised
 /// G 1e6 for rubber; coal at `coal_shear_modulus_pa`, the seed's 1e6 by default;
-/// e 0.6 / 0.22 / 0.27) with the given friction coefficients.
+/// e 0.6 / 0.22 / 0.27) with the given friction coefficients; the coal's particle density
+/// is `coal_density_kg_m3` (the data sheet's [`super::COAL_PARTICLE_DENSITY_KG_M3`] unless
+/// `[dem] particle_density_kg_m3` states another).
 pub fn materials(
     fr: &Friction,
     coal_shear_modulus_pa: f64,
+    coal_density_kg_m3: f64,
 ) -> Result<(MaterialTable, [MaterialId; 3]), dem::Error> {
     let (lib, _) =
         MaterialTable::seed_library(LibraryVariant::Optimised, fr.mu_s_coal_coal, fr.mu_r)?;
-    // the seed's library, with the coal at the scenario's stiffness
+    // the seed's library, with the coal at the scenario's stiffness and particle density
     let m = lib.materials();
     let mut coal = m[0].clone();
     coal.shear_modulus_pa = coal_shear_modulus_pa;
+    coal.density_kg_m3 = coal_density_kg_m3;
     let mut t = MaterialTable::new();
     let ids = dem::LibraryIds {
         coal: t.add_material(coal)?,
@@ -254,8 +258,11 @@ impl FeederDem {
         overburden: Option<RobertsPressure>,
     ) -> Result<Self, FeederDemError> {
         let geometry = generate(settings)?;
-        let (table, [coal, steel, rubber]) =
-            materials(&settings.friction, settings.coal_shear_modulus_pa)?;
+        let (table, [coal, steel, rubber]) = materials(
+            &settings.friction,
+            settings.coal_shear_modulus_pa,
+            settings.coal_density_kg_m3(),
+        )?;
         let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
         let tr = table.material(coal)?.rayleigh_time_s(r_min);
         let dt = settings.time_step_fraction * tr;
@@ -769,7 +776,11 @@ impl FeederDem {
 
     /// Replaces the friction coefficients (calibration: same fill, other μ).
     pub fn set_friction(&mut self, fr: &Friction) -> Result<(), FeederDemError> {
-        let (t, _) = materials(fr, self.settings.coal_shear_modulus_pa)?;
+        let (t, _) = materials(
+            fr,
+            self.settings.coal_shear_modulus_pa,
+            self.settings.coal_density_kg_m3(),
+        )?;
         self.world.set_materials(t)?;
         self.settings.friction = *fr;
         Ok(())
@@ -916,8 +927,8 @@ mod tests {
             mu_s_coal_rubber: 0.6,
             mu_r: 0.1,
         };
-        let (soft, [c1, s1, r1]) = materials(&fr, 1e6).unwrap();
-        let (stiff, [c2, s2, r2]) = materials(&fr, 1e8).unwrap();
+        let (soft, [c1, s1, r1]) = materials(&fr, 1e6, 1357.0).unwrap();
+        let (stiff, [c2, s2, r2]) = materials(&fr, 1e8, 1357.0).unwrap();
         let r = 0.045;
         let t_soft = soft.material(c1).unwrap().rayleigh_time_s(r);
         let t_stiff = stiff.material(c2).unwrap().rayleigh_time_s(r);

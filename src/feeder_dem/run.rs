@@ -81,6 +81,11 @@ pub struct RunSummary {
     pub steady_window_s: (f64, f64),
     /// Mass balance at the end: in the system, discharged, lost \[kg\].
     pub mass_balance_kg: (f64, f64, f64),
+    /// Stated coal particle density \[kg/m³\] (`[dem] particle_density_kg_m3`; `None`: the
+    /// data sheet's [`super::COAL_PARTICLE_DENSITY_KG_M3`]).
+    pub particle_density_kg_m3: Option<f64>,
+    /// Coal particle density used \[kg/m³\].
+    pub coal_density_kg_m3: f64,
     /// Friction used.
     pub friction: super::Friction,
     /// Where it came from.
@@ -110,13 +115,16 @@ pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
     // resupply acts only once the belt runs: not part of the fill's identity (and the text
     // without it keeps the keys of the fills cached before the option existed)
     s.resupply = false;
+    // the data-sheet particle density (no `[dem] particle_density_kg_m3`) is left out of the
+    // text too, so the fills cached before the option existed keep their keys
     let text = format!(
         "{}|r{FILL_REVISION}|{:?}|{:?}",
         env!("CARGO_PKG_VERSION"),
         s,
         law
     )
-    .replace(", resupply: false", "");
+    .replace(", resupply: false", "")
+    .replace(", particle_density_kg_m3: None", "");
     fnv1a(text.as_bytes())
 }
 
@@ -493,6 +501,7 @@ pub fn run_startup_rows(
     let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
     let mut coal = dem::Material::coal_optimised();
     coal.shear_modulus_pa = settings.coal_shear_modulus_pa;
+    coal.density_kg_m3 = settings.coal_density_kg_m3();
     let tr = coal.rayleigh_time_s(r_min);
     let summary = RunSummary {
         scenario: scenario.meta.name.clone(),
@@ -525,6 +534,8 @@ pub fn run_startup_rows(
         gate_zones,
         steady_window_s: win,
         mass_balance_kg: m.mass_balance_kg()?,
+        particle_density_kg_m3: settings.particle_density_kg_m3,
+        coal_density_kg_m3: settings.coal_density_kg_m3(),
         friction: settings.friction,
         friction_source: settings.friction_source.clone(),
         files,

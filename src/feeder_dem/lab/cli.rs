@@ -196,8 +196,11 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         .clone()
         .unwrap_or_else(|| default_out_dir(args.scenario.as_deref()));
     std::fs::create_dir_all(&out_dir).map_err(|e| io_err(&out_dir, e))?;
-    let (table, [coal, ..]) =
-        crate::feeder_dem::model::materials(&m.friction, m.coal_shear_modulus_pa)?;
+    let (table, [coal, ..]) = crate::feeder_dem::model::materials(
+        &m.friction,
+        m.coal_shear_modulus_pa,
+        m.coal_density_kg_m3(),
+    )?;
     let dt = m.time_step_s(&table, coal)?;
     let w = |e: std::io::Error| io_err(Path::new("stdout"), e);
     if !args.json {
@@ -218,6 +221,12 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
             dt,
             100.0 * m.time_step_fraction,
             m.threads
+        )
+        .map_err(w)?;
+        writeln!(
+            out,
+            "  coal particle density: {}",
+            crate::feeder_dem::config::particle_density_label(m.particle_density_kg_m3)
         )
         .map_err(w)?;
         let f = &m.friction;

@@ -116,8 +116,10 @@ impl DensityResult {
                 unit: "-".into(),
                 dem: self.solid_fraction,
                 dem_se: None,
-                lab: Some(LAB_BULK_DENSITY_KG_M3 / self.particle_density_kg_m3),
-                lab_source: "ρe / ρ_particle".into(),
+                // the coal's solid fraction: ρe over the data sheet's particle density (a
+                // stated bulk-matched ρp changes the spheres' mass, not the coal's packing)
+                lab: Some(LAB_BULK_DENSITY_KG_M3 / crate::feeder_dem::COAL_PARTICLE_DENSITY_KG_M3),
+                lab_source: "ρe / ρ_particle (data sheet 1357)".into(),
                 detail: "solid fraction of the struck-off container (wall layer included)".into(),
             },
             LabFigure {

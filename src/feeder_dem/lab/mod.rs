@@ -48,6 +48,9 @@ pub struct LabMaterial {
     pub threads: usize,
     /// Seed of the random packing.
     pub seed: u64,
+    /// Stated coal particle density \[kg/m³\] (`[dem] particle_density_kg_m3`); `None`: the
+    /// data sheet's [`crate::feeder_dem::COAL_PARTICLE_DENSITY_KG_M3`].
+    pub particle_density_kg_m3: Option<f64>,
 }
 
 impl LabMaterial {
@@ -62,7 +65,14 @@ impl LabMaterial {
             friction: st.friction,
             threads: st.threads,
             seed: st.fill_seed,
+            particle_density_kg_m3: st.particle_density_kg_m3,
         }
+    }
+
+    /// Coal particle density used \[kg/m³\]: the stated one, else the data sheet's.
+    pub fn coal_density_kg_m3(&self) -> f64 {
+        self.particle_density_kg_m3
+            .unwrap_or(crate::feeder_dem::COAL_PARTICLE_DENSITY_KG_M3)
     }
 
     /// The same particles with another friction.
@@ -99,6 +109,10 @@ impl LabMaterial {
                 self.time_step_fraction,
                 "must be in (0, 0.5] of the Rayleigh time",
             );
+        }
+        let rho = self.coal_density_kg_m3();
+        if !(rho.is_finite() && rho > 0.0) {
+            return bad("particle_density_kg_m3", rho, "must be > 0");
         }
         let f = &self.friction;
         for (name, v) in [
@@ -149,7 +163,8 @@ impl LabWorld {
     /// An empty world over the box `lo`–`hi` (particles leaving it are deleted).
     pub fn new(m: &LabMaterial, lo: Vec3, hi: Vec3) -> Result<Self, FeederDemError> {
         m.check()?;
-        let (table, [coal, steel, rubber]) = materials(&m.friction, m.coal_shear_modulus_pa)?;
+        let (table, [coal, steel, rubber]) =
+            materials(&m.friction, m.coal_shear_modulus_pa, m.coal_density_kg_m3())?;
         let dt = m.time_step_s(&table, coal)?;
         let mut cfg = WorldConfig::new(lo, hi, dt);
         // skin R/4 (the engine's default 0.01 m is for the 0.05 m feeder spheres)
@@ -327,6 +342,7 @@ pub(crate) fn test_material() -> LabMaterial {
         friction: Friction::default(),
         threads: 1,
         seed: 1,
+        particle_density_kg_m3: None,
     }
 }
 
