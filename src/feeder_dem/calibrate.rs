@@ -139,17 +139,10 @@ impl RunRecord {
 /// a fill is a deterministic function of the settings and the friction (bit-identical for
 /// any thread count, and cached by its settings), so two runs with the same settings and the
 /// same friction are the same fill and the same result, not two samples. Runs at different
-/// friction start from the same lattice and part by the settling dynamics. When the model
-/// A generator seed other than the default is mixed in by [`fill_identity`].
+/// friction start from the same lattice and part by the settling dynamics. This is the
+/// identity from the default generator seed; [`fill_identity`] mixes in another.
 pub fn fill_seed(fr: &Friction) -> String {
-    let text = format!(
-        "lattice|{:.4}|{:.4}|{:.4}|{:.4}",
-        round4(fr.mu_s_coal_coal),
-        round4(fr.mu_s_coal_steel),
-        round4(fr.mu_s_coal_rubber),
-        round4(fr.mu_r)
-    );
-    format!("{:016x}", super::fnv1a(text.as_bytes()))
+    fill_identity(fr, DEFAULT_FILL_SEED)
 }
 
 /// The identity of a fill at friction `fr` from generator seed `generator` (`[dem]
@@ -157,16 +150,16 @@ pub fn fill_seed(fr: &Friction) -> String {
 /// their identity), else the same text with the seed appended. Two fills at the same friction
 /// from different generator seeds are independent packings: replicates.
 pub fn fill_identity(fr: &Friction, generator: u64) -> String {
-    if generator == DEFAULT_FILL_SEED {
-        return fill_seed(fr);
-    }
-    let text = format!(
-        "lattice|{:.4}|{:.4}|{:.4}|{:.4}|g{generator:016x}",
+    let mut text = format!(
+        "lattice|{:.4}|{:.4}|{:.4}|{:.4}",
         round4(fr.mu_s_coal_coal),
         round4(fr.mu_s_coal_steel),
         round4(fr.mu_s_coal_rubber),
         round4(fr.mu_r)
     );
+    if generator != DEFAULT_FILL_SEED {
+        text.push_str(&format!("|g{generator:016x}"));
+    }
     format!("{:016x}", super::fnv1a(text.as_bytes()))
 }
 
@@ -634,6 +627,14 @@ pub struct CalRun {
     pub wall_s: f64,
     /// Generator seed of the fill (`[dem] fill_seed`).
     pub generator_seed: u64,
+}
+
+impl CalRun {
+    /// The force matched to the site value: the start-up peak with `peak`, else the plateau
+    /// \[kN\].
+    pub fn matched_kn(&self, peak: bool) -> f64 {
+        if peak { self.peak_kn } else { self.shear_kn }
+    }
 }
 
 /// Friction scaled along the search path: μ = s × base (all four coefficients together).
@@ -1154,7 +1155,7 @@ pub fn calibrate(
         )));
     }
     let SearchOptions { max_runs, peak, .. } = *opts;
-    let measure = |r: &CalRun| if peak { r.peak_kn } else { r.shear_kn };
+    let measure = |r: &CalRun| r.matched_kn(peak);
     let (settings, law, base, times) = (&setup.settings, setup.law, setup.base, setup.times);
     let _ = writeln!(
         log,
@@ -1381,7 +1382,7 @@ pub fn replicate_runs(
         st.fill_seed = g;
         let r = calibration_run(&st, setup.law, &fr, &setup.times, out_dir, "replicate", s)?;
         log_run(log, reps.len() + 1, &r);
-        let f = if opts.peak { r.peak_kn } else { r.shear_kn };
+        let f = r.matched_kn(opts.peak);
         if let Some(l) = before {
             let _ = writeln!(
                 log,
@@ -1431,10 +1432,7 @@ pub fn fill_scatter(reps: &[CalRun], peak: bool) -> Option<FillScatter> {
     if reps.len() < 2 {
         return None;
     }
-    let f: Vec<f64> = reps
-        .iter()
-        .map(|r| if peak { r.peak_kn } else { r.shear_kn })
-        .collect();
+    let f: Vec<f64> = reps.iter().map(|r| r.matched_kn(peak)).collect();
     let n = f.len() as f64;
     let mean = f.iter().sum::<f64>() / n;
     let var = f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
