@@ -66,6 +66,13 @@ pub struct RunRecord {
     /// Peak shear during the ramp \[kN\] (not recorded by older files).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub peak_kn: Option<f64>,
+    /// Particle (solid) density ρp the run used \[kg/m³\] (not recorded by older files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particle_density_kg_m3: Option<f64>,
+    /// Bulk density of the stream past the gate, mean of `gate_density_kg_m3` over the
+    /// averaging window \[kg/m³\] (not recorded by older files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stream_density_kg_m3: Option<f64>,
     /// Wall time of the run \[s\] (NaN: not recorded).
     pub wall_s: f64,
     /// The fill's identity ([`fill_seed`]): two runs with the same fill seed and fingerprint
@@ -310,6 +317,8 @@ pub fn legacy_records(rows: &[Vec<f64>], base: &Friction) -> Result<Vec<RunRecor
                 shear_kn: r[4],
                 shear_se_kn: r[5],
                 peak_kn: None,
+                particle_density_kg_m3: None,
+                stream_density_kg_m3: None,
                 wall_s: r.get(6).copied().unwrap_or(f64::NAN),
                 fill_seed: fill_seed(&fr),
                 generator_seed: None,
@@ -619,6 +628,11 @@ pub struct CalRun {
     pub fx_walls_kn: [f64; 3],
     /// Mass flow through the gate \[t/h\].
     pub gate_flow_tph: f64,
+    /// Particle (solid) density ρp of the run \[kg/m³\].
+    pub particle_density_kg_m3: f64,
+    /// Bulk density of the stream past the gate, mean of `gate_density_kg_m3` over the
+    /// window \[kg/m³\].
+    pub stream_density_kg_m3: f64,
     /// Settle diagnostics of the fill.
     pub settle: Settle,
     /// Whether the fill came from the checkpoint.
@@ -762,6 +776,8 @@ pub fn calibration_run(
             avg(&|r| r.s.fx_gate_n / 1e3),
         ],
         gate_flow_tph: avg(&|r| r.gate_flow_tph),
+        particle_density_kg_m3: st.coal_density_kg_m3(),
+        stream_density_kg_m3: avg(&|r| r.gate_density_kg_m3),
         settle,
         fill_cached: cached,
         wall_s: t0.elapsed().as_secs_f64(),
@@ -823,6 +839,9 @@ pub struct CalSetup {
     pub fingerprint: Fingerprint,
     /// The calibration file next to the scenario.
     pub file: PathBuf,
+    /// The site's bulk density of the stream past the gate (`outlet.bulk_density_kg_m3`,
+    /// seed 9.1/9.4: 860) \[kg/m³\].
+    pub site_density_kg_m3: f64,
 }
 
 impl CalSetup {
@@ -849,6 +868,7 @@ impl CalSetup {
             times,
             fingerprint,
             file: super::scenario_relative(scenario, super::CALIBRATION_FILE),
+            site_density_kg_m3: scenario.outlet.bulk_density_kg_m3,
         })
     }
 }
@@ -1089,11 +1109,12 @@ pub fn response_line(pts: &[(f64, f64, f64)], target: f64) -> Option<ResponseLin
     })
 }
 
-/// Prints one run line.
-pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun) {
+/// Prints one run line; `site_density_kg_m3` is the site's stream bulk density the run's
+/// stream density is compared with.
+pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun, site_density_kg_m3: f64) {
     let _ = writeln!(
         log,
-        "run {k:>2} ({}{}): μs cc {:.3} cs {:.3} cr {:.3} μr {:.3} -> shear {:.2} ± {:.2} kN (peak {:.2}); belt load {:.1} kN, outlet load {:.1} kN, Fx skirts/hopper/gate {:.1}/{:.1}/{:.1} kN, gate flow {:.0} t/h; fill {}: lid gain {:.2}, outlet/Vf {:.2}, belt load Δ {:+.1} % /s, lid drift {:.3} m, v_rms {:.3} m/s, max overlap {:.0} % R  [{:.0} s]",
+        "run {k:>2} ({}{}): μs cc {:.3} cs {:.3} cr {:.3} μr {:.3}, ρp {:.1} kg/m³ -> shear {:.2} ± {:.2} kN (peak {:.2}); belt load {:.1} kN, outlet load {:.1} kN, Fx skirts/hopper/gate {:.1}/{:.1}/{:.1} kN, gate flow {:.0} t/h, stream density {:.0} kg/m³ vs site {:.0} ({:+.1} %); fill {}: lid gain {:.2}, outlet/Vf {:.2}, belt load Δ {:+.1} % /s, lid drift {:.3} m, v_rms {:.3} m/s, max overlap {:.0} % R  [{:.0} s]",
         r.purpose,
         if r.scale.is_finite() {
             format!(" s {:.3}", r.scale)
@@ -1104,6 +1125,7 @@ pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun) {
         r.friction.mu_s_coal_steel,
         r.friction.mu_s_coal_rubber,
         r.friction.mu_r,
+        r.particle_density_kg_m3,
         r.shear_kn,
         r.shear_se_kn,
         r.peak_kn,
@@ -1113,6 +1135,9 @@ pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun) {
         r.fx_walls_kn[1],
         r.fx_walls_kn[2],
         r.gate_flow_tph,
+        r.stream_density_kg_m3,
+        site_density_kg_m3,
+        100.0 * (r.stream_density_kg_m3 - site_density_kg_m3) / site_density_kg_m3,
         if r.fill_cached { "cached" } else { "fresh" },
         r.settle.lid_gain,
         r.settle.outlet_ratio,
@@ -1208,7 +1233,7 @@ pub fn calibrate(
             let fr = scaled(&base, s);
             let seed = check_new_seed(&fr, &used, settings.fill_seed)?;
             let r = calibration_run(settings, law, &fr, &times, out_dir, "search", s)?;
-            log_run(log, runs.len() + 1, &r);
+            log_run(log, runs.len() + 1, &r, setup.site_density_kg_m3);
             used.insert(seed);
             pts.push((s, measure(&r), r.shear_se_kn));
             on_run(&r);
@@ -1381,7 +1406,7 @@ pub fn replicate_runs(
         let mut st = setup.settings.clone();
         st.fill_seed = g;
         let r = calibration_run(&st, setup.law, &fr, &setup.times, out_dir, "replicate", s)?;
-        log_run(log, reps.len() + 1, &r);
+        log_run(log, reps.len() + 1, &r, setup.site_density_kg_m3);
         let f = r.matched_kn(opts.peak);
         if let Some(l) = before {
             let _ = writeln!(
@@ -1454,6 +1479,14 @@ pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
         shear_kn: (r.shear_kn * 100.0).round() / 100.0,
         shear_se_kn: (r.shear_se_kn * 100.0).round() / 100.0,
         peak_kn: Some((r.peak_kn * 100.0).round() / 100.0),
+        particle_density_kg_m3: r
+            .particle_density_kg_m3
+            .is_finite()
+            .then(|| round1(r.particle_density_kg_m3)),
+        stream_density_kg_m3: r
+            .stream_density_kg_m3
+            .is_finite()
+            .then(|| round1(r.stream_density_kg_m3)),
         wall_s: r.wall_s.round(),
         fill_seed: fill_identity(&r.friction, r.generator_seed),
         generator_seed: (r.generator_seed != DEFAULT_FILL_SEED).then_some(r.generator_seed),
@@ -1586,6 +1619,10 @@ pub fn date_of_unix(secs: i64) -> String {
 
 fn round4(x: f64) -> f64 {
     (x * 1e4).round() / 1e4
+}
+
+fn round1(x: f64) -> f64 {
+    (x * 10.0).round() / 10.0
 }
 
 /// The source line of the DEM load surrogate: run file, date, settings, friction, result.
@@ -2108,6 +2145,8 @@ mod tests {
             shear_kn: f,
             shear_se_kn: se,
             peak_kn: Some(f + 5.0),
+            particle_density_kg_m3: None,
+            stream_density_kg_m3: None,
             wall_s: 600.0,
             fill_seed: fill_seed(&fr),
             generator_seed: None,
@@ -2609,6 +2648,8 @@ mod tests {
             outlet_load_kn: 0.0,
             fx_walls_kn: [0.0; 3],
             gate_flow_tph: 0.0,
+            particle_density_kg_m3: 1357.0,
+            stream_density_kg_m3: 727.0,
             settle: Settle::default(),
             fill_cached: false,
             wall_s: 0.0,
@@ -2623,6 +2664,82 @@ mod tests {
         assert!((sc.block_se_kn - 2.0).abs() < 1e-12);
         // the peak is matched with --peak
         assert!((fill_scatter(&reps, true).unwrap().mean_kn - 131.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn run_records_round_trip_with_and_without_the_densities() {
+        #[derive(Serialize, Deserialize)]
+        struct One {
+            run: Vec<RunRecord>,
+        }
+        let base = Friction::default();
+        let fp = test_fingerprint(1e8);
+        // without: neither key is written, and the record reads back as it was
+        let a = rec(&base, &fp, 2.6, 91.0, 2.0);
+        let text = toml::to_string(&One {
+            run: vec![a.clone()],
+        })
+        .unwrap();
+        assert!(!text.contains("density"), "{text}");
+        assert_eq!(toml::from_str::<One>(&text).unwrap().run[0], a);
+        // with: both written and read back
+        let mut b = a.clone();
+        b.particle_density_kg_m3 = Some(1684.0);
+        b.stream_density_kg_m3 = Some(866.3);
+        let text = toml::to_string(&One {
+            run: vec![b.clone()],
+        })
+        .unwrap();
+        assert!(
+            text.contains("particle_density_kg_m3 = 1684.0")
+                && text.contains("stream_density_kg_m3 = 866.3"),
+            "{text}"
+        );
+        assert_eq!(toml::from_str::<One>(&text).unwrap().run[0], b);
+        // a new run's record: ρp and the window mean of the stream density, 0.1 kg/m³
+        let mut r = CalRun {
+            purpose: "search",
+            scale: 1.8,
+            friction: scaled(&base, 1.8),
+            shear_kn: 105.9,
+            shear_se_kn: 1.2,
+            peak_kn: 140.0,
+            belt_load_kn: 0.0,
+            outlet_load_kn: 0.0,
+            fx_walls_kn: [0.0; 3],
+            gate_flow_tph: 2700.0,
+            particle_density_kg_m3: 1684.04,
+            stream_density_kg_m3: 865.96,
+            settle: Settle::default(),
+            fill_cached: false,
+            wall_s: 792.0,
+            generator_seed: DEFAULT_FILL_SEED,
+        };
+        let w = record_of(&r, &fp.hash, "test");
+        assert_eq!(w.particle_density_kg_m3, Some(1684.0));
+        assert_eq!(w.stream_density_kg_m3, Some(866.0));
+        // a run whose stream never formed (NaN) records no stream density
+        r.stream_density_kg_m3 = f64::NAN;
+        assert_eq!(record_of(&r, &fp.hash, "test").stream_density_kg_m3, None);
+    }
+
+    #[test]
+    fn the_stored_calibration_file_still_parses_and_pools() {
+        // models/dem_calibration.toml as committed: 8 runs of fingerprint 29c1f91f004ec26e
+        // (the default mode's, unchanged by the new record fields and the new flag)
+        let sc = Scenario::default_builtin().unwrap();
+        let setup = CalSetup::new(&sc).unwrap();
+        assert_eq!(setup.fingerprint.hash, "29c1f91f004ec26e");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(super::super::CALIBRATION_FILE);
+        let src = read_runs(&path, &setup.base, true).unwrap();
+        let m = merge_runs(&[src], &setup.fingerprint, &setup.base, None, false);
+        assert!(m.pooled.len() >= 8, "{:?}", m.skipped);
+        let pts: Vec<_> = m.pooled.iter().filter_map(|r| r.point(false)).collect();
+        let l = adopted_line(&pts, TARGET_SHEAR_KN).unwrap();
+        // s* of the stored fit (2.6018 ± 0.0282)
+        assert!((l.s_star - 2.6018).abs() < 0.03, "{}", l.s_star);
     }
 
     #[test]
