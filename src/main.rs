@@ -107,6 +107,14 @@ enum Command {
         /// fingerprints), vouching they were made with the current model settings.
         #[arg(long)]
         merge_unfingerprinted: bool,
+        /// Fit the particle density ρp together with the friction scale s: s to the site
+        /// shear, ρp so that the stream past the gate has the site's bulk density
+        /// (outlet.bulk_density_kg_m3, 860 kg/m³): each run at ρp = 860 / φ̂(s), φ = stream
+        /// density / ρp fitted over the runs so far. Writes the fitted ρp to the calibration
+        /// file (applied with its friction) and predicts the capacities with it. Its runs
+        /// have their own settings fingerprint and never pool with the default mode's.
+        #[arg(long)]
+        match_stream_density: bool,
     },
     /// DEM laboratory tests of the feeder's particles (poured bulk density, angle of
     /// repose, tilting plate, Jenike shear cell) beside the case study's lab values.
@@ -389,6 +397,7 @@ fn main() -> Result<()> {
             no_merge,
             merge_unfingerprinted,
             replicates,
+            match_stream_density,
         } => Ok(feeder::feeder_dem::calibrate::cli(
             &feeder::feeder_dem::calibrate::CalibrateArgs {
                 scenario,
@@ -402,6 +411,7 @@ fn main() -> Result<()> {
                 no_merge,
                 merge_unfingerprinted,
                 replicates,
+                match_stream_density,
             },
             &mut std::io::stdout(),
         )?),

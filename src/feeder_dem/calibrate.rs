@@ -28,6 +28,15 @@ pub struct CalibrationFile {
     /// Standard error of s*.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale_se: Option<f64>,
+    /// Particle (solid) density ρp fitted with the friction by `feeder calibrate
+    /// --match-stream-density` (ρ_site / φ̂(s*)) \[kg/m³\]: applied with the friction
+    /// wherever this file is read (`[dem] calibration_file`). Absent: ρp stays the
+    /// scenario's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub particle_density_kg_m3: Option<f64>,
+    /// The site's stream bulk density that ρp was matched to \[kg/m³\] (information only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stream_density_target_kg_m3: Option<f64>,
     /// Free text: target, achieved value, runs.
     #[serde(default)]
     pub note: String,
@@ -149,14 +158,18 @@ impl RunRecord {
 /// friction start from the same lattice and part by the settling dynamics. This is the
 /// identity from the default generator seed; [`fill_identity`] mixes in another.
 pub fn fill_seed(fr: &Friction) -> String {
-    fill_identity(fr, DEFAULT_FILL_SEED)
+    fill_identity(fr, DEFAULT_FILL_SEED, None)
 }
 
 /// The identity of a fill at friction `fr` from generator seed `generator` (`[dem]
 /// fill_seed`): [`fill_seed`] for the default seed (so the runs stored before replicates keep
 /// their identity), else the same text with the seed appended. Two fills at the same friction
-/// from different generator seeds are independent packings: replicates.
-pub fn fill_identity(fr: &Friction, generator: u64) -> String {
+/// from different generator seeds are independent packings: replicates. `particle_density`
+/// is the run's ρp when it varies from run to run within one fingerprint
+/// (`--match-stream-density`, whose fingerprint leaves ρp out): appended rounded to
+/// 0.1 kg/m³, so two fills at the same friction and different ρp are told apart. `None`
+/// (every other run: ρp, if stated, is in the fingerprint) keeps the identity as it was.
+pub fn fill_identity(fr: &Friction, generator: u64, particle_density: Option<f64>) -> String {
     let mut text = format!(
         "lattice|{:.4}|{:.4}|{:.4}|{:.4}",
         round4(fr.mu_s_coal_coal),
@@ -166,6 +179,9 @@ pub fn fill_identity(fr: &Friction, generator: u64) -> String {
     );
     if generator != DEFAULT_FILL_SEED {
         text.push_str(&format!("|g{generator:016x}"));
+    }
+    if let Some(rho) = particle_density {
+        text.push_str(&format!("|p{:.1}", round1(rho)));
     }
     format!("{:016x}", super::fnv1a(text.as_bytes()))
 }
@@ -249,6 +265,29 @@ pub fn fingerprint(
         fields,
     }
 }
+
+impl Fingerprint {
+    /// The fingerprint of the same settings in `--match-stream-density` mode: without
+    /// `particle_density_kg_m3` (each run's ρp is chosen from the stream density, so it
+    /// varies by design and goes into the fill identity instead, [`fill_identity`]) and with
+    /// `match_stream_density = true`, so that the runs of the two modes never pool.
+    pub fn with_stream_matching(mut self) -> Self {
+        self.fields.remove("particle_density_kg_m3");
+        self.fields.insert(STREAM_MATCH_FIELD.into(), "true".into());
+        self.hash = hash_fields(&self.fields);
+        self
+    }
+
+    /// Whether these are the settings of `--match-stream-density` runs.
+    pub fn is_stream_matched(&self) -> bool {
+        self.fields
+            .get(STREAM_MATCH_FIELD)
+            .is_some_and(|v| v == "true")
+    }
+}
+
+/// The fingerprint field that marks `--match-stream-density` runs.
+pub const STREAM_MATCH_FIELD: &str = "match_stream_density";
 
 /// FNV-1a over the sorted `field=value` lines.
 pub fn hash_fields(fields: &BTreeMap<String, String>) -> String {
@@ -465,7 +504,18 @@ fn skip_reason(
     if peak && r.peak_kn.is_none_or(|p| !p.is_finite()) {
         return Some("no start-up peak recorded (--peak matches the peak)".into());
     }
-    let own = fill_identity(&fr, r.generator_seed.unwrap_or(DEFAULT_FILL_SEED));
+    let matched = current.is_stream_matched();
+    if matched && (r.particle_density_kg_m3.is_none() || r.stream_density_kg_m3.is_none()) {
+        return Some(
+            "no particle density or stream density recorded (--match-stream-density needs both)"
+                .into(),
+        );
+    }
+    let own = fill_identity(
+        &fr,
+        r.generator_seed.unwrap_or(DEFAULT_FILL_SEED),
+        r.particle_density_kg_m3.filter(|_| matched),
+    );
     if r.fill_seed != own {
         return Some(format!(
             "fill seed {} does not belong to its friction and generator seed ({own})",
@@ -514,6 +564,12 @@ pub fn read_runs(
 
 /// Reads the friction values of a calibration file.
 pub fn read_calibration(path: &Path) -> Result<Friction, FeederDemError> {
+    read_calibration_values(path).map(|v| v.0)
+}
+
+/// Reads the friction values of a calibration file and its particle density ρp when it has
+/// one (written by `feeder calibrate --match-stream-density`; older files: None).
+pub fn read_calibration_values(path: &Path) -> Result<(Friction, Option<f64>), FeederDemError> {
     let bad = |m: String| FeederDemError::Calibration {
         file: path.display().to_string(),
         message: m,
@@ -530,12 +586,23 @@ pub fn read_calibration(path: &Path) -> Result<Friction, FeederDemError> {
             return Err(bad(format!("{k} = {v} must be in [0, 5]")));
         }
     }
-    Ok(Friction {
-        mu_s_coal_coal: c.mu_s_coal_coal,
-        mu_s_coal_steel: c.mu_s_coal_steel,
-        mu_s_coal_rubber: c.mu_s_coal_rubber,
-        mu_r: c.mu_r,
-    })
+    let (lo, hi) = MATCHED_DENSITY_RANGE_KG_M3;
+    if let Some(r) = c.particle_density_kg_m3
+        && !(r.is_finite() && (lo..=hi).contains(&r))
+    {
+        return Err(bad(format!(
+            "particle_density_kg_m3 = {r} must be in [{lo}, {hi}] kg/m³"
+        )));
+    }
+    Ok((
+        Friction {
+            mu_s_coal_coal: c.mu_s_coal_coal,
+            mu_s_coal_steel: c.mu_s_coal_steel,
+            mu_s_coal_rubber: c.mu_s_coal_rubber,
+            mu_r: c.mu_r,
+        },
+        c.particle_density_kg_m3,
+    ))
 }
 
 use std::path::PathBuf;
@@ -641,6 +708,9 @@ pub struct CalRun {
     pub wall_s: f64,
     /// Generator seed of the fill (`[dem] fill_seed`).
     pub generator_seed: u64,
+    /// Whether ρp was chosen by `--match-stream-density` (then it is part of the fill's
+    /// identity, [`fill_identity`]).
+    pub stream_matched: bool,
 }
 
 impl CalRun {
@@ -782,6 +852,7 @@ pub fn calibration_run(
         fill_cached: cached,
         wall_s: t0.elapsed().as_secs_f64(),
         generator_seed: st.fill_seed,
+        stream_matched: false,
     })
 }
 
@@ -821,6 +892,26 @@ pub struct Calibration {
     /// Weighted straight line through the pooled runs near the target (None with < 2
     /// distinct s).
     pub response: Option<ResponseLine>,
+    /// `--match-stream-density`: the fitted particle density ρp = ρ_site / φ̂(s*) \[kg/m³\]
+    /// (None in the default mode, or without a run with a stream density).
+    pub particle_density_kg_m3: Option<f64>,
+    /// `--match-stream-density`: how the stream density was matched.
+    pub stream_match: Option<StreamMatch>,
+}
+
+/// The stream-density match of a `--match-stream-density` calibration.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct StreamMatch {
+    /// The site's bulk density of the stream past the gate \[kg/m³\].
+    pub target_kg_m3: f64,
+    /// Packing fraction φ̂(s*) of the stream ([`phi_hat`]).
+    pub packing_fraction: f64,
+    /// Runs behind φ̂.
+    pub runs: usize,
+    /// (s, stream density \[kg/m³\]) of the pooled run nearest s* that recorded one.
+    pub nearest_run: Option<(f64, f64)>,
+    /// Whether that run's stream density is within ± 2 % of the target.
+    pub within_tolerance: bool,
 }
 
 /// The model set-up of a calibration: settings, overburden law, base friction, run times
@@ -842,25 +933,46 @@ pub struct CalSetup {
     /// The site's bulk density of the stream past the gate (`outlet.bulk_density_kg_m3`,
     /// seed 9.1/9.4: 860) \[kg/m³\].
     pub site_density_kg_m3: f64,
+    /// `--match-stream-density`: each run's ρp is chosen so that the stream past the gate
+    /// has the site's bulk density ([`stream_matched_density`]); the fingerprint is
+    /// [`Fingerprint::with_stream_matching`].
+    pub match_stream_density: bool,
 }
 
 impl CalSetup {
-    /// The set-up of `scenario` with the default [`CAL_TIMES`].
+    /// The set-up of `scenario` with the default [`CAL_TIMES`] (the default mode: ρp the
+    /// scenario's).
     pub fn new(scenario: &Scenario) -> Result<Self, FeederDemError> {
-        let settings = DemSettings::from_scenario(scenario)?;
+        Self::with_mode(scenario, false)
+    }
+
+    /// The set-up of `scenario`, with `match_stream_density` the mode of
+    /// `--match-stream-density`.
+    pub fn with_mode(
+        scenario: &Scenario,
+        match_stream_density: bool,
+    ) -> Result<Self, FeederDemError> {
+        let mut settings = DemSettings::from_scenario(scenario)?;
         let mut plain = scenario.clone();
         if let Some(d) = plain.dem.as_mut() {
             d.calibration_file = Some(String::new());
         }
-        let base = DemSettings::from_scenario(&plain)?.friction;
+        let own = DemSettings::from_scenario(&plain)?;
+        let base = own.friction;
+        // ρp is the scenario's own, not one an earlier calibration wrote into the calibration
+        // file (the runs of the default mode keep their fingerprint)
+        settings.particle_density_kg_m3 = own.particle_density_kg_m3;
         let law = overburden_law(scenario, &settings)?.map(|l| l.0);
         let times = CAL_TIMES;
-        let fingerprint = fingerprint(
+        let mut fingerprint = fingerprint(
             &run_settings(&settings, &Friction::default(), &times),
             law.as_ref(),
             &times,
             &base,
         );
+        if match_stream_density {
+            fingerprint = fingerprint.with_stream_matching();
+        }
         Ok(Self {
             settings,
             law,
@@ -869,6 +981,7 @@ impl CalSetup {
             fingerprint,
             file: super::scenario_relative(scenario, super::CALIBRATION_FILE),
             site_density_kg_m3: scenario.outlet.bulk_density_kg_m3,
+            match_stream_density,
         })
     }
 }
@@ -974,18 +1087,135 @@ pub fn first_scale(start_scale: Option<f64>, pts: &[(f64, f64, f64)]) -> f64 {
     })
 }
 
+/// Packing fraction φ = ρ_stream / ρp of the stream past the gate at scale `s`, estimated
+/// from the runs' (s, φ) `pts`: the least-squares straight line φ(s) through them when they
+/// span two or more distinct s (φ falls with the friction: more friction, looser stream;
+/// it barely depends on ρp), the mean φ when they all share one s (one run, or replicates),
+/// None without runs.
+pub fn phi_hat(pts: &[(f64, f64)], s: f64) -> Option<f64> {
+    if pts.is_empty() {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let sbar = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let pbar = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - sbar).powi(2)).sum();
+    // distinct s: the file keeps s to 6 decimals
+    if sxx <= 1e-12 {
+        return Some(pbar);
+    }
+    let b = pts.iter().map(|p| (p.0 - sbar) * (p.1 - pbar)).sum::<f64>() / sxx;
+    Some(pbar + b * (s - sbar))
+}
+
+/// Range of ρp `--match-stream-density` accepts \[kg/m³\]: coal is 1300–1500 (SPEC Table
+/// 12); a packing fraction of 0.17–1.7 at 860 kg/m³ is no sphere packing.
+pub const MATCHED_DENSITY_RANGE_KG_M3: (f64, f64) = (500.0, 5000.0);
+
+/// The ρp of a `--match-stream-density` run: ρ_site / φ̂ (rounded to 0.1 kg/m³), or the
+/// scenario's own ρp `own` when no run has a stream density yet (`phi` None). Err for a
+/// ρp outside [`MATCHED_DENSITY_RANGE_KG_M3`] or not finite.
+pub fn stream_matched_density(
+    site_kg_m3: f64,
+    phi: Option<f64>,
+    own_kg_m3: f64,
+) -> Result<f64, FeederDemError> {
+    let rho = round1(phi.map_or(own_kg_m3, |p| site_kg_m3 / p));
+    let (lo, hi) = MATCHED_DENSITY_RANGE_KG_M3;
+    if !(rho.is_finite() && (lo..=hi).contains(&rho)) {
+        return Err(FeederDemError::Invalid(format!(
+            "--match-stream-density: particle density ρp = {rho} kg/m³ ({}) is outside [{lo}, {hi}] kg/m³; the stream densities of the runs do not give a usable packing fraction",
+            match phi {
+                Some(p) => format!("site stream {site_kg_m3} kg/m³ / φ̂(s) {p:.4}"),
+                None => "the scenario's own".into(),
+            }
+        )));
+    }
+    Ok(rho)
+}
+
+/// (s, φ) of a run for [`phi_hat`]: both densities recorded, finite and positive.
+fn phi_point(s: f64, rho_p: Option<f64>, stream: Option<f64>) -> Option<(f64, f64)> {
+    let (r, q) = (rho_p?, stream?);
+    (s.is_finite() && r.is_finite() && q.is_finite() && r > 0.0 && q > 0.0).then(|| (s, q / r))
+}
+
+/// The (s, φ) points of records.
+pub fn phi_points(records: &[RunRecord]) -> Vec<(f64, f64)> {
+    records
+        .iter()
+        .filter_map(|r| phi_point(r.scale, r.particle_density_kg_m3, r.stream_density_kg_m3))
+        .collect()
+}
+
+fn phi_of_run(r: &CalRun) -> Option<(f64, f64)> {
+    phi_point(
+        r.scale,
+        Some(r.particle_density_kg_m3),
+        Some(r.stream_density_kg_m3),
+    )
+}
+
+/// The settings and ρp of a new run at scale `s`: in `--match-stream-density` mode the set-up's
+/// settings at ρp = ρ_site / φ̂(s) from `phi_pts` (logged), else the set-up's settings as
+/// they are (ρp None: not part of the fill identity).
+fn density_for_run(
+    setup: &CalSetup,
+    s: f64,
+    phi_pts: &[(f64, f64)],
+    log: &mut dyn std::io::Write,
+) -> Result<(DemSettings, Option<f64>), FeederDemError> {
+    let mut st = setup.settings.clone();
+    if !setup.match_stream_density {
+        return Ok((st, None));
+    }
+    let phi = phi_hat(phi_pts, s);
+    let rho = stream_matched_density(setup.site_density_kg_m3, phi, st.coal_density_kg_m3())?;
+    let _ = match phi {
+        Some(p) => writeln!(
+            log,
+            "ρp = {rho:.1} kg/m³ (φ̂(s = {s:.4}) = {p:.4} from {} runs; site stream {:.0} kg/m³ / φ̂)",
+            phi_pts.len(),
+            setup.site_density_kg_m3
+        ),
+        None => writeln!(
+            log,
+            "ρp = {rho:.1} kg/m³ (the scenario's own: no run with a stream density yet)"
+        ),
+    };
+    st.particle_density_kg_m3 = Some(rho);
+    Ok((st, Some(rho)))
+}
+
+/// The ρp a `--match-stream-density` run at `s` would get, for its fill identity (None in the
+/// default mode or when the ρp is refused; the run itself then reports why).
+fn identity_density(setup: &CalSetup, s: f64, phi_pts: &[(f64, f64)]) -> Option<f64> {
+    if !setup.match_stream_density {
+        return None;
+    }
+    stream_matched_density(
+        setup.site_density_kg_m3,
+        phi_hat(phi_pts, s),
+        setup.settings.coal_density_kg_m3(),
+    )
+    .ok()
+}
+
 /// Step between candidate scales when a candidate's fill is already in the file.
 pub const SEED_NUDGE: f64 = 0.005;
 
 /// The scale nearest `s` (s, s + δ, s − δ, s + 2δ, … with δ = [`SEED_NUDGE`], inside
 /// [`SCALE_BOUNDS`]) whose fill seed is not in `used`: a new run must be a new fill. The
 /// nudge of 0.2 % in μ moves the shear by ≈ 0.2 kN (dF/ds ≈ 36 kN), far below the ≈ 4 kN
-/// scatter between fills. None when 21 candidates are all used.
+/// scatter between fills. None when 21 candidates are all used. `particle_density(c)`: the
+/// ρp of a run at scale c for its identity ([`fill_identity`]; `None` except with
+/// `--match-stream-density`).
 pub fn unused_scale(
     s: f64,
     base: &Friction,
     used: &BTreeSet<String>,
     generator: u64,
+    particle_density: &dyn Fn(f64) -> Option<f64>,
 ) -> Option<f64> {
     let (lo, hi) = SCALE_BOUNDS;
     (0..21)
@@ -994,7 +1224,13 @@ pub fn unused_scale(
             s + m * SEED_NUDGE
         })
         .filter(|c| (lo..=hi).contains(c))
-        .find(|c| !used.contains(&fill_identity(&scaled(base, *c), generator)))
+        .find(|c| {
+            !used.contains(&fill_identity(
+                &scaled(base, *c),
+                generator,
+                particle_density(*c),
+            ))
+        })
 }
 
 /// Checks that a new run's fill is not one already in the file.
@@ -1002,12 +1238,19 @@ pub fn check_new_seed(
     fr: &Friction,
     used: &BTreeSet<String>,
     generator: u64,
+    particle_density: Option<f64>,
 ) -> Result<String, FeederDemError> {
-    let seed = fill_identity(fr, generator);
+    let seed = fill_identity(fr, generator, particle_density);
     if used.contains(&seed) {
         return Err(FeederDemError::Invalid(format!(
-            "a new calibration run at μs cc {:.4}, cs {:.4}, cr {:.4}, μr {:.4} would repeat fill seed {seed}, a fill already in the calibration file (the same fill is not an independent sample)",
-            fr.mu_s_coal_coal, fr.mu_s_coal_steel, fr.mu_s_coal_rubber, fr.mu_r
+            "a new calibration run at μs cc {:.4}, cs {:.4}, cr {:.4}, μr {:.4}{} would repeat fill seed {seed}, a fill already in the calibration file (the same fill is not an independent sample)",
+            fr.mu_s_coal_coal,
+            fr.mu_s_coal_steel,
+            fr.mu_s_coal_rubber,
+            fr.mu_r,
+            particle_density
+                .map(|r| format!(", ρp {r:.1} kg/m³"))
+                .unwrap_or_default()
         )));
     }
     Ok(seed)
@@ -1184,8 +1427,13 @@ pub fn calibrate(
     let (settings, law, base, times) = (&setup.settings, setup.law, setup.base, setup.times);
     let _ = writeln!(
         log,
-        "each run: fresh fill + settle {:.0} s at its own friction, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {}spheres, overburden at the {}; settings fingerprint {}",
+        "each run: fresh fill + settle {:.0} s at its own friction{}, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {}spheres, overburden at the {}; settings fingerprint {}",
         times.fill_s,
+        if setup.match_stream_density {
+            " and its own ρp = ρ_site / φ̂(s)"
+        } else {
+            ""
+        },
         times.ramp_s,
         times.steady_s,
         times.window_s,
@@ -1204,9 +1452,18 @@ pub fn calibrate(
     );
     let mut runs: Vec<CalRun> = vec![];
     let tol = TARGET_TOLERANCE * TARGET_SHEAR_KN;
+    let site = setup.site_density_kg_m3;
+    let stream_ok =
+        |q: f64| !setup.match_stream_density || (q - site).abs() <= TARGET_TOLERANCE * site;
     let mut used = used_seeds.clone();
     let mut pts: Vec<(f64, f64, f64)> = prior.iter().filter_map(|r| r.point(peak)).collect();
     let n_prior = pts.len();
+    // (s, φ) of the runs with both densities, for ρp = ρ_site / φ̂(s) (--match-stream-density)
+    let mut phi_pts = if setup.match_stream_density {
+        phi_points(prior)
+    } else {
+        vec![]
+    };
     let stop;
     if max_runs == 0 {
         stop = if n_prior > 0 {
@@ -1217,7 +1474,8 @@ pub fn calibrate(
     } else {
         let mut next = first_scale(opts.start_scale, &pts);
         loop {
-            let Some(s) = unused_scale(next, &base, &used, settings.fill_seed) else {
+            let rho_at = |c: f64| identity_density(setup, c, &phi_pts);
+            let Some(s) = unused_scale(next, &base, &used, settings.fill_seed, &rho_at) else {
                 stop = format!(
                     "every candidate near s = {next:.4} repeats a fill already in the file"
                 );
@@ -1227,33 +1485,60 @@ pub fn calibrate(
                 let _ = writeln!(
                     log,
                     "s = {next:.4} would repeat a fill already in the file (fill seed {}): running s = {s:.4}",
-                    fill_identity(&scaled(&base, next), settings.fill_seed)
+                    fill_identity(&scaled(&base, next), settings.fill_seed, rho_at(next))
                 );
             }
             let fr = scaled(&base, s);
-            let seed = check_new_seed(&fr, &used, settings.fill_seed)?;
-            let r = calibration_run(settings, law, &fr, &times, out_dir, "search", s)?;
+            let (st, rho) = density_for_run(setup, s, &phi_pts, log)?;
+            let seed = check_new_seed(&fr, &used, settings.fill_seed, rho)?;
+            let mut r = calibration_run(&st, law, &fr, &times, out_dir, "search", s)?;
+            r.stream_matched = setup.match_stream_density;
             log_run(log, runs.len() + 1, &r, setup.site_density_kg_m3);
             used.insert(seed);
+            if setup.match_stream_density
+                && let Some(p) = phi_of_run(&r)
+            {
+                phi_pts.push(p);
+            }
             pts.push((s, measure(&r), r.shear_se_kn));
             on_run(&r);
             runs.push(r);
-            let new_best = pts[n_prior..]
+            // with --match-stream-density a run counts only with its stream density within
+            // ± 2 % of the site's too
+            let new_best = runs
                 .iter()
-                .map(|p| (p.1 - TARGET_SHEAR_KN).abs())
+                .filter(|r| stream_ok(r.stream_density_kg_m3))
+                .map(|r| (measure(r) - TARGET_SHEAR_KN).abs())
                 .fold(f64::INFINITY, f64::min);
+            let last_stream_ok = runs
+                .last()
+                .is_some_and(|r| stream_ok(r.stream_density_kg_m3));
             let line = adopted_line(&pts, TARGET_SHEAR_KN);
             if let Some(l) = line {
                 let _ = writeln!(log, "  pooled: {}", response_text(Some(&l)));
             }
             if new_best <= tol {
-                stop = "a new run within ± 2 %".into();
+                stop = if setup.match_stream_density {
+                    "a new run within ± 2 % in shear and in stream density".into()
+                } else {
+                    "a new run within ± 2 %".into()
+                };
                 break;
             }
-            if let Some(l) = line.filter(|l| pts.len() >= 3 && l.shear_se_kn <= tol) {
+            // with --match-stream-density the pooled line stops the search only once the
+            // latest run's stream confirms its ρp (within ± 2 % of the site's)
+            if let Some(l) =
+                line.filter(|l| pts.len() >= 3 && l.shear_se_kn <= tol && last_stream_ok)
+            {
                 stop = format!(
-                    "pooled over {} runs: F(s*) = {TARGET_SHEAR_KN} ± {:.2} kN, within ± 2 %",
-                    l.n, l.shear_se_kn
+                    "pooled over {} runs: F(s*) = {TARGET_SHEAR_KN} ± {:.2} kN, within ± 2 %{}",
+                    l.n,
+                    l.shear_se_kn,
+                    if setup.match_stream_density {
+                        ", the last run's stream density within ± 2 % of the site's"
+                    } else {
+                        ""
+                    }
                 );
                 break;
             }
@@ -1275,7 +1560,9 @@ pub fn calibrate(
     }
     let mut stop = stop;
     if opts.replicates > 0 {
-        let reps = replicate_runs(setup, opts, out_dir, log, &mut used, &mut pts, &mut *on_run)?;
+        let mut state = SearchState { used, pts, phi_pts };
+        let reps = replicate_runs(setup, opts, out_dir, log, &mut state, &mut *on_run)?;
+        (pts, phi_pts) = (state.pts, state.phi_pts);
         stop = format!(
             "{stop}; then {} replicate{} at s = {:.4}",
             reps.len(),
@@ -1326,6 +1613,28 @@ pub fn calibrate(
             l.slope_kn, l.s_star
         );
     }
+    let (particle_density, stream_match) = match phi_hat(&phi_pts, scale) {
+        Some(phi) if setup.match_stream_density => {
+            let rho = stream_matched_density(site, Some(phi), setup.settings.coal_density_kg_m3())?;
+            // the pooled run nearest s* (in s) that recorded its stream density
+            let nearest = prior
+                .iter()
+                .filter_map(|r| Some((r.scale, r.stream_density_kg_m3?)))
+                .chain(runs.iter().map(|r| (r.scale, r.stream_density_kg_m3)))
+                .filter(|p| p.1.is_finite())
+                .min_by(|a, b| (a.0 - scale).abs().total_cmp(&(b.0 - scale).abs()));
+            let m = StreamMatch {
+                target_kg_m3: site,
+                packing_fraction: phi,
+                runs: phi_pts.len(),
+                nearest_run: nearest,
+                within_tolerance: nearest.is_some_and(|p| stream_ok(p.1)),
+            };
+            let _ = writeln!(log, "{}", stream_match_text(rho, &m));
+            (Some(rho), Some(m))
+        }
+        _ => (None, None),
+    };
     let _ = writeln!(log, "search stopped: {stop}");
     Ok(Calibration {
         target: if peak {
@@ -1339,18 +1648,53 @@ pub fn calibrate(
         friction,
         shear_kn: shear,
         shear_se_kn: se,
-        within_tolerance: if adopted.is_some() {
+        within_tolerance: (if adopted.is_some() {
             se <= tol
         } else {
             (shear - TARGET_SHEAR_KN).abs() <= tol
-        },
+        }) && stream_match.is_none_or(|m| m.within_tolerance),
         stop,
         times,
         runs,
         prior: prior.to_vec(),
         slope_kn_per_scale: slope,
         response: line,
+        particle_density_kg_m3: particle_density,
+        stream_match,
     })
+}
+
+/// One line on the stream-density match (log and calibration file note).
+pub fn stream_match_text(rho_kg_m3: f64, m: &StreamMatch) -> String {
+    format!(
+        "particle density ρp = {rho_kg_m3:.1} kg/m³ = site stream {:.0} kg/m³ / φ̂(s*) {:.4} (φ = stream density / ρp, least-squares line over {} runs); {}",
+        m.target_kg_m3,
+        m.packing_fraction,
+        m.runs,
+        match m.nearest_run {
+            Some((s, q)) => format!(
+                "the run nearest s* (s {s:.4}) streams at {q:.0} kg/m³ ({:+.1} %, {})",
+                100.0 * (q - m.target_kg_m3) / m.target_kg_m3,
+                if m.within_tolerance {
+                    "within ± 2 %"
+                } else {
+                    "NOT within ± 2 %"
+                }
+            ),
+            None => "no run recorded its stream density".into(),
+        }
+    )
+}
+
+/// The state of a search that the replicates carry on.
+#[derive(Debug, Clone, Default)]
+pub struct SearchState {
+    /// Identities of the fills already made ([`fill_identity`]): a new run repeats none.
+    pub used: BTreeSet<String>,
+    /// (s, matched force, SE) of every pooled run.
+    pub pts: Vec<(f64, f64, f64)>,
+    /// (s, φ = ρ_stream / ρp) of the pooled runs with both densities (`--match-stream-density`).
+    pub phi_pts: Vec<(f64, f64)>,
 }
 
 /// Replicates after the search (`--replicates N`): N runs at the fitted s* of the pooled line
@@ -1365,10 +1709,10 @@ pub fn replicate_runs(
     opts: &SearchOptions,
     out_dir: &Path,
     log: &mut dyn std::io::Write,
-    used: &mut BTreeSet<String>,
-    pts: &mut Vec<(f64, f64, f64)>,
+    state: &mut SearchState,
     on_run: &mut dyn FnMut(&CalRun),
 ) -> Result<Vec<CalRun>, FeederDemError> {
+    let SearchState { used, pts, phi_pts } = state;
     let before = adopted_line(pts, TARGET_SHEAR_KN);
     let s = match before {
         Some(l) => l.s_star,
@@ -1399,13 +1743,19 @@ pub fn replicate_runs(
     while reps.len() < opts.replicates {
         k += 1;
         let g = replicate_seed(k);
-        let id = fill_identity(&fr, g);
+        let id = fill_identity(&fr, g, identity_density(setup, s, phi_pts));
         if used.contains(&id) {
             continue; // this replicate is already in the file: the next seed
         }
-        let mut st = setup.settings.clone();
+        let (mut st, _) = density_for_run(setup, s, phi_pts, log)?;
         st.fill_seed = g;
-        let r = calibration_run(&st, setup.law, &fr, &setup.times, out_dir, "replicate", s)?;
+        let mut r = calibration_run(&st, setup.law, &fr, &setup.times, out_dir, "replicate", s)?;
+        r.stream_matched = setup.match_stream_density;
+        if setup.match_stream_density
+            && let Some(p) = phi_of_run(&r)
+        {
+            phi_pts.push(p);
+        }
         log_run(log, reps.len() + 1, &r, setup.site_density_kg_m3);
         let f = r.matched_kn(opts.peak);
         if let Some(l) = before {
@@ -1488,7 +1838,11 @@ pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
             .is_finite()
             .then(|| round1(r.stream_density_kg_m3)),
         wall_s: r.wall_s.round(),
-        fill_seed: fill_identity(&r.friction, r.generator_seed),
+        fill_seed: fill_identity(
+            &r.friction,
+            r.generator_seed,
+            r.stream_matched.then_some(r.particle_density_kg_m3),
+        ),
         generator_seed: (r.generator_seed != DEFAULT_FILL_SEED).then_some(r.generator_seed),
         fingerprint: Some(fingerprint.to_string()),
         made_by: made_by.to_string(),
@@ -1523,11 +1877,13 @@ pub fn write_calibration(
         mu_r: round4(c.friction.mu_r),
         scale: Some(round4(c.scale)),
         scale_se: fitted.then(|| round4(c.scale_se)),
+        particle_density_kg_m3: c.particle_density_kg_m3,
+        stream_density_target_kg_m3: c.stream_match.map(|m| m.target_kg_m3),
         note: format!(
             "feeder calibrate ({}): CV014 after alteration, {} matched to {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4); {scenario_note}; \
              path μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3}); {} of the {} runs listed pooled \
              ({} new in this invocation); fitted s = {:.4}{}: {} {:.2} ± {:.2} kN ({}); search stopped: {}; each run: fresh fill \
-             at its own friction ({:.0} s settle), {:.0} s ramp, {:.0} s steady, mean over the last {:.1} s ± SE of {} blocks; {}",
+             at its own friction ({:.0} s settle), {:.0} s ramp, {:.0} s steady, mean over the last {:.1} s ± SE of {} blocks; {}{}",
             today(),
             c.target,
             c.base.mu_s_coal_coal,
@@ -1562,6 +1918,14 @@ pub fn write_calibration(
             c.times.window_s,
             c.times.blocks,
             response_text(c.response.as_ref()),
+            match (c.particle_density_kg_m3, c.stream_match) {
+                (Some(rho), Some(m)) => format!(
+                    "; --match-stream-density: each run at its own ρp = {:.0} / φ̂(s), so that its stream past the gate has the site's bulk density (seed 9.1/9.4); {}; ρp is applied with the friction wherever this file is read",
+                    m.target_kg_m3,
+                    stream_match_text(rho, &m)
+                ),
+                _ => String::new(),
+            },
         ),
         runs: vec![],
         run: records.to_vec(),
@@ -1695,6 +2059,11 @@ pub struct CalibrateArgs {
     pub merge_unfingerprinted: bool,
     /// Replicate runs at the fitted s* after the search ([`SearchOptions::replicates`]).
     pub replicates: usize,
+    /// Fit the particle density together with the friction scale: each run's ρp is
+    /// ρ_site / φ̂(s) ([`stream_matched_density`]), so that the stream past the gate has the
+    /// site's bulk density (`outlet.bulk_density_kg_m3`) while s matches the shear; the runs
+    /// get their own fingerprint ([`Fingerprint::with_stream_matching`]).
+    pub match_stream_density: bool,
 }
 
 /// The merged earlier runs, the seeds of the fills already made with the current settings,
@@ -1784,7 +2153,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     } = *a;
     let out_dir = a.out_dir.clone();
     let s = super::cli::load_scenario(a.scenario.as_deref())?;
-    let setup = CalSetup::new(&s)?;
+    let setup = CalSetup::with_mode(&s, a.match_stream_density)?;
     let made_by = format!(
         "{} UTC: feeder {}",
         now_utc(),
@@ -1807,6 +2176,13 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             "the steady shear-force plateau after the ramp"
         }
     );
+    if setup.match_stream_density {
+        let _ = writeln!(
+            out,
+            "--match-stream-density: and the stream's bulk density past the gate to the site's {:.0} kg/m³ ± 2 % (seed 9.1/9.4), each run at ρp = {:.0} / φ̂(s) (φ = ρ_stream / ρp of the runs so far)",
+            setup.site_density_kg_m3, setup.site_density_kg_m3
+        );
+    }
     if a.no_merge {
         let _ = writeln!(out, "--no-merge: no earlier run pooled");
     } else {
@@ -1940,6 +2316,14 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         c.slope_kn_per_scale
     );
     let _ = writeln!(out, "{}", response_text(c.response.as_ref()));
+    if let (Some(rho), Some(m)) = (c.particle_density_kg_m3, c.stream_match) {
+        let _ = writeln!(out, "fitted: {}", stream_match_text(rho, &m));
+    } else if setup.match_stream_density {
+        let _ = writeln!(
+            out,
+            "--match-stream-density: no run recorded its stream density, no ρp fitted"
+        );
+    }
     if write {
         let _ = writeln!(
             out,
@@ -2387,12 +2771,12 @@ mod tests {
         assert!(m.skipped[0].1.skipped_because.contains("does not belong"));
         // a new run must not repeat a fill in the file
         let used: BTreeSet<String> = [a.fill_seed.clone()].into();
-        let err = check_new_seed(&scaled(&base, 2.6), &used, DEFAULT_FILL_SEED).unwrap_err();
+        let err = check_new_seed(&scaled(&base, 2.6), &used, DEFAULT_FILL_SEED, None).unwrap_err();
         assert!(err.to_string().contains("fill seed"), "{err}");
-        assert!(check_new_seed(&scaled(&base, 2.61), &used, DEFAULT_FILL_SEED).is_ok());
+        assert!(check_new_seed(&scaled(&base, 2.61), &used, DEFAULT_FILL_SEED, None).is_ok());
         // the search steps aside by SEED_NUDGE: s + δ, then s − δ
         assert_eq!(
-            unused_scale(2.6, &base, &used, DEFAULT_FILL_SEED),
+            unused_scale(2.6, &base, &used, DEFAULT_FILL_SEED, &|_| None),
             Some(2.6 + SEED_NUDGE)
         );
         let used2: BTreeSet<String> = [
@@ -2401,11 +2785,11 @@ mod tests {
         ]
         .into();
         assert_eq!(
-            unused_scale(2.6, &base, &used2, DEFAULT_FILL_SEED),
+            unused_scale(2.6, &base, &used2, DEFAULT_FILL_SEED, &|_| None),
             Some(2.6 - SEED_NUDGE)
         );
         assert_eq!(
-            unused_scale(2.61, &base, &used2, DEFAULT_FILL_SEED),
+            unused_scale(2.61, &base, &used2, DEFAULT_FILL_SEED, &|_| None),
             Some(2.61)
         );
         // fills 1e-4 apart in s differ in μ at the 4th decimal: different seeds
@@ -2579,12 +2963,12 @@ mod tests {
         let fp = test_fingerprint(1e8);
         let fr = scaled(&base, 2.6);
         // the default generator keeps the identity every stored run has
-        assert_eq!(fill_identity(&fr, DEFAULT_FILL_SEED), fill_seed(&fr));
+        assert_eq!(fill_identity(&fr, DEFAULT_FILL_SEED, None), fill_seed(&fr));
         // replicate seeds: distinct, none the default, each a distinct fill identity
         let ids: BTreeSet<String> = (1..=20)
             .map(|k| {
                 assert_ne!(replicate_seed(k), DEFAULT_FILL_SEED);
-                fill_identity(&fr, replicate_seed(k))
+                fill_identity(&fr, replicate_seed(k), None)
             })
             .chain([fill_seed(&fr)])
             .collect();
@@ -2593,10 +2977,10 @@ mod tests {
         let a = rec(&base, &fp, 2.6, 91.0, 2.0);
         let mut b = rec(&base, &fp, 2.6, 89.0, 2.0);
         b.generator_seed = Some(replicate_seed(1));
-        b.fill_seed = fill_identity(&fr, replicate_seed(1));
+        b.fill_seed = fill_identity(&fr, replicate_seed(1), None);
         let mut c = b.clone();
         c.generator_seed = Some(replicate_seed(2));
-        c.fill_seed = fill_identity(&fr, replicate_seed(2));
+        c.fill_seed = fill_identity(&fr, replicate_seed(2), None);
         c.shear_kn = 93.0;
         let m = merge_runs(
             &[source("a", vec![a.clone(), b.clone(), c], true)],
@@ -2630,9 +3014,9 @@ mod tests {
         let e = toml::from_str::<One>(&bad).err().unwrap().to_string();
         assert!(e.contains("generator_seed"), "{e}");
         // a new run refuses a used identity of its own generator only
-        let used: BTreeSet<String> = [fill_identity(&fr, replicate_seed(1))].into();
-        assert!(check_new_seed(&fr, &used, replicate_seed(1)).is_err());
-        assert!(check_new_seed(&fr, &used, DEFAULT_FILL_SEED).is_ok());
+        let used: BTreeSet<String> = [fill_identity(&fr, replicate_seed(1), None)].into();
+        assert!(check_new_seed(&fr, &used, replicate_seed(1), None).is_err());
+        assert!(check_new_seed(&fr, &used, DEFAULT_FILL_SEED, None).is_ok());
     }
 
     #[test]
@@ -2654,6 +3038,7 @@ mod tests {
             fill_cached: false,
             wall_s: 0.0,
             generator_seed: DEFAULT_FILL_SEED,
+            stream_matched: false,
         };
         assert!(fill_scatter(&[run(90.0, 2.0)], false).is_none());
         // 88, 90, 95: mean 91, deviations −3, −1, 4 → s² = 26/2 = 13
@@ -2714,6 +3099,7 @@ mod tests {
             fill_cached: false,
             wall_s: 792.0,
             generator_seed: DEFAULT_FILL_SEED,
+            stream_matched: false,
         };
         let w = record_of(&r, &fp.hash, "test");
         assert_eq!(w.particle_density_kg_m3, Some(1684.0));
@@ -2740,6 +3126,358 @@ mod tests {
         let l = adopted_line(&pts, TARGET_SHEAR_KN).unwrap();
         // s* of the stored fit (2.6018 ± 0.0282)
         assert!((l.s_star - 2.6018).abs() < 0.03, "{}", l.s_star);
+    }
+
+    #[test]
+    fn phi_hat_is_the_line_through_the_runs_or_their_mean() {
+        assert_eq!(phi_hat(&[], 1.0), None);
+        // one run: its φ at every s
+        assert_eq!(phi_hat(&[(1.0, 0.5)], 2.6), Some(0.5));
+        // replicates at one s: their mean, no line
+        let m = phi_hat(&[(2.6, 0.48), (2.6, 0.50)], 1.0).unwrap();
+        assert!((m - 0.49).abs() < 1e-12);
+        // two s: the line through them, inter- and extrapolated
+        let two = [(1.0, 0.5), (2.0, 0.6)];
+        assert!((phi_hat(&two, 1.5).unwrap() - 0.55).abs() < 1e-12);
+        assert!((phi_hat(&two, 3.0).unwrap() - 0.7).abs() < 1e-12);
+        // the measured streams at ρp 1357: 727 (s 1), 698 (s 1.8), 666 kg/m³ (s 2.6); the
+        // least-squares line passes through the mean (1.8, 697/1357) with slope
+        // (666 − 727)/1.6 per unit s
+        let meas: Vec<(f64, f64)> = [(1.0, 727.0), (1.8, 698.0), (2.6, 666.0)]
+            .iter()
+            .map(|&(s, q)| (s, q / 1357.0))
+            .collect();
+        let at18 = phi_hat(&meas, 1.8).unwrap();
+        assert!((at18 * 1357.0 - 697.0).abs() < 1e-9, "{}", at18 * 1357.0);
+        let at15 = phi_hat(&meas, 1.5).unwrap();
+        let want15 = 697.0 - 0.3 * (666.0 - 727.0) / 1.6;
+        assert!((at15 * 1357.0 - want15).abs() < 1e-9);
+        // ρp = 860 / φ̂: at s 1.8, 860 × 1357 / 697 = 1674.3 kg/m³, to the 0.1 of rounding
+        let rho = stream_matched_density(860.0, Some(at18), 1357.0).unwrap();
+        assert!((rho - 860.0 * 1357.0 / 697.0).abs() <= 0.05, "{rho}");
+        assert_eq!(rho, (rho * 10.0).round() / 10.0);
+        // no run yet: the scenario's own ρp
+        assert_eq!(stream_matched_density(860.0, None, 1357.0).unwrap(), 1357.0);
+        // a packing fraction no sphere stream has: refused, naming the flag
+        for bad in [0.1, 0.0, -0.5, f64::NAN, 2.0] {
+            let e = stream_matched_density(860.0, Some(bad), 1357.0)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("--match-stream-density") && e.contains("ρp"),
+                "{e}"
+            );
+        }
+        // the points of records: both densities needed
+        let base = Friction::default();
+        let fp = test_fingerprint(1e8);
+        let mut a = rec(&base, &fp, 2.6, 91.0, 2.0);
+        let b = a.clone();
+        a.particle_density_kg_m3 = Some(1357.0);
+        a.stream_density_kg_m3 = Some(666.0);
+        let mut c = b.clone();
+        c.particle_density_kg_m3 = Some(1357.0);
+        assert_eq!(phi_points(&[a, b, c]), vec![(2.6, 666.0 / 1357.0)]);
+    }
+
+    #[test]
+    fn stream_matching_has_its_own_fingerprint() {
+        let sc = Scenario::default_builtin().unwrap();
+        let d = CalSetup::new(&sc).unwrap();
+        let m = CalSetup::with_mode(&sc, true).unwrap();
+        // the default mode is the one of the stored runs
+        assert_eq!(d.fingerprint.hash, "29c1f91f004ec26e");
+        assert!(!d.fingerprint.is_stream_matched());
+        assert!(!d.fingerprint.fields.contains_key(STREAM_MATCH_FIELD));
+        // the mode: marked, no ρp field, another hash, and the diff names the mark
+        assert!(m.match_stream_density && m.fingerprint.is_stream_matched());
+        assert_eq!(m.fingerprint.fields[STREAM_MATCH_FIELD], "true");
+        assert!(!m.fingerprint.fields.contains_key("particle_density_kg_m3"));
+        assert_ne!(m.fingerprint.hash, d.fingerprint.hash);
+        assert_eq!(m.fingerprint.hash, hash_fields(&m.fingerprint.fields));
+        let diff = settings_diff(&d.fingerprint.fields, &m.fingerprint.fields);
+        assert!(diff.contains(STREAM_MATCH_FIELD), "{diff}");
+        // the runs' ρp does not change the mode's fingerprint (it does the default mode's)
+        let t = &d.times;
+        let fp = |st: &DemSettings| fingerprint(st, d.law.as_ref(), t, &d.base);
+        let st = run_settings(&d.settings, &Friction::default(), t);
+        let mut r = st.clone();
+        r.particle_density_kg_m3 = Some(1674.3);
+        assert_ne!(fp(&r).hash, fp(&st).hash);
+        assert_eq!(
+            fp(&r).with_stream_matching().hash,
+            fp(&st).with_stream_matching().hash
+        );
+        assert_eq!(fp(&st).with_stream_matching(), m.fingerprint);
+        // a default-mode run is skipped by the mode, and the reason names the mark
+        let run = rec(&d.base, &d.fingerprint, 2.6, 91.0, 2.0);
+        let mut src = source("f", vec![run], true);
+        src.fingerprints
+            .insert(d.fingerprint.hash.clone(), d.fingerprint.fields.clone());
+        let mm = merge_runs(&[src], &m.fingerprint, &m.base, None, false);
+        assert_eq!(mm.pooled.len(), 0);
+        assert!(
+            mm.skipped[0].1.skipped_because.contains(STREAM_MATCH_FIELD),
+            "{}",
+            mm.skipped[0].1.skipped_because
+        );
+    }
+
+    #[test]
+    fn fills_at_one_scale_and_two_densities_are_two_fills() {
+        let base = Friction::default();
+        let fr = scaled(&base, 2.6);
+        // no ρp: the identity every stored run has
+        assert_eq!(fill_identity(&fr, DEFAULT_FILL_SEED, None), fill_seed(&fr));
+        let p1 = fill_identity(&fr, DEFAULT_FILL_SEED, Some(1600.0));
+        let p2 = fill_identity(&fr, DEFAULT_FILL_SEED, Some(1610.0));
+        assert_ne!(p1, fill_seed(&fr));
+        assert_ne!(p1, p2);
+        // ρp is rounded to the 0.1 kg/m³ the runs use
+        assert_eq!(p1, fill_identity(&fr, DEFAULT_FILL_SEED, Some(1600.04)));
+        // a new run refuses the same s and ρp, not the same s at another ρp
+        let used: BTreeSet<String> = [p1.clone()].into();
+        assert!(check_new_seed(&fr, &used, DEFAULT_FILL_SEED, Some(1600.0)).is_err());
+        assert!(check_new_seed(&fr, &used, DEFAULT_FILL_SEED, Some(1610.0)).is_ok());
+        assert!(check_new_seed(&fr, &used, DEFAULT_FILL_SEED, None).is_ok());
+        assert_eq!(
+            unused_scale(2.6, &base, &used, DEFAULT_FILL_SEED, &|_| Some(1610.0)),
+            Some(2.6)
+        );
+        assert_eq!(
+            unused_scale(2.6, &base, &used, DEFAULT_FILL_SEED, &|_| Some(1600.0)),
+            Some(2.6 + SEED_NUDGE)
+        );
+        // in the mode two records at s 2.6 with different ρp pool, the same ρp twice not
+        let fp = test_fingerprint(1e8).with_stream_matching();
+        let at = |rho: f64, f: f64| {
+            let mut r = rec(&base, &fp, 2.6, f, 2.0);
+            r.particle_density_kg_m3 = Some(rho);
+            r.stream_density_kg_m3 = Some(0.52 * rho);
+            r.fill_seed = fill_identity(&fr, DEFAULT_FILL_SEED, Some(rho));
+            r
+        };
+        let m = merge_runs(
+            &[source(
+                "f",
+                vec![at(1600.0, 91.0), at(1610.0, 92.0), at(1600.0, 89.0)],
+                true,
+            )],
+            &fp,
+            &base,
+            None,
+            false,
+        );
+        assert_eq!(m.pooled.len(), 2, "{:?}", m.skipped);
+        assert!(m.skipped[0].1.skipped_because.contains("already used"));
+        // a record whose identity lacks its ρp, or without densities, is refused in the mode
+        let mut bare = at(1620.0, 90.0);
+        bare.fill_seed = fill_seed(&fr);
+        let mut none = at(1630.0, 90.0);
+        none.stream_density_kg_m3 = None;
+        let m = merge_runs(
+            &[source("f", vec![bare, none], true)],
+            &fp,
+            &base,
+            None,
+            false,
+        );
+        assert_eq!(m.pooled.len(), 0);
+        assert!(m.skipped[0].1.skipped_because.contains("does not belong"));
+        assert!(m.skipped[1].1.skipped_because.contains("stream density"));
+        // a new run's record carries the identity with its ρp in the mode, without it else
+        let mut r = CalRun {
+            purpose: "search",
+            scale: 2.6,
+            friction: fr,
+            shear_kn: 91.0,
+            shear_se_kn: 2.0,
+            peak_kn: 130.0,
+            belt_load_kn: 0.0,
+            outlet_load_kn: 0.0,
+            fx_walls_kn: [0.0; 3],
+            gate_flow_tph: 0.0,
+            particle_density_kg_m3: 1600.0,
+            stream_density_kg_m3: 832.0,
+            settle: Settle::default(),
+            fill_cached: false,
+            wall_s: 0.0,
+            generator_seed: DEFAULT_FILL_SEED,
+            stream_matched: true,
+        };
+        assert_eq!(record_of(&r, &fp.hash, "t").fill_seed, p1);
+        r.stream_matched = false;
+        assert_eq!(record_of(&r, &fp.hash, "t").fill_seed, fill_seed(&fr));
+    }
+
+    /// A `--match-stream-density` record at s with shear F ± se, ρp and stream density q.
+    fn matched_rec(fp: &Fingerprint, s: f64, f: f64, se: f64, rho: f64, q: f64) -> RunRecord {
+        let base = Friction::default();
+        let mut r = rec(&base, fp, s, f, se);
+        r.particle_density_kg_m3 = Some(rho);
+        r.stream_density_kg_m3 = Some(q);
+        r.fill_seed = fill_identity(&scaled(&base, s), DEFAULT_FILL_SEED, Some(rho));
+        r
+    }
+
+    #[test]
+    fn stream_matched_refit_fits_rho_p_and_checks_the_stream() {
+        let sc = Scenario::default_builtin().unwrap();
+        let setup = CalSetup::with_mode(&sc, true).unwrap();
+        assert_eq!(setup.site_density_kg_m3, 860.0);
+        let fp = setup.fingerprint.clone();
+        // F = 90.89 + 40 (s − 2.6) kN (SE 0.5), φ = 0.52 − 0.04 (s − 2.6), each run at
+        // ρp 1650: the stream at s 2.6 is 0.52 × 1650 = 858 kg/m³ (−0.2 %)
+        let prior: Vec<RunRecord> = [2.4, 2.6, 2.8]
+            .iter()
+            .map(|&s| {
+                let phi = 0.52 - 0.04 * (s - 2.6);
+                matched_rec(
+                    &fp,
+                    s,
+                    TARGET_SHEAR_KN + 40.0 * (s - 2.6),
+                    0.5,
+                    1650.0,
+                    phi * 1650.0,
+                )
+            })
+            .collect();
+        let m = merge_runs(
+            &[source("f", prior.clone(), true)],
+            &fp,
+            &setup.base,
+            None,
+            false,
+        );
+        assert_eq!(m.pooled.len(), 3, "{:?}", m.skipped);
+        let opts = SearchOptions::default();
+        let dir = tempfile::tempdir().unwrap();
+        let run = |prior: &[RunRecord]| {
+            calibrate(
+                &setup,
+                dir.path(),
+                &opts,
+                prior,
+                &BTreeSet::new(),
+                &mut |_| {},
+                &mut vec![],
+            )
+            .unwrap()
+        };
+        let c = run(&m.pooled);
+        assert!((c.scale - 2.6).abs() < 1e-9, "{}", c.scale);
+        // ρp = 860 / 0.52 = 1653.8 kg/m³
+        let rho = c.particle_density_kg_m3.unwrap();
+        assert!((rho - 860.0 / 0.52).abs() <= 0.05, "{rho}");
+        let sm = c.stream_match.unwrap();
+        assert_eq!(sm.runs, 3);
+        assert!((sm.packing_fraction - 0.52).abs() < 1e-9);
+        assert!(sm.nearest_run.is_some_and(|p| p.0 == 2.6));
+        assert!(sm.within_tolerance && c.within_tolerance);
+        // the run nearest s* streaming 5 % light: the shear alone no longer calibrates
+        let mut light = m.pooled.clone();
+        light[1].stream_density_kg_m3 = Some(0.95 * 860.0);
+        let c2 = run(&light);
+        assert!(!c2.stream_match.unwrap().within_tolerance);
+        assert!(!c2.within_tolerance);
+        // the default mode fits no ρp from the same runs
+        let d = CalSetup::new(&sc).unwrap();
+        let c3 = calibrate(
+            &d,
+            dir.path(),
+            &opts,
+            &m.pooled,
+            &BTreeSet::new(),
+            &mut |_| {},
+            &mut vec![],
+        )
+        .unwrap();
+        assert!(c3.particle_density_kg_m3.is_none() && c3.stream_match.is_none());
+        // written: ρp and the target in the file and its note, read back with the friction
+        let path = dir.path().join("dem_calibration.toml");
+        let mut fps = BTreeMap::new();
+        fps.insert(fp.hash.clone(), fp.fields.clone());
+        write_calibration(&path, &c, "test", &m.keep, &fps).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            text.contains("stream_density_target_kg_m3 = 860.0"),
+            "{text}"
+        );
+        assert!(text.contains("--match-stream-density"), "{text}");
+        let (fr, back) = read_calibration_values(&path).unwrap();
+        assert_eq!(back, Some(rho));
+        assert!((fr.mu_s_coal_coal - 0.55 * 2.6).abs() <= 0.5e-4);
+        assert_eq!(read_runs(&path, &setup.base, true).unwrap().records, m.keep);
+        // the default mode's file has neither key
+        write_calibration(&path, &c3, "test", &m.keep, &fps).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let head = text.split("[[run]]").next().unwrap();
+        assert!(!head.contains("density"), "{head}");
+        assert_eq!(read_calibration_values(&path).unwrap().1, None);
+    }
+
+    #[test]
+    fn a_calibrated_rho_p_reaches_the_dem_settings() {
+        let dir = tempfile::tempdir().unwrap();
+        let scenario = |text: &str| {
+            Scenario::from_toml(
+                text,
+                crate::scenario::Origin::File(dir.path().join("cv014.toml")),
+            )
+            .unwrap()
+        };
+        let cv014 = crate::scenario::BUILTINS[1].text;
+        assert!(cv014.contains("calibration_file = \"dem_calibration.toml\""));
+        let sc = scenario(cv014);
+        let cal = dir.path().join(super::super::CALIBRATION_FILE);
+        let file = |rho: Option<f64>| {
+            let f = CalibrationFile {
+                mu_s_coal_coal: 0.825,
+                mu_s_coal_steel: 0.675,
+                mu_s_coal_rubber: 0.9,
+                mu_r: 0.225,
+                particle_density_kg_m3: rho,
+                ..Default::default()
+            };
+            std::fs::write(&cal, toml::to_string(&f).unwrap()).unwrap();
+        };
+        // an older file without ρp: the friction only, ρp the scenario's (data sheet)
+        file(None);
+        let st = DemSettings::from_scenario(&sc).unwrap();
+        assert_eq!(st.friction.mu_s_coal_coal, 0.825);
+        assert_eq!(st.particle_density_kg_m3, None);
+        assert_eq!(st.coal_density_kg_m3(), 1357.0);
+        let before = CalSetup::new(&sc).unwrap().fingerprint;
+        // with ρp: both applied
+        file(Some(1647.3));
+        let st = DemSettings::from_scenario(&sc).unwrap();
+        assert_eq!(st.friction.mu_r, 0.225);
+        assert_eq!(st.particle_density_kg_m3, Some(1647.3));
+        assert!(
+            st.friction_source.contains("1647.3"),
+            "{}",
+            st.friction_source
+        );
+        // a calibration is made at the scenario's own ρp: the default-mode fingerprint does
+        // not follow the file
+        let setup = CalSetup::new(&sc).unwrap();
+        assert_eq!(setup.settings.particle_density_kg_m3, None);
+        assert_eq!(setup.fingerprint, before);
+        // a scenario that switches the calibration file off keeps its own ρp
+        let off = scenario(&cv014.replace(
+            "calibration_file = \"dem_calibration.toml\"",
+            "calibration_file = \"\"\nparticle_density_kg_m3 = 1500.0",
+        ));
+        let st = DemSettings::from_scenario(&off).unwrap();
+        assert_eq!(st.particle_density_kg_m3, Some(1500.0));
+        assert_eq!(st.friction, Friction::default());
+        // a ρp no coal has is refused, naming the key and the file
+        file(Some(50.0));
+        let e = DemSettings::from_scenario(&sc).unwrap_err().to_string();
+        assert!(
+            e.contains("particle_density_kg_m3") && e.contains("dem_calibration.toml"),
+            "{e}"
+        );
     }
 
     #[test]

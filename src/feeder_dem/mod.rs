@@ -98,7 +98,8 @@ pub fn scenario_relative(s: &Scenario, name: &str) -> PathBuf {
 
 impl DemSettings {
     /// Resolves the `[dem]` table of a scenario with the defaults, the outlet dimensions and
-    /// (if the calibration file exists) the calibrated friction coefficients.
+    /// (if the calibration file exists) the calibrated friction coefficients, and the
+    /// calibrated particle density when the file has one (`--match-stream-density`).
     pub fn from_scenario(s: &Scenario) -> Result<Self, FeederDemError> {
         let d = s.dem.clone().unwrap_or_default();
         let fidelity = d.fidelity.clone().unwrap_or_else(|| "standard".into());
@@ -117,6 +118,7 @@ impl DemSettings {
             mu_r: d.mu_r.unwrap_or(Friction::default().mu_r),
         };
         let mut friction_source = format!("scenario {} [dem] (or defaults)", s.file());
+        let mut particle_density = d.particle_density_kg_m3;
         let cal_name = d
             .calibration_file
             .clone()
@@ -124,8 +126,14 @@ impl DemSettings {
         if !cal_name.is_empty() {
             let p = scenario_relative(s, &cal_name);
             if p.exists() {
-                friction = calibrate::read_calibration(&p)?;
+                let (f, rho) = calibrate::read_calibration_values(&p)?;
+                friction = f;
                 friction_source = format!("calibration {}", p.display());
+                // ρp fitted with the friction (`feeder calibrate --match-stream-density`)
+                if let Some(r) = rho {
+                    particle_density = Some(r);
+                    friction_source.push_str(&format!(" (with its ρp {r:.1} kg/m³)"));
+                }
             }
         }
         let fine = d.fine_radius_m.unwrap_or(if high { 0.04 } else { 0.05 });
@@ -191,7 +199,7 @@ impl DemSettings {
             threads: d.threads.unwrap_or(2),
             fill_seed: d.fill_seed.unwrap_or(config::DEFAULT_FILL_SEED),
             resupply: d.resupply.unwrap_or(false),
-            particle_density_kg_m3: d.particle_density_kg_m3,
+            particle_density_kg_m3: particle_density,
         })
     }
 }
