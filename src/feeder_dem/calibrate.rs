@@ -2014,6 +2014,87 @@ fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64)
     )
 }
 
+/// The `[dem]` keys of the particle model carried from the calibrated scenario to every
+/// feeder of the blind predictions ([`prediction_dem`]): the particles and their boundary
+/// model (sizes, layers, shape, stiffness, time step, overburden, slice, resupply, density),
+/// not a feeder's geometry.
+pub const PARTICLE_MODEL_KEYS: [&str; 14] = [
+    "fidelity",
+    "slice_height_m",
+    "fine_layer_m",
+    "fine_radius_m",
+    "coarse_radius_m",
+    "radius_spread",
+    "overburden",
+    "overburden_factor",
+    "overburden_at",
+    "fine_particles",
+    "time_step_fraction",
+    "coal_shear_modulus_pa",
+    "resupply",
+    "particle_density_kg_m3",
+];
+
+/// The `[dem]` table of a feeder's blind capacity prediction: the feeder's own table `own`
+/// with the calibrated scenario's particle model ([`PARTICLE_MODEL_KEYS`] of `calibrated`,
+/// a key it leaves out left out too, i.e. the default), the calibrated ρp `rho` when the
+/// calibration fitted one (`--match-stream-density`; else the calibrated scenario's own),
+/// the calibrated friction and no calibration file. Also returns `key own → carried` for
+/// every carried key whose value differs from the feeder's own.
+pub fn prediction_dem(
+    calibrated: &DemTable,
+    friction: &Friction,
+    rho: Option<f64>,
+    own: &DemTable,
+) -> (DemTable, Vec<String>) {
+    fn show<T: std::fmt::Debug>(v: &Option<T>) -> String {
+        v.as_ref().map_or("(default)".into(), |x| format!("{x:?}"))
+    }
+    let mut d = own.clone();
+    let mut diff = vec![];
+    let mut from = calibrated.clone();
+    if rho.is_some() {
+        from.particle_density_kg_m3 = rho;
+    }
+    macro_rules! carry {
+        ($($k:ident),* $(,)?) => {
+            $(
+                if d.$k != from.$k {
+                    diff.push(format!(
+                        "{} {} → {}",
+                        stringify!($k),
+                        show(&d.$k),
+                        show(&from.$k)
+                    ));
+                    d.$k = from.$k.clone();
+                }
+            )*
+        };
+    }
+    carry!(
+        fidelity,
+        slice_height_m,
+        fine_layer_m,
+        fine_radius_m,
+        coarse_radius_m,
+        radius_spread,
+        overburden,
+        overburden_factor,
+        overburden_at,
+        fine_particles,
+        time_step_fraction,
+        coal_shear_modulus_pa,
+        resupply,
+        particle_density_kg_m3,
+    );
+    d.mu_s_coal_coal = Some(friction.mu_s_coal_coal);
+    d.mu_s_coal_steel = Some(friction.mu_s_coal_steel);
+    d.mu_s_coal_rubber = Some(friction.mu_s_coal_rubber);
+    d.mu_r = Some(friction.mu_r);
+    d.calibration_file = Some(String::new());
+    (d, diff)
+}
+
 /// One line of the blind-capacity table.
 struct CapacityLine {
     /// Case name.
@@ -2029,6 +2110,8 @@ struct CapacityLine {
     /// The start-up run (capacity, stream past the gate).
     run: RunSummary,
 }
+
+use super::DemTable;
 
 /// Options of `feeder calibrate`.
 #[derive(Debug, Clone, Default)]
@@ -2373,17 +2456,26 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     }
     let _ = writeln!(
         out,
-        "\nblind capacity predictions (calibrated friction, no re-tuning):"
+        "\nblind capacity predictions (calibrated friction{}, the particle model of {} carried to every feeder, no re-tuning):",
+        match c.particle_density_kg_m3 {
+            Some(r) => format!(" and calibrated ρp {r:.1} kg/m³ (stream-matched)"),
+            None => String::new(),
+        },
+        s.file()
     );
+    let calibrated = s.dem.clone().unwrap_or_default();
     let mut table: Vec<CapacityLine> = vec![];
     for b in crate::scenario::BUILTINS {
         let mut sc = Scenario::builtin(b.file)?;
-        let mut d = sc.dem.clone().unwrap_or_default();
-        d.mu_s_coal_coal = Some(c.friction.mu_s_coal_coal);
-        d.mu_s_coal_steel = Some(c.friction.mu_s_coal_steel);
-        d.mu_s_coal_rubber = Some(c.friction.mu_s_coal_rubber);
-        d.mu_r = Some(c.friction.mu_r);
-        d.calibration_file = Some(String::new());
+        let (d, carried) = prediction_dem(
+            &calibrated,
+            &c.friction,
+            c.particle_density_kg_m3,
+            &sc.dem.clone().unwrap_or_default(),
+        );
+        for k in &carried {
+            let _ = writeln!(out, "  {}: [dem] {k} (carried)", b.file);
+        }
         sc.dem = Some(d);
         let stem = std::path::Path::new(b.file)
             .file_stem()
@@ -2433,8 +2525,9 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     }
     let _ = writeln!(
         out,
-        "\n{:<30} {:>10} {:>10} {:>8} {:>12} {:>8} {:>12} {:>8} {:>10}",
+        "\n{:<30} {:>8} {:>10} {:>10} {:>8} {:>12} {:>8} {:>12} {:>8} {:>10}",
         "case",
+        "ρp kg/m³",
         "DEM t/h",
         "site t/h",
         "diff",
@@ -2454,8 +2547,9 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         let bed = l.run.gate_stream_steady.bed_height_m / l.side_m;
         let _ = writeln!(
             out,
-            "{:<30} {q:>10.0} {:>10} {:>8} {:>12} {:>8} {:>12.0} {:>8} {:>10}",
+            "{:<30} {:>8.1} {q:>10.0} {:>10} {:>8} {:>12} {:>8} {:>12.0} {:>8} {:>10}",
             l.name,
+            l.run.coal_density_kg_m3,
             l.site_tph.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
             d(Some(q), l.site_tph),
             l.plug_tph.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
@@ -3478,6 +3572,123 @@ mod tests {
             e.contains("particle_density_kg_m3") && e.contains("dem_calibration.toml"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn predictions_carry_the_particle_model_not_the_geometry() {
+        let t = |file: &str| Scenario::builtin(file).unwrap().dem.unwrap();
+        let (cv013, cv014, cv404) = (
+            t("models/cv013_before.toml"),
+            t("models/cv014.toml"),
+            t("models/cv404.toml"),
+        );
+        let fr = scaled(&Friction::default(), 2.6);
+        // the default scenario: the three builtins share the particle model, nothing changes
+        // but the friction and the calibration file
+        for own in [&cv013, &cv014, &cv404] {
+            let (d, diff) = prediction_dem(&cv014, &fr, None, own);
+            assert!(diff.is_empty(), "{diff:?}");
+            assert_eq!(d.mu_s_coal_coal, Some(fr.mu_s_coal_coal));
+            assert_eq!(d.mu_r, Some(fr.mu_r));
+            assert_eq!(d.calibration_file.as_deref(), Some(""));
+            let mut rest = d.clone();
+            rest.mu_s_coal_coal = own.mu_s_coal_coal;
+            rest.mu_s_coal_steel = own.mu_s_coal_steel;
+            rest.mu_s_coal_rubber = own.mu_s_coal_rubber;
+            rest.mu_r = own.mu_r;
+            rest.calibration_file = own.calibration_file.clone();
+            assert_eq!(&rest, own);
+        }
+        // an experiment's particle model (fine spheres through the slice, resupply, its ρp)
+        // reaches CV013, whose geometry stays its own
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("models/experiments/cv014_fine_s1.8_resupply_stream_matched.toml"),
+        )
+        .unwrap();
+        let exp = toml::from_str::<toml::Table>(&text).unwrap()["dem"].clone();
+        let exp: DemTable = exp.try_into().unwrap();
+        assert_eq!(exp.fine_layer_m, Some(3.0));
+        let (d, diff) = prediction_dem(&exp, &fr, None, &cv013);
+        assert_eq!(d.fine_layer_m, Some(3.0));
+        assert_eq!(d.resupply, Some(true));
+        assert_eq!(d.particle_density_kg_m3, Some(1684.0));
+        assert_eq!(d.modification_length_m, cv013.modification_length_m);
+        assert_eq!(d.downstream_skirt_height_m, cv013.downstream_skirt_height_m);
+        assert_eq!(d.unmodified_side_height_m, cv013.unmodified_side_height_m);
+        assert_eq!(diff.len(), 3, "{diff:?}");
+        assert_eq!(diff[0], "fine_layer_m 0.3 → 3.0");
+        assert!(diff.contains(&"resupply (default) → true".to_string()));
+        // a calibrated ρp replaces the scenario's
+        let (d, diff) = prediction_dem(&exp, &fr, Some(1647.3), &cv404);
+        assert_eq!(d.particle_density_kg_m3, Some(1647.3));
+        assert!(diff.contains(&"particle_density_kg_m3 (default) → 1647.3".to_string()));
+        let (d, _) = prediction_dem(&cv014, &fr, Some(1647.3), &cv404);
+        assert_eq!(d.particle_density_kg_m3, Some(1647.3));
+        // every key of the list is carried: a calibrated table differing in that key alone
+        // gives exactly that key, and the feeder takes its value
+        for k in PARTICLE_MODEL_KEYS {
+            let mut v = serde_json::to_value(&cv014).unwrap();
+            let x = &mut v[k];
+            *x = match x.take() {
+                serde_json::Value::Number(n) => (n.as_f64().unwrap() * 1.1).into(),
+                serde_json::Value::String(_) => "other".into(),
+                _ if k == "resupply" => true.into(),
+                _ => 1500.0.into(),
+            };
+            let from: DemTable = serde_json::from_value(v.clone()).unwrap();
+            let (d, diff) = prediction_dem(&from, &fr, None, &cv014);
+            assert_eq!(diff.len(), 1, "{k}: {diff:?}");
+            assert!(diff[0].starts_with(&format!("{k} ")), "{k}: {diff:?}");
+            assert_eq!(serde_json::to_value(&d).unwrap()[k], v[k], "{k}");
+        }
+    }
+
+    #[test]
+    fn max_runs_0_refits_the_stored_runs_in_the_default_mode_only() {
+        // `feeder calibrate SCENARIO --max-runs 0 --no-capacities` on a copy of CV014 and of
+        // models/dem_calibration.toml: no DEM run; the default mode pools the 8 stored runs,
+        // --match-stream-density pools none of them and leaves the file as it is
+        let dir = tempfile::tempdir().unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+        let scen = dir.path().join("cv014.toml");
+        std::fs::copy(root.join("cv014.toml"), &scen).unwrap();
+        let cal = dir.path().join(super::super::CALIBRATION_FILE);
+        std::fs::copy(root.join(super::super::CALIBRATION_FILE), &cal).unwrap();
+        let args = |m: bool| CalibrateArgs {
+            scenario: Some(scen.clone()),
+            out_dir: Some(dir.path().join("out")),
+            max_runs: 0,
+            skip_capacities: true,
+            match_stream_density: m,
+            ..Default::default()
+        };
+        let mut out = vec![];
+        cli(&args(true), &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(text.contains("earlier runs: 0 merged, 8 skipped"), "{text}");
+        assert!(
+            text.contains("match_stream_density (not recorded) → true"),
+            "{text}"
+        );
+        assert!(
+            text.contains("no ρp fitted") && text.contains("left as it is"),
+            "{text}"
+        );
+        assert_eq!(
+            std::fs::read(&cal).unwrap(),
+            std::fs::read(root.join(super::super::CALIBRATION_FILE)).unwrap()
+        );
+        let mut out = vec![];
+        cli(&args(false), &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(text.contains("earlier runs: 8 merged, 0 skipped"), "{text}");
+        let f = read_calibration(&cal).unwrap();
+        // s* 2.6018 of the stored fit: μs coal-coal 0.55 × 2.6018
+        assert!((f.mu_s_coal_coal - 1.431).abs() <= 1e-4, "{f:?}");
+        let c: CalibrationFile = toml::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+        assert_eq!(c.particle_density_kg_m3, None);
+        assert_eq!(c.run.iter().filter(|r| r.pooled).count(), 8);
     }
 
     #[test]
