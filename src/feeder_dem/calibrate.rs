@@ -876,7 +876,9 @@ pub struct Calibration {
     /// Its standard error \[kN\] (the line's at s*, or the run's).
     pub shear_se_kn: f64,
     /// Whether the fitted force is within ± 2 % of 90.89 kN: the line's SE at s* (pooled)
-    /// or the nearest run's |F − 90.89| (no line).
+    /// or the nearest run's |F − 90.89| (no line); with `--match-stream-density` also the
+    /// stream density of the run nearest s* within ± 2 % of the site's
+    /// ([`StreamMatch::within_tolerance`]).
     pub within_tolerance: bool,
     /// Why the search stopped.
     pub stop: String,
@@ -1405,6 +1407,12 @@ pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun, site_density_
 /// SE within ± 2 %, when a step is below the noise, at a bound, or after `max_runs` new
 /// runs. `max_runs = 0`: no runs; the earlier runs are re-fitted (none: the calibration
 /// file's friction is used as it is). `on_run` sees every new run as soon as it is done.
+///
+/// With `setup.match_stream_density` every new run (and replicate) is made at its own
+/// ρp = ρ_site / φ̂(s) ([`phi_hat`] over the prior and new runs with both densities,
+/// [`stream_matched_density`]); a new run counts as within ± 2 % only when its stream
+/// density is within ± 2 % of the site's too, the pooled line stops the search only when
+/// the latest run's is, and the result carries ρp = ρ_site / φ̂(s*).
 pub fn calibrate(
     setup: &CalSetup,
     out_dir: &std::path::Path,
