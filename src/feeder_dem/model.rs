@@ -148,6 +148,26 @@ pub const GAIN_EXPONENT: f64 = 0.3;
 /// 42–62 % of Vf at the outlet of the G 1e8 fills).
 pub const GAIN_BOUNDS: (f64, f64) = (0.2, 40.0);
 
+/// Whether the outlet servo may apply a gain update of factor `ratio`, the lid segments
+/// together carrying `carry` × their target force. At rest (before the belt first moves) only
+/// while they carry their target within 10 %: a lid still travelling onto the fill does not
+/// pass a higher pressure on, and raising the gain then only winds it up. Once the belt has
+/// moved (`flowing`) the lids chase a draining bed, and the proportional lid servo (speed
+/// [`LID_SERVO_SPEED_M_S`] × relative error) lags its target by ≈ drawdown speed / 0.3 m/s
+/// (a resupplied fine run, session 7: 2740 t/h draw down the lids at ≈ 0.05 m/s, and they
+/// carried 68–87 % of their target through the steady running). With the rest rule every
+/// update was then skipped: the gain froze at 6.3 from 13.8 s and the outlet load climbed to
+/// 1.9 × Vf. So in flow a decrease is always applied (it cannot wind up), and an increase
+/// while the lids carry at least half their target (in contact and pressing; the gain then
+/// makes up the lag). The rule at rest is the old one, so fills and checkpoints are unchanged.
+pub fn gain_update_allowed(carry: f64, ratio: f64, flowing: bool) -> bool {
+    if flowing {
+        ratio < 1.0 || carry >= 0.5
+    } else {
+        (carry - 1.0).abs() <= 0.1
+    }
+}
+
 /// The feeder DEM model.
 #[derive(Debug)]
 pub struct FeederDem {
@@ -639,9 +659,8 @@ impl FeederDem {
         self.lid_gain
     }
 
-    /// Outlet servo (`overburden_at = "outlet"`): while the lid segments together carry
-    /// their target within 10 %, scales the lid pressure so that the force through the
-    /// outlet plane (belt load − weight below the outlet − weight downstream) is
+    /// Outlet servo (`overburden_at = "outlet"`): when [`gain_update_allowed`], scales the
+    /// lid pressure so that the force through the outlet plane (belt load − weight below the outlet − weight downstream) is
     /// Vf = pvod·BF·Lh, at rest and in flow: the analytic Method 2 load the overburden
     /// puts on the feeder (Roberts' pvod is the flow pressure), whatever the 1.3 m slice
     /// arches onto its walls.
@@ -660,13 +679,14 @@ impl FeederDem {
         for (w, _, _) in &self.layout.lids {
             f += self.world.wall_force(*w)?.z;
         }
-        if (f - tg).abs() > 0.1 * tg.abs().max(1.0) {
-            return Ok(());
-        }
+        let carry = f / tg.abs().max(1.0);
         let (w_down, w_below) = self.weight_split_n();
         let fz = sum / n as f64;
         let load = (fz - w_down - w_below).max(0.05 * target);
         let ratio = (target / load).powf(GAIN_EXPONENT).clamp(0.75, 1.18);
+        if !gain_update_allowed(carry, ratio, self.lid_home_z.is_some()) {
+            return Ok(());
+        }
         self.lid_gain = (self.lid_gain * ratio).clamp(GAIN_BOUNDS.0, GAIN_BOUNDS.1);
         Ok(())
     }
@@ -915,6 +935,27 @@ pub fn coal_clump(r_m: f64) -> Result<dem::ClumpTemplate, dem::Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gain_decreases_in_flow_whatever_the_lids_carry_increases_only_in_contact() {
+        // at rest: the old rule, both directions only with the lids within 10 % of target
+        for carry in [0.91, 1.0, 1.09] {
+            assert!(gain_update_allowed(carry, 1.1, false));
+            assert!(gain_update_allowed(carry, 0.9, false));
+        }
+        for carry in [0.0, 0.75, 1.2] {
+            assert!(!gain_update_allowed(carry, 1.1, false));
+            assert!(!gain_update_allowed(carry, 0.9, false));
+        }
+        // in flow: a decrease always; an increase while the lids press with half their
+        // target or more (a lid lagging a draining bed), never with the lids out of contact
+        for carry in [0.0, 0.3, 0.75, 1.0, 1.5] {
+            assert!(gain_update_allowed(carry, 0.8, true));
+        }
+        assert!(gain_update_allowed(0.75, 1.1, true));
+        assert!(!gain_update_allowed(0.3, 1.1, true));
+        assert!(!gain_update_allowed(0.0, 1.1, true));
+    }
 
     /// `[dem] coal_shear_modulus_pa` reaches the coal of the material table: the Rayleigh
     /// time T_R = πR√(ρ/G)/(0.1631ν + 0.8766) falls as 1/√G (SPEC §6), steel and rubber
