@@ -1089,11 +1089,17 @@ pub fn first_scale(start_scale: Option<f64>, pts: &[(f64, f64, f64)]) -> f64 {
     })
 }
 
+/// Smallest span of s over which [`phi_hat`] fits a line rather than taking the mean. φ falls
+/// by ≈ 0.028 per unit s (727 → 666 kg/m³ at ρp 1357 over s 1 → 2.6) and scatters by ≈ 1 %
+/// (≈ 0.005) from run to run, so over a span of 0.05 the fitted slope would be noise five
+/// times the signal and extrapolate wildly; over 0.3 the change (≈ 0.008) is above it.
+pub const PHI_LINE_MIN_SPAN: f64 = 0.3;
+
 /// Packing fraction φ = ρ_stream / ρp of the stream past the gate at scale `s`, estimated
-/// from the runs' (s, φ) `pts`: the least-squares straight line φ(s) through them when they
-/// span two or more distinct s (φ falls with the friction: more friction, looser stream;
-/// it barely depends on ρp), the mean φ when they all share one s (one run, or replicates),
-/// None without runs.
+/// from the runs' (s, φ) `pts`: the least-squares straight line φ(s) through them when their
+/// s span at least [`PHI_LINE_MIN_SPAN`] (φ falls with the friction: more friction, looser
+/// stream; it barely depends on ρp), else the mean φ (one run, replicates, or runs close
+/// together in s), None without runs.
 pub fn phi_hat(pts: &[(f64, f64)], s: f64) -> Option<f64> {
     if pts.is_empty() {
         return None;
@@ -1102,8 +1108,9 @@ pub fn phi_hat(pts: &[(f64, f64)], s: f64) -> Option<f64> {
     let sbar = pts.iter().map(|p| p.0).sum::<f64>() / n;
     let pbar = pts.iter().map(|p| p.1).sum::<f64>() / n;
     let sxx: f64 = pts.iter().map(|p| (p.0 - sbar).powi(2)).sum();
-    // distinct s: the file keeps s to 6 decimals
-    if sxx <= 1e-12 {
+    let span = pts.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max)
+        - pts.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    if span < PHI_LINE_MIN_SPAN || sxx <= 1e-12 {
         return Some(pbar);
     }
     let b = pts.iter().map(|p| (p.0 - sbar) * (p.1 - pbar)).sum::<f64>() / sxx;
@@ -3238,6 +3245,9 @@ mod tests {
         // replicates at one s: their mean, no line
         let m = phi_hat(&[(2.6, 0.48), (2.6, 0.50)], 1.0).unwrap();
         assert!((m - 0.49).abs() < 1e-12);
+        // two runs close together in s: their mean, not a noise-dominated line
+        let close = phi_hat(&[(1.80, 0.5104), (1.8446, 0.5000)], 1.0).unwrap();
+        assert!((close - 0.5052).abs() < 1e-12, "{close}");
         // two s: the line through them, inter- and extrapolated
         let two = [(1.0, 0.5), (2.0, 0.6)];
         assert!((phi_hat(&two, 1.5).unwrap() - 0.55).abs() < 1e-12);
