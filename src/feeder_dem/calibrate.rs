@@ -1682,7 +1682,7 @@ pub fn calibrate(
 /// One line on the stream-density match (log and calibration file note).
 pub fn stream_match_text(rho_kg_m3: f64, m: &StreamMatch) -> String {
     format!(
-        "particle density ρp = {rho_kg_m3:.1} kg/m³ = site stream {:.0} kg/m³ / φ̂(s*) {:.4} (φ = stream density / ρp, least-squares line over {} runs); {}",
+        "particle density ρp = {rho_kg_m3:.1} kg/m³ = site stream {:.0} kg/m³ / φ̂(s*) {:.4} (φ = stream density / ρp, {} runs: their mean below an s span of 0.3, else their least-squares line); {}",
         m.target_kg_m3,
         m.packing_fraction,
         m.runs,
