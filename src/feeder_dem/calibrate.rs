@@ -1157,12 +1157,20 @@ pub fn phi_points(records: &[RunRecord]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn phi_of_run(r: &CalRun) -> Option<(f64, f64)> {
-    phi_point(
+/// A new run of `setup`'s mode: marks it stream-matched with `--match-stream-density`, and then
+/// adds its (s, φ) to `phi_pts` for the next run's ρp.
+fn mark_stream_matched(setup: &CalSetup, r: &mut CalRun, phi_pts: &mut Vec<(f64, f64)>) {
+    r.stream_matched = setup.match_stream_density;
+    if !setup.match_stream_density {
+        return;
+    }
+    if let Some(p) = phi_point(
         r.scale,
         Some(r.particle_density_kg_m3),
         Some(r.stream_density_kg_m3),
-    )
+    ) {
+        phi_pts.push(p);
+    }
 }
 
 /// The settings and ρp of a new run at scale `s`: in `--match-stream-density` mode the set-up's
@@ -1175,12 +1183,10 @@ fn density_for_run(
     log: &mut dyn std::io::Write,
 ) -> Result<(DemSettings, Option<f64>), FeederDemError> {
     let mut st = setup.settings.clone();
-    if !setup.match_stream_density {
+    let Some(rho) = run_density(setup, s, phi_pts)? else {
         return Ok((st, None));
-    }
-    let phi = phi_hat(phi_pts, s);
-    let rho = stream_matched_density(setup.site_density_kg_m3, phi, st.coal_density_kg_m3())?;
-    let _ = match phi {
+    };
+    let _ = match phi_hat(phi_pts, s) {
         Some(p) => writeln!(
             log,
             "ρp = {rho:.1} kg/m³ (φ̂(s = {s:.4}) = {p:.4} from {} runs; site stream {:.0} kg/m³ / φ̂)",
@@ -1199,15 +1205,25 @@ fn density_for_run(
 /// The ρp a `--match-stream-density` run at `s` would get, for its fill identity (None in the
 /// default mode or when the ρp is refused; the run itself then reports why).
 fn identity_density(setup: &CalSetup, s: f64, phi_pts: &[(f64, f64)]) -> Option<f64> {
+    run_density(setup, s, phi_pts).ok().flatten()
+}
+
+/// The ρp of a run of `setup` at `s`: None in the default mode, else
+/// [`stream_matched_density`] at φ̂(s).
+fn run_density(
+    setup: &CalSetup,
+    s: f64,
+    phi_pts: &[(f64, f64)],
+) -> Result<Option<f64>, FeederDemError> {
     if !setup.match_stream_density {
-        return None;
+        return Ok(None);
     }
     stream_matched_density(
         setup.site_density_kg_m3,
         phi_hat(phi_pts, s),
         setup.settings.coal_density_kg_m3(),
     )
-    .ok()
+    .map(Some)
 }
 
 /// Step between candidate scales when a candidate's fill is already in the file.
@@ -1507,14 +1523,9 @@ pub fn calibrate(
             let (st, rho) = density_for_run(setup, s, &phi_pts, log)?;
             let seed = check_new_seed(&fr, &used, settings.fill_seed, rho)?;
             let mut r = calibration_run(&st, law, &fr, &times, out_dir, "search", s)?;
-            r.stream_matched = setup.match_stream_density;
+            mark_stream_matched(setup, &mut r, &mut phi_pts);
             log_run(log, runs.len() + 1, &r, setup.site_density_kg_m3);
             used.insert(seed);
-            if setup.match_stream_density
-                && let Some(p) = phi_of_run(&r)
-            {
-                phi_pts.push(p);
-            }
             pts.push((s, measure(&r), r.shear_se_kn));
             on_run(&r);
             runs.push(r);
@@ -1765,12 +1776,7 @@ pub fn replicate_runs(
         let (mut st, _) = density_for_run(setup, s, phi_pts, log)?;
         st.fill_seed = g;
         let mut r = calibration_run(&st, setup.law, &fr, &setup.times, out_dir, "replicate", s)?;
-        r.stream_matched = setup.match_stream_density;
-        if setup.match_stream_density
-            && let Some(p) = phi_of_run(&r)
-        {
-            phi_pts.push(p);
-        }
+        mark_stream_matched(setup, &mut r, phi_pts);
         log_run(log, reps.len() + 1, &r, setup.site_density_kg_m3);
         let f = r.matched_kn(opts.peak);
         if let Some(l) = before {
