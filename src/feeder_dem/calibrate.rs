@@ -1309,8 +1309,18 @@ pub struct ResponseLine {
 pub fn response_text(r: Option<&ResponseLine>) -> String {
     match r {
         Some(r) => format!(
-            "response line over {} runs (weights 1/SE²): dF/ds {:.1} ± {:.1} kN, crosses {TARGET_SHEAR_KN} kN at s* = {:.4} ± {:.4}, i.e. F(s*) = {TARGET_SHEAR_KN} ± {:.2} kN; χ²/dof {:.2} about the line",
-            r.n, r.slope_kn, r.slope_se_kn, r.s_star, r.s_star_se, r.shear_se_kn, r.chi2_dof
+            "response line over {} runs (weights 1/SE²): dF/ds {:.1} ± {:.1} kN, crosses {TARGET_SHEAR_KN} kN at s* = {:.4} ± {:.4}, i.e. F(s*) = {TARGET_SHEAR_KN} ± {:.2} kN; {}",
+            r.n,
+            r.slope_kn,
+            r.slope_se_kn,
+            r.s_star,
+            r.s_star_se,
+            r.shear_se_kn,
+            if r.chi2_dof.is_finite() {
+                format!("χ²/dof {:.2} about the line", r.chi2_dof)
+            } else {
+                "no χ² (two runs: no degree of freedom about the line)".into()
+            }
         ),
         None => "response line: fewer than two runs".into(),
     }
@@ -1458,7 +1468,7 @@ pub fn calibrate(
     let (settings, law, base, times) = (&setup.settings, setup.law, setup.base, setup.times);
     let _ = writeln!(
         log,
-        "each run: fresh fill + settle {:.0} s at its own friction{}, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {}spheres, overburden at the {}; settings fingerprint {}",
+        "each run: fresh fill + settle {:.0} s at its own friction{}, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {}, overburden at the {}; settings fingerprint {}",
         times.fill_s,
         if setup.match_stream_density {
             " and its own ρp = ρ_site / φ̂(s)"
@@ -1469,11 +1479,7 @@ pub fn calibrate(
         times.steady_s,
         times.window_s,
         times.blocks,
-        if settings.fine_clumps {
-            "clump fine layer + "
-        } else {
-            ""
-        },
+        particle_model_text(settings),
         if settings.overburden_at_outlet {
             "outlet (Vf = pvod·BF·Lh, servoed)"
         } else {
@@ -2010,17 +2016,43 @@ fn round1(x: f64) -> f64 {
     (x * 10.0).round() / 10.0
 }
 
+/// The particles of a run in words, for the calibration file and the load curve: the fine
+/// layer (spheres or 3-sphere clumps, its radius and depth, or "through the slice"), the
+/// coarse particles above it and whether the slice is resupplied.
+pub fn particle_model_text(st: &DemSettings) -> String {
+    let shape = if st.fine_clumps {
+        "3-sphere clumps"
+    } else {
+        "spheres"
+    };
+    let mut t = if st.fine_layer_m >= st.slice_height_m {
+        format!(
+            "fine {shape} R {} m through the {} m slice",
+            st.fine_radius_m, st.slice_height_m
+        )
+    } else {
+        format!(
+            "fine {shape} R {} m up to {} m above the outlet, spheres R {} m above (slice {} m)",
+            st.fine_radius_m, st.fine_layer_m, st.coarse_radius_m, st.slice_height_m
+        )
+    };
+    if st.resupply {
+        t.push_str(", resupplied from above");
+    }
+    t
+}
+
 /// The source line of the DEM load surrogate: run file, date, settings, friction, result.
 fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64) -> String {
     format!(
-        "the CV014 start-up run {} of `feeder calibrate` on {} (fill {:.0} s, ramp 0 → {} m/s over {:.0} s, steady {:.0} s; {} fine layer, overburden at the {}) at μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3}; steady shear there {:.2} kN vs site {TARGET_SHEAR_KN} kN ({:+.1} %)",
+        "the CV014 start-up run {} of `feeder calibrate` on {} (fill {:.0} s, ramp 0 → {} m/s over {:.0} s, steady {:.0} s; {}, overburden at the {}) at μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3}; steady shear there {:.2} kN vs site {TARGET_SHEAR_KN} kN ({:+.1} %)",
         csv.display(),
         today(),
         st.fill_time_s,
         st.belt_speed_m_s,
         st.ramp_time_s,
         st.steady_time_s,
-        if st.fine_clumps { "clump" } else { "sphere" },
+        particle_model_text(st),
         if st.overburden_at_outlet {
             "outlet"
         } else {
@@ -2355,13 +2387,9 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     )?;
     let st = &setup.settings;
     let note = format!(
-        "coal G {:.0e} Pa, {} fine layer, overburden at the {}",
+        "coal G {:.0e} Pa, {}, overburden at the {}",
         st.coal_shear_modulus_pa,
-        if st.fine_clumps {
-            "3-sphere clump"
-        } else {
-            "sphere"
-        },
+        particle_model_text(st),
         if st.overburden_at_outlet {
             "outlet (Vf = pvod·BF·Lh, servoed)"
         } else {
@@ -2604,6 +2632,36 @@ mod tests {
         assert_eq!(date_of_unix(0), "1970-01-01");
         assert_eq!(date_of_unix(951_782_400), "2000-02-29");
         assert_eq!(date_of_unix(1_798_761_599), "2026-12-31");
+    }
+
+    #[test]
+    fn particle_model_text_names_the_layers_and_resupply() {
+        // models/cv014.toml: fine spheres R 0.05 up to 0.3 m, coarse R 0.08 above, no resupply
+        let sc = crate::scenario::Scenario::builtin("models/cv014.toml").unwrap();
+        let mut st = DemSettings::from_scenario(&sc).unwrap();
+        let t = particle_model_text(&st);
+        assert!(t.contains("fine spheres R 0.05 m up to 0.3 m"), "{t}");
+        assert!(
+            t.contains("R 0.08 m above") && !t.contains("resupplied"),
+            "{t}"
+        );
+        // fine through the slice, resupplied (models/experiments/cv014_fine_resupply_stream_cal.toml)
+        st.fine_layer_m = 3.0;
+        st.resupply = true;
+        let t = particle_model_text(&st);
+        assert!(t.contains("through the 1.3 m slice"), "{t}");
+        assert!(
+            t.ends_with("resupplied from above") && !t.contains("0.08"),
+            "{t}"
+        );
+    }
+
+    #[test]
+    fn response_text_of_two_runs_has_no_nan() {
+        let pts = [(1.8, 88.69, 2.98), (1.8446, 92.07, 3.03)];
+        let r = response_line(&pts, TARGET_SHEAR_KN).unwrap();
+        let t = response_text(Some(&r));
+        assert!(!t.contains("NaN") && t.contains("no χ²"), "{t}");
     }
 
     #[test]
