@@ -1699,10 +1699,17 @@ pub fn calibrate(
 /// One line on the stream-density match (log and calibration file note).
 pub fn stream_match_text(rho_kg_m3: f64, m: &StreamMatch) -> String {
     format!(
-        "particle density ρp = {rho_kg_m3:.1} kg/m³ = site stream {:.0} kg/m³ / φ̂(s*) {:.4} (φ = stream density / ρp, {} runs: their mean below an s span of 0.3, else their least-squares line); {}",
+        "particle density ρp = {rho_kg_m3:.1} kg/m³ = site stream {:.0} kg/m³ / φ̂(s*) {:.4} (φ = stream density / ρp, {}); {}",
         m.target_kg_m3,
         m.packing_fraction,
-        m.runs,
+        if m.runs == 1 {
+            "of the one run".to_string()
+        } else {
+            format!(
+                "{} runs: their mean below an s span of 0.3, else their least-squares line",
+                m.runs
+            )
+        },
         match m.nearest_run {
             Some((s, q)) => format!(
                 "the run nearest s* (s {s:.4}) streams at {q:.0} kg/m³ ({:+.1} %, {})",
@@ -2420,7 +2427,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     }
     let _ = writeln!(
         out,
-        "fitted: μs coal-coal {:.4}, coal-steel {:.4}, coal-rubber {:.4}, μr {:.4} (s = {:.4}{}) -> {} {:.2} ± {:.2} kN vs site {TARGET_SHEAR_KN} kN ({}); dF/ds (secant) {:.1} kN",
+        "fitted: μs coal-coal {:.4}, coal-steel {:.4}, coal-rubber {:.4}, μr {:.4} (s = {:.4}{}) -> {} {:.2} ± {:.2} kN vs site {TARGET_SHEAR_KN} kN ({}); {}",
         c.friction.mu_s_coal_coal,
         c.friction.mu_s_coal_steel,
         c.friction.mu_s_coal_rubber,
@@ -2445,7 +2452,11 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         } else {
             "NOT within ± 2 %"
         },
-        c.slope_kn_per_scale
+        if c.slope_kn_per_scale.is_finite() {
+            format!("dF/ds (secant) {:.1} kN", c.slope_kn_per_scale)
+        } else {
+            "no dF/ds (one run: no secant)".into()
+        }
     );
     let _ = writeln!(out, "{}", response_text(c.response.as_ref()));
     if let (Some(rho), Some(m)) = (c.particle_density_kg_m3, c.stream_match) {
@@ -2654,6 +2665,24 @@ mod tests {
             t.ends_with("resupplied from above") && !t.contains("0.08"),
             "{t}"
         );
+    }
+
+    #[test]
+    fn stream_match_text_of_one_run() {
+        // the R 0.04 run of models/experiments/fine_r040: 873 kg/m³ at ρp 1692.9
+        let m = StreamMatch {
+            target_kg_m3: 860.0,
+            packing_fraction: 873.0 / 1692.9,
+            runs: 1,
+            nearest_run: Some((1.829, 873.0)),
+            within_tolerance: true,
+        };
+        let t = stream_match_text(860.0 / m.packing_fraction, &m);
+        assert!(
+            t.contains("ρp = 1667.7") && t.contains("of the one run"),
+            "{t}"
+        );
+        assert!(!t.contains("1 runs") && t.contains("+1.5 %"), "{t}");
     }
 
     #[test]
