@@ -180,6 +180,35 @@ pub fn print_summary(
             )?;
         }
     }
+    if !r.stream_zones.is_empty() {
+        let plug: f64 = r.stream_zones.iter().map(|z| z.plug_tph).sum();
+        let flow: f64 = r.stream_zones.iter().map(|z| z.flow_tph).sum();
+        writeln!(
+            out,
+            "  the stream past the gate against the skirt channel full at belt speed ({plug:.0} t/h; the site capacities are within −1…+4 % of it), by zone:"
+        )?;
+        for z in &r.stream_zones {
+            writeln!(
+                out,
+                "    {:<42} {:>6.0} t/h of plug flow {:>5.0} t/h ({}) shortfall {:>+5.0} t/h = {:>+5.1} % of channel-full",
+                z.name,
+                z.flow_tph,
+                z.plug_tph,
+                if z.plug_tph > 0.0 {
+                    format!("{:>3.0} %", 100.0 * z.flow_tph / z.plug_tph)
+                } else {
+                    "  —  ".to_string()
+                },
+                z.plug_tph - z.flow_tph,
+                100.0 * (z.plug_tph - z.flow_tph) / plug.max(1e-9)
+            )?;
+        }
+        writeln!(
+            out,
+            "    total                                      {flow:>6.0} t/h of {plug:.0} t/h: {:+.1} %",
+            100.0 * (flow - plug) / plug.max(1e-9)
+        )?;
+    }
     writeln!(
         out,
         "  steady window {:.1}–{:.1} s; seed Fig 29 DEM: 96.03 kN (Table 16: 94.59 kN)",

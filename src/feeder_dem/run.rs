@@ -77,6 +77,10 @@ pub struct RunSummary {
     /// The flow through the opening in front of the gate split into height zones, each
     /// beside plug flow through its open area (see [`GateSection::zones`]).
     pub gate_zones: Vec<Zone>,
+    /// The stream past the gate split into belt layer, skirt layers, corners under the side
+    /// walls and core, each beside plug flow through its part of the skirt channel (see
+    /// [`GateSection::stream_zones`]).
+    pub stream_zones: Vec<Zone>,
     /// Steady window \[s\].
     pub steady_window_s: (f64, f64),
     /// Mass balance at the end: in the system, discharged, lost \[kg\].
@@ -479,6 +483,11 @@ pub fn run_startup_rows(
     files.push(png);
     let rho_site = scenario.outlet.bulk_density_kg_m3;
     let gate_zones = section.zones(rho_site, settings.belt_speed_m_s);
+    let stream_zones = if section.past.samples() > 0 {
+        section.stream_zones(rho_site, settings.belt_speed_m_s)
+    } else {
+        vec![]
+    };
     if section.opening.samples() > 0 {
         let p = out.join("gate_section.csv");
         section.write_csv(&p)?;
@@ -532,6 +541,7 @@ pub fn run_startup_rows(
             bulk_density_kg_m3: means[7],
         },
         gate_zones,
+        stream_zones,
         steady_window_s: win,
         mass_balance_kg: m.mass_balance_kg()?,
         particle_density_kg_m3: settings.particle_density_kg_m3,

@@ -252,6 +252,68 @@ impl GateSection {
             .collect()
     }
 
+    /// Where the stream past the gate falls short of the skirt channel running full at belt
+    /// speed (side height × skirt width × v at `rho_kg_m3`, the site's capacity law within
+    /// −1…+4 %, README): the capacity slab's map split by cell into the belt layer (the
+    /// lowest cell row), the skirt layers (the outermost cell column each side), the upper and
+    /// lower halves of the corners under the hopper side walls (|y| beyond the outlet's
+    /// half-width) and the core under the outlet, each beside plug flow through its part of
+    /// the channel, and the top cell row, the cells at and above the side height (their plug
+    /// area only the channel's part of them, below the side height). The
+    /// zones' plug flows add up to the channel-full flow and their flows to the slab's flow.
+    /// The layers are one cell (0.1 m, about one particle diameter) thick.
+    pub fn stream_zones(&self, rho_kg_m3: f64, v_m_s: f64) -> Vec<Zone> {
+        const NAMES: [&str; 6] = [
+            "belt layer (lowest 0.1 m)",
+            "skirt layers (outermost cell column)",
+            "corners under the side walls, upper half",
+            "corners under the side walls, lower half",
+            "core under the outlet",
+            "top cell row, at and above the side height",
+        ];
+        let map = &self.past;
+        let (b, side, c) = (self.skirt_half, self.h1.max(self.h0), map.cell_m);
+        let mut area = [0.0; 6];
+        let mut flow = [0.0; 6];
+        let mut zr = [(f64::INFINITY, f64::NEG_INFINITY); 6];
+        for j in 0..map.n.1 {
+            for i in 0..map.n.0 {
+                let (u, z) = map.centre(i, j);
+                let k = if z >= side {
+                    5
+                } else if j == 0 {
+                    0
+                } else if u - 0.5 * c < -b + 1e-9 || u + 0.5 * c > b - 1e-9 {
+                    1
+                } else if u.abs() > self.outlet_half {
+                    if z >= 0.5 * side { 2 } else { 3 }
+                } else {
+                    4
+                };
+                // the cell's part of the channel |y| < b, z < side (none above it)
+                let du = ((u + 0.5 * c).min(b) - (u - 0.5 * c).max(-b)).max(0.0);
+                let dz = ((z + 0.5 * c).min(side) - (z - 0.5 * c).max(0.0)).max(0.0);
+                area[k] += du * dz;
+                flow[k] += map.flux(i, j) * c * c;
+                zr[k] = (zr[k].0.min(z - 0.5 * c), zr[k].1.max(z + 0.5 * c));
+            }
+        }
+        (0..6)
+            .filter(|&k| zr[k].0.is_finite())
+            .map(|k| Zone {
+                name: NAMES[k].to_string(),
+                z_m: if k == 5 {
+                    zr[k]
+                } else {
+                    (zr[k].0, zr[k].1.min(side))
+                },
+                area_m2: area[k],
+                flow_tph: flow[k] * 3.6,
+                plug_tph: rho_kg_m3 * v_m_s * area[k] * 3.6,
+            })
+            .collect()
+    }
+
     /// Writes the three maps as CSV (map, u_m, z_m, bulk_density_kg_m3, speed_m_s,
     /// mass_flux_kg_m2s; u is y for the cross-sections and x for the side view).
     pub fn write_csv(&self, path: &Path) -> Result<(), FeederDemError> {
@@ -499,6 +561,74 @@ mod tests {
         sec.plot(&png, "test", 860.0, 0.7).unwrap();
         assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
         let _ = std::fs::remove_file(&png);
+    }
+
+    #[test]
+    fn stream_zones_find_empty_corners_and_add_up_to_the_channel() {
+        // CV014 past the gate: a plug at 860 kg/m³ and belt speed filling the skirt channel
+        // (Bs 1.765 m × side height 0.805 m) except most of the upper halves of the corners
+        // under the side walls (outlet half-width 0.445 m): 0.5 < |y| < 0.78 m, z > 0.41 m
+        // is empty (the 0.1 m cells are aligned to the left skirt, so the zones' cells only
+        // roughly follow these lines)
+        let s = crate::scenario::Scenario::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/cv014.toml"
+        )))
+        .unwrap();
+        let settings = crate::feeder_dem::DemSettings::from_scenario(&s).unwrap();
+        let g = crate::feeder_dem::geometry::generate(&settings).unwrap();
+        let mut sec = GateSection::new(&g);
+        let (bs, side, rho, v) = (1.765, 0.805, 860.0, 0.7);
+        // one particle per strip of the slab (177 × 81 strips over Bs × side) at 860 kg/m³
+        let (ny, nz) = (177, 81);
+        let (dy, dz) = (bs / ny as f64, side / nz as f64);
+        let m = rho * dy * dz * super::super::run::GATE_SLAB_M;
+        for _ in 0..2 {
+            for i in 0..ny {
+                let y: f64 = -bs / 2.0 + (i as f64 + 0.5) * dy;
+                for j in 0..nz {
+                    let z = (j as f64 + 0.5) * dz;
+                    if !(y.abs() > 0.5 && y.abs() < 0.78 && z > 0.41) {
+                        sec.past.add(y, z, m, v);
+                    }
+                }
+            }
+            sec.past.end_sample();
+        }
+        let zs = sec.stream_zones(rho, v);
+        let channel = rho * v * bs * side * 3.6;
+        let plug: f64 = zs.iter().map(|z| z.plug_tph).sum();
+        assert!(
+            (plug - channel).abs() < 1e-6 * channel,
+            "{plug} vs {channel}"
+        );
+        let flow: f64 = zs.iter().map(|z| z.flow_tph).sum();
+        let slab = sec.past.flow_kg_s(0.0, 10.0) * 3.6;
+        assert!((flow - slab).abs() < 1e-6 * slab, "{flow} vs {slab}");
+        let by = |n: &str| zs.iter().find(|z| z.name.starts_with(n)).unwrap();
+        // the full zones carry their plug flow (the strips fill the 0.1 m cells to ± 3 %)
+        for n in [
+            "belt layer",
+            "skirt layers",
+            "core",
+            "corners under the side walls, lower",
+        ] {
+            let z = by(n);
+            assert!((z.flow_tph / z.plug_tph - 1.0).abs() < 0.03, "{z:?}");
+        }
+        // the upper corners are mostly empty: 0.28 m² of channel (20 %), of which ≈ 25 %
+        // (the strips next to the core and the right skirt layer) is still full
+        let up = by("corners under the side walls, upper");
+        assert!(up.flow_tph < 0.4 * up.plug_tph, "{up:?}");
+        assert!((up.area_m2 - 0.28).abs() < 0.01, "{up:?}");
+        let short = zs.iter().map(|z| z.plug_tph - z.flow_tph).sum::<f64>();
+        assert!(
+            (short - (up.plug_tph - up.flow_tph)).abs() < 0.02 * short,
+            "{zs:?}"
+        );
+        // the top cell row holds the channel's last 5 mm (0.800–0.805 m), full here
+        let top = by("top cell row");
+        assert!((top.area_m2 - bs * 0.005).abs() < 1e-9, "{top:?}");
     }
 
     #[test]
