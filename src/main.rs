@@ -194,6 +194,11 @@ struct DemArgs {
     /// --full-hopper: seed of the fill (another seed, another packing: the scatter).
     #[arg(long, default_value_t = 0)]
     full_hopper_seed: u64,
+    /// Instead of a run: where the stream past the gate of an earlier run of SCENARIO falls
+    /// short of the skirt channel full at belt speed, by zone, from its gate_section.csv
+    /// (in --out, default out/dem-<stem>).
+    #[arg(long)]
+    zones: bool,
 }
 
 /// `feeder bench …` targets.
@@ -265,6 +270,15 @@ fn run_dem(a: DemArgs) -> Result<()> {
                 progress: true,
             };
             fh::run_cli(&s, &opts, &mut std::io::stdout())?;
+            Ok(())
+        }
+        (None, scenario) if a.zones => {
+            let out = (a.out != Path::new("out/belt-heap")).then_some(a.out);
+            feeder::feeder_dem::cli::stream_zones_from_csv(
+                scenario.as_deref(),
+                out,
+                &mut std::io::stdout(),
+            )?;
             Ok(())
         }
         (None, scenario) => {

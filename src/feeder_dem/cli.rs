@@ -180,35 +180,7 @@ pub fn print_summary(
             )?;
         }
     }
-    if !r.stream_zones.is_empty() {
-        let plug: f64 = r.stream_zones.iter().map(|z| z.plug_tph).sum();
-        let flow: f64 = r.stream_zones.iter().map(|z| z.flow_tph).sum();
-        writeln!(
-            out,
-            "  the stream past the gate against the skirt channel full at belt speed ({plug:.0} t/h; the site capacities are within −1…+4 % of it), by zone:"
-        )?;
-        for z in &r.stream_zones {
-            writeln!(
-                out,
-                "    {:<42} {:>6.0} t/h of plug flow {:>5.0} t/h ({}) shortfall {:>+5.0} t/h = {:>+5.1} % of channel-full",
-                z.name,
-                z.flow_tph,
-                z.plug_tph,
-                if z.plug_tph > 0.0 {
-                    format!("{:>3.0} %", 100.0 * z.flow_tph / z.plug_tph)
-                } else {
-                    "  —  ".to_string()
-                },
-                z.plug_tph - z.flow_tph,
-                100.0 * (z.plug_tph - z.flow_tph) / plug.max(1e-9)
-            )?;
-        }
-        writeln!(
-            out,
-            "    total                                      {flow:>6.0} t/h of {plug:.0} t/h: {:+.1} %",
-            100.0 * (flow - plug) / plug.max(1e-9)
-        )?;
-    }
+    print_stream_zones(&r.stream_zones, out)?;
     writeln!(
         out,
         "  steady window {:.1}–{:.1} s; seed Fig 29 DEM: 96.03 kN (Table 16: 94.59 kN)",
@@ -253,6 +225,68 @@ pub fn print_summary(
         )?;
     }
     Ok(())
+}
+
+/// The stream past the gate against the skirt channel full at belt speed, by zone
+/// ([`super::section::GateSection::stream_zones`]).
+pub fn print_stream_zones(
+    zones: &[super::section::Zone],
+    out: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
+    if zones.is_empty() {
+        return Ok(());
+    }
+    let plug: f64 = zones.iter().map(|z| z.plug_tph).sum();
+    let flow: f64 = zones.iter().map(|z| z.flow_tph).sum();
+    writeln!(
+        out,
+        "  the stream past the gate against the skirt channel full at belt speed ({plug:.0} t/h; the site capacities are within −1…+4 % of it), by zone:"
+    )?;
+    for z in zones {
+        writeln!(
+            out,
+            "    {:<42} {:>6.0} t/h of plug flow {:>5.0} t/h ({}) shortfall {:>+5.0} t/h = {:>+5.1} % of channel-full",
+            z.name,
+            z.flow_tph,
+            z.plug_tph,
+            if z.plug_tph > 0.0 {
+                format!("{:>3.0} %", 100.0 * z.flow_tph / z.plug_tph)
+            } else {
+                "  —  ".to_string()
+            },
+            z.plug_tph - z.flow_tph,
+            100.0 * (z.plug_tph - z.flow_tph) / plug.max(1e-9)
+        )?;
+    }
+    writeln!(
+        out,
+        "    total                                      {flow:>6.0} t/h of {plug:.0} t/h: {:+.1} %",
+        100.0 * (flow - plug) / plug.max(1e-9)
+    )?;
+    Ok(())
+}
+
+/// `feeder dem SCENARIO --zones`: no run; the zones of the stream past the gate again, from
+/// the `gate_section.csv` of an earlier run of the scenario in `out_dir` (default
+/// out/dem-<stem>), for runs made before the zones were printed.
+pub fn stream_zones_from_csv(
+    scenario: Option<&Path>,
+    out_dir: Option<PathBuf>,
+    out: &mut dyn std::io::Write,
+) -> Result<(), FeederDemError> {
+    let s = load_scenario(scenario)?;
+    let settings = super::DemSettings::from_scenario(&s)?;
+    let g = super::geometry::generate(&settings)?;
+    let csv = out_dir
+        .unwrap_or_else(|| default_out_dir(scenario))
+        .join("gate_section.csv");
+    let mut sec = super::section::GateSection::new(&g);
+    sec.read_past_csv(&csv)?;
+    let zones = sec.stream_zones(s.outlet.bulk_density_kg_m3, settings.belt_speed_m_s);
+    let stdout = Path::new("stdout");
+    writeln!(out, "{} — from {}:", s.meta.name, csv.display())
+        .map_err(|e| super::io_err(stdout, e))?;
+    print_stream_zones(&zones, out).map_err(|e| super::io_err(stdout, e))
 }
 
 /// `feeder dem [SCENARIO]`.

@@ -261,7 +261,12 @@ impl GateSection {
     /// the channel, and the top cell row, the cells at and above the side height (their plug
     /// area only the channel's part of them, below the side height). The
     /// zones' plug flows add up to the channel-full flow and their flows to the slab's flow.
-    /// The layers are one cell (0.1 m, about one particle diameter) thick.
+    /// The layers are one cell (0.1 m, about one particle diameter) thick, and the maps bin
+    /// particle centres, which cannot come nearer a wall than their radius: the belt and skirt
+    /// layers include that wall void (with the ρp matched to the stream's bulk density, the
+    /// core makes it up), while the upper corners, open above past the gate, are not next
+    /// to a wall. The top row's ratio is not a density: it counts the centres above the side
+    /// height against the few millimetres of channel in the row.
     pub fn stream_zones(&self, rho_kg_m3: f64, v_m_s: f64) -> Vec<Zone> {
         const NAMES: [&str; 6] = [
             "belt layer (lowest 0.1 m)",
@@ -312,6 +317,75 @@ impl GateSection {
                 plug_tph: rho_kg_m3 * v_m_s * area[k] * 3.6,
             })
             .collect()
+    }
+
+    /// Fills the past-the-gate map from the `past_gate` rows of a `gate_section.csv` that
+    /// [`GateSection::write_csv`] wrote for the same geometry (one sample: the run's means),
+    /// so [`GateSection::stream_zones`] can be taken again from an earlier run's output.
+    /// A row that does not parse, or lies outside this geometry's map, is an error naming
+    /// the file and the row.
+    pub fn read_past_csv(&mut self, path: &Path) -> Result<(), FeederDemError> {
+        #[derive(serde::Deserialize)]
+        struct Row {
+            map: String,
+            u_m: f64,
+            z_m: f64,
+            bulk_density_kg_m3: f64,
+            speed_m_s: f64,
+        }
+        let mut r = csv::Reader::from_path(path).map_err(|e| io_err(path, e))?;
+        let map = &mut self.past;
+        let v_cell = map.cell_m * map.cell_m * map.depth_m;
+        let (u1, z1) = (
+            map.origin.0 + map.n.0 as f64 * map.cell_m,
+            map.origin.1 + map.n.1 as f64 * map.cell_m,
+        );
+        let mut cells = 0;
+        for (k, row) in r.deserialize::<Row>().enumerate() {
+            let row = row.map_err(|e| io_err(path, format!("row {}: {e}", k + 2)))?;
+            if row.map != "past_gate" {
+                continue;
+            }
+            let finite = [row.u_m, row.z_m, row.bulk_density_kg_m3, row.speed_m_s]
+                .iter()
+                .all(|x| x.is_finite());
+            if !finite
+                || row.u_m < map.origin.0
+                || row.u_m >= u1
+                || row.z_m < map.origin.1
+                || row.z_m >= z1
+            {
+                return Err(io_err(
+                    path,
+                    format!(
+                        "row {}: past_gate cell (u {}, z {}) is not a cell of this scenario's map (u {:.3}…{u1:.3}, z {:.3}…{z1:.3} m): the file of another scenario?",
+                        k + 2,
+                        row.u_m,
+                        row.z_m,
+                        map.origin.0,
+                        map.origin.1
+                    ),
+                ));
+            }
+            map.add(
+                row.u_m,
+                row.z_m,
+                row.bulk_density_kg_m3 * v_cell,
+                row.speed_m_s,
+            );
+            cells += 1;
+        }
+        if cells != map.n.0 * map.n.1 {
+            return Err(io_err(
+                path,
+                format!(
+                    "{cells} past_gate cells, this scenario's map has {} × {}: the file of another scenario?",
+                    map.n.0, map.n.1
+                ),
+            ));
+        }
+        map.end_sample();
+        Ok(())
     }
 
     /// Writes the three maps as CSV (map, u_m, z_m, bulk_density_kg_m3, speed_m_s,
@@ -629,6 +703,68 @@ mod tests {
         // the top cell row holds the channel's last 5 mm (0.800–0.805 m), full here
         let top = by("top cell row");
         assert!((top.area_m2 - bs * 0.005).abs() < 1e-9, "{top:?}");
+    }
+
+    #[test]
+    fn stream_zones_survive_the_csv_round_trip_and_bad_files_are_errors() {
+        let s = crate::scenario::Scenario::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/cv014.toml"
+        )))
+        .unwrap();
+        let settings = crate::feeder_dem::DemSettings::from_scenario(&s).unwrap();
+        let g = crate::feeder_dem::geometry::generate(&settings).unwrap();
+        let mut sec = GateSection::new(&g);
+        // a stream at belt speed 0.5 m deep over the core, 0.3 m deep at the sides
+        let m = 860.0 * 0.01 * 0.01 * super::super::run::GATE_SLAB_M;
+        for i in 0..176 {
+            let y = -0.88 + 0.01 * (i as f64 + 0.5);
+            let top = if y.abs() < 0.445 { 0.5 } else { 0.3 };
+            for j in 0..(top * 100.0) as usize {
+                sec.past.add(y, 0.01 * (j as f64 + 0.5), m, 0.7);
+            }
+        }
+        sec.past.end_sample();
+        sec.opening.end_sample();
+        sec.side.end_sample();
+        let dir = std::env::temp_dir().join(format!("stream_zones_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let csv = dir.join("gate_section.csv");
+        sec.write_csv(&csv).unwrap();
+        let mut again = GateSection::new(&g);
+        again.read_past_csv(&csv).unwrap();
+        for (a, b) in sec
+            .stream_zones(860.0, 0.7)
+            .iter()
+            .zip(again.stream_zones(860.0, 0.7))
+        {
+            assert_eq!(a.name, b.name);
+            assert!(
+                (a.flow_tph - b.flow_tph).abs() < 1e-3 * a.plug_tph.max(1.0),
+                "{a:?} {b:?}"
+            );
+        }
+        // a malformed number names the file and the row
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let bad = dir.join("bad.csv");
+        std::fs::write(&bad, text.replacen("past_gate,-0.832", "past_gate,x", 1)).unwrap();
+        let e = GateSection::new(&g)
+            .read_past_csv(&bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.csv") && e.contains("row "), "{e}");
+        // another geometry's map (CV404: 1.95 m skirts) is refused
+        let s404 = crate::scenario::Scenario::builtin("models/cv404.toml").unwrap();
+        let g404 = crate::feeder_dem::geometry::generate(
+            &crate::feeder_dem::DemSettings::from_scenario(&s404).unwrap(),
+        )
+        .unwrap();
+        let e = GateSection::new(&g404)
+            .read_past_csv(&csv)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("another scenario"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
