@@ -585,18 +585,23 @@ fn legend<'a, 'b: 'a>(c: &mut Chart<'a, 'b>) -> Result<(), String> {
 mod tests {
     use super::*;
 
-    #[test]
-    fn zones_cover_the_open_gate_cross_section_of_cv014() {
-        // CV014 after the alteration: Bs 1.765 m, ledges 0.615 / 0.805 m, gate edge 0.990 m,
-        // outlet 0.890 m, α 30°. Below the modified ledge the opening is the skirt width;
-        // above it the hopper walls, half-width wo/2 + (z − h0)·tan α.
+    /// The generated geometry of models/cv014.toml (CV014 after the alteration).
+    fn cv014_geometry() -> FeederGeometry {
         let s = crate::scenario::Scenario::load(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/models/cv014.toml"
         )))
         .unwrap();
         let settings = crate::feeder_dem::DemSettings::from_scenario(&s).unwrap();
-        let g = crate::feeder_dem::geometry::generate(&settings).unwrap();
+        crate::feeder_dem::geometry::generate(&settings).unwrap()
+    }
+
+    #[test]
+    fn zones_cover_the_open_gate_cross_section_of_cv014() {
+        // CV014 after the alteration: Bs 1.765 m, ledges 0.615 / 0.805 m, gate edge 0.990 m,
+        // outlet 0.890 m, α 30°. Below the modified ledge the opening is the skirt width;
+        // above it the hopper walls, half-width wo/2 + (z − h0)·tan α.
+        let g = cv014_geometry();
         let sec = GateSection::new(&g);
         let z = sec.zones(860.0, 0.7);
         assert_eq!(z.len(), 3);
@@ -644,13 +649,7 @@ mod tests {
         // under the side walls (outlet half-width 0.445 m): 0.5 < |y| < 0.78 m, z > 0.41 m
         // is empty (the 0.1 m cells are aligned to the left skirt, so the zones' cells only
         // roughly follow these lines)
-        let s = crate::scenario::Scenario::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/models/cv014.toml"
-        )))
-        .unwrap();
-        let settings = crate::feeder_dem::DemSettings::from_scenario(&s).unwrap();
-        let g = crate::feeder_dem::geometry::generate(&settings).unwrap();
+        let g = cv014_geometry();
         let mut sec = GateSection::new(&g);
         let (bs, side, rho, v) = (1.765, 0.805, 860.0, 0.7);
         // one particle per strip of the slab (177 × 81 strips over Bs × side) at 860 kg/m³
@@ -707,13 +706,7 @@ mod tests {
 
     #[test]
     fn stream_zones_survive_the_csv_round_trip_and_bad_files_are_errors() {
-        let s = crate::scenario::Scenario::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/models/cv014.toml"
-        )))
-        .unwrap();
-        let settings = crate::feeder_dem::DemSettings::from_scenario(&s).unwrap();
-        let g = crate::feeder_dem::geometry::generate(&settings).unwrap();
+        let g = cv014_geometry();
         let mut sec = GateSection::new(&g);
         // a stream at belt speed 0.5 m deep over the core, 0.3 m deep at the sides
         let m = 860.0 * 0.01 * 0.01 * super::super::run::GATE_SLAB_M;
