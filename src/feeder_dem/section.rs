@@ -59,6 +59,14 @@ impl PlaneMap {
         }
     }
 
+    /// Upper right corner (u1, z1) of the grid: the origin plus whole cells \[m\].
+    pub fn far_corner(&self) -> (f64, f64) {
+        (
+            self.origin.0 + self.n.0 as f64 * self.cell_m,
+            self.origin.1 + self.n.1 as f64 * self.cell_m,
+        )
+    }
+
     /// Adds one particle (mass \[kg\], speed along the belt \[m/s\]) at (u, z); outside is ignored.
     pub fn add(&mut self, u: f64, z: f64, mass_kg: f64, vx_m_s: f64) {
         let i = ((u - self.origin.0) / self.cell_m).floor();
@@ -336,10 +344,7 @@ impl GateSection {
         let mut r = csv::Reader::from_path(path).map_err(|e| io_err(path, e))?;
         let map = &mut self.past;
         let v_cell = map.cell_m * map.cell_m * map.depth_m;
-        let (u1, z1) = (
-            map.origin.0 + map.n.0 as f64 * map.cell_m,
-            map.origin.1 + map.n.1 as f64 * map.cell_m,
-        );
+        let (u1, z1) = map.far_corner();
         let mut cells = 0;
         for (k, row) in r.deserialize::<Row>().enumerate() {
             let row = row.map_err(|e| io_err(path, format!("row {}: {e}", k + 2)))?;
@@ -460,7 +465,7 @@ impl GateSection {
             &|i, j| s.speed(i, j) / v_m_s,
         )
         .map_err(e)?;
-        let (x0, z1) = (s.origin.0, s.origin.1 + s.n.1 as f64 * s.cell_m);
+        let (x0, z1) = (s.origin.0, s.far_corner().1);
         let xg = self.x_gate;
         c.draw_series(LineSeries::new(
             [(xg, self.front_h), (xg, z1)],
@@ -538,10 +543,7 @@ fn heat_map<'a, 'b>(
     use plotters::prelude::*;
     use plotters::style::colors::colormaps::ViridisRGB;
     let (u0, z0) = map.origin;
-    let (u1, z1) = (
-        u0 + map.n.0 as f64 * map.cell_m,
-        z0 + map.n.1 as f64 * map.cell_m,
-    );
+    let (u1, z1) = map.far_corner();
     let mut c = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 15))
         .margin(10)
