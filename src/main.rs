@@ -131,6 +131,10 @@ enum Command {
         /// The uncalibrated base friction (the scenario's [dem] values or the defaults).
         #[arg(long)]
         base: bool,
+        /// Coal–coal linear cohesion k [J/m³] instead of the scenario's
+        /// `[dem] cohesion_energy_density_j_m3` (0: cohesionless).
+        #[arg(long, value_name = "K")]
+        cohesion: Option<f64>,
         /// Output folder (default out/lab-<scenario stem>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -434,6 +438,7 @@ fn main() -> Result<()> {
             tests,
             scale,
             base,
+            cohesion,
             out,
             json,
             threads,
@@ -444,6 +449,7 @@ fn main() -> Result<()> {
                     tests,
                     scale,
                     base,
+                    cohesion,
                     out_dir: out,
                     progress: !json,
                     json,

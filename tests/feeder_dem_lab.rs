@@ -33,6 +33,7 @@ fn soft(cc: f64, cs: f64, cr: f64, mu_r: f64, g_pa: f64) -> LabMaterial {
         threads: 2,
         seed: 7,
         particle_density_kg_m3: None,
+        cohesion_energy_density_j_m3: 0.0,
     }
 }
 

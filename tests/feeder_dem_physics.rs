@@ -50,6 +50,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         fill_seed: feeder::feeder_dem::config::DEFAULT_FILL_SEED,
         resupply: false,
         particle_density_kg_m3: None,
+        cohesion_energy_density_j_m3: 0.0,
     }
 }
 

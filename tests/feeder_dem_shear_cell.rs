@@ -22,6 +22,7 @@ fn spheres(friction: Friction) -> LabMaterial {
         threads: 2,
         seed: 7,
         particle_density_kg_m3: None,
+        cohesion_energy_density_j_m3: 0.0,
     }
 }
 

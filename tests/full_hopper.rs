@@ -38,6 +38,7 @@ fn bin(walls: WallFriction) -> FullHopperSpec {
         seed: 0,
         threads: 2,
         particle_density_kg_m3: None,
+        cohesion_energy_density_j_m3: 0.0,
     }
 }
 

@@ -2046,6 +2046,12 @@ pub fn particle_model_text(st: &DemSettings) -> String {
     if st.resupply {
         t.push_str(", resupplied from above");
     }
+    if st.cohesion_energy_density_j_m3 > 0.0 {
+        t.push_str(&format!(
+            ", coal–coal cohesion k {:.3e} J/m³",
+            st.cohesion_energy_density_j_m3
+        ));
+    }
     t
 }
 
@@ -2078,7 +2084,7 @@ fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64)
 /// feeder of the blind predictions ([`prediction_dem`]): the particles and their boundary
 /// model (sizes, layers, shape, stiffness, time step, overburden, slice, resupply, density),
 /// not a feeder's geometry.
-pub const PARTICLE_MODEL_KEYS: [&str; 14] = [
+pub const PARTICLE_MODEL_KEYS: [&str; 15] = [
     "fidelity",
     "slice_height_m",
     "fine_layer_m",
@@ -2093,6 +2099,7 @@ pub const PARTICLE_MODEL_KEYS: [&str; 14] = [
     "coal_shear_modulus_pa",
     "resupply",
     "particle_density_kg_m3",
+    "cohesion_energy_density_j_m3",
 ];
 
 /// The `[dem]` table of a feeder's blind capacity prediction: the feeder's own table `own`
@@ -2146,6 +2153,7 @@ pub fn prediction_dem(
         coal_shear_modulus_pa,
         resupply,
         particle_density_kg_m3,
+        cohesion_energy_density_j_m3,
     );
     d.mu_s_coal_coal = Some(friction.mu_s_coal_coal);
     d.mu_s_coal_steel = Some(friction.mu_s_coal_steel);
@@ -3041,6 +3049,18 @@ mod tests {
         let law = setup.law.as_ref();
         assert_ne!(
             super::super::run::fill_key(&r, law),
+            super::super::run::fill_key(&st, law)
+        );
+        // the same for the coal–coal cohesion: 0 (cohesionless) is not in the fingerprint,
+        // a stated k changes it and the fill key
+        assert!(!f0.fields.keys().any(|k| k.contains("cohesion")));
+        let mut c = st.clone();
+        c.cohesion_energy_density_j_m3 = 1e6;
+        let f3 = fp(&c);
+        assert_ne!(f3.hash, f0.hash);
+        assert!(settings_diff(&f0.fields, &f3.fields).contains("cohesion_energy_density_j_m3"));
+        assert_ne!(
+            super::super::run::fill_key(&c, law),
             super::super::run::fill_key(&st, law)
         );
     }

@@ -103,6 +103,12 @@ pub struct DemTable {
     /// near-monosized spheres cannot reach the coal's solid fraction. It changes the particle
     /// mass (and the Rayleigh time step ∝ √ρp), nothing else.
     pub particle_density_kg_m3: Option<f64>,
+    /// Cohesion of moist coal, coal–coal contacts: the energy density k \[J/m³\] of the
+    /// linear cohesion model the seed's EDEM offers (SPEC §6: attractive normal force F = k·A,
+    /// A the overlap area; default 0 = cohesionless). The walls get none. A value comes from
+    /// the laboratory's effective angle of internal friction δ = 57° (`feeder lab --tests
+    /// shear --cohesion K`), not from the site shear.
+    pub cohesion_energy_density_j_m3: Option<f64>,
 }
 
 /// Which overburden boundary is applied at the top of the modelled slice.
@@ -203,6 +209,15 @@ pub struct DemSettings {
     /// it stay as they were.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub particle_density_kg_m3: Option<f64>,
+    /// Coal–coal linear cohesion k \[J/m³\] (`[dem] cohesion_energy_density_j_m3`; 0 = none).
+    /// Not serialised when 0 (and left out of the fill key), so the fingerprints and cached
+    /// fills of cohesionless runs stay as they were.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cohesion_energy_density_j_m3: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl DemSettings {
@@ -304,6 +319,10 @@ impl DemTable {
             ("mu_s_coal_rubber", self.mu_s_coal_rubber),
             ("mu_r", self.mu_r),
             ("vtk_interval_s", self.vtk_interval_s),
+            (
+                "cohesion_energy_density_j_m3",
+                self.cohesion_energy_density_j_m3,
+            ),
         ];
         for (k, v) in nonneg {
             if let Some(v) = v
@@ -404,6 +423,25 @@ pub fn parse_overburden(s: &str) -> Option<Overburden> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cohesion_must_be_finite_and_not_negative() {
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            let t = DemTable {
+                cohesion_energy_density_j_m3: Some(bad),
+                ..Default::default()
+            };
+            let e = t.check().unwrap_err();
+            assert_eq!(e.key, "dem.cohesion_energy_density_j_m3", "{bad}");
+        }
+        for ok in [0.0, 1e6] {
+            let t = DemTable {
+                cohesion_energy_density_j_m3: Some(ok),
+                ..Default::default()
+            };
+            assert!(t.check().is_ok(), "{ok}");
+        }
+    }
 
     #[test]
     fn particle_density_must_be_finite_and_positive() {

@@ -132,6 +132,10 @@ pub struct FullHopperSpec {
     /// which stays that of the full hoppers cached before the option existed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub particle_density_kg_m3: Option<f64>,
+    /// Coal–coal linear cohesion k \[J/m³\] (`[dem] cohesion_energy_density_j_m3`; 0 = none,
+    /// then left out of the cache key).
+    #[serde(default)]
+    pub cohesion_energy_density_j_m3: f64,
 }
 
 impl FullHopperSpec {
@@ -316,6 +320,7 @@ impl FullHopperSpec {
             seed: 0,
             threads: settings.threads,
             particle_density_kg_m3: settings.particle_density_kg_m3,
+            cohesion_energy_density_j_m3: settings.cohesion_energy_density_j_m3,
         };
         spec.validate()?;
         Ok(spec)
@@ -575,6 +580,7 @@ impl FullHopper {
             &spec.friction,
             spec.coal_shear_modulus_pa,
             spec.coal_density_kg_m3(),
+            spec.cohesion_energy_density_j_m3,
         )?;
         let st = table.material(steel)?.clone();
         let smooth = table.add_material(Material::new(
@@ -996,6 +1002,7 @@ pub fn cache_key(spec: &FullHopperSpec) -> u64 {
             env!("CARGO_PKG_VERSION")
         )
         .replace(", particle_density_kg_m3: None", "")
+        .replace(", cohesion_energy_density_j_m3: 0.0", "")
         .as_bytes(),
     )
 }

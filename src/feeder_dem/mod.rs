@@ -200,6 +200,7 @@ impl DemSettings {
             fill_seed: d.fill_seed.unwrap_or(config::DEFAULT_FILL_SEED),
             resupply: d.resupply.unwrap_or(false),
             particle_density_kg_m3: particle_density,
+            cohesion_energy_density_j_m3: d.cohesion_energy_density_j_m3.unwrap_or(0.0),
         })
     }
 }

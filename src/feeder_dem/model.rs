@@ -229,11 +229,13 @@ pub fn sphere_mass_shares(w: &World) -> Vec<f64> {
 /// G 1e6 for rubber; coal at `coal_shear_modulus_pa`, the seed's 1e6 by default;
 /// e 0.6 / 0.22 / 0.27) with the given friction coefficients; the coal's particle density
 /// is `coal_density_kg_m3` (the data sheet's [`super::COAL_PARTICLE_DENSITY_KG_M3`] unless
-/// `[dem] particle_density_kg_m3` states another).
+/// `[dem] particle_density_kg_m3` states another); `cohesion_j_m3` is the linear cohesion
+/// k of the coal–coal pairs (`[dem] cohesion_energy_density_j_m3`, 0 = none; the walls none).
 pub fn materials(
     fr: &Friction,
     coal_shear_modulus_pa: f64,
     coal_density_kg_m3: f64,
+    cohesion_j_m3: f64,
 ) -> Result<(MaterialTable, [MaterialId; 3]), dem::Error> {
     let (lib, _) =
         MaterialTable::seed_library(LibraryVariant::Optimised, fr.mu_s_coal_coal, fr.mu_r)?;
@@ -255,7 +257,7 @@ pub fn materials(
     t.set_interaction(
         ids.coal,
         ids.coal,
-        Interaction::new(0.6, fr.mu_s_coal_coal, fr.mu_r),
+        Interaction::new(0.6, fr.mu_s_coal_coal, fr.mu_r).with_cohesion(cohesion_j_m3),
     )?;
     t.set_interaction(
         ids.coal,
@@ -282,6 +284,7 @@ impl FeederDem {
             &settings.friction,
             settings.coal_shear_modulus_pa,
             settings.coal_density_kg_m3(),
+            settings.cohesion_energy_density_j_m3,
         )?;
         let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
         let tr = table.material(coal)?.rayleigh_time_s(r_min);
@@ -800,6 +803,7 @@ impl FeederDem {
             fr,
             self.settings.coal_shear_modulus_pa,
             self.settings.coal_density_kg_m3(),
+            self.settings.cohesion_energy_density_j_m3,
         )?;
         self.world.set_materials(t)?;
         self.settings.friction = *fr;
@@ -968,8 +972,8 @@ mod tests {
             mu_s_coal_rubber: 0.6,
             mu_r: 0.1,
         };
-        let (soft, [c1, s1, r1]) = materials(&fr, 1e6, 1357.0).unwrap();
-        let (stiff, [c2, s2, r2]) = materials(&fr, 1e8, 1357.0).unwrap();
+        let (soft, [c1, s1, r1]) = materials(&fr, 1e6, 1357.0, 0.0).unwrap();
+        let (stiff, [c2, s2, r2]) = materials(&fr, 1e8, 1357.0, 0.0).unwrap();
         let r = 0.045;
         let t_soft = soft.material(c1).unwrap().rayleigh_time_s(r);
         let t_stiff = stiff.material(c2).unwrap().rayleigh_time_s(r);
@@ -984,5 +988,23 @@ mod tests {
             );
         }
         assert!(stiff.check_complete().is_ok());
+    }
+
+    /// `[dem] cohesion_energy_density_j_m3` is the coal–coal pairs' linear cohesion k; the
+    /// coal–wall pairs stay cohesionless, and k = 0 is the cohesionless table of before.
+    #[test]
+    fn cohesion_reaches_the_coal_pairs_only() {
+        let fr = Friction::default();
+        let (t, [c, s, r]) = materials(&fr, 1e8, 1357.0, 2.5e6).unwrap();
+        let k = |a, b| t.interaction(a, b).unwrap().cohesion_energy_density_j_m3;
+        assert_eq!(k(c, c), 2.5e6);
+        assert_eq!(k(c, s), 0.0);
+        assert_eq!(k(c, r), 0.0);
+        let (t0, [c0, ..]) = materials(&fr, 1e8, 1357.0, 0.0).unwrap();
+        assert_eq!(
+            t0.interaction(c0, c0).unwrap().cohesion_energy_density_j_m3,
+            0.0
+        );
+        assert!(materials(&fr, 1e8, 1357.0, -1.0).is_err());
     }
 }

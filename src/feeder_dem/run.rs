@@ -128,7 +128,8 @@ pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
         law
     )
     .replace(", resupply: false", "")
-    .replace(", particle_density_kg_m3: None", "");
+    .replace(", particle_density_kg_m3: None", "")
+    .replace(", cohesion_energy_density_j_m3: 0.0", "");
     fnv1a(text.as_bytes())
 }
 

@@ -84,6 +84,8 @@ pub struct LabArgs {
     pub scale: Option<f64>,
     /// `--base`: the uncalibrated base friction.
     pub base: bool,
+    /// `--cohesion K`: coal–coal linear cohesion k \[J/m³\] instead of the scenario's.
+    pub cohesion: Option<f64>,
     /// Output folder (default out/lab-<stem>).
     pub out_dir: Option<PathBuf>,
     /// Print JSON instead of the table.
@@ -190,6 +192,9 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
     if args.threads > 0 {
         m.threads = args.threads;
     }
+    if let Some(k) = args.cohesion {
+        m.cohesion_energy_density_j_m3 = k;
+    }
     m.check()?;
     let out_dir = args
         .out_dir
@@ -200,6 +205,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         &m.friction,
         m.coal_shear_modulus_pa,
         m.coal_density_kg_m3(),
+        m.cohesion_energy_density_j_m3,
     )?;
     let dt = m.time_step_s(&table, coal)?;
     let w = |e: std::io::Error| io_err(Path::new("stdout"), e);
@@ -227,6 +233,19 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
             out,
             "  coal particle density: {}",
             crate::feeder_dem::config::particle_density_label(m.particle_density_kg_m3)
+        )
+        .map_err(w)?;
+        writeln!(
+            out,
+            "  coal–coal cohesion: {}",
+            if m.cohesion_energy_density_j_m3 > 0.0 {
+                format!(
+                    "linear, k {:.3e} J/m³ (F = k·A on the overlap area)",
+                    m.cohesion_energy_density_j_m3
+                )
+            } else {
+                "none".to_string()
+            }
         )
         .map_err(w)?;
         let f = &m.friction;

@@ -51,6 +51,8 @@ pub struct LabMaterial {
     /// Stated coal particle density \[kg/m³\] (`[dem] particle_density_kg_m3`); `None`: the
     /// data sheet's [`crate::feeder_dem::COAL_PARTICLE_DENSITY_KG_M3`].
     pub particle_density_kg_m3: Option<f64>,
+    /// Coal–coal linear cohesion k \[J/m³\] (`[dem] cohesion_energy_density_j_m3`; 0 = none).
+    pub cohesion_energy_density_j_m3: f64,
 }
 
 impl LabMaterial {
@@ -66,6 +68,7 @@ impl LabMaterial {
             threads: st.threads,
             seed: st.fill_seed,
             particle_density_kg_m3: st.particle_density_kg_m3,
+            cohesion_energy_density_j_m3: st.cohesion_energy_density_j_m3,
         }
     }
 
@@ -120,6 +123,10 @@ impl LabMaterial {
             ("friction.mu_s_coal_steel", f.mu_s_coal_steel),
             ("friction.mu_s_coal_rubber", f.mu_s_coal_rubber),
             ("friction.mu_r", f.mu_r),
+            (
+                "cohesion_energy_density_j_m3",
+                self.cohesion_energy_density_j_m3,
+            ),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, v, "must be a finite number ≥ 0");
@@ -163,8 +170,12 @@ impl LabWorld {
     /// An empty world over the box `lo`–`hi` (particles leaving it are deleted).
     pub fn new(m: &LabMaterial, lo: Vec3, hi: Vec3) -> Result<Self, FeederDemError> {
         m.check()?;
-        let (table, [coal, steel, rubber]) =
-            materials(&m.friction, m.coal_shear_modulus_pa, m.coal_density_kg_m3())?;
+        let (table, [coal, steel, rubber]) = materials(
+            &m.friction,
+            m.coal_shear_modulus_pa,
+            m.coal_density_kg_m3(),
+            m.cohesion_energy_density_j_m3,
+        )?;
         let dt = m.time_step_s(&table, coal)?;
         let mut cfg = WorldConfig::new(lo, hi, dt);
         // skin R/4 (the engine's default 0.01 m is for the 0.05 m feeder spheres)
@@ -343,6 +354,7 @@ pub(crate) fn test_material() -> LabMaterial {
         threads: 1,
         seed: 1,
         particle_density_kg_m3: None,
+        cohesion_energy_density_j_m3: 0.0,
     }
 }
 

@@ -609,8 +609,12 @@ impl Cell {
         opts: &ShearCellOptions,
         kind: CellKind,
     ) -> Result<Self, FeederDemError> {
-        let (mut table, [coal, steel, rubber]) =
-            materials(&m.friction, m.coal_shear_modulus_pa, m.coal_density_kg_m3())?;
+        let (mut table, [coal, steel, rubber]) = materials(
+            &m.friction,
+            m.coal_shear_modulus_pa,
+            m.coal_density_kg_m3(),
+            m.cohesion_energy_density_j_m3,
+        )?;
         let st = table.material(steel)?.clone();
         let smooth = table.add_material(Material::new(
             "frictionless wall",
