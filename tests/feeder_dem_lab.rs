@@ -115,6 +115,24 @@ fn frictionless_heap_is_flat_and_frictional_heap_is_steep() {
     assert!(steep.heap_height_m > 2.0 * flat.heap_height_m);
 }
 
+/// A strongly cohesive bed keeps the cylinder's shape and the test says so instead of fitting
+/// a flank. k 1e6 J/m³ at G 1e7: the contact pulls the pair to δ ≈ (πkR / (4/3 E*√R*))² ≈
+/// 3.6 mm (7 % of R), F = πkRδ ≈ 0.56 kN per contact; Rumpf's tensile strength Zφ F/(πd²) ≈
+/// 6·0.55·560/0.031 ≈ 60 kPa, seven times the ≈ 8 kPa weight of the settled ≈ 1 m column.
+#[test]
+fn cohesive_bed_stands_as_a_column_and_no_angle_is_reported() {
+    let o = ReposeOptions {
+        cylinder_diameters: 8.0,
+        fill_diameters: 20.0,
+        max_heap_settle_s: 1.0,
+        ..Default::default()
+    };
+    let mut m = material(0.8, 0.8, 0.8, 0.3);
+    m.cohesion_energy_density_j_m3 = 1e6;
+    let e = repose::run(&m, &o).unwrap_err().to_string();
+    assert!(e.contains("stood as a column"), "{e}");
+}
+
 /// A bed that cannot roll (μr 1: a sphere rolls only beyond ≈ 45°; coal–coal μ 1) on a
 /// plate of μ slides as a block where tan θ = μ (Coulomb): steel plate μ 0.3 → 16.7°,
 /// rubber μ 0.5 → 26.6°. Tolerance −2° … +3°: the speed criterion lags the onset by ≈ 1°

@@ -301,16 +301,25 @@ pub fn run(m: &LabMaterial, o: &ReposeOptions) -> Result<ReposeResult, FeederDem
         .get(((rr.len().max(1) - 1) as f64 * 0.95) as usize)
         .copied()
         .unwrap_or(0.0);
-    let range = (0.2 * r95, 0.8 * r95);
-    let quadrants = profiles(w.positions(), w.radii(), d, range);
-    let angles: Vec<f64> = quadrants.iter().filter_map(|q| q.angle_deg).collect();
-    let (angle, sd) = mean_sd(&angles);
     let heap_h = w
         .positions()
         .iter()
         .zip(w.radii())
         .map(|(p, r)| p.z + r)
         .fold(0.0, f64::max);
+    if r95 < rc + d {
+        // a cohesive bed keeps the cylinder's shape: there is no flank to fit
+        return Err(FeederDemError::Invalid(format!(
+            "angle of repose: no heap formed — the material stood as a column after the lift \
+             (95 % of the particles within r {r95:.2} m of the axis, the cylinder's radius \
+             {rc:.2} m; top {heap_h:.2} m, the settled fill's {bed_top:.2} m): the bed holds a free \
+             face (cohesion), so φr is not measured"
+        )));
+    }
+    let range = (0.2 * r95, 0.8 * r95);
+    let quadrants = profiles(w.positions(), w.radii(), d, range);
+    let angles: Vec<f64> = quadrants.iter().filter_map(|q| q.angle_deg).collect();
+    let (angle, sd) = mean_sd(&angles);
     let spheres_per_particle = if m.clumps { 3 } else { 1 };
     Ok(ReposeResult {
         angle_deg: angle,
