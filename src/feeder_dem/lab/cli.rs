@@ -239,9 +239,17 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
             out,
             "  coal–coal cohesion: {}",
             if m.cohesion_energy_density_j_m3 > 0.0 {
+                let d0 = m.cohesive_overlap_m();
                 format!(
-                    "linear, k {:.3e} J/m³ (F = k·A on the overlap area)",
-                    m.cohesion_energy_density_j_m3
+                    "linear, k {:.3e} J/m³ (F = k·A on the overlap area); two spheres held by it alone overlap {:.2} mm = {:.1} % of R{}",
+                    m.cohesion_energy_density_j_m3,
+                    1e3 * d0,
+                    100.0 * d0 / m.radius_m,
+                    if d0 > 0.05 * m.radius_m {
+                        " — more than 5 %: the cohesion squeezes the spheres into one another (k too large for this G)"
+                    } else {
+                        ""
+                    }
                 )
             } else {
                 "none".to_string()

@@ -135,6 +135,17 @@ impl LabMaterial {
         Ok(())
     }
 
+    /// Overlap at which the linear cohesion alone holds two of the nominal spheres together
+    /// \[m\] (0 without cohesion): [`cohesive_overlap_m`] of the coal's G and ν (0.2).
+    pub fn cohesive_overlap_m(&self) -> f64 {
+        cohesive_overlap_m(
+            self.coal_shear_modulus_pa,
+            COAL_POISSON,
+            self.radius_m,
+            self.cohesion_energy_density_j_m3,
+        )
+    }
+
     /// Smallest sphere radius R(1 − spread) \[m\].
     pub fn min_radius_m(&self) -> f64 {
         self.radius_m * (1.0 - self.radius_spread)
@@ -341,6 +352,20 @@ impl LabWorld {
     }
 }
 
+/// Poisson's ratio of the coal (SPEC §6 Table 12).
+const COAL_POISSON: f64 = 0.2;
+
+/// Zero-load overlap of two equal spheres R of shear modulus G and Poisson's ratio ν held by
+/// the linear cohesion k alone \[m\]: Hertz 4/3·E*·√(R/2)·δ^{3/2} = π·k·a², a² ≈ R·δ, so
+/// δ0 = (π k R / (4/3 E* √(R/2)))², E* = G(1 + ν)/(1 − ν²). It grows as (k/G)²: where it is a
+/// sizeable part of R, the cohesion squeezes the particles into one another rather than
+/// holding them at touching distance.
+pub fn cohesive_overlap_m(g_pa: f64, nu: f64, r_m: f64, k_j_m3: f64) -> f64 {
+    let e_star = g_pa * (1.0 + nu) / (1.0 - nu * nu);
+    let root = std::f64::consts::PI * k_j_m3 * r_m / (4.0 / 3.0 * e_star * (0.5 * r_m).sqrt());
+    root * root
+}
+
 /// The unit tests' material: R 0.05 m spheres ± 10 %, G 1e7 Pa, base friction, one thread.
 #[cfg(test)]
 pub(crate) fn test_material() -> LabMaterial {
@@ -466,6 +491,43 @@ pub fn figure_table(figures: &[LabFigure]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two touching coal spheres with cohesion and no gravity, released at rest, settle
+    /// (restitution 0.25 damps the oscillation) at the overlap where the Hertz repulsion
+    /// balances the cohesion: the closed form within 2 % (a² = Rδ − δ²/4 drops the second
+    /// term, 0.5 % of a² at δ0 = 2 % of R).
+    #[test]
+    fn two_cohesive_spheres_settle_at_the_zero_load_overlap() {
+        let (g, r, k) = (1e8, 0.05, 5e6);
+        let d0 = cohesive_overlap_m(g, COAL_POISSON, r, k);
+        assert!(d0 > 0.01 * r && d0 < 0.03 * r, "{d0}");
+        let (table, [coal, ..]) = materials(&Friction::default(), g, 1357.0, k).unwrap();
+        let dt = 0.05 * table.material(coal).unwrap().rayleigh_time_s(r);
+        let mut cfg = WorldConfig::new(Vec3::repeat(-1.0), Vec3::repeat(1.0), dt);
+        cfg.gravity_m_s2 = Vec3::zeros();
+        let mut w = World::new(cfg, table).unwrap();
+        for x in [-r, r] {
+            // just touching (1 µm overlap) so the cohesion engages
+            w.add_sphere(
+                Vec3::new(x * (1.0 - 1e-5), 0.0, 0.0),
+                Vec3::zeros(),
+                Vec3::zeros(),
+                r,
+                coal,
+            )
+            .unwrap();
+        }
+        for _ in 0..40_000 {
+            w.step();
+        }
+        let p = w.positions();
+        let overlap = 2.0 * r - (p[1] - p[0]).norm();
+        assert!(
+            (overlap / d0 - 1.0).abs() < 0.02,
+            "overlap {overlap:.3e} m vs closed form {d0:.3e} m"
+        );
+        assert!(w.velocities().iter().all(|v| v.norm() < 1e-4));
+    }
 
     #[test]
     fn difference_and_table() {
