@@ -2043,6 +2043,11 @@ pub fn particle_model_text(st: &DemSettings) -> String {
             st.fine_radius_m, st.fine_layer_m, st.coarse_radius_m, st.slice_height_m
         )
     };
+    t.push_str(&format!(
+        " (fine radii {:.3}–{:.3} m)",
+        st.fine_radius_m * (1.0 - st.radius_spread),
+        st.fine_radius_m
+    ));
     if st.resupply {
         t.push_str(", resupplied from above");
     }
@@ -2673,6 +2678,13 @@ mod tests {
             t.ends_with("resupplied from above") && !t.contains("0.08"),
             "{t}"
         );
+        assert!(t.contains("fine radii 0.045–0.050 m"), "{t}");
+        // a broad grading and cohesion are named
+        st.radius_spread = 0.4;
+        st.cohesion_energy_density_j_m3 = 5e6;
+        let t = particle_model_text(&st);
+        assert!(t.contains("fine radii 0.030–0.050 m"), "{t}");
+        assert!(t.ends_with("coal–coal cohesion k 5.000e6 J/m³"), "{t}");
     }
 
     #[test]
