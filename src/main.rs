@@ -164,7 +164,7 @@ struct DemArgs {
     #[arg(long, value_name = "NAME")]
     example: Option<String>,
     /// Output folder of the example.
-    #[arg(long, default_value = "out/belt-heap")]
+    #[arg(long, default_value = BELT_HEAP_OUT)]
     out: PathBuf,
     /// Write a VTK frame every N steps.
     #[arg(long, default_value_t = 200)]
@@ -203,6 +203,17 @@ struct DemArgs {
     /// (in --out, default out/dem-<stem>).
     #[arg(long)]
     zones: bool,
+}
+
+/// Default `--out` of `feeder dem --example belt-heap`.
+const BELT_HEAP_OUT: &str = "out/belt-heap";
+
+impl DemArgs {
+    /// `--out` of a scenario run, `--full-hopper` or `--zones`: None when it is the example's
+    /// default (scenario runs then use out/dem-<stem>).
+    fn scenario_out(&self) -> Option<PathBuf> {
+        (self.out != Path::new(BELT_HEAP_OUT)).then(|| self.out.clone())
+    }
 }
 
 /// `feeder bench …` targets.
@@ -264,7 +275,7 @@ fn run_dem(a: DemArgs) -> Result<()> {
             })?;
             let s = feeder::feeder_dem::cli::load_scenario(scenario.as_deref())?;
             let opts = fh::FullHopperOptions {
-                out_dir: (a.out != Path::new("out/belt-heap")).then_some(a.out),
+                out_dir: a.scenario_out(),
                 radius_m: a.full_hopper_radius,
                 end_walls,
                 seed: a.full_hopper_seed,
@@ -277,20 +288,17 @@ fn run_dem(a: DemArgs) -> Result<()> {
             Ok(())
         }
         (None, scenario) if a.zones => {
-            let out = (a.out != Path::new("out/belt-heap")).then_some(a.out);
             feeder::feeder_dem::cli::stream_zones_from_csv(
                 scenario.as_deref(),
-                out,
+                a.scenario_out(),
                 &mut std::io::stdout(),
             )?;
             Ok(())
         }
         (None, scenario) => {
-            // the example's default folder is not used for scenario runs (out/dem-<stem>)
-            let out = (a.out != Path::new("out/belt-heap")).then_some(a.out);
             feeder::feeder_dem::cli::dem(
                 scenario.as_deref(),
-                out,
+                a.scenario_out(),
                 a.threads,
                 a.no_cache,
                 a.no_vtk,
