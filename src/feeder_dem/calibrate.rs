@@ -1387,6 +1387,22 @@ pub fn response_line(pts: &[(f64, f64, f64)], target: f64) -> Option<ResponseLin
     })
 }
 
+impl Settle {
+    /// The warning for a fill whose outlet servo ran into its gain bound short of Vf (the
+    /// overburden at the outlet not reached: the slice arches onto the hopper walls harder
+    /// than the lid can push), so the run's shear is not at the Roberts overburden.
+    pub fn overburden_warning(&self) -> Option<String> {
+        super::model::outlet_servo_saturated(self.lid_gain, self.outlet_ratio).then(|| {
+            format!(
+                "WARNING: the outlet servo is at its gain bound {} and the outlet carries {:.0} % of Vf: \
+                 the overburden is not applied, so this run's shear is low and not comparable",
+                super::model::GAIN_BOUNDS.1,
+                100.0 * self.outlet_ratio
+            )
+        })
+    }
+}
+
 /// Prints one run line; `site_density_kg_m3` is the site's stream bulk density the run's
 /// stream density is compared with.
 pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun, site_density_kg_m3: f64) {
@@ -1425,6 +1441,9 @@ pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun, site_density_
         100.0 * r.settle.max_overlap_ratio,
         r.wall_s
     );
+    if let Some(w) = r.settle.overburden_warning() {
+        let _ = writeln!(log, "        {w}");
+    }
 }
 
 /// Calibrates along the path μ = s × base (the scenario's `[dem]` μs coal–coal, coal–steel,
@@ -3341,6 +3360,30 @@ mod tests {
         // a run whose stream never formed (NaN) records no stream density
         r.stream_density_kg_m3 = f64::NAN;
         assert_eq!(record_of(&r, &fp.hash, "test").stream_density_kg_m3, None);
+    }
+
+    #[test]
+    fn a_saturated_outlet_servo_is_flagged() {
+        // models/experiments/spread: gain at the bound 40, 31 % of Vf through the outlet
+        let bad = Settle {
+            lid_gain: 40.0,
+            outlet_ratio: 0.31,
+            ..Settle::default()
+        };
+        let w = bad.overburden_warning().unwrap();
+        assert!(
+            w.contains("gain bound 40") && w.contains("31 % of Vf"),
+            "{w}"
+        );
+        // converged outlet servo, and the lid mode (gain 1, outlet share below Vf): no warning
+        for ok in [(2.5, 0.99), (40.0, 0.97), (1.0, 0.45)] {
+            let s = Settle {
+                lid_gain: ok.0,
+                outlet_ratio: ok.1,
+                ..Settle::default()
+            };
+            assert!(s.overburden_warning().is_none(), "{ok:?}");
+        }
     }
 
     #[test]

@@ -148,6 +148,13 @@ pub const GAIN_EXPONENT: f64 = 0.3;
 /// 42–62 % of Vf at the outlet of the G 1e8 fills).
 pub const GAIN_BOUNDS: (f64, f64) = (0.2, 40.0);
 
+/// Whether the outlet servo ran out of authority: its gain at the upper bound of
+/// [`GAIN_BOUNDS`] with the outlet carrying less than 90 % of Vf (`outlet_ratio` = outlet
+/// load / Vf), i.e. the overburden is not applied.
+pub fn outlet_servo_saturated(lid_gain: f64, outlet_ratio: f64) -> bool {
+    lid_gain >= GAIN_BOUNDS.1 * (1.0 - 1e-9) && outlet_ratio < 0.9
+}
+
 /// Whether the outlet servo may apply a gain update of factor `ratio`, the lid segments
 /// together carrying `carry` × their target force. At rest (before the belt first moves) only
 /// while they carry their target within 10 %: a lid still travelling onto the fill does not

@@ -240,6 +240,34 @@ pub fn prepare(
     Ok((m, false, rows, t0.elapsed().as_secs_f64()))
 }
 
+/// The warning for a run whose outlet servo (`overburden_at = "outlet"`) sat at its gain
+/// bound in the steady window with the outlet carrying less than 90 % of Vf: the overburden
+/// was not applied (the slice arches onto the hopper walls harder than the lid can push).
+fn overburden_warning(m: &FeederDem, rows: &[Row], win: (f64, f64)) -> Option<String> {
+    let vf = m
+        .outlet_target_n()
+        .filter(|_| m.settings.overburden_at_outlet)?;
+    let sel: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.s.t_s >= win.0 && r.s.t_s <= win.1)
+        .collect();
+    if sel.is_empty() {
+        return None;
+    }
+    let load = sel.iter().map(|r| r.s.outlet_load_n).sum::<f64>() / sel.len() as f64;
+    let bound = super::model::GAIN_BOUNDS.1;
+    let gain = sel.iter().map(|r| r.s.lid_gain).fold(0.0, f64::max);
+    super::model::outlet_servo_saturated(gain, load / vf).then(|| {
+        format!(
+            "the outlet servo reached its gain bound {bound} and the outlet carried {:.0} % of \
+             Vf = {:.1} kN in the steady window: the overburden was not applied, so the shear \
+             is low",
+            100.0 * load / vf,
+            vf / 1e3
+        )
+    })
+}
+
 /// Belt speed of the start-up ramp at simulated time t (linear 0 → v over the ramp).
 pub fn ramp_speed(settings: &DemSettings, t_s: f64) -> f64 {
     let t = t_s - settings.fill_time_s;
@@ -466,6 +494,9 @@ pub fn run_startup_rows(
              through half the slice): the slice is depleted; raise dem.slice_height_m or shorten \
              dem.steady_time_s"
         ));
+    }
+    if let Some(w) = overburden_warning(&m, &rows, win) {
+        warnings.push(w);
     }
     let csv = out.join("feeder_dem.csv");
     output::write_csv(&csv, &rows)?;
