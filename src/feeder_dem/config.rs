@@ -105,9 +105,10 @@ pub struct DemTable {
     pub particle_density_kg_m3: Option<f64>,
     /// Cohesion of moist coal, coal–coal contacts: the energy density k \[J/m³\] of the
     /// linear cohesion model the seed's EDEM offers (SPEC §6: attractive normal force F = k·A,
-    /// A the overlap area; default 0 = cohesionless). The walls get none. A value comes from
-    /// the laboratory's effective angle of internal friction δ = 57° (`feeder lab --tests
-    /// shear --cohesion K`), not from the site shear.
+    /// A the overlap area; default 0 = cohesionless). The walls get none. A value should come
+    /// from the laboratory tests (`feeder lab --tests repose,shear --cohesion K` beside the
+    /// lab's φr 38°, δ 57°), not from the site shear, with the zero-load overlap `feeder lab`
+    /// prints kept below ≈ 5 % of R (README "Cohesion").
     pub cohesion_energy_density_j_m3: Option<f64>,
 }
 
