@@ -1389,8 +1389,9 @@ pub fn response_line(pts: &[(f64, f64, f64)], target: f64) -> Option<ResponseLin
 
 impl Settle {
     /// The warning for a fill whose outlet servo ran into its gain bound short of Vf (the
-    /// overburden at the outlet not reached: the slice arches onto the hopper walls harder
-    /// than the lid can push), so the run's shear is not at the Roberts overburden.
+    /// overburden at the outlet not reached: the slice carries the lid's pressure onto the
+    /// hopper walls, e.g. when the fill left it too low), so the run's shear is not at the
+    /// Roberts overburden.
     pub fn overburden_warning(&self) -> Option<String> {
         super::model::outlet_servo_saturated(self.lid_gain, self.outlet_ratio).then(|| {
             format!(

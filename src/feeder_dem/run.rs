@@ -242,7 +242,8 @@ pub fn prepare(
 
 /// The warning for a run whose outlet servo (`overburden_at = "outlet"`) sat at its gain
 /// bound in the steady window with the outlet carrying less than 90 % of Vf: the overburden
-/// was not applied (the slice arches onto the hopper walls harder than the lid can push).
+/// was not applied (the slice carries the lid's pressure onto the hopper walls, e.g. when the
+/// fill left it too low).
 fn overburden_warning(m: &FeederDem, rows: &[Row], win: (f64, f64)) -> Option<String> {
     let vf = m
         .outlet_target_n()
