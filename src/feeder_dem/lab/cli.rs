@@ -239,7 +239,11 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
             out,
             "  coal–coal cohesion: {}",
             if m.cohesion_energy_density_j_m3 > 0.0 {
-                let d0 = m.cohesive_overlap_m();
+                let d0 = super::cohesive_overlap_m(
+                    table.material(coal)?,
+                    m.radius_m,
+                    m.cohesion_energy_density_j_m3,
+                );
                 format!(
                     "linear, k {:.3e} J/m³ (F = k·A on the overlap area); two spheres held by it alone overlap {:.2} mm = {:.1} % of R{}",
                     m.cohesion_energy_density_j_m3,

@@ -135,17 +135,6 @@ impl LabMaterial {
         Ok(())
     }
 
-    /// Overlap at which the linear cohesion alone holds two of the nominal spheres together
-    /// \[m\] (0 without cohesion): [`cohesive_overlap_m`] of the coal's G and ν (0.2).
-    pub fn cohesive_overlap_m(&self) -> f64 {
-        cohesive_overlap_m(
-            self.coal_shear_modulus_pa,
-            COAL_POISSON,
-            self.radius_m,
-            self.cohesion_energy_density_j_m3,
-        )
-    }
-
     /// Smallest sphere radius R(1 − spread) \[m\].
     pub fn min_radius_m(&self) -> f64 {
         self.radius_m * (1.0 - self.radius_spread)
@@ -352,16 +341,14 @@ impl LabWorld {
     }
 }
 
-/// Poisson's ratio of the coal (SPEC §6 Table 12).
-const COAL_POISSON: f64 = 0.2;
-
-/// Zero-load overlap of two equal spheres R of shear modulus G and Poisson's ratio ν held by
-/// the linear cohesion k alone \[m\]: Hertz 4/3·E*·√(R/2)·δ^{3/2} = π·k·a², a² ≈ R·δ, so
-/// δ0 = (π k R / (4/3 E* √(R/2)))², E* = G(1 + ν)/(1 − ν²). It grows as (k/G)²: where it is a
+/// Zero-load overlap of two equal spheres R of `coal` (its G and ν) held by the linear
+/// cohesion k alone \[m\]: Hertz 4/3·E*·√(R/2)·δ^{3/2} = π·k·a², a² ≈ R·δ, so
+/// δ0 = (π k R / (4/3 E* √(R/2)))², E* = E / (2(1 − ν²)). It grows as (k/G)²: where it is a
 /// sizeable part of R, the cohesion squeezes the particles into one another rather than
 /// holding them at touching distance.
-pub fn cohesive_overlap_m(g_pa: f64, nu: f64, r_m: f64, k_j_m3: f64) -> f64 {
-    let e_star = g_pa * (1.0 + nu) / (1.0 - nu * nu);
+pub fn cohesive_overlap_m(coal: &dem::Material, r_m: f64, k_j_m3: f64) -> f64 {
+    let nu = coal.poisson_ratio;
+    let e_star = coal.youngs_modulus_pa() / (2.0 * (1.0 - nu * nu));
     let root = std::f64::consts::PI * k_j_m3 * r_m / (4.0 / 3.0 * e_star * (0.5 * r_m).sqrt());
     root * root
 }
@@ -499,9 +486,9 @@ mod tests {
     #[test]
     fn two_cohesive_spheres_settle_at_the_zero_load_overlap() {
         let (g, r, k) = (1e8, 0.05, 5e6);
-        let d0 = cohesive_overlap_m(g, COAL_POISSON, r, k);
-        assert!(d0 > 0.01 * r && d0 < 0.03 * r, "{d0}");
         let (table, [coal, ..]) = materials(&Friction::default(), g, 1357.0, k).unwrap();
+        let d0 = cohesive_overlap_m(table.material(coal).unwrap(), r, k);
+        assert!(d0 > 0.01 * r && d0 < 0.03 * r, "{d0}");
         let dt = 0.05 * table.material(coal).unwrap().rayleigh_time_s(r);
         let mut cfg = WorldConfig::new(Vec3::repeat(-1.0), Vec3::repeat(1.0), dt);
         cfg.gravity_m_s2 = Vec3::zeros();
