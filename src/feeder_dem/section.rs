@@ -67,16 +67,18 @@ impl PlaneMap {
         )
     }
 
-    /// Adds one particle (mass \[kg\], speed along the belt \[m/s\]) at (u, z); outside is ignored.
-    pub fn add(&mut self, u: f64, z: f64, mass_kg: f64, vx_m_s: f64) {
+    /// Adds one particle (mass \[kg\], speed along the belt \[m/s\]) at (u, z). Returns
+    /// whether (u, z) is a cell of the grid: a point outside it (or not finite) is ignored.
+    pub fn add(&mut self, u: f64, z: f64, mass_kg: f64, vx_m_s: f64) -> bool {
         let i = ((u - self.origin.0) / self.cell_m).floor();
         let j = ((z - self.origin.1) / self.cell_m).floor();
-        if i < 0.0 || j < 0.0 || i >= self.n.0 as f64 || j >= self.n.1 as f64 {
-            return;
+        if !(i >= 0.0 && j >= 0.0 && i < self.n.0 as f64 && j < self.n.1 as f64) {
+            return false;
         }
         let k = j as usize * self.n.0 + i as usize;
         self.mass[k] += mass_kg;
         self.mom[k] += mass_kg * vx_m_s;
+        true
     }
 
     /// Marks the end of one sample (the maps are means over samples).
@@ -351,14 +353,14 @@ impl GateSection {
             if row.map != "past_gate" {
                 continue;
             }
-            let finite = [row.u_m, row.z_m, row.bulk_density_kg_m3, row.speed_m_s]
-                .iter()
-                .all(|x| x.is_finite());
-            if !finite
-                || row.u_m < map.origin.0
-                || row.u_m >= u1
-                || row.z_m < map.origin.1
-                || row.z_m >= z1
+            let finite = row.bulk_density_kg_m3.is_finite() && row.speed_m_s.is_finite();
+            if !(finite
+                && map.add(
+                    row.u_m,
+                    row.z_m,
+                    row.bulk_density_kg_m3 * v_cell,
+                    row.speed_m_s,
+                ))
             {
                 return Err(io_err(
                     path,
@@ -372,12 +374,6 @@ impl GateSection {
                     ),
                 ));
             }
-            map.add(
-                row.u_m,
-                row.z_m,
-                row.bulk_density_kg_m3 * v_cell,
-                row.speed_m_s,
-            );
             cells += 1;
         }
         if cells != map.n.0 * map.n.1 {
@@ -775,7 +771,8 @@ mod tests {
                     map.add(0.05 + 0.1 * i as f64, 0.05 + 0.1 * j as f64, m, v);
                 }
             }
-            map.add(5.0, 0.5, 100.0, 1.0); // outside: ignored
+            assert!(!map.add(5.0, 0.5, 100.0, 1.0)); // outside: ignored
+            assert!(!map.add(f64::NAN, 0.5, 100.0, 1.0)); // not finite: ignored
             map.end_sample();
         }
         let rho = m / (cell * cell * depth);
