@@ -51,6 +51,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         resupply: false,
         particle_density_kg_m3: None,
         cohesion_energy_density_j_m3: 0.0,
+        fill_top_up: false,
     }
 }
 
@@ -195,6 +196,72 @@ fn resupply_keeps_the_slice_full_and_conserves_mass() {
         drop(&z, &home)
     );
     assert_eq!(m0.resupplied_kg, 0.0);
+}
+
+#[test]
+fn fill_top_up_fills_a_broad_grading_as_deep_as_a_narrow_one() {
+    // [dem] fill_top_up: radii 0.6–1.0 R (radius_spread 0.4) on the lattice of the largest
+    // diameter insert ≈ 54 % of the volume of equal spheres (E[s³] = (1 − 0.6⁴)/1.6), so
+    // without the top-up the bed settles deeper below the top of the slice than the narrow
+    // grading's (0.9–1.0 R, 86 %), and either settles far (the loose lattice compacts and
+    // fills the skirt channel). The top-up rounds refill what the settling left: the broad
+    // bed ends as high as the topped-up narrow one within one lattice layer, and less than
+    // half as far down as the narrow one without. The top-up stops at half the fill, and
+    // the mass balance holds (closed gate: inserted = in system)
+    let run = |spread: f64, top_up: bool| {
+        let mut st = small(0.002, 0.4);
+        st.slice_height_m = 0.9;
+        st.radius_spread = spread;
+        st.fill_top_up = top_up;
+        st.fill_time_s = 8.0;
+        let mut m = FeederDem::new(&st, Some(constant(2000.0))).unwrap();
+        let home = m.lid_heights_m();
+        m.set_belt_speed(0.0).unwrap();
+        m.advance(0.5 * st.fill_time_s + 0.1).unwrap();
+        let half = m.topped_up_kg;
+        m.advance(0.5 * st.fill_time_s - 0.1).unwrap();
+        let drop = m
+            .lid_heights_m()
+            .iter()
+            .zip(&home)
+            .map(|(z, h)| h - z)
+            .fold(0.0, f64::max);
+        (m, drop, half)
+    };
+    let d = 2.0 * 0.05 * 1.03;
+    let (narrow, drop_narrow, _) = run(0.1, false);
+    let (broad, drop_broad, _) = run(0.4, false);
+    let (topped, drop_topped, half) = run(0.4, true);
+    let (narrow_topped, drop_narrow_topped, _) = run(0.1, true);
+    eprintln!(
+        "lid drop: narrow {drop_narrow:.3} m, broad {drop_broad:.3} m, topped up: narrow \
+         {drop_narrow_topped:.3} m, broad {drop_topped:.3} m; mass {:.1} / {:.1} / {:.1} / \
+         {:.1} kg",
+        narrow.inserted_kg, broad.inserted_kg, narrow_topped.inserted_kg, topped.inserted_kg
+    );
+    assert!(
+        drop_broad > drop_narrow + 2.0 * d,
+        "the broad grading's lattice should settle deeper: {drop_broad:.3} vs {drop_narrow:.3} m"
+    );
+    assert!(
+        (drop_topped - drop_narrow_topped).abs() < d,
+        "topped up, the broad bed should stand as high as the narrow one: lid drop \
+         {drop_topped:.3} vs {drop_narrow_topped:.3} m (layer {d:.3} m)"
+    );
+    assert!(
+        drop_topped < 0.5 * drop_narrow,
+        "topped up {drop_topped:.3} m vs the narrow lattice alone {drop_narrow:.3} m"
+    );
+    assert_eq!(broad.topped_up_kg, 0.0);
+    assert!(topped.topped_up_kg > 0.0);
+    assert_eq!(topped.topped_up_kg, half, "topped up after half the fill");
+    assert_eq!(topped.resupplied_kg, 0.0);
+    let (sys, dis, lost) = topped.mass_balance_kg().unwrap();
+    assert!(
+        (sys - topped.inserted_kg).abs() < 1e-6 * topped.inserted_kg && dis == 0.0 && lost == 0.0,
+        "mass: in system {sys:.2} + discharged {dis:.2} + lost {lost:.2} vs inserted {:.2} kg",
+        topped.inserted_kg
+    );
 }
 
 #[test]

@@ -2068,6 +2068,9 @@ pub fn particle_model_text(st: &DemSettings) -> String {
         st.fine_radius_m * (1.0 - st.radius_spread),
         st.fine_radius_m
     ));
+    if st.fill_top_up {
+        t.push_str(", topped up in the fill");
+    }
     if st.resupply {
         t.push_str(", resupplied from above");
     }
@@ -2109,7 +2112,7 @@ fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64)
 /// feeder of the blind predictions ([`prediction_dem`]): the particles and their boundary
 /// model (sizes, layers, shape, stiffness, time step, overburden, slice, resupply, density),
 /// not a feeder's geometry.
-pub const PARTICLE_MODEL_KEYS: [&str; 15] = [
+pub const PARTICLE_MODEL_KEYS: [&str; 16] = [
     "fidelity",
     "slice_height_m",
     "fine_layer_m",
@@ -2125,6 +2128,7 @@ pub const PARTICLE_MODEL_KEYS: [&str; 15] = [
     "resupply",
     "particle_density_kg_m3",
     "cohesion_energy_density_j_m3",
+    "fill_top_up",
 ];
 
 /// The `[dem]` table of a feeder's blind capacity prediction: the feeder's own table `own`
@@ -2179,6 +2183,7 @@ pub fn prediction_dem(
         resupply,
         particle_density_kg_m3,
         cohesion_energy_density_j_m3,
+        fill_top_up,
     );
     d.mu_s_coal_coal = Some(friction.mu_s_coal_coal);
     d.mu_s_coal_steel = Some(friction.mu_s_coal_steel);
@@ -2705,6 +2710,9 @@ mod tests {
         let t = particle_model_text(&st);
         assert!(t.contains("fine radii 0.030–0.050 m"), "{t}");
         assert!(t.ends_with("coal–coal cohesion k 5.000e6 J/m³"), "{t}");
+        st.fill_top_up = true;
+        let t = particle_model_text(&st);
+        assert!(t.contains("topped up in the fill, resupplied"), "{t}");
     }
 
     #[test]
@@ -3093,6 +3101,18 @@ mod tests {
         assert!(settings_diff(&f0.fields, &f3.fields).contains("cohesion_energy_density_j_m3"));
         assert_ne!(
             super::super::run::fill_key(&c, law),
+            super::super::run::fill_key(&st, law)
+        );
+        // and for the fill's top-up: off is not in the fingerprint, on changes it and the
+        // fill key
+        assert!(!f0.fields.keys().any(|k| k.contains("top_up")));
+        let mut u = st.clone();
+        u.fill_top_up = true;
+        let f4 = fp(&u);
+        assert_ne!(f4.hash, f0.hash);
+        assert!(settings_diff(&f0.fields, &f4.fields).contains("fill_top_up"));
+        assert_ne!(
+            super::super::run::fill_key(&u, law),
             super::super::run::fill_key(&st, law)
         );
     }
@@ -3820,7 +3840,7 @@ mod tests {
             *x = match x.take() {
                 serde_json::Value::Number(n) => (n.as_f64().unwrap() * 1.1).into(),
                 serde_json::Value::String(_) => "other".into(),
-                _ if k == "resupply" => true.into(),
+                _ if k == "resupply" || k == "fill_top_up" => true.into(),
                 _ => 1500.0.into(),
             };
             let from: DemTable = serde_json::from_value(v.clone()).unwrap();

@@ -194,14 +194,14 @@ pub fn print_summary(
         a,
         b,
         c,
-        if r.resupplied_t > 0.0 {
-            format!(
-                " ({:.1} kg of it resupplied from above)",
-                r.resupplied_t * 1e3
-            )
-        } else {
-            String::new()
-        }
+        [
+            (r.topped_up_t, "topped up in the fill"),
+            (r.resupplied_t, "resupplied from above")
+        ]
+        .iter()
+        .filter(|(t, _)| *t > 0.0)
+        .map(|(t, what)| format!(" ({:.1} kg of it {what})", t * 1e3))
+        .collect::<String>()
     )?;
     for w in &r.warnings {
         writeln!(out, "  warning: {w}")?;

@@ -110,6 +110,13 @@ pub struct DemTable {
     /// lab's φr 38°, δ 57°), not from the site shear, with the zero-load overlap `feeder lab`
     /// prints kept below ≈ 5 % of R (README "Cohesion").
     pub cohesion_energy_density_j_m3: Option<f64>,
+    /// Top the slice up during the fill (default false): the lattice fill places one particle
+    /// per lattice point of the largest diameter, so a broad `radius_spread` alone inserts
+    /// less volume and the bed settles far below the top of the slice. With the top-up, rounds
+    /// in the first half of the fill each refill the space the settling left above the bed on
+    /// the same lattice once it has come to rest (lids held at the top of the slice meanwhile;
+    /// `feeder_dem::model::top_up`); the second half settles under the overburden.
+    pub fill_top_up: Option<bool>,
 }
 
 /// Which overburden boundary is applied at the top of the modelled slice.
@@ -215,6 +222,11 @@ pub struct DemSettings {
     /// fills of cohesionless runs stay as they were.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub cohesion_energy_density_j_m3: f64,
+    /// Top the slice up to the lids' starting height in the first half of the fill
+    /// (`[dem] fill_top_up`). Not serialised when off (and left out of the fill key), so the
+    /// fingerprints and cached fills of runs without it stay as they were.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub fill_top_up: bool,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -224,8 +236,7 @@ fn is_zero(v: &f64) -> bool {
 impl DemSettings {
     /// Coal particle density used \[kg/m³\]: the stated one, else the data sheet's.
     pub fn coal_density_kg_m3(&self) -> f64 {
-        self.particle_density_kg_m3
-            .unwrap_or(super::COAL_PARTICLE_DENSITY_KG_M3)
+        super::coal_density_kg_m3(self.particle_density_kg_m3)
     }
 }
 

@@ -141,8 +141,7 @@ pub struct FullHopperSpec {
 impl FullHopperSpec {
     /// Coal particle density used \[kg/m³\]: the stated one, else the data sheet's.
     pub fn coal_density_kg_m3(&self) -> f64 {
-        self.particle_density_kg_m3
-            .unwrap_or(super::COAL_PARTICLE_DENSITY_KG_M3)
+        super::coal_density_kg_m3(self.particle_density_kg_m3)
     }
 
     /// Top width D \[m\].
@@ -755,22 +754,9 @@ impl FullHopper {
         Ok(added)
     }
 
-    /// Σ½mv² / (N·m̄·g·r̄) (translational).
+    /// Σ½mv² / (N·m̄·g·r̄) (translational; [`super::model::ke_ratio`]).
     pub fn ke_ratio(&self) -> f64 {
-        let w = &self.world;
-        let n = w.sphere_count();
-        if n == 0 {
-            return 0.0;
-        }
-        let mut ke = 0.0;
-        let mut m_sum = 0.0;
-        for (i, v) in w.velocities().iter().enumerate() {
-            let m = w.mass_of(i);
-            ke += 0.5 * m * v.norm_squared();
-            m_sum += m;
-        }
-        let r_mean = w.radii().iter().sum::<f64>() / n as f64;
-        ke / (m_sum * G * r_mean)
+        super::model::ke_ratio(&self.world)
     }
 
     /// Runs whole steps covering `dt_s`.

@@ -81,6 +81,12 @@ pub const COAL_G_OPTIMISED_PA: f64 = 1e6;
 /// default of `[dem] particle_density_kg_m3`; `dem::Material::coal_optimised`'s value).
 pub const COAL_PARTICLE_DENSITY_KG_M3: f64 = 1357.0;
 
+/// Coal particle density used \[kg/m³\]: the stated `[dem] particle_density_kg_m3`, else the
+/// data sheet's [`COAL_PARTICLE_DENSITY_KG_M3`] (every model that takes the option).
+pub fn coal_density_kg_m3(stated: Option<f64>) -> f64 {
+    stated.unwrap_or(COAL_PARTICLE_DENSITY_KG_M3)
+}
+
 /// Default calibration file name (in `models/`, next to the scenario).
 pub const CALIBRATION_FILE: &str = "dem_calibration.toml";
 
@@ -201,6 +207,7 @@ impl DemSettings {
             resupply: d.resupply.unwrap_or(false),
             particle_density_kg_m3: particle_density,
             cohesion_energy_density_j_m3: d.cohesion_energy_density_j_m3.unwrap_or(0.0),
+            fill_top_up: d.fill_top_up.unwrap_or(false),
         })
     }
 }

@@ -127,6 +127,33 @@ pub struct Sample {
 
 /// Servo lid speed per unit relative force error \[m/s\] (see [`FeederDem::advance`]).
 pub const LID_SERVO_SPEED_M_S: f64 = 0.3;
+/// The top-up of `[dem] fill_top_up` in the first half of the fill: a round refills the
+/// space the settling left above the bed once the bed has come to rest after the last one
+/// ([`ke_ratio`] below `KE`, at least `MIN_S` after it; at the latest `MAX_S` after it),
+/// until a round adds less than `DONE` of the mass in the slice or `MAX_ROUNDS` were made.
+/// A lattice of the largest diameter holds ≈ 52 % × E[s³] solids (28 % for radii 0.6–1.0 R)
+/// and settles to ≈ 58 %, so each round's layer sinks to about half its height.
+pub mod top_up {
+    /// Kinetic energy ratio below which the bed counts as at rest.
+    pub const KE: f64 = 0.05;
+    /// Least time between rounds \[s\] (the new layer must have started to fall).
+    pub const MIN_S: f64 = 0.2;
+    /// Most time between rounds \[s\].
+    pub const MAX_S: f64 = 1.0;
+    /// A round adding less than this share of the mass in the slice ends the top-up.
+    pub const DONE: f64 = 0.005;
+    /// Most rounds.
+    pub const MAX_ROUNDS: usize = 20;
+}
+
+/// Progress of the fill's top-up (`[dem] fill_top_up`).
+#[derive(Debug, Clone, Copy, Default)]
+struct TopUp {
+    rounds: usize,
+    last_t_s: f64,
+    steps: u64,
+    done: bool,
+}
 /// Lid segment length target \[m\] (8 segments on an 8.72 m hopper): the drawdown is not
 /// uniform along the hopper, so each segment keeps its own pressure.
 pub const LID_SEGMENT_M: f64 = 1.1;
@@ -197,6 +224,10 @@ pub struct FeederDem {
     pub resupplied_kg: f64,
     /// Lid segment heights when the belt first moved (the resupply's reference) \[m\].
     lid_home_z: Option<Vec<f64>>,
+    /// Mass inserted by the top-up in the fill (`[dem] fill_top_up`) \[kg\] (part of
+    /// `inserted_kg`).
+    pub topped_up_kg: f64,
+    top_up: TopUp,
     belt_speed_m_s: f64,
     lid_gain: f64,
     acc: Acc,
@@ -209,6 +240,24 @@ struct Acc {
     n: u64,
     f: [Vec3; 4],
     lid_f: f64,
+}
+
+/// Translational kinetic energy over N·m̄·g·r̄ (N spheres, m̄ and r̄ their means): ≈ 0 for a
+/// bed at rest, ≈ 1 for spheres moving at √(2·g·r̄).
+pub fn ke_ratio(w: &World) -> f64 {
+    let n = w.sphere_count();
+    if n == 0 {
+        return 0.0;
+    }
+    let mut ke = 0.0;
+    let mut m_sum = 0.0;
+    for (i, v) in w.velocities().iter().enumerate() {
+        let m = w.mass_of(i);
+        ke += 0.5 * m * v.norm_squared();
+        m_sum += m;
+    }
+    let r_mean = w.radii().iter().sum::<f64>() / n as f64;
+    ke / (m_sum * 9.81 * r_mean)
 }
 
 /// Mass of each sphere's share of its particle \[kg\]: a free sphere's mass, or the clump
@@ -345,25 +394,35 @@ impl FeederDem {
             inserted_count: 0,
             resupplied_kg: 0.0,
             lid_home_z: None,
+            topped_up_kg: 0.0,
+            top_up: TopUp {
+                done: !settings.fill_top_up,
+                ..TopUp::default()
+            },
             belt_speed_m_s: 0.0,
             lid_gain: 1.0,
             acc: Acc::default(),
             gain_acc: (0, 0.0),
             resupply_steps: 0,
         };
-        s.lattice_fill()?;
+        s.lattice_fill(0)?;
         Ok(s)
     }
 
     /// Fills the hopper slice on a jittered cubic lattice (≈ 52 % solids, settles to ≈ 58 %):
     /// fine particles up to `fine_layer_m` above the highest side edge, coarse above. With
     /// `fine_clumps` the fine layer is made of rigid 3-sphere clumps ([`coal_clump`]) in
-    /// random orientations on a lattice of their bounding diameter.
-    fn lattice_fill(&mut self) -> Result<(), FeederDemError> {
+    /// random orientations on a lattice of their bounding diameter. `round` 0 fills the empty
+    /// slice; a later round (`[dem] fill_top_up`) tops up: the same lattice, each point only
+    /// if its particle clears the highest particle top of its lattice column and the eight
+    /// around it by 3 % of R (so the new particles go into the space the settling left above
+    /// the bed), with its own jitter and radii. Returns the mass added \[kg\].
+    fn lattice_fill(&mut self, round: u64) -> Result<f64, FeederDemError> {
         let g = self.geometry.clone();
         let s = self.settings.clone();
         let z_fine = g.h0_m.max(g.h1_m) + s.fine_layer_m;
-        let mut rng = Lcg(s.fill_seed);
+        let kg0 = self.inserted_kg;
+        let mut rng = Lcg(s.fill_seed ^ round.wrapping_mul(0x2545_f491_4f6c_dd1d));
         let template = if s.fine_clumps {
             let t = coal_clump(1.0)?;
             Some((self.world.add_clump_template(t.clone()), t))
@@ -389,6 +448,28 @@ impl FeederDem {
                 .floor() as i64;
             let nz = ((z_hi - z_lo) / d).floor() as i64;
             let y0 = -0.5 * ny as f64 * d;
+            // highest particle top per lattice column (round 0: an empty slice)
+            let (cols_x, cols_y) = (nx.max(1) as usize, (ny + 1).max(1) as usize);
+            let mut top = vec![f64::NEG_INFINITY; cols_x * cols_y];
+            if round > 0 {
+                for (p, ri) in self.world.positions().iter().zip(self.world.radii()) {
+                    let i = ((p.x - g.x_back_m) / d)
+                        .floor()
+                        .clamp(0.0, (cols_x - 1) as f64);
+                    let j = ((p.y - y0) / d).round().clamp(0.0, (cols_y - 1) as f64);
+                    let t = &mut top[j as usize * cols_x + i as usize];
+                    *t = t.max(p.z + ri);
+                }
+            }
+            let below = |i: usize, j: usize| {
+                let mut b = f64::NEG_INFINITY;
+                for jj in j.saturating_sub(1)..=(j + 1).min(cols_y - 1) {
+                    for ii in i.saturating_sub(1)..=(i + 1).min(cols_x - 1) {
+                        b = b.max(top[jj * cols_x + ii]);
+                    }
+                }
+                b
+            };
             for k in 0..nz.max(0) {
                 for j in 0..=ny {
                     for i in 0..nx.max(0) {
@@ -397,7 +478,9 @@ impl FeederDem {
                             y0 + j as f64 * d + rng.jitter(0.01 * r_nom),
                             z_lo + (k as f64 + 0.5) * d,
                         );
-                        if !g.inside_hopper(p, rb + 0.005) {
+                        if !g.inside_hopper(p, rb + 0.005)
+                            || p.z - rb < below(i as usize, j as usize) + 0.03 * r_nom
+                        {
                             continue;
                         }
                         let scale = 1.0 - s.radius_spread * rng.unit();
@@ -435,6 +518,37 @@ impl FeederDem {
                     }
                 }
             }
+        }
+        Ok(self.inserted_kg - kg0)
+    }
+
+    /// The fill's top-up, called every step while it is not done (see [`top_up`]): checks
+    /// every [`GAIN_UPDATE_S`] whether a round is due and makes it; ends the top-up after half
+    /// the fill, once the belt has moved, or when a round adds little.
+    fn top_up_step(&mut self) -> Result<(), FeederDemError> {
+        let t = self.world.time_s();
+        if self.lid_home_z.is_some() || t >= 0.5 * self.settings.fill_time_s {
+            self.top_up.done = true;
+            return Ok(());
+        }
+        self.top_up.steps += 1;
+        if (self.top_up.steps as f64) * self.world.time_step_s() < GAIN_UPDATE_S {
+            return Ok(());
+        }
+        self.top_up.steps = 0;
+        let since = t - self.top_up.last_t_s;
+        let due = since >= top_up::MAX_S
+            || (since >= top_up::MIN_S && ke_ratio(&self.world) < top_up::KE);
+        if !due {
+            return Ok(());
+        }
+        self.top_up.rounds += 1;
+        self.top_up.last_t_s = t;
+        let before = self.world.total_mass_kg();
+        let added = self.lattice_fill(self.top_up.rounds as u64)?;
+        self.topped_up_kg += added;
+        if added < top_up::DONE * before || self.top_up.rounds >= top_up::MAX_ROUNDS {
+            self.top_up.done = true;
         }
         Ok(())
     }
@@ -518,11 +632,14 @@ impl FeederDem {
         }
         let z = self.lid_heights_m();
         let targets = self.lid_targets_n(&z);
+        // during the top-up rounds the lids stay at the top of the slice, above the space
+        // the rounds fill
+        let hold = !self.top_up.done;
         for (k, (w, _, _)) in self.layout.lids.clone().iter().enumerate() {
             let f = self.world.wall_force(*w)?.z;
             let tgt = targets[k].1.max(1.0);
             let e = ((tgt - f) / tgt).clamp(-1.0, 1.0);
-            let mut vz = -LID_SERVO_SPEED_M_S * e;
+            let mut vz = if hold { 0.0 } else { -LID_SERVO_SPEED_M_S * e };
             // never push the lid below the hopper outlet
             if z[k] < self.geometry.h0_m.max(self.geometry.h1_m) + 2.0 * self.settings.fine_radius_m
                 && vz < 0.0
@@ -570,6 +687,9 @@ impl FeederDem {
                     self.resupply_steps = 0;
                     self.resupply()?;
                 }
+            }
+            if !self.top_up.done {
+                self.top_up_step()?;
             }
         }
         Ok(())
@@ -827,6 +947,7 @@ impl FeederDem {
             lid_gain: self.lid_gain,
             resupplied_kg: self.resupplied_kg,
             lid_home_z: self.lid_home_z.clone(),
+            topped_up_kg: self.topped_up_kg,
         })
         .map_err(|e| FeederDemError::Checkpoint(e.to_string()))?;
         let mut out = (meta.len() as u64).to_le_bytes().to_vec();
@@ -869,6 +990,12 @@ impl FeederDem {
             lid_gain: meta.lid_gain,
             resupplied_kg: meta.resupplied_kg,
             lid_home_z: meta.lid_home_z,
+            topped_up_kg: meta.topped_up_kg,
+            // a checkpoint is a finished fill
+            top_up: TopUp {
+                done: true,
+                ..TopUp::default()
+            },
             acc: Acc::default(),
             gain_acc: (0, 0.0),
             resupply_steps: 0,
@@ -888,6 +1015,8 @@ struct CkptMeta {
     resupplied_kg: f64,
     #[serde(default)]
     lid_home_z: Option<Vec<f64>>,
+    #[serde(default)]
+    topped_up_kg: f64,
 }
 
 fn one() -> f64 {

@@ -43,6 +43,8 @@ pub struct RunSummary {
     pub inserted_t: f64,
     /// Of it, resupplied from above during the belt run (`[dem] resupply`) \[t\].
     pub resupplied_t: f64,
+    /// Of it, topped up in the fill (`[dem] fill_top_up`) \[t\].
+    pub topped_up_t: f64,
     /// DEM time step \[s\].
     pub time_step_s: f64,
     /// Δt / T_R of the smallest particle.
@@ -129,7 +131,8 @@ pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
     )
     .replace(", resupply: false", "")
     .replace(", particle_density_kg_m3: None", "")
-    .replace(", cohesion_energy_density_j_m3: 0.0", "");
+    .replace(", cohesion_energy_density_j_m3: 0.0", "")
+    .replace(", fill_top_up: false", "");
     fnv1a(text.as_bytes())
 }
 
@@ -551,6 +554,7 @@ pub fn run_startup_rows(
         particles: m.inserted_count,
         inserted_t: m.inserted_kg / 1e3,
         resupplied_t: m.resupplied_kg / 1e3,
+        topped_up_t: m.topped_up_kg / 1e3,
         time_step_s: m.time_step_s(),
         time_step_fraction: m.time_step_s() / tr,
         fill_from_cache: cached,

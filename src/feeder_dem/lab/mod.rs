@@ -74,8 +74,7 @@ impl LabMaterial {
 
     /// Coal particle density used \[kg/m³\]: the stated one, else the data sheet's.
     pub fn coal_density_kg_m3(&self) -> f64 {
-        self.particle_density_kg_m3
-            .unwrap_or(crate::feeder_dem::COAL_PARTICLE_DENSITY_KG_M3)
+        crate::feeder_dem::coal_density_kg_m3(self.particle_density_kg_m3)
     }
 
     /// The same particles with another friction.
