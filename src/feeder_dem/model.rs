@@ -154,6 +154,7 @@ struct TopUp {
     steps: u64,
     done: bool,
 }
+
 /// Lid segment length target \[m\] (8 segments on an 8.72 m hopper): the drawdown is not
 /// uniform along the hopper, so each segment keeps its own pressure.
 pub const LID_SEGMENT_M: f64 = 1.1;
