@@ -1393,14 +1393,8 @@ impl Settle {
     /// hopper walls, e.g. when the fill left it too low), so the run's shear is not at the
     /// Roberts overburden.
     pub fn overburden_warning(&self) -> Option<String> {
-        super::model::outlet_servo_saturated(self.lid_gain, self.outlet_ratio).then(|| {
-            format!(
-                "WARNING: the outlet servo is at its gain bound {} and the outlet carries {:.0} % of Vf: \
-                 the overburden is not applied, so this run's shear is low and not comparable",
-                super::model::GAIN_BOUNDS.1,
-                100.0 * self.outlet_ratio
-            )
-        })
+        super::model::outlet_servo_warning(self.lid_gain, self.outlet_ratio, None)
+            .map(|w| format!("WARNING: {w}; this run is not comparable"))
     }
 }
 

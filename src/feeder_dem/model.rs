@@ -176,11 +176,37 @@ pub const GAIN_EXPONENT: f64 = 0.3;
 /// 42–62 % of Vf at the outlet of the G 1e8 fills).
 pub const GAIN_BOUNDS: (f64, f64) = (0.2, 40.0);
 
+/// Counts one step of `dt_s` on `steps` and says whether [`GAIN_UPDATE_S`] of simulated time
+/// has passed since the last update, resetting the count when it has (the top-up's and the
+/// resupply's checks; the gain update keeps its own count, which also averages the outlet load).
+fn update_due(steps: &mut u64, dt_s: f64) -> bool {
+    *steps += 1;
+    let due = *steps as f64 * dt_s >= GAIN_UPDATE_S;
+    if due {
+        *steps = 0;
+    }
+    due
+}
+
 /// Whether the outlet servo ran out of authority: its gain at the upper bound of
 /// [`GAIN_BOUNDS`] with the outlet carrying less than 90 % of Vf (`outlet_ratio` = outlet
 /// load / Vf), i.e. the overburden is not applied.
 pub fn outlet_servo_saturated(lid_gain: f64, outlet_ratio: f64) -> bool {
     lid_gain >= GAIN_BOUNDS.1 * (1.0 - 1e-9) && outlet_ratio < 0.9
+}
+
+/// The warning text for a saturated outlet servo ([`outlet_servo_saturated`]), `vf_n` the
+/// outlet target Vf where the caller knows it; `None` when the servo is in authority.
+pub fn outlet_servo_warning(lid_gain: f64, outlet_ratio: f64, vf_n: Option<f64>) -> Option<String> {
+    outlet_servo_saturated(lid_gain, outlet_ratio).then(|| {
+        let vf = vf_n.map_or(String::new(), |v| format!(" = {:.1} kN", v / 1e3));
+        format!(
+            "the outlet servo is at its gain bound {} and the outlet carries {:.0} % of Vf{vf}: \
+             the overburden is not applied, so the shear is low",
+            GAIN_BOUNDS.1,
+            100.0 * outlet_ratio
+        )
+    })
 }
 
 /// Whether the outlet servo may apply a gain update of factor `ratio`, the lid segments
@@ -532,11 +558,9 @@ impl FeederDem {
             self.top_up.done = true;
             return Ok(());
         }
-        self.top_up.steps += 1;
-        if (self.top_up.steps as f64) * self.world.time_step_s() < GAIN_UPDATE_S {
+        if !update_due(&mut self.top_up.steps, self.world.time_step_s()) {
             return Ok(());
         }
-        self.top_up.steps = 0;
         let since = t - self.top_up.last_t_s;
         let due = since >= top_up::MAX_S
             || (since >= top_up::MIN_S && ke_ratio(&self.world) < top_up::KE);
@@ -683,9 +707,7 @@ impl FeederDem {
                 }
             }
             if self.settings.resupply {
-                self.resupply_steps += 1;
-                if self.resupply_steps as f64 * self.world.time_step_s() >= GAIN_UPDATE_S {
-                    self.resupply_steps = 0;
+                if update_due(&mut self.resupply_steps, self.world.time_step_s()) {
                     self.resupply()?;
                 }
             }

@@ -108,6 +108,16 @@ pub struct RunSummary {
 /// −15 %), gain bound 40 (was 6).
 pub const FILL_REVISION: u32 = 2;
 
+/// Settings added after fills were first cached, as the `Debug` text of their default (off)
+/// value: [`fill_key`] drops them, so the fills cached before each option existed keep their
+/// keys (the data-sheet particle density is `None`). A new option of the fill appends its own.
+const KEY_STABLE_DEFAULTS: [&str; 4] = [
+    ", resupply: false",
+    ", particle_density_kg_m3: None",
+    ", cohesion_energy_density_j_m3: 0.0",
+    ", fill_top_up: false",
+];
+
 /// Cache key of the fill: the settings that change the filled state, the crate version and
 /// [`FILL_REVISION`].
 pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
@@ -121,18 +131,15 @@ pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
     // resupply acts only once the belt runs: not part of the fill's identity (and the text
     // without it keeps the keys of the fills cached before the option existed)
     s.resupply = false;
-    // the data-sheet particle density (no `[dem] particle_density_kg_m3`) is left out of the
-    // text too, so the fills cached before the option existed keep their keys
     let text = format!(
         "{}|r{FILL_REVISION}|{:?}|{:?}",
         env!("CARGO_PKG_VERSION"),
         s,
         law
-    )
-    .replace(", resupply: false", "")
-    .replace(", particle_density_kg_m3: None", "")
-    .replace(", cohesion_energy_density_j_m3: 0.0", "")
-    .replace(", fill_top_up: false", "");
+    );
+    let text = KEY_STABLE_DEFAULTS
+        .iter()
+        .fold(text, |t, default| t.replace(default, ""));
     fnv1a(text.as_bytes())
 }
 
@@ -259,17 +266,9 @@ fn overburden_warning(m: &FeederDem, rows: &[Row], win: (f64, f64)) -> Option<St
         return None;
     }
     let load = sel.iter().map(|r| r.s.outlet_load_n).sum::<f64>() / sel.len() as f64;
-    let bound = super::model::GAIN_BOUNDS.1;
     let gain = sel.iter().map(|r| r.s.lid_gain).fold(0.0, f64::max);
-    super::model::outlet_servo_saturated(gain, load / vf).then(|| {
-        format!(
-            "the outlet servo reached its gain bound {bound} and the outlet carried {:.0} % of \
-             Vf = {:.1} kN in the steady window: the overburden was not applied, so the shear \
-             is low",
-            100.0 * load / vf,
-            vf / 1e3
-        )
-    })
+    super::model::outlet_servo_warning(gain, load / vf, Some(vf))
+        .map(|w| format!("in the steady window {w}"))
 }
 
 /// Belt speed of the start-up ramp at simulated time t (linear 0 → v over the ramp).
