@@ -706,10 +706,10 @@ impl FeederDem {
                     self.update_gain()?;
                 }
             }
-            if self.settings.resupply {
-                if update_due(&mut self.resupply_steps, self.world.time_step_s()) {
-                    self.resupply()?;
-                }
+            if self.settings.resupply
+                && update_due(&mut self.resupply_steps, self.world.time_step_s())
+            {
+                self.resupply()?;
             }
             if !self.top_up.done {
                 self.top_up_step()?;
