@@ -6,24 +6,20 @@ Prints by 0.5 m bins along x: the corners' solid fraction (sphere volume by cent
 in three heights, the corner particles' count and mean velocity in the top 0.165 m, and the mean
 speed along the belt by height over x 4-9.72 m in the core and in the corners.
 """
-import glob, math, os, sys
+import math, sys
+
+from vtk_snapshot import read_snapshot, snapshots
 
 X0, XF, WO2, BS2, SIDE, V = 1.0, 9.72, 0.4425, 0.975, 0.615, 0.8
 d, t0 = sys.argv[1], float(sys.argv[2])
-fs = [f for f in sorted(glob.glob(os.path.join(d, 'particles_*.vtk')))
-      if float(open(f).readline() and open(f).read(200).split('\n')[1].split('=')[1].split()[0]) >= t0]
+fs = snapshots(d, t0)
 nb = int(math.ceil((XF - X0) / 0.5))
 vol, top, prof = {}, {}, {}
 for f in fs:
-    lines = open(f).read().split('\n')
-    n = int(lines[4].split()[1])
-    kr = next(i for i, l in enumerate(lines) if l.startswith('SCALARS radius'))
-    kv = next(i for i, l in enumerate(lines) if l.startswith('VECTORS velocity'))
-    for i in range(n):
-        x, y, z = map(float, lines[5 + i].split())
+    _, pos, rad, vel = read_snapshot(f)
+    for (x, y, z), r, (vx, vy, vz) in zip(pos, rad, vel):
         if not (X0 <= x < XF and 0 <= z < SIDE and abs(y) < BS2):
             continue
-        vx, vy, vz = map(float, lines[kv + 1 + i].split())
         corner = abs(y) > WO2
         if x >= 4.0:
             a = prof.setdefault((corner, int(z / 0.1)), [0, 0.0])
@@ -33,7 +29,7 @@ for f in fs:
         b = min(int((x - X0) / 0.5), nb - 1)
         if z >= 0.3:
             zb = 0 if z < 0.4 else (1 if z < 0.5 else 2)
-            vol[(b, zb)] = vol.get((b, zb), 0.0) + 4 / 3 * math.pi * float(lines[kr + 2 + i]) ** 3
+            vol[(b, zb)] = vol.get((b, zb), 0.0) + 4 / 3 * math.pi * r ** 3
         if z >= 0.45:
             a = top.setdefault(b, [0, 0.0, 0.0, 0.0])
             a[0] += 1; a[1] += vx; a[2] += vy * math.copysign(1.0, y); a[3] += vz

@@ -1,11 +1,8 @@
 import sys, math
+from vtk_snapshot import read_snapshot
 # solid fraction (sphere volume by centre / cell volume) in the corners under the ledges of a VTK particle snapshot, by x band and height
 path, x0, xf, wo2, bs2, side = sys.argv[1], *map(float, sys.argv[2:7])
-lines = open(path).read().split('\n')
-n = int(lines[4].split()[1])
-pts = [tuple(map(float, lines[5 + i].split())) for i in range(n)]
-k = next(i for i, l in enumerate(lines) if l.startswith('SCALARS radius'))
-rad = [float(lines[k + 2 + i]) for i in range(n)]
+_, pts, rad, _ = read_snapshot(path)
 nb = 4; dx = (xf - x0) / nb; dz = 0.1
 nz = int(math.ceil(side / dz))
 vol = [[0.0] * nz for _ in range(nb)]
