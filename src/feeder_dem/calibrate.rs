@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::config::DEFAULT_FILL_SEED;
+use super::config::{DEFAULT_FILL_SEED, FRICTION_KEYS, held_flags};
 use super::{FeederDemError, Friction};
 
 /// The calibration file: the friction values, how they were found, and every run behind
@@ -233,7 +233,7 @@ pub fn fingerprint(
     settings: &DemSettings,
     law: Option<&RobertsPressure>,
     times: &CalTimes,
-    base: &Friction,
+    path: &FrictionPath,
 ) -> Fingerprint {
     let mut fields = BTreeMap::new();
     if let Ok(v) = serde_json::to_value(settings) {
@@ -255,8 +255,12 @@ pub fn fingerprint(
     if let Ok(v) = serde_json::to_value(times) {
         flatten("cal", &v, &mut fields);
     }
-    if let Ok(v) = serde_json::to_value(base) {
+    if let Ok(v) = serde_json::to_value(path.base) {
         flatten("base", &v, &mut fields);
+    }
+    // only a path with held coefficients has the field: the plain path's fingerprints stay
+    if path.held.iter().any(|&h| h) {
+        fields.insert("path.held".into(), path.held_names().join(","));
     }
     fields.insert("fill_revision".into(), FILL_REVISION.to_string());
     fields.insert("crate_version".into(), env!("CARGO_PKG_VERSION").into());
@@ -402,7 +406,7 @@ pub struct Merged {
 }
 
 /// Decides which earlier runs pool with the new ones: only runs made with the current
-/// settings (`current` fingerprint), on the path μ = s × `base`, with a finite shear and
+/// settings (`current` fingerprint), on the friction `path`, with a finite shear and
 /// a positive standard error, and a fill not already pooled. Runs without a fingerprint
 /// (older files) pool only when `vouched_by` names the invocation that vouches they were
 /// made with the current settings (`--merge-unfingerprinted`); they must still lie on the
@@ -410,7 +414,7 @@ pub struct Merged {
 pub fn merge_runs(
     sources: &[RunSource],
     current: &Fingerprint,
-    base: &Friction,
+    path: &FrictionPath,
     vouched_by: Option<&str>,
     peak: bool,
 ) -> Merged {
@@ -419,7 +423,7 @@ pub fn merge_runs(
     let mut seen: Vec<(String, String, RunRecord)> = vec![]; // (seed, file, record) pooled
     for src in sources {
         for r in &src.records {
-            let why = skip_reason(r, src, current, base, accept_unfingerprinted, peak, &seen);
+            let why = skip_reason(r, src, current, path, accept_unfingerprinted, peak, &seen);
             let mut r = r.clone();
             match why {
                 None => {
@@ -451,7 +455,7 @@ fn skip_reason(
     r: &RunRecord,
     src: &RunSource,
     current: &Fingerprint,
-    base: &Friction,
+    path: &FrictionPath,
     accept_unfingerprinted: bool,
     peak: bool,
     seen: &[(String, String, RunRecord)],
@@ -479,20 +483,12 @@ fn skip_reason(
         None => {}
     }
     let fr = r.friction();
-    let path = [
-        (fr.mu_s_coal_coal, base.mu_s_coal_coal),
-        (fr.mu_s_coal_steel, base.mu_s_coal_steel),
-        (fr.mu_s_coal_rubber, base.mu_s_coal_rubber),
-        (fr.mu_r, base.mu_r),
-    ];
-    let off = path
-        .iter()
-        .map(|(m, b)| (m - r.scale * b).abs())
-        .fold(0.0, f64::max);
+    let off = path.offset(&fr, r.scale);
     if off.is_nan() || off > PATH_TOLERANCE {
         return Some(format!(
-            "not on the friction path μ = s × base at s = {} (μ off by up to {off:.2e}; base μs cc {}, cs {}, cr {}, μr {})",
-            r.scale, base.mu_s_coal_coal, base.mu_s_coal_steel, base.mu_s_coal_rubber, base.mu_r
+            "not on the friction path {} at s = {} (μ off by up to {off:.2e})",
+            path.text(),
+            r.scale
         ));
     }
     if !(r.shear_kn.is_finite() && r.shear_se_kn.is_finite() && r.shear_se_kn > 0.0) {
@@ -723,11 +719,111 @@ impl CalRun {
 
 /// Friction scaled along the search path: μ = s × base (all four coefficients together).
 pub fn scaled(base: &Friction, s: f64) -> Friction {
-    Friction {
-        mu_s_coal_coal: base.mu_s_coal_coal * s,
-        mu_s_coal_steel: base.mu_s_coal_steel * s,
-        mu_s_coal_rubber: base.mu_s_coal_rubber * s,
-        mu_r: base.mu_r * s,
+    FrictionPath::from(*base).at(s)
+}
+
+/// The search path of the calibration: μ = s × base for every coefficient except the held
+/// ones (`[dem] calibration_held`), which keep their base value at every s — e.g. the
+/// coal–steel μs set from the lab's wall friction while the rest is fitted to the site shear.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct FrictionPath {
+    /// The scenario's own `[dem]` friction (not an earlier calibration's).
+    pub base: Friction,
+    /// Which coefficients are held at their base value, in the order of [`FRICTION_KEYS`].
+    pub held: [bool; 4],
+}
+
+impl From<Friction> for FrictionPath {
+    /// The plain path: every coefficient scaled.
+    fn from(base: Friction) -> Self {
+        Self {
+            base,
+            held: [false; 4],
+        }
+    }
+}
+
+fn friction_values(f: &Friction) -> [f64; 4] {
+    [
+        f.mu_s_coal_coal,
+        f.mu_s_coal_steel,
+        f.mu_s_coal_rubber,
+        f.mu_r,
+    ]
+}
+
+impl FrictionPath {
+    /// The path of `base` with the coefficients named in `held` (`[dem] calibration_held`)
+    /// held; an unknown name, a repeated one, or all four held is an error naming the key.
+    pub fn new(base: Friction, held: &[String]) -> Result<Self, FeederDemError> {
+        let held = held_flags(held).map_err(|why| {
+            FeederDemError::Invalid(format!("[dem] calibration_held = {held:?}: {why}"))
+        })?;
+        Ok(Self { base, held })
+    }
+
+    /// The friction at scale s.
+    pub fn at(&self, s: f64) -> Friction {
+        let b = friction_values(&self.base);
+        let v: [f64; 4] = std::array::from_fn(|k| if self.held[k] { b[k] } else { b[k] * s });
+        Friction {
+            mu_s_coal_coal: v[0],
+            mu_s_coal_steel: v[1],
+            mu_s_coal_rubber: v[2],
+            mu_r: v[3],
+        }
+    }
+
+    /// The largest |μ − path(s)| of `fr` (NaN if any is NaN).
+    pub fn offset(&self, fr: &Friction, s: f64) -> f64 {
+        let p = friction_values(&self.at(s));
+        friction_values(fr)
+            .iter()
+            .zip(p)
+            .map(|(m, q)| (m - q).abs())
+            .fold(
+                0.0,
+                |a: f64, d| if d.is_nan() { f64::NAN } else { a.max(d) },
+            )
+    }
+
+    /// The scale of a friction on this path, read off its first scaled coefficient.
+    pub fn scale_of(&self, fr: &Friction) -> f64 {
+        let k = self.held.iter().position(|h| !h).unwrap_or(0);
+        friction_values(fr)[k] / friction_values(&self.base)[k]
+    }
+
+    /// The names of the held coefficients.
+    pub fn held_names(&self) -> Vec<&'static str> {
+        FRICTION_KEYS
+            .iter()
+            .zip(self.held)
+            .filter_map(|(k, h)| h.then_some(*k))
+            .collect()
+    }
+
+    /// "μ = s × base (base μs cc …)" and the held values, for logs and the file's note.
+    pub fn text(&self) -> String {
+        let b = &self.base;
+        let mut t = format!(
+            "μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3})",
+            b.mu_s_coal_coal, b.mu_s_coal_steel, b.mu_s_coal_rubber, b.mu_r
+        );
+        if self.held.iter().any(|&h| h) {
+            let v = friction_values(b);
+            let held: Vec<String> = FRICTION_KEYS
+                .iter()
+                .zip(self.held)
+                .zip(v)
+                .filter(|((_, h), _)| *h)
+                .map(|((k, _), x)| format!("{k} {x:.4}"))
+                .collect();
+            t.push_str(&format!(
+                " except {} held at the base value (`[dem] calibration_held`)",
+                held.join(", ")
+            ));
+        }
+        t
     }
 }
 
@@ -861,8 +957,9 @@ pub fn calibration_run(
 pub struct Calibration {
     /// Which simulated force was matched to the site value.
     pub target: &'static str,
-    /// Base friction vector (the scenario's `[dem]` values).
-    pub base: Friction,
+    /// The search path: the base friction (the scenario's `[dem]` values) and the held
+    /// coefficients.
+    pub path: FrictionPath,
     /// Fitted scale on the base vector: s* of the pooled response line when it crosses the
     /// target inside [`SCALE_BOUNDS`] with a positive slope, else the run nearest the target.
     pub scale: f64,
@@ -924,8 +1021,9 @@ pub struct CalSetup {
     pub settings: DemSettings,
     /// Overburden law.
     pub law: Option<RobertsPressure>,
-    /// Base friction vector (the scenario's own `[dem]` values, not an earlier calibration).
-    pub base: Friction,
+    /// The search path: the base friction (the scenario's own `[dem]` values, not an earlier
+    /// calibration's) and the coefficients `[dem] calibration_held` holds at it.
+    pub path: FrictionPath,
     /// Run times.
     pub times: CalTimes,
     /// Fingerprint of the runs this set-up makes.
@@ -960,7 +1058,12 @@ impl CalSetup {
             d.calibration_file = Some(String::new());
         }
         let own = DemSettings::from_scenario(&plain)?;
-        let base = own.friction;
+        let held = scenario
+            .dem
+            .as_ref()
+            .and_then(|d| d.calibration_held.clone())
+            .unwrap_or_default();
+        let path = FrictionPath::new(own.friction, &held)?;
         // ρp is the scenario's own, not one an earlier calibration wrote into the calibration
         // file (the runs of the default mode keep their fingerprint)
         settings.particle_density_kg_m3 = own.particle_density_kg_m3;
@@ -970,7 +1073,7 @@ impl CalSetup {
             &run_settings(&settings, &Friction::default(), &times),
             law.as_ref(),
             &times,
-            &base,
+            &path,
         );
         if match_stream_density {
             fingerprint = fingerprint.with_stream_matching();
@@ -978,7 +1081,7 @@ impl CalSetup {
         Ok(Self {
             settings,
             law,
-            base,
+            path,
             times,
             fingerprint,
             file: super::scenario_relative(scenario, super::CALIBRATION_FILE),
@@ -1237,7 +1340,7 @@ pub const SEED_NUDGE: f64 = 0.005;
 /// `--match-stream-density`).
 pub fn unused_scale(
     s: f64,
-    base: &Friction,
+    path: &FrictionPath,
     used: &BTreeSet<String>,
     generator: u64,
     particle_density: &dyn Fn(f64) -> Option<f64>,
@@ -1251,7 +1354,7 @@ pub fn unused_scale(
         .filter(|c| (lo..=hi).contains(c))
         .find(|c| {
             !used.contains(&fill_identity(
-                &scaled(base, *c),
+                &path.at(*c),
                 generator,
                 particle_density(*c),
             ))
@@ -1474,15 +1577,16 @@ pub fn calibrate(
         && !(s0.is_finite() && (lo..=hi).contains(&s0))
     {
         return Err(FeederDemError::Invalid(format!(
-            "--start-scale {s0}: must be in [{lo}, {hi}] (the search range of the friction scale s, μ = s × base)"
+            "--start-scale {s0}: must be in [{lo}, {hi}] (the search range of the friction scale s, {})",
+            setup.path.text()
         )));
     }
     let SearchOptions { max_runs, peak, .. } = *opts;
     let measure = |r: &CalRun| r.matched_kn(peak);
-    let (settings, law, base, times) = (&setup.settings, setup.law, setup.base, setup.times);
+    let (settings, law, path, times) = (&setup.settings, setup.law, setup.path, setup.times);
     let _ = writeln!(
         log,
-        "each run: fresh fill + settle {:.0} s at its own friction{}, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {}, overburden at the {}; settings fingerprint {}",
+        "each run: fresh fill + settle {:.0} s at its own friction{}, ramp {:.0} s, steady {:.0} s, shear mean over the last {:.1} s (SE from {} block means); {}, overburden at the {}; path {}; settings fingerprint {}",
         times.fill_s,
         if setup.match_stream_density {
             " and its own ρp = ρ_site / φ̂(s)"
@@ -1499,6 +1603,7 @@ pub fn calibrate(
         } else {
             "lid (pv at the lid width)"
         },
+        path.text(),
         setup.fingerprint.hash,
     );
     let mut runs: Vec<CalRun> = vec![];
@@ -1526,7 +1631,7 @@ pub fn calibrate(
         let mut next = first_scale(opts.start_scale, &pts);
         loop {
             let rho_at = |c: f64| identity_density(setup, c, &phi_pts);
-            let Some(s) = unused_scale(next, &base, &used, settings.fill_seed, &rho_at) else {
+            let Some(s) = unused_scale(next, &path, &used, settings.fill_seed, &rho_at) else {
                 stop = format!(
                     "every candidate near s = {next:.4} repeats a fill already in the file"
                 );
@@ -1536,10 +1641,10 @@ pub fn calibrate(
                 let _ = writeln!(
                     log,
                     "s = {next:.4} would repeat a fill already in the file (fill seed {}): running s = {s:.4}",
-                    fill_identity(&scaled(&base, next), settings.fill_seed, rho_at(next))
+                    fill_identity(&path.at(next), settings.fill_seed, rho_at(next))
                 );
             }
-            let fr = scaled(&base, s);
+            let fr = path.at(s);
             let (st, rho) = density_for_run(setup, s, &phi_pts, log)?;
             let seed = check_new_seed(&fr, &used, settings.fill_seed, rho)?;
             let mut r = calibration_run(&st, law, &fr, &times, out_dir, "search", s)?;
@@ -1638,18 +1743,12 @@ pub fn calibrate(
             l.s_star_se,
             TARGET_SHEAR_KN,
             l.shear_se_kn,
-            scaled(&base, l.s_star),
+            path.at(l.s_star),
         ),
-        (None, Some(p)) => (p.0, f64::NAN, p.1, p.2, scaled(&base, p.0)),
+        (None, Some(p)) => (p.0, f64::NAN, p.1, p.2, path.at(p.0)),
         (None, None) => {
             let f = read_calibration(&setup.file)?;
-            (
-                f.mu_s_coal_coal / base.mu_s_coal_coal,
-                f64::NAN,
-                f64::NAN,
-                f64::NAN,
-                f,
-            )
+            (path.scale_of(&f), f64::NAN, f64::NAN, f64::NAN, f)
         }
     };
     if let (None, Some(l)) = (adopted, line) {
@@ -1688,7 +1787,7 @@ pub fn calibrate(
         } else {
             "steady plateau"
         },
-        base,
+        path,
         scale,
         scale_se,
         friction,
@@ -1785,7 +1884,7 @@ pub fn replicate_runs(
             })?,
     };
     let s = round4(s);
-    let fr = scaled(&setup.base, s);
+    let fr = setup.path.at(s);
     let _ = writeln!(
         log,
         "replicates: {} fresh fills at s = {s:.4} from their own generator seeds (fill-to-fill scatter)",
@@ -1929,15 +2028,12 @@ pub fn write_calibration(
         stream_density_target_kg_m3: c.stream_match.map(|m| m.target_kg_m3),
         note: format!(
             "feeder calibrate ({}): CV014 after alteration, {} matched to {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4); {scenario_note}; \
-             path μ = s × base (base μs cc {:.3}, cs {:.3}, cr {:.3}, μr {:.3}); {} of the {} runs listed pooled \
+             path {}; {} of the {} runs listed pooled \
              ({} new in this invocation); fitted s = {:.4}{}: {} {:.2} ± {:.2} kN ({}); search stopped: {}; each run: fresh fill \
              at its own friction ({:.0} s settle), {:.0} s ramp, {:.0} s steady, mean over the last {:.1} s ± SE of {} blocks; {}{}",
             today(),
             c.target,
-            c.base.mu_s_coal_coal,
-            c.base.mu_s_coal_steel,
-            c.base.mu_s_coal_rubber,
-            c.base.mu_r,
+            c.path.text(),
             pooled,
             records.len(),
             c.runs.len(),
@@ -2273,7 +2369,7 @@ pub fn earlier_runs(
     let mut sources = vec![];
     let same = |p: &Path| std::fs::canonicalize(p).ok() == std::fs::canonicalize(&setup.file).ok();
     if !a.no_merge && setup.file.exists() {
-        sources.push(read_runs(&setup.file, &setup.base, true)?);
+        sources.push(read_runs(&setup.file, &setup.path.base, true)?);
     }
     for f in &a.merge {
         if !f.exists() {
@@ -2285,12 +2381,12 @@ pub fn earlier_runs(
         if same(f) && setup.file.exists() {
             continue; // the calibration file itself is read above
         }
-        sources.push(read_runs(f, &setup.base, false)?);
+        sources.push(read_runs(f, &setup.path.base, false)?);
     }
     let merged = merge_runs(
         &sources,
         &setup.fingerprint,
-        &setup.base,
+        &setup.path,
         a.merge_unfingerprinted.then_some(made_by),
         a.peak,
     );
@@ -2854,7 +2950,13 @@ mod tests {
             .iter()
             .map(|p| rec(&base, &fp, p.0, p.1, p.2))
             .collect();
-        let m = merge_runs(&[source("file", earlier, true)], &fp, &base, None, false);
+        let m = merge_runs(
+            &[source("file", earlier, true)],
+            &fp,
+            &base.into(),
+            None,
+            false,
+        );
         assert_eq!((m.pooled.len(), m.skipped.len()), (4, 0), "{:?}", m.skipped);
         let mut pts: Vec<_> = m.pooled.iter().filter_map(|r| r.point(false)).collect();
         pts.extend_from_slice(&all[4..]);
@@ -2892,7 +2994,7 @@ mod tests {
             .fingerprints
             .insert(old.hash.clone(), old.fields.clone());
         let other = source("other.toml", vec![rec(&base, &old, 2.7, 94.0, 2.0)], false);
-        let m = merge_runs(&[target, other], &now, &base, None, false);
+        let m = merge_runs(&[target, other], &now, &base.into(), None, false);
         assert_eq!(m.pooled.len(), 1);
         assert_eq!(m.pooled[0].scale, 2.6);
         assert_eq!(m.skipped.len(), 2);
@@ -2909,7 +3011,7 @@ mod tests {
         let m = merge_runs(
             &[source("f", vec![rec(&base, &old, 2.5, 88.0, 2.0)], true)],
             &now,
-            &base,
+            &base.into(),
             None,
             false,
         );
@@ -2922,7 +3024,7 @@ mod tests {
         let fp = test_fingerprint(1e8);
         let legacy = legacy_records(&session3_rows(), &base).unwrap();
         let src = || source("f", legacy.clone(), true);
-        let m = merge_runs(&[src()], &fp, &base, None, false);
+        let m = merge_runs(&[src()], &fp, &base.into(), None, false);
         assert_eq!((m.pooled.len(), m.skipped.len()), (0, 5));
         assert!(
             m.skipped[0]
@@ -2935,20 +3037,26 @@ mod tests {
             5,
             "skipped runs of the calibration file are kept"
         );
-        let m = merge_runs(&[src()], &fp, &base, Some("inv"), false);
+        let m = merge_runs(&[src()], &fp, &base.into(), Some("inv"), false);
         assert_eq!(m.pooled.len(), 5);
         for r in &m.pooled {
             assert_eq!(r.fingerprint.as_deref(), Some(fp.hash.as_str()));
             assert_eq!(r.fingerprint_vouched_by, "inv");
         }
         // legacy runs record no peak: --peak cannot pool them
-        let m = merge_runs(&[src()], &fp, &base, Some("inv"), true);
+        let m = merge_runs(&[src()], &fp, &base.into(), Some("inv"), true);
         assert_eq!(m.pooled.len(), 0);
         // off the path (coal-steel μ of another base): skipped even when vouched for
         let mut rows = session3_rows();
         rows[0][1] = 1.30;
         let off = legacy_records(&rows, &base).unwrap();
-        let m = merge_runs(&[source("f", off, true)], &fp, &base, Some("inv"), false);
+        let m = merge_runs(
+            &[source("f", off, true)],
+            &fp,
+            &base.into(),
+            Some("inv"),
+            false,
+        );
         assert_eq!(m.pooled.len(), 4);
         assert!(
             m.skipped[0]
@@ -2990,7 +3098,7 @@ mod tests {
                 source("b", vec![a.clone()], false),
             ],
             &fp,
-            &base,
+            &base.into(),
             None,
             false,
         );
@@ -3002,7 +3110,7 @@ mod tests {
         let m = merge_runs(
             &[source("a", vec![a.clone(), b], true)],
             &fp,
-            &base,
+            &base.into(),
             None,
             false,
         );
@@ -3011,7 +3119,13 @@ mod tests {
         // a seed that is not the fill of its friction: refused
         let mut c = rec(&base, &fp, 2.7, 93.0, 2.0);
         c.fill_seed = a.fill_seed.clone();
-        let m = merge_runs(&[source("a", vec![c], true)], &fp, &base, None, false);
+        let m = merge_runs(
+            &[source("a", vec![c], true)],
+            &fp,
+            &base.into(),
+            None,
+            false,
+        );
         assert!(m.skipped[0].1.skipped_because.contains("does not belong"));
         // a new run must not repeat a fill in the file
         let used: BTreeSet<String> = [a.fill_seed.clone()].into();
@@ -3020,7 +3134,7 @@ mod tests {
         assert!(check_new_seed(&scaled(&base, 2.61), &used, DEFAULT_FILL_SEED, None).is_ok());
         // the search steps aside by SEED_NUDGE: s + δ, then s − δ
         assert_eq!(
-            unused_scale(2.6, &base, &used, DEFAULT_FILL_SEED, &|_| None),
+            unused_scale(2.6, &base.into(), &used, DEFAULT_FILL_SEED, &|_| None),
             Some(2.6 + SEED_NUDGE)
         );
         let used2: BTreeSet<String> = [
@@ -3029,11 +3143,11 @@ mod tests {
         ]
         .into();
         assert_eq!(
-            unused_scale(2.6, &base, &used2, DEFAULT_FILL_SEED, &|_| None),
+            unused_scale(2.6, &base.into(), &used2, DEFAULT_FILL_SEED, &|_| None),
             Some(2.6 - SEED_NUDGE)
         );
         assert_eq!(
-            unused_scale(2.61, &base, &used2, DEFAULT_FILL_SEED, &|_| None),
+            unused_scale(2.61, &base.into(), &used2, DEFAULT_FILL_SEED, &|_| None),
             Some(2.61)
         );
         // fills 1e-4 apart in s differ in μ at the 4th decimal: different seeds
@@ -3048,13 +3162,13 @@ mod tests {
         let sc = Scenario::default_builtin().unwrap();
         let setup = CalSetup::new(&sc).unwrap();
         let t = &setup.times;
-        let fp = |st: &DemSettings| fingerprint(st, setup.law.as_ref(), t, &setup.base);
+        let fp = |st: &DemSettings| fingerprint(st, setup.law.as_ref(), t, &setup.path);
         let st = run_settings(&setup.settings, &Friction::default(), t);
         let f0 = fp(&st);
         assert_eq!(f0, setup.fingerprint);
         assert_eq!(f0.fields["fill_revision"], FILL_REVISION.to_string());
         // friction (the scale), threads and VTK output do not change it
-        let mut a = run_settings(&setup.settings, &scaled(&setup.base, 2.6), t);
+        let mut a = run_settings(&setup.settings, &setup.path.at(2.6), t);
         a.threads = 7;
         a.vtk_interval_s = 0.1;
         assert_eq!(fp(&a).hash, f0.hash);
@@ -3118,11 +3232,11 @@ mod tests {
         // 3 decimals (±5e-4 each), so it agrees within 1e-3
         let sc = Scenario::default_builtin().unwrap();
         let setup = CalSetup::new(&sc).unwrap();
-        let legacy = legacy_records(&session3_rows(), &setup.base).unwrap();
+        let legacy = legacy_records(&session3_rows(), &setup.path.base).unwrap();
         let m = merge_runs(
             &[source("f", legacy, true)],
             &setup.fingerprint,
-            &setup.base,
+            &setup.path,
             Some("test"),
             false,
         );
@@ -3148,7 +3262,7 @@ mod tests {
         let want = normal_equations_s_star(&pts, TARGET_SHEAR_KN);
         assert!((c.scale - want).abs() < 1e-9, "{} vs {want}", c.scale);
         assert!((c.scale - 2.6234).abs() < 1e-3, "{}", c.scale);
-        assert_eq!(c.friction, scaled(&setup.base, c.scale));
+        assert_eq!(c.friction, setup.path.at(c.scale));
         // F(s*) SE = |b|·SE(s*)
         let l = c.response.unwrap();
         assert!((l.shear_se_kn - l.slope_kn * l.s_star_se).abs() < 1e-9);
@@ -3161,13 +3275,13 @@ mod tests {
             setup.fingerprint.fields.clone(),
         );
         write_calibration(&path, &c, "test", &m.keep, &fps).unwrap();
-        let back = read_runs(&path, &setup.base, true).unwrap();
+        let back = read_runs(&path, &setup.path.base, true).unwrap();
         assert_eq!(back.records, m.keep);
         assert_eq!(back.fingerprints, fps);
         let f = read_calibration(&path).unwrap();
-        assert!((f.mu_s_coal_coal - setup.base.mu_s_coal_coal * c.scale).abs() <= 0.5e-4);
+        assert!((f.mu_s_coal_coal - setup.path.base.mu_s_coal_coal * c.scale).abs() <= 0.5e-4);
         // a second re-fit of the written file pools the same five runs without the flag
-        let m2 = merge_runs(&[back], &setup.fingerprint, &setup.base, None, false);
+        let m2 = merge_runs(&[back], &setup.fingerprint, &setup.path, None, false);
         assert_eq!(m2.pooled.len(), 5);
     }
 
@@ -3253,7 +3367,7 @@ mod tests {
         let m = merge_runs(
             &[source("a", vec![a.clone(), b.clone(), c], true)],
             &fp,
-            &base,
+            &base.into(),
             None,
             false,
         );
@@ -3261,7 +3375,13 @@ mod tests {
         // ... but a record whose identity is not that of its generator seed is refused
         let mut d = b.clone();
         d.generator_seed = Some(replicate_seed(3));
-        let m = merge_runs(&[source("a", vec![a, d], true)], &fp, &base, None, false);
+        let m = merge_runs(
+            &[source("a", vec![a, d], true)],
+            &fp,
+            &base.into(),
+            None,
+            false,
+        );
         assert_eq!(m.pooled.len(), 1);
         assert!(m.skipped[0].1.skipped_because.contains("generator seed"));
         // the seed is stored as hex text (above 2⁶³: no TOML integer) and reads back
@@ -3411,8 +3531,8 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("models")
             .join(super::super::CALIBRATION_FILE);
-        let src = read_runs(&path, &setup.base, true).unwrap();
-        let m = merge_runs(&[src], &setup.fingerprint, &setup.base, None, false);
+        let src = read_runs(&path, &setup.path.base, true).unwrap();
+        let m = merge_runs(&[src], &setup.fingerprint, &setup.path, None, false);
         assert!(m.pooled.len() >= 8, "{:?}", m.skipped);
         let pts: Vec<_> = m.pooled.iter().filter_map(|r| r.point(false)).collect();
         let l = adopted_line(&pts, TARGET_SHEAR_KN).unwrap();
@@ -3494,7 +3614,7 @@ mod tests {
         assert!(diff.contains(STREAM_MATCH_FIELD), "{diff}");
         // the runs' ρp does not change the mode's fingerprint (it does the default mode's)
         let t = &d.times;
-        let fp = |st: &DemSettings| fingerprint(st, d.law.as_ref(), t, &d.base);
+        let fp = |st: &DemSettings| fingerprint(st, d.law.as_ref(), t, &d.path);
         let st = run_settings(&d.settings, &Friction::default(), t);
         let mut r = st.clone();
         r.particle_density_kg_m3 = Some(1674.3);
@@ -3505,11 +3625,11 @@ mod tests {
         );
         assert_eq!(fp(&st).with_stream_matching(), m.fingerprint);
         // a default-mode run is skipped by the mode, and the reason names the mark
-        let run = rec(&d.base, &d.fingerprint, 2.6, 91.0, 2.0);
+        let run = rec(&d.path.base, &d.fingerprint, 2.6, 91.0, 2.0);
         let mut src = source("f", vec![run], true);
         src.fingerprints
             .insert(d.fingerprint.hash.clone(), d.fingerprint.fields.clone());
-        let mm = merge_runs(&[src], &m.fingerprint, &m.base, None, false);
+        let mm = merge_runs(&[src], &m.fingerprint, &m.path, None, false);
         assert_eq!(mm.pooled.len(), 0);
         assert!(
             mm.skipped[0].1.skipped_because.contains(STREAM_MATCH_FIELD),
@@ -3536,11 +3656,15 @@ mod tests {
         assert!(check_new_seed(&fr, &used, DEFAULT_FILL_SEED, Some(1610.0)).is_ok());
         assert!(check_new_seed(&fr, &used, DEFAULT_FILL_SEED, None).is_ok());
         assert_eq!(
-            unused_scale(2.6, &base, &used, DEFAULT_FILL_SEED, &|_| Some(1610.0)),
+            unused_scale(2.6, &base.into(), &used, DEFAULT_FILL_SEED, &|_| Some(
+                1610.0
+            )),
             Some(2.6)
         );
         assert_eq!(
-            unused_scale(2.6, &base, &used, DEFAULT_FILL_SEED, &|_| Some(1600.0)),
+            unused_scale(2.6, &base.into(), &used, DEFAULT_FILL_SEED, &|_| Some(
+                1600.0
+            )),
             Some(2.6 + SEED_NUDGE)
         );
         // in the mode two records at s 2.6 with different ρp pool, the same ρp twice not
@@ -3559,7 +3683,7 @@ mod tests {
                 true,
             )],
             &fp,
-            &base,
+            &base.into(),
             None,
             false,
         );
@@ -3573,7 +3697,7 @@ mod tests {
         let m = merge_runs(
             &[source("f", vec![bare, none], true)],
             &fp,
-            &base,
+            &base.into(),
             None,
             false,
         );
@@ -3640,7 +3764,7 @@ mod tests {
         let m = merge_runs(
             &[source("f", prior.clone(), true)],
             &fp,
-            &setup.base,
+            &setup.path,
             None,
             false,
         );
@@ -3702,7 +3826,10 @@ mod tests {
         let (fr, back) = read_calibration_values(&path).unwrap();
         assert_eq!(back, Some(rho));
         assert!((fr.mu_s_coal_coal - 0.55 * 2.6).abs() <= 0.5e-4);
-        assert_eq!(read_runs(&path, &setup.base, true).unwrap().records, m.keep);
+        assert_eq!(
+            read_runs(&path, &setup.path.base, true).unwrap().records,
+            m.keep
+        );
         // the default mode's file has neither key
         write_calibration(&path, &c3, "test", &m.keep, &fps).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
@@ -3898,5 +4025,88 @@ mod tests {
         let f = scaled(&b, 2.0);
         assert_eq!(f.mu_s_coal_coal, 2.0 * b.mu_s_coal_coal);
         assert_eq!(f.mu_r, 2.0 * b.mu_r);
+    }
+
+    #[test]
+    fn a_held_coefficient_keeps_its_base_value_along_the_path() {
+        let b = Friction {
+            mu_s_coal_steel: 0.35,
+            ..Friction::default()
+        };
+        let p = FrictionPath::new(b, &["mu_s_coal_steel".to_string()]).unwrap();
+        let f = p.at(2.0);
+        assert_eq!(f.mu_s_coal_coal, 1.1);
+        assert_eq!(f.mu_s_coal_steel, 0.35);
+        assert_eq!(f.mu_s_coal_rubber, 1.2);
+        assert_eq!(f.mu_r, 0.3);
+        assert_eq!(p.offset(&f, 2.0), 0.0);
+        assert_eq!(p.scale_of(&f), 2.0);
+        // the plain path's friction at the same s is off this path by the steel's (2 − 1)·0.35
+        assert!((p.offset(&scaled(&b, 2.0), 2.0) - 0.35).abs() < 1e-12);
+        // holding the coal–coal μs, the scale is read off the next coefficient
+        let q = FrictionPath::new(b, &["mu_s_coal_coal".to_string()]).unwrap();
+        assert_eq!(q.at(1.5).mu_s_coal_coal, 0.55);
+        assert!((q.scale_of(&q.at(1.5)) - 1.5).abs() < 1e-12);
+        let t = p.text();
+        assert!(t.contains("mu_s_coal_steel 0.3500 held"), "{t}");
+        assert!(!FrictionPath::from(b).text().contains("held"));
+        // bad names, a name twice and all four held are errors naming the key
+        let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        for (bad, why) in [
+            (
+                names(&["mu_s_coal_iron"]),
+                "unknown coefficient \"mu_s_coal_iron\"",
+            ),
+            (names(&["mu_r", "mu_r"]), "\"mu_r\" named twice"),
+            (names(&FRICTION_KEYS), "nothing to fit"),
+        ] {
+            let e = FrictionPath::new(b, &bad).unwrap_err().to_string();
+            assert!(
+                e.contains("[dem] calibration_held") && e.contains(why),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_held_path_has_its_own_fingerprint_and_pools_only_its_own_runs() {
+        let sc = Scenario::default_builtin().unwrap();
+        let plain = CalSetup::new(&sc).unwrap();
+        let mut held_sc = sc.clone();
+        held_sc.dem.as_mut().unwrap().calibration_held = Some(vec!["mu_s_coal_steel".into()]);
+        let held = CalSetup::new(&held_sc).unwrap();
+        assert_eq!(held.path.held, [false, true, false, false]);
+        assert_ne!(held.fingerprint.hash, plain.fingerprint.hash);
+        assert_eq!(held.fingerprint.fields["path.held"], "mu_s_coal_steel");
+        assert!(!plain.fingerprint.fields.contains_key("path.held"));
+        // a run at s 2.6 on the held path pools; the same s with the steel scaled does not
+        let on = |fr: Friction, s: f64| {
+            let mut r = rec(&held.path.base, &held.fingerprint, s, 91.0, 2.0);
+            r.mu_s_coal_steel = round4(fr.mu_s_coal_steel);
+            r.fill_seed = fill_seed(&fr);
+            r
+        };
+        let good = on(held.path.at(2.6), 2.6);
+        let bad = on(scaled(&held.path.base, 2.5), 2.5);
+        let m = merge_runs(
+            &[source("f", vec![good.clone(), bad], true)],
+            &held.fingerprint,
+            &held.path,
+            None,
+            false,
+        );
+        assert_eq!(m.pooled.len(), 1);
+        assert_eq!(m.pooled[0].scale, 2.6);
+        assert_eq!(m.pooled[0].mu_s_coal_steel, held.path.base.mu_s_coal_steel);
+        let why = &m.skipped[0].1.skipped_because;
+        assert!(
+            why.contains("not on the friction path") && why.contains("held"),
+            "{why}"
+        );
+        // the scenario check names the key before any run
+        held_sc.dem.as_mut().unwrap().calibration_held = Some(vec!["steel".into()]);
+        let e = held_sc.dem.as_ref().unwrap().check().unwrap_err();
+        assert_eq!(e.key, "dem.calibration_held");
+        assert!(e.reason.contains("unknown coefficient"), "{}", e.reason);
     }
 }

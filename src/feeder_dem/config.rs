@@ -80,6 +80,11 @@ pub struct DemTable {
     /// Calibration file (relative to the scenario) whose friction values override the ones
     /// above when it exists (default "dem_calibration.toml"; "" to disable).
     pub calibration_file: Option<String>,
+    /// Coefficients `feeder calibrate` holds at the values above while it scales the others
+    /// to the site shear (default none: μ = s × base for all four). Names: "mu_s_coal_coal",
+    /// "mu_s_coal_steel", "mu_s_coal_rubber", "mu_r" — e.g. `["mu_s_coal_steel"]` with the
+    /// coal–steel μs set from the lab's wall friction.
+    pub calibration_held: Option<Vec<String>>,
     /// Write a VTK snapshot every this many seconds of simulated time (default 0.5; 0 = off).
     pub vtk_interval_s: Option<f64>,
     /// Output sample interval \[s\] (default 0.01).
@@ -281,6 +286,40 @@ impl Default for Friction {
     }
 }
 
+/// The `[dem]` names of the four friction coefficients, in the order of
+/// [`super::calibrate::FrictionPath::held`].
+pub const FRICTION_KEYS: [&str; 4] = [
+    "mu_s_coal_coal",
+    "mu_s_coal_steel",
+    "mu_s_coal_rubber",
+    "mu_r",
+];
+
+/// Which of [`FRICTION_KEYS`] `names` (`[dem] calibration_held`) holds; an unknown or
+/// repeated name, or all four, is an error saying which.
+pub fn held_flags(names: &[String]) -> Result<[bool; 4], String> {
+    let mut h = [false; 4];
+    for name in names {
+        let k = FRICTION_KEYS
+            .iter()
+            .position(|k| k == name)
+            .ok_or_else(|| {
+                format!(
+                    "unknown coefficient \"{name}\" (one of {})",
+                    FRICTION_KEYS.join(", ")
+                )
+            })?;
+        if h[k] {
+            return Err(format!("\"{name}\" named twice"));
+        }
+        h[k] = true;
+    }
+    if h.iter().all(|&x| x) {
+        return Err("all four held leaves nothing to fit to the shear".into());
+    }
+    Ok(h)
+}
+
 /// Errors in the `[dem]` table: (key, value, reason).
 #[derive(Debug, Clone)]
 pub struct DemKeyError {
@@ -380,6 +419,15 @@ impl DemTable {
                 reason:
                     "must be \"roberts\", \"roberts-seed-literal\", \"full-hopper\" or \"none\""
                         .into(),
+            });
+        }
+        if let Some(h) = &self.calibration_held
+            && let Err(reason) = held_flags(h)
+        {
+            return Err(DemKeyError {
+                key: "dem.calibration_held".into(),
+                value: format!("{h:?}"),
+                reason,
             });
         }
         if let Some(o) = &self.overburden_at
