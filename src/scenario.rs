@@ -1276,6 +1276,40 @@ mod tests {
     }
 
     #[test]
+    fn every_scenario_file_under_models_loads() {
+        // the experiments are run from their files by hand; a key renamed or mistyped there
+        // must fail here, not an hour into a run
+        fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+            for e in std::fs::read_dir(dir).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    walk(&p, out);
+                } else if p.extension().is_some_and(|x| x == "toml")
+                    && std::fs::read_to_string(&p)
+                        .unwrap()
+                        .lines()
+                        .any(|l| l.trim() == "[meta]")
+                {
+                    out.push(p);
+                }
+            }
+        }
+        let mut files = vec![];
+        walk(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models"),
+            &mut files,
+        );
+        assert!(files.len() >= 30, "{} scenario files", files.len());
+        for f in &files {
+            let s = Scenario::load(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            if s.dem.is_some() {
+                crate::feeder_dem::DemSettings::from_scenario(&s)
+                    .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            }
+        }
+    }
+
+    #[test]
     fn unknown_builtin_is_an_error() {
         assert!(matches!(
             Scenario::builtin("models/nope.toml"),
