@@ -38,8 +38,8 @@ pub use geometry::{Cylinder, MeshMotion, Plane, TriMesh};
 pub use insert::{FillReport, FillSpec, ParticleSpec, Region, Shape, SizeDistribution, Source};
 pub use material::{Interaction, LibraryIds, LibraryVariant, Material, MaterialId, MaterialTable};
 pub use world::{
-    BodyId, ContactStats, DischargeId, Discharged, Energy, PhaseTiming, SourceId, TimeStepWarning,
-    Timings, WallId, WallShape, World, WorldConfig,
+    BodyId, ContactStats, DischargeId, Discharged, Energy, PartStats, PhaseTiming, SourceId,
+    TimeStepWarning, Timings, WallId, WallShape, World, WorldConfig,
 };
 
 /// Re-exported vector type (nalgebra).

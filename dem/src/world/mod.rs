@@ -4,6 +4,7 @@
 mod forces;
 mod kernel;
 mod par;
+pub use par::PartStats;
 mod populate;
 mod rebuild;
 mod simd;
@@ -364,7 +365,7 @@ pub struct ContactStats {
 }
 
 /// Time spent in one phase of [`World::step`] \[s\], summed over the steps. The parallel
-/// parts of a phase run as one particle range per thread; `busy_s` is the sum of the
+/// parts of a phase run as one particle range per thread; `parts.busy_s` is the sum of the
 /// ranges' run times, so `busy_s / (par_wall_s × threads)` is the parallel efficiency of
 /// those parts and `wall_s − par_wall_s` the time spent outside them (serial code, or
 /// rayon iterators in the rebuild).
@@ -372,35 +373,20 @@ pub struct ContactStats {
 pub struct PhaseTiming {
     /// Wall-clock time of the phase.
     pub wall_s: f64,
-    /// Wall-clock time inside its per-thread-range parts.
-    pub par_wall_s: f64,
-    /// Sum over the parts of their run times (thread busy time).
-    pub busy_s: f64,
-    /// Sum over the calls of (longest − shortest part run time): the imbalance.
-    pub spread_s: f64,
-    /// Sum over the calls of the delay until the last part started (thread wake-up).
-    pub start_delay_s: f64,
-    /// Parallel calls (with more than one part).
-    pub calls: u64,
-    /// Parallel calls whose parts all ran on the calling thread (no other thread took its
-    /// part in time: that call ran serially).
-    pub serialised: u64,
+    /// What its per-thread-range parts measured (serialized flat, beside `wall_s`).
+    #[serde(flatten)]
+    pub parts: par::PartStats,
 }
 
 impl PhaseTiming {
     fn add(&mut self, wall_s: f64, st: par::PartStats) {
         self.wall_s += wall_s;
-        self.par_wall_s += st.par_wall_s;
-        self.busy_s += st.busy_s;
-        self.spread_s += st.spread_s;
-        self.start_delay_s += st.start_delay_s;
-        self.calls += st.calls;
-        self.serialised += st.serialised;
+        self.parts += st;
     }
 
     /// Wall time outside the per-thread parts \[s\].
     pub fn outside_s(&self) -> f64 {
-        (self.wall_s - self.par_wall_s).max(0.0)
+        (self.wall_s - self.parts.par_wall_s).max(0.0)
     }
 }
 
@@ -460,8 +446,8 @@ impl std::fmt::Display for Timings {
             "phase", "us/step", "share", "outside", "busy", "spread", "delay", "serial"
         )?;
         for (name, p) in self.phases() {
-            let eff = if p.par_wall_s > 0.0 {
-                format!("{:.0}%", 100.0 * p.busy_s / (p.par_wall_s * nt))
+            let eff = if p.parts.par_wall_s > 0.0 {
+                format!("{:.0}%", 100.0 * p.parts.busy_s / (p.parts.par_wall_s * nt))
             } else {
                 "-".into()
             };
@@ -473,10 +459,10 @@ impl std::fmt::Display for Timings {
                 100.0 * p.wall_s / tot,
                 1e6 * p.outside_s() / st,
                 eff,
-                1e6 * p.spread_s / st,
-                1e6 * p.start_delay_s / st,
-                p.serialised,
-                p.calls
+                1e6 * p.parts.spread_s / st,
+                1e6 * p.parts.start_delay_s / st,
+                p.parts.serialised,
+                p.parts.calls
             )?;
         }
         write!(

@@ -95,10 +95,11 @@ pub(crate) fn threads() -> usize {
     rayon::current_num_threads().max(1)
 }
 
-/// What the [`each_part`] calls of the calling thread measured since the last
-/// [`take_part_stats`] (per-part run times; see [`super::PhaseTiming`]).
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct PartStats {
+/// What the per-thread-range parts of a phase measured: the [`each_part`] calls of the
+/// calling thread since the last [`take_part_stats`], summed into
+/// [`super::PhaseTiming::parts`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct PartStats {
     /// Wall time inside `each_part` calls \[s\].
     pub par_wall_s: f64,
     /// Sum of the run times of all parts \[s\].
@@ -112,6 +113,17 @@ pub(crate) struct PartStats {
     /// Calls in which the calling thread ran more than one part (another thread did not
     /// take its part in time, so the work ran serially).
     pub serialised: u64,
+}
+
+impl std::ops::AddAssign for PartStats {
+    fn add_assign(&mut self, o: Self) {
+        self.par_wall_s += o.par_wall_s;
+        self.busy_s += o.busy_s;
+        self.spread_s += o.spread_s;
+        self.start_delay_s += o.start_delay_s;
+        self.calls += o.calls;
+        self.serialised += o.serialised;
+    }
 }
 
 thread_local! {
