@@ -124,8 +124,9 @@ enum Command {
         /// Tests to run, comma-separated: density,repose,tilt,shear,wall (default: all).
         #[arg(long, value_name = "LIST")]
         tests: Option<String>,
-        /// Friction μ = S × the scenario's base friction (default: the calibrated friction
-        /// the scenario resolves to).
+        /// Friction μ = S × the scenario's base friction, the coefficients its
+        /// `[dem] calibration_held` names kept at base (default: the calibrated friction the
+        /// scenario resolves to).
         #[arg(long, value_name = "S", conflicts_with = "base")]
         scale: Option<f64>,
         /// The uncalibrated base friction (the scenario's [dem] values or the defaults).

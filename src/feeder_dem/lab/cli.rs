@@ -12,7 +12,7 @@ use super::repose::{self, ReposeOptions};
 use super::shear_cell::{self, ShearCellOptions};
 use super::tilt::{self, TiltOptions};
 use super::{LabFigure, LabMaterial, figure_table};
-use crate::feeder_dem::calibrate::scaled;
+use crate::feeder_dem::calibrate::FrictionPath;
 use crate::feeder_dem::cli::load_scenario;
 use crate::feeder_dem::{DemSettings, FeederDemError, Friction, io_err};
 
@@ -80,7 +80,8 @@ pub struct LabArgs {
     pub scenario: Option<PathBuf>,
     /// `--tests` (None: all).
     pub tests: Option<String>,
-    /// `--scale S`: μ = S × the base friction.
+    /// `--scale S`: μ = S × the base friction (the coefficients `[dem] calibration_held` names
+    /// stay at base, as on the calibration path).
     pub scale: Option<f64>,
     /// `--base`: the uncalibrated base friction.
     pub base: bool,
@@ -153,6 +154,13 @@ pub fn resolve_material(
     d.calibration_file = Some(String::new());
     plain.dem = Some(d);
     let fr = DemSettings::from_scenario(&plain)?.friction;
+    // --scale follows the calibration's path: the coefficients `calibration_held` names stay
+    let held = s
+        .dem
+        .as_ref()
+        .and_then(|d| d.calibration_held.clone())
+        .unwrap_or_default();
+    let path = FrictionPath::new(fr, &held)?;
     match scale {
         None => Ok((
             m.with_friction(fr),
@@ -162,8 +170,12 @@ pub fn resolve_material(
             ),
         )),
         Some(k) if k.is_finite() && k > 0.0 => Ok((
-            m.with_friction(scaled(&fr, k)),
-            format!("--scale {k}: {k} × the base μ of {} [dem]", s.file()),
+            m.with_friction(path.at(k)),
+            format!(
+                "--scale {k}: the calibration path of {} [dem] at s = {k}: {}",
+                s.file(),
+                path.text()
+            ),
         )),
         Some(k) => Err(FeederDemError::Invalid(format!(
             "--scale {k}: must be a number > 0"
@@ -479,5 +491,12 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("--base"), "{e}");
+        // a held coefficient stays at base under --scale, as on the calibration path
+        let mut h = s.clone();
+        h.dem.as_mut().unwrap().calibration_held = Some(vec!["mu_s_coal_steel".into()]);
+        let (k, src) = resolve_material(&h, Some(2.0), false).unwrap();
+        assert_eq!(k.friction.mu_s_coal_steel, b.friction.mu_s_coal_steel);
+        assert!((k.friction.mu_s_coal_coal - 2.0 * b.friction.mu_s_coal_coal).abs() < 1e-12);
+        assert!(src.contains("held"), "{src}");
     }
 }
