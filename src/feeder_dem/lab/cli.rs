@@ -361,7 +361,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
                 let opts = ShearCellOptions {
                     internal: tests.contains(&LabTest::Shear),
                     wall: tests.contains(&LabTest::Wall),
-                    ..ShearCellOptions::default()
+                    ..ShearCellOptions::sized_for(&m)
                 };
                 match shear_cell::figures(&m, &opts) {
                     Ok(f) => figures.extend(f),

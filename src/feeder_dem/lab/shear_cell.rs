@@ -218,6 +218,21 @@ fn invalid(field: &str, v: f64, why: &str) -> FeederDemError {
 }
 
 impl ShearCellOptions {
+    /// The defaults with the bed heights raised, where the particles are larger than the
+    /// fine spheres they were set for (R 0.05 m), to the same margins: 3 particle diameters
+    /// between the vanes of the shear cell, 2.5 under the lid vanes of the wall test (3-sphere
+    /// clumps span 1.5 sphere diameters). For the fine spheres and smaller this is
+    /// [`Self::default`].
+    pub fn sized_for(m: &LabMaterial) -> Self {
+        let o = Self::default();
+        let d = 2.0 * m.radius_m * if m.clumps { 1.5 } else { 1.0 };
+        Self {
+            bed_height_m: o.bed_height_m.max(2.0 * o.vane_height_m + 3.0 * d),
+            wall_bed_height_m: o.wall_bed_height_m.max(o.vane_height_m + 2.5 * d),
+            ..o
+        }
+    }
+
     /// Checks the options against the particles (the error names the field).
     pub fn validate(&self, m: &LabMaterial) -> Result<(), FeederDemError> {
         m.check()?;
@@ -1299,6 +1314,38 @@ pub fn figures(m: &LabMaterial, opts: &ShearCellOptions) -> Result<Vec<LabFigure
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn options_sized_for_clumps_hold_them_and_leave_the_spheres_as_they_were() {
+        let sc = crate::scenario::Scenario::default_builtin().unwrap();
+        let st = crate::feeder_dem::DemSettings::from_scenario(&sc).unwrap();
+        let spheres = LabMaterial::from_settings(&st);
+        assert_eq!(
+            ShearCellOptions::sized_for(&spheres).wall_bed_height_m,
+            ShearCellOptions::default().wall_bed_height_m
+        );
+        assert!(
+            ShearCellOptions::sized_for(&spheres)
+                .validate(&spheres)
+                .is_ok()
+        );
+        // 3-sphere clumps of the same spheres span 0.15 m: the default wall bed (0.35 m) is
+        // short of the vanes + 2 clump diameters and is refused naming the field; sized, both
+        // cells pass with the spheres' margins
+        let clumps = LabMaterial {
+            clumps: true,
+            ..spheres
+        };
+        let e = ShearCellOptions::default()
+            .validate(&clumps)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("wall_bed_height_m"), "{e}");
+        let o = ShearCellOptions::sized_for(&clumps);
+        assert!(o.validate(&clumps).is_ok());
+        assert!((o.wall_bed_height_m - (0.1 + 2.5 * 0.15)).abs() < 1e-9);
+        assert!((o.bed_height_m - (0.2 + 3.0 * 0.15)).abs() < 1e-9);
+    }
 
     #[test]
     fn mohr_circle_of_a_line_through_the_origin_gives_delta_equal_phi() {
