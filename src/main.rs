@@ -136,6 +136,19 @@ enum Command {
         /// `[dem] cohesion_energy_density_j_m3` (0: cohesionless).
         #[arg(long, value_name = "K")]
         cohesion: Option<f64>,
+        /// Particle shape instead of the scenario's `[dem] fine_particles`: spheres, clumps
+        /// (3 spheres on a triangle), tetra-clumps (4 on a tetrahedron), rod-clumps (3 in a
+        /// line).
+        #[arg(long, value_name = "KEY")]
+        shape: Option<String>,
+        /// Shear cell: settle the fill S seconds with frictionless coal first (a dense
+        /// packing, e.g. 3 for clumps), then switch the friction on.
+        #[arg(long, value_name = "S")]
+        dense_prep: Option<f64>,
+        /// Shear cell: shear time of each later stress level S, of the first 2 S [s]
+        /// (default 2.5).
+        #[arg(long, value_name = "S")]
+        stage_time: Option<f64>,
         /// Output folder (default out/lab-<scenario stem>).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -448,6 +461,9 @@ fn main() -> Result<()> {
             scale,
             base,
             cohesion,
+            shape,
+            dense_prep,
+            stage_time,
             out,
             json,
             threads,
@@ -459,6 +475,9 @@ fn main() -> Result<()> {
                     scale,
                     base,
                     cohesion,
+                    shape,
+                    dense_prep_s: dense_prep,
+                    stage_time_s: stage_time,
                     out_dir: out,
                     progress: !json,
                     json,

@@ -21,7 +21,7 @@ fn soft(cc: f64, cs: f64, cr: f64, mu_r: f64, g_pa: f64) -> LabMaterial {
     LabMaterial {
         radius_m: 0.05,
         radius_spread: 0.1,
-        clumps: false,
+        shape: feeder::feeder_dem::FineShape::Spheres,
         coal_shear_modulus_pa: g_pa,
         time_step_fraction: 0.15,
         friction: Friction {

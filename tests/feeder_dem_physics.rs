@@ -3,7 +3,7 @@
 //! full-size runs are `feeder dem` / `feeder calibrate` (and the ignored test below).
 
 use feeder::feeder_dem::config::{DemSettings, Friction, Overburden};
-use feeder::feeder_dem::{FeederDem, Part, RobertsPressure};
+use feeder::feeder_dem::{FeederDem, FineShape, Part, RobertsPressure};
 
 /// A 1 m × 0.6 m box-like hopper (outlet = skirt width, near-vertical walls, no ledges).
 fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
@@ -30,7 +30,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         overburden: Overburden::Roberts,
         overburden_factor: 1.0,
         overburden_at_outlet: false,
-        fine_clumps: false,
+        fine_shape: feeder::feeder_dem::FineShape::Spheres,
         time_step_fraction: 0.15,
         coal_shear_modulus_pa: feeder::feeder_dem::COAL_G_OPTIMISED_PA,
         fill_time_s: 3.0,
@@ -269,7 +269,7 @@ fn clump_fine_layer_conserves_mass() {
     // 3-sphere clumps in the fine layer: the mass inserted equals the clump union masses, and
     // with the belt running every kilogram stays in the system, is discharged, or is lost
     let mut st = small(0.3, 0.4);
-    st.fine_clumps = true;
+    st.fine_shape = feeder::feeder_dem::FineShape::Clumps;
     st.fine_layer_m = 0.5;
     let mut m = FeederDem::new(&st, Some(constant(2000.0))).unwrap();
     assert!(m.world.body_count() > 10, "no clumps inserted");
@@ -320,6 +320,37 @@ fn clump_fine_layer_conserves_mass() {
         (sys + dis + lost - inserted).abs() < 1e-9 * inserted,
         "inserted {inserted} != {sys} + {dis} + {lost}"
     );
+}
+
+#[test]
+fn tetra_and_rod_fine_layers_insert_whole_clumps_and_settle_without_loss() {
+    // the two interlocking shapes: every body carries its template's spheres, the mass in the
+    // world is the mass inserted, and after a second of settling every kilogram is in the
+    // system or discharged, none lost from the domain
+    for shape in [FineShape::TetraClumps, FineShape::RodClumps] {
+        let mut st = small(0.3, 0.4);
+        st.fine_shape = shape;
+        st.fine_layer_m = 1.0;
+        st.fine_radius_m = 0.035;
+        let mut m = FeederDem::new(&st, Some(constant(2000.0))).unwrap();
+        let bodies = m.world.body_count();
+        assert!(bodies > 10, "{shape:?}: only {bodies} clumps inserted");
+        // the coarse layer above is of single spheres; every clumped sphere is one of a
+        // whole clump
+        let clumped = (0..m.world.sphere_count())
+            .filter(|&i| m.world.body_of(i).is_some())
+            .count();
+        assert_eq!(clumped, bodies * shape.spheres(), "{shape:?}");
+        let inserted = m.inserted_kg;
+        assert!((m.world.total_mass_kg() - inserted).abs() < 1e-9 * inserted);
+        m.set_belt_speed(0.0).unwrap();
+        m.advance(1.0).unwrap();
+        let (sys, dis, lost) = m.mass_balance_kg().unwrap();
+        assert!(
+            (sys + dis + lost - inserted).abs() < 1e-9 * inserted && lost == 0.0,
+            "{shape:?}: inserted {inserted} vs in system {sys} + discharged {dis} + lost {lost}"
+        );
+    }
 }
 
 #[test]

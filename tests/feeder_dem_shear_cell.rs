@@ -15,7 +15,7 @@ fn spheres(friction: Friction) -> LabMaterial {
     LabMaterial {
         radius_m: 0.05,
         radius_spread: 0.1,
-        clumps: false,
+        shape: feeder::feeder_dem::FineShape::Spheres,
         coal_shear_modulus_pa: 1e7,
         time_step_fraction: 0.15,
         friction,

@@ -2137,11 +2137,7 @@ fn round1(x: f64) -> f64 {
 /// layer (spheres or 3-sphere clumps, its radius and depth, or "through the slice"), the
 /// coarse particles above it and whether the slice is resupplied.
 pub fn particle_model_text(st: &DemSettings) -> String {
-    let shape = if st.fine_clumps {
-        "3-sphere clumps"
-    } else {
-        "spheres"
-    };
+    let shape = st.fine_shape.text();
     let mut t = if st.fine_layer_m >= st.slice_height_m {
         format!(
             "fine {shape} R {} m through the {} m slice",

@@ -54,9 +54,11 @@ pub struct DemTable {
     /// the slice may arch onto the walls) or "outlet" (the lid pressure is servoed so the
     /// force through the outlet plane is Vf = pvod·BF·Lh, at rest and in flow; default "lid").
     pub overburden_at: Option<String>,
-    /// Fine (shear-zone) particles: "spheres" (default) or "clumps" (rigid 3-sphere
-    /// clumps, sphere radius = fine_radius_m, centres on a triangle of circumradius
-    /// 0.5 × radius; seed Fig 30 recommends composite particles for coal).
+    /// Fine (shear-zone) particles: "spheres" (default), "clumps" (rigid 3-sphere clumps,
+    /// sphere radius = fine_radius_m, centres on a triangle of circumradius 0.5 × radius),
+    /// "tetra-clumps" (4 spheres on a tetrahedron of circumradius 0.75 × radius) or
+    /// "rod-clumps" (3 spheres in a line, 1 radius apart); seed Fig 30 recommends composite
+    /// particles for coal ([`super::model::FineShape`]).
     pub fine_particles: Option<String>,
     /// Time step as a fraction of the Rayleigh time of the fine particles (default 0.15).
     pub time_step_fraction: Option<f64>,
@@ -186,8 +188,8 @@ pub struct DemSettings {
     pub overburden_factor: f64,
     /// Overburden servoed to give Vf = pvod·BF·Lh through the outlet plane at rest.
     pub overburden_at_outlet: bool,
-    /// Fine layer made of 3-sphere clumps instead of spheres.
-    pub fine_clumps: bool,
+    /// Shape of the fine layer's particles (spheres or one of the clumps).
+    pub fine_shape: super::model::FineShape,
     /// Δt / T_R.
     pub time_step_fraction: f64,
     /// Coal shear modulus \[Pa\].
@@ -440,12 +442,17 @@ impl DemTable {
             });
         }
         if let Some(o) = &self.fine_particles
-            && !matches!(o.as_str(), "spheres" | "clumps")
+            && super::model::FineShape::from_key(o).is_none()
         {
             return Err(DemKeyError {
                 key: "dem.fine_particles".into(),
                 value: format!("{o:?}"),
-                reason: "must be \"spheres\" or \"clumps\"".into(),
+                reason: format!(
+                    "must be one of {}",
+                    super::model::FineShape::ALL
+                        .map(|s| format!("{:?}", s.key()))
+                        .join(", ")
+                ),
             });
         }
         if let Some(f) = &self.fidelity

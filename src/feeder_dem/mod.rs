@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 
 pub use config::{DemSettings, DemTable, Friction, Overburden};
 pub use geometry::{FeederGeometry, Part};
-pub use model::{FeederDem, RobertsPressure, Sample};
+pub use model::{FeederDem, FineShape, RobertsPressure, Sample};
 
 use crate::calc::{self, Variant};
 use crate::scenario::{Origin, Scenario};
@@ -189,7 +189,11 @@ impl DemSettings {
                 .unwrap_or(Overburden::Roberts),
             overburden_factor: d.overburden_factor.unwrap_or(1.0),
             overburden_at_outlet: d.overburden_at.as_deref() == Some("outlet"),
-            fine_clumps: d.fine_particles.as_deref() == Some("clumps"),
+            fine_shape: d
+                .fine_particles
+                .as_deref()
+                .and_then(model::FineShape::from_key)
+                .unwrap_or_default(),
             time_step_fraction: d
                 .time_step_fraction
                 .unwrap_or(if high { 0.10 } else { 0.15 }),

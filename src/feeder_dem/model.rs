@@ -438,7 +438,7 @@ impl FeederDem {
 
     /// Fills the hopper slice on a jittered cubic lattice (≈ 52 % solids, settles to ≈ 58 %):
     /// fine particles up to `fine_layer_m` above the highest side edge, coarse above. With
-    /// `fine_clumps` the fine layer is made of rigid 3-sphere clumps ([`coal_clump`]) in
+    /// a clump `fine_shape` the fine layer is made of rigid clumps ([`FineShape`]) in
     /// random orientations on a lattice of their bounding diameter. `round` 0 fills the empty
     /// slice; a later round (`[dem] fill_top_up`) tops up: the same lattice, each point only
     /// if its particle clears the highest particle top of its lattice column and the eight
@@ -450,8 +450,8 @@ impl FeederDem {
         let z_fine = g.h0_m.max(g.h1_m) + s.fine_layer_m;
         let kg0 = self.inserted_kg;
         let mut rng = Lcg(s.fill_seed ^ round.wrapping_mul(0x2545_f491_4f6c_dd1d));
-        let template = if s.fine_clumps {
-            let t = coal_clump(1.0)?;
+        let template = if s.fine_shape.is_clump() {
+            let t = s.fine_shape.template(1.0)?;
             Some((self.world.add_clump_template(t.clone()), t))
         } else {
             None
@@ -1085,19 +1085,155 @@ pub(crate) fn shoemake_rotation(u1: f64, u2: f64, u3: f64) -> nalgebra::UnitQuat
 /// 1.5·r, aspect 3 : 2.87 : 2). An assumed shape: the seed (Fig 30) recommends composite
 /// particles for coal without giving one.
 pub fn coal_clump(r_m: f64) -> Result<dem::ClumpTemplate, dem::Error> {
-    let c = 0.5 * r_m;
-    let centres: Vec<Vec3> = (0..3)
-        .map(|k| {
-            let a = std::f64::consts::TAU * k as f64 / 3.0;
-            Vec3::new(c * a.cos(), c * a.sin(), 0.0)
-        })
-        .collect();
-    dem::ClumpTemplate::new(&centres, &[r_m; 3])
+    FineShape::Clumps.template(r_m)
+}
+
+/// The shape of the fine (shear-zone) particles, `[dem] fine_particles`. Every clump is
+/// rigid, made of equal spheres of the fine radius R, and an assumed shape: the seed (Fig 30)
+/// recommends composite particles for coal without giving one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FineShape {
+    /// Single spheres (default).
+    #[default]
+    Spheres,
+    /// `"clumps"`: three spheres on an equilateral triangle of circumradius 0.5·R (bounding
+    /// radius 1.5·R, aspect 3 : 2.87 : 2; nearly convex).
+    Clumps,
+    /// `"tetra-clumps"`: four spheres on the vertices of a regular tetrahedron of circumradius
+    /// 0.75·R (centres 1.22·R apart, bounding radius 1.75·R): a blocky grain with dimples
+    /// between the lobes, for interlocking.
+    TetraClumps,
+    /// `"rod-clumps"`: three spheres in a line, centres R apart (length 4·R, aspect 2,
+    /// bounding radius 2·R): an elongated grain.
+    RodClumps,
+}
+
+impl FineShape {
+    /// Every shape, in the order of [`Self::key`]'s list.
+    pub const ALL: [FineShape; 4] = [
+        FineShape::Spheres,
+        FineShape::Clumps,
+        FineShape::TetraClumps,
+        FineShape::RodClumps,
+    ];
+
+    /// The `[dem] fine_particles` value.
+    pub fn key(self) -> &'static str {
+        match self {
+            FineShape::Spheres => "spheres",
+            FineShape::Clumps => "clumps",
+            FineShape::TetraClumps => "tetra-clumps",
+            FineShape::RodClumps => "rod-clumps",
+        }
+    }
+
+    /// The shape of a `[dem] fine_particles` value (`None` for an unknown one).
+    pub fn from_key(k: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.key() == k)
+    }
+
+    /// The shape in words, for reports.
+    pub fn text(self) -> &'static str {
+        match self {
+            FineShape::Spheres => "spheres",
+            FineShape::Clumps => "3-sphere clumps",
+            FineShape::TetraClumps => "4-sphere tetrahedral clumps",
+            FineShape::RodClumps => "3-sphere rods",
+        }
+    }
+
+    /// Whether the particles are clumps.
+    pub fn is_clump(self) -> bool {
+        self != FineShape::Spheres
+    }
+
+    /// Spheres per particle.
+    pub fn spheres(self) -> usize {
+        self.centres(1.0).len()
+    }
+
+    /// Bounding radius of one particle over the sphere radius.
+    pub fn bounding_factor(self) -> f64 {
+        match self {
+            FineShape::Spheres => 1.0,
+            FineShape::Clumps => 1.5,
+            FineShape::TetraClumps => 1.75,
+            FineShape::RodClumps => 2.0,
+        }
+    }
+
+    /// Sphere centres at sphere radius `r_m` (any frame).
+    fn centres(self, r_m: f64) -> Vec<Vec3> {
+        match self {
+            FineShape::Spheres => vec![Vec3::zeros()],
+            FineShape::Clumps => {
+                let c = 0.5 * r_m;
+                (0..3)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * k as f64 / 3.0;
+                        Vec3::new(c * a.cos(), c * a.sin(), 0.0)
+                    })
+                    .collect()
+            }
+            FineShape::TetraClumps => {
+                // vertices (±1, ±1, ±1) with an even number of minus signs: circumradius √3
+                let c = 0.75 * r_m / 3f64.sqrt();
+                [(1.0, 1.0, 1.0), (1.0, -1.0, -1.0), (-1.0, 1.0, -1.0), (-1.0, -1.0, 1.0)]
+                    .into_iter()
+                    .map(|(x, y, z)| Vec3::new(c * x, c * y, c * z))
+                    .collect()
+            }
+            FineShape::RodClumps => (-1..=1)
+                .map(|k| Vec3::new(k as f64 * r_m, 0.0, 0.0))
+                .collect(),
+        }
+    }
+
+    /// The clump template at sphere radius `r_m` (for spheres: one sphere).
+    pub fn template(self, r_m: f64) -> Result<dem::ClumpTemplate, dem::Error> {
+        let c = self.centres(r_m);
+        dem::ClumpTemplate::new(&c, &vec![r_m; c.len()])
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fine_shapes_have_the_stated_size_volume_and_symmetry() {
+        let r = 0.05;
+        for shape in FineShape::ALL {
+            assert_eq!(FineShape::from_key(shape.key()), Some(shape));
+            let t = shape.template(r).unwrap();
+            assert_eq!(t.radii_m.len(), shape.spheres());
+            // about the voxel-integrated centre of mass: within 0.1 % of R of the exact one
+            assert!(
+                (t.bounding_radius_m() - shape.bounding_factor() * r).abs() < 1e-3 * r,
+                "{shape:?}: bounding radius {} vs {} R",
+                t.bounding_radius_m() / r,
+                shape.bounding_factor()
+            );
+        }
+        assert_eq!(FineShape::from_key("clump"), None);
+        let unit = |v: f64| v / r.powi(3);
+        // rod: three unit spheres 1 apart; neighbours overlap in a lens of
+        // π(4 + d)(2 − d)²/12 = 5π/12, the end spheres touch: V = 4π − 10π/12
+        let rod = FineShape::RodClumps.template(r).unwrap();
+        let v_rod = 4.0 * std::f64::consts::PI - 10.0 * std::f64::consts::PI / 12.0;
+        assert!((unit(rod.volume_m3) / v_rod - 1.0).abs() < 5e-3, "{}", unit(rod.volume_m3));
+        // the tetrahedral clump is isotropic (cubic symmetry): three equal principal moments
+        let tet = FineShape::TetraClumps.template(r).unwrap();
+        let i = tet.inertia_per_density_m5;
+        assert!((i.max() / i.min() - 1.0) < 1e-2, "{i:?}");
+        // and its union lies between one sphere and four (centres 1.22 R apart overlap)
+        let v = unit(tet.volume_m3) / (4.0 / 3.0 * std::f64::consts::PI);
+        assert!(v > 1.5 && v < 4.0, "{v}");
+        // the rod's long axis carries the least inertia: ≈ 0.4 m R² against ≈ 1.07 m R² across
+        let i = rod.inertia_per_density_m5;
+        assert!(i.min() < 0.5 * i.max(), "{i:?}");
+    }
 
     #[test]
     fn gain_decreases_in_flow_whatever_the_lids_carry_increases_only_in_contact() {

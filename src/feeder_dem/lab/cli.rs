@@ -87,6 +87,15 @@ pub struct LabArgs {
     pub base: bool,
     /// `--cohesion K`: coal–coal linear cohesion k \[J/m³\] instead of the scenario's.
     pub cohesion: Option<f64>,
+    /// `--shape KEY`: the particle shape (a `[dem] fine_particles` value) instead of the
+    /// scenario's.
+    pub shape: Option<String>,
+    /// `--dense-prep S`: shear-cell fill settled S seconds frictionless first
+    /// ([`ShearCellOptions::dense_prep_time_s`]).
+    pub dense_prep_s: Option<f64>,
+    /// `--stage-time S`: shear time of each later level S, of the first 2 S \[s\]
+    /// (default 2.5 and 5).
+    pub stage_time_s: Option<f64>,
     /// Output folder (default out/lab-<stem>).
     pub out_dir: Option<PathBuf>,
     /// Print JSON instead of the table.
@@ -207,6 +216,14 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
     if let Some(k) = args.cohesion {
         m.cohesion_energy_density_j_m3 = k;
     }
+    if let Some(k) = &args.shape {
+        m.shape = crate::feeder_dem::FineShape::from_key(k).ok_or_else(|| {
+            FeederDemError::Invalid(format!(
+                "--shape {k:?}: unknown particle shape; available: {}",
+                crate::feeder_dem::FineShape::ALL.map(|s| s.key()).join(", ")
+            ))
+        })?;
+    }
     m.check()?;
     let out_dir = args
         .out_dir
@@ -234,7 +251,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
             m.radius_m,
             m.min_radius_m(),
             m.radius_m,
-            if m.clumps { ", 3-sphere clumps" } else { ", spheres" },
+            format!(", {}", m.shape.text()),
             m.coal_shear_modulus_pa,
             dt,
             100.0 * m.time_step_fraction,
@@ -358,10 +375,16 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
                     .collect();
                 let name = format!("shear cell ({})", want.join(", "));
                 // only the cell(s) asked for: coal on coal (δ) and/or the steel plate (φw)
+                let sized = ShearCellOptions::sized_for(&m);
                 let opts = ShearCellOptions {
                     internal: tests.contains(&LabTest::Shear),
                     wall: tests.contains(&LabTest::Wall),
-                    ..ShearCellOptions::sized_for(&m)
+                    dense_prep_time_s: args.dense_prep_s.unwrap_or(sized.dense_prep_time_s),
+                    first_stage_time_s: args
+                        .stage_time_s
+                        .map_or(sized.first_stage_time_s, |t| 2.0 * t),
+                    stage_time_s: args.stage_time_s.unwrap_or(sized.stage_time_s),
+                    ..sized
                 };
                 match shear_cell::figures(&m, &opts) {
                     Ok(f) => figures.extend(f),

@@ -90,7 +90,7 @@ impl DensityResult {
              site bulk density {:.0} kg/m³ (DEM {:+.1} %); particle density {:.0} kg/m³",
             self.particles,
             m.radius_m,
-            if m.clumps { ", 3-sphere clumps" } else { "" },
+            m.shape_suffix(", "),
             self.container_m,
             self.container_m / (2.0 * m.radius_m),
             self.settle_time_s,

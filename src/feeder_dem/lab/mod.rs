@@ -26,7 +26,7 @@ use serde::Serialize;
 
 use super::FeederDemError;
 use super::config::{DemSettings, Friction};
-use super::model::{coal_clump, materials, sphere_mass_shares};
+use super::model::{FineShape, materials, sphere_mass_shares};
 
 /// The particles and contact law every laboratory test uses: the feeder run's shear-zone
 /// (fine) particles with its stiffness, time step fraction and friction.
@@ -36,8 +36,8 @@ pub struct LabMaterial {
     pub radius_m: f64,
     /// Relative radius spread (uniform ±).
     pub radius_spread: f64,
-    /// 3-sphere clumps instead of spheres (`fine_particles = "clumps"`).
-    pub clumps: bool,
+    /// Particle shape (`fine_particles`: spheres or one of the clumps).
+    pub shape: FineShape,
     /// Coal shear modulus G \[Pa\].
     pub coal_shear_modulus_pa: f64,
     /// Δt as a fraction of the Rayleigh time.
@@ -61,7 +61,7 @@ impl LabMaterial {
         Self {
             radius_m: st.fine_radius_m,
             radius_spread: st.radius_spread,
-            clumps: st.fine_clumps,
+            shape: st.fine_shape,
             coal_shear_modulus_pa: st.coal_shear_modulus_pa,
             time_step_fraction: st.time_step_fraction,
             friction: st.friction,
@@ -69,6 +69,15 @@ impl LabMaterial {
             seed: st.fill_seed,
             particle_density_kg_m3: st.particle_density_kg_m3,
             cohesion_energy_density_j_m3: st.cohesion_energy_density_j_m3,
+        }
+    }
+
+    /// `sep` and the clump shape in words, for the tests' details; empty for spheres.
+    pub fn shape_suffix(&self, sep: &str) -> String {
+        if self.shape.is_clump() {
+            format!("{sep}{}", self.shape.text())
+        } else {
+            String::new()
         }
     }
 
@@ -181,8 +190,8 @@ impl LabWorld {
         cfg.skin_m = (0.25 * m.radius_m).min(0.01);
         let mut world = World::new(cfg, table)?;
         world.set_num_threads(m.threads)?;
-        let clump = if m.clumps {
-            let t = coal_clump(1.0)?;
+        let clump = if m.shape.is_clump() {
+            let t = m.shape.template(1.0)?;
             Some((world.add_clump_template(t.clone()), t))
         } else {
             None
@@ -198,7 +207,7 @@ impl LabWorld {
         })
     }
 
-    /// Bounding radius of one particle at the nominal size \[m\] (1.5 R for a clump).
+    /// Bounding radius of one particle at the nominal size \[m\] ([`FineShape::bounding_factor`] × R).
     pub fn bounding_radius_m(&self) -> f64 {
         self.clump
             .as_ref()
@@ -358,7 +367,7 @@ pub(crate) fn test_material() -> LabMaterial {
     LabMaterial {
         radius_m: 0.05,
         radius_spread: 0.1,
-        clumps: false,
+        shape: FineShape::Spheres,
         coal_shear_modulus_pa: 1e7,
         time_step_fraction: 0.15,
         friction: Friction::default(),

@@ -126,7 +126,7 @@ impl ReposeResult {
                 self.fit_range_m.1,
                 q.join(" / "),
                 self.lost,
-            ) + if m.clumps { "; 3-sphere clumps" } else { "" },
+            ) + &m.shape_suffix("; "),
         }]
     }
 }
@@ -320,7 +320,7 @@ pub fn run(m: &LabMaterial, o: &ReposeOptions) -> Result<ReposeResult, FeederDem
     let quadrants = profiles(w.positions(), w.radii(), d, range);
     let angles: Vec<f64> = quadrants.iter().filter_map(|q| q.angle_deg).collect();
     let (angle, sd) = mean_sd(&angles);
-    let spheres_per_particle = if m.clumps { 3 } else { 1 };
+    let spheres_per_particle = m.shape.spheres();
     Ok(ReposeResult {
         angle_deg: angle,
         angle_sd_deg: sd,

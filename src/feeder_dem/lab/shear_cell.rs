@@ -111,14 +111,15 @@
 use std::time::Instant;
 
 use dem::{
-    Interaction, Material, MaterialId, MeshMotion, TriMesh, Vec3, WallId, World, WorldConfig,
+    Interaction, Material, MaterialId, MaterialTable, MeshMotion, TriMesh, Vec3, WallId, World,
+    WorldConfig,
 };
 use indicatif::ProgressBar;
 use serde::Serialize;
 
 use super::{LabFigure, LabMaterial};
-use crate::feeder_dem::FeederDemError;
-use crate::feeder_dem::model::{Lcg, coal_clump, materials, sphere_mass_shares};
+use crate::feeder_dem::{FeederDemError, Friction};
+use crate::feeder_dem::model::{Lcg, materials, sphere_mass_shares};
 
 /// g \[m/s²\].
 const G: f64 = 9.81;
@@ -164,6 +165,13 @@ pub struct ShearCellOptions {
     pub shear_speed_m_s: f64,
     /// Fill settling and consolidation at the first level, base at rest \[s\] (default 0.8).
     pub consolidation_time_s: f64,
+    /// Dense preparation before the consolidation \[s\] (default 0: none): the fill settles
+    /// under gravity and the lid's first-level stress with every coal contact frictionless
+    /// (μs = μr = 0), the usual DEM way to a dense packing (a loose lattice of clumps at full
+    /// friction locks into a skeleton of 20–35 % solids); the friction is then switched on
+    /// for the consolidation and the shear. The fill starts taller by the ratio of the sphere
+    /// lattice's solid fraction to the shape's, so the settled bed keeps its nominal height.
+    pub dense_prep_time_s: f64,
     /// Shear time of the first level (from the consolidated fill: a dense packing peaks
     /// and softens over ≈ 2 s, 0.2 m of shear) \[s\] (default 5).
     pub first_stage_time_s: f64,
@@ -200,6 +208,7 @@ impl Default for ShearCellOptions {
             vane_count: 24,
             shear_speed_m_s: 0.1,
             consolidation_time_s: 0.8,
+            dense_prep_time_s: 0.0,
             first_stage_time_s: 5.0,
             stage_time_s: 2.5,
             steady_fraction: 0.5,
@@ -220,12 +229,12 @@ fn invalid(field: &str, v: f64, why: &str) -> FeederDemError {
 impl ShearCellOptions {
     /// The defaults with the bed heights raised, where the particles are larger than the
     /// fine spheres they were set for (R 0.05 m), to the same margins: 3 particle diameters
-    /// between the vanes of the shear cell, 2.5 under the lid vanes of the wall test (3-sphere
-    /// clumps span 1.5 sphere diameters). For the fine spheres and smaller this is
+    /// between the vanes of the shear cell, 2.5 under the lid vanes of the wall test (a clump
+    /// spans its [`crate::feeder_dem::FineShape::bounding_factor`] in sphere diameters). For the fine spheres and smaller this is
     /// [`Self::default`].
     pub fn sized_for(m: &LabMaterial) -> Self {
         let o = Self::default();
-        let d = 2.0 * m.radius_m * if m.clumps { 1.5 } else { 1.0 };
+        let d = 2.0 * m.radius_m * m.shape.bounding_factor();
         Self {
             bed_height_m: o.bed_height_m.max(2.0 * o.vane_height_m + 3.0 * d),
             wall_bed_height_m: o.wall_bed_height_m.max(o.vane_height_m + 2.5 * d),
@@ -236,7 +245,7 @@ impl ShearCellOptions {
     /// Checks the options against the particles (the error names the field).
     pub fn validate(&self, m: &LabMaterial) -> Result<(), FeederDemError> {
         m.check()?;
-        let d = 2.0 * m.radius_m * if m.clumps { 1.5 } else { 1.0 };
+        let d = 2.0 * m.radius_m * m.shape.bounding_factor();
         for (f, v) in [
             ("inner_radius_m", self.inner_radius_m),
             ("outer_radius_m", self.outer_radius_m),
@@ -253,6 +262,13 @@ impl ShearCellOptions {
             if !(v.is_finite() && v > 0.0) {
                 return Err(invalid(f, v, "must be a finite number > 0"));
             }
+        }
+        if !(self.dense_prep_time_s.is_finite() && self.dense_prep_time_s >= 0.0) {
+            return Err(invalid(
+                "dense_prep_time_s",
+                self.dense_prep_time_s,
+                "must be a finite number ≥ 0",
+            ));
         }
         // stricter than LabMaterial::check's [0, 0.9)
         if m.radius_spread >= 0.5 {
@@ -352,7 +368,8 @@ impl ShearCellOptions {
 
     /// Simulated time of one test \[s\].
     pub fn test_time_s(&self) -> f64 {
-        self.consolidation_time_s
+        self.dense_prep_time_s
+            + self.consolidation_time_s
             + self.first_stage_time_s
             + self.stage_time_s * (self.normal_stresses_pa.len().saturating_sub(1)) as f64
     }
@@ -566,6 +583,9 @@ struct Cell {
     integral_s: f64,
     /// Current gravity \[m/s²\] (downwards).
     g: f64,
+    /// The contact laws of the test, and the frictionless ones of a dense preparation.
+    table: MaterialTable,
+    prep_table: Option<MaterialTable>,
 }
 
 fn annulus(r0: f64, r1: f64, z: f64, n: usize) -> Result<TriMesh, dem::Error> {
@@ -618,46 +638,67 @@ fn vane_distance(p: Vec3, n: usize) -> f64 {
     rho * dth.sin().abs()
 }
 
+/// The cell's contact laws at friction `fr`: the feeder's coal, steel and rubber, a
+/// frictionless wall for the rings and the gripping vanes (the coal–coal law on a steel
+/// body); ids in the order coal, steel, rubber, smooth, grip.
+fn cell_materials(
+    m: &LabMaterial,
+    fr: &Friction,
+) -> Result<(MaterialTable, [MaterialId; 5]), FeederDemError> {
+let (mut table, [coal, steel, rubber]) = materials(
+        fr,
+        m.coal_shear_modulus_pa,
+        m.coal_density_kg_m3(),
+        m.cohesion_energy_density_j_m3,
+    )?;
+    let st = table.material(steel)?.clone();
+    let smooth = table.add_material(Material::new(
+        "frictionless wall",
+        st.poisson_ratio,
+        st.shear_modulus_pa,
+        st.density_kg_m3,
+    ))?;
+    // the gripping plates and vanes: the coal–coal contact law on a steel body
+    let grip = table.add_material(Material::new(
+        "shear-cell vanes",
+        st.poisson_ratio,
+        st.shear_modulus_pa,
+        st.density_kg_m3,
+    ))?;
+    // wall–wall pairs never touch; every pair must be defined
+    let ids: [MaterialId; 5] = [coal, steel, rubber, smooth, grip];
+    for &a in &ids[1..] {
+        for &b in &ids[1..] {
+            table.set_interaction(a, b, Interaction::new(0.5, 0.5, 0.0))?;
+        }
+    }
+    table.set_interaction(smooth, coal, Interaction::new(0.6, 0.0, 0.0))?;
+    table.set_interaction(
+        grip,
+        coal,
+        Interaction::new(0.6, fr.mu_s_coal_coal, fr.mu_r),
+    )?;
+    Ok((table, ids))
+}
+
 impl Cell {
     fn new(
         m: &LabMaterial,
         opts: &ShearCellOptions,
         kind: CellKind,
     ) -> Result<Self, FeederDemError> {
-        let (mut table, [coal, steel, rubber]) = materials(
-            &m.friction,
-            m.coal_shear_modulus_pa,
-            m.coal_density_kg_m3(),
-            m.cohesion_energy_density_j_m3,
-        )?;
-        let st = table.material(steel)?.clone();
-        let smooth = table.add_material(Material::new(
-            "frictionless wall",
-            st.poisson_ratio,
-            st.shear_modulus_pa,
-            st.density_kg_m3,
-        ))?;
-        // the gripping plates and vanes: the coal–coal contact law on a steel body
-        let grip = table.add_material(Material::new(
-            "shear-cell vanes",
-            st.poisson_ratio,
-            st.shear_modulus_pa,
-            st.density_kg_m3,
-        ))?;
-        let fr = &m.friction;
-        // wall–wall pairs never touch; every pair must be defined
-        let ids: [MaterialId; 5] = [coal, steel, rubber, smooth, grip];
-        for &a in &ids[1..] {
-            for &b in &ids[1..] {
-                table.set_interaction(a, b, Interaction::new(0.5, 0.5, 0.0))?;
-            }
-        }
-        table.set_interaction(smooth, coal, Interaction::new(0.6, 0.0, 0.0))?;
-        table.set_interaction(
-            grip,
-            coal,
-            Interaction::new(0.6, fr.mu_s_coal_coal, fr.mu_r),
-        )?;
+        let (table, [coal, steel, _, smooth, grip]) = cell_materials(m, &m.friction)?;
+        let prep_table = if opts.dense_prep_time_s > 0.0 {
+            let zero = Friction {
+                mu_s_coal_coal: 0.0,
+                mu_s_coal_steel: 0.0,
+                mu_s_coal_rubber: 0.0,
+                mu_r: 0.0,
+            };
+            Some(cell_materials(m, &zero)?.0)
+        } else {
+            None
+        };
         let rho_p = table.material(coal)?.density_kg_m3;
         let dt = m.time_step_s(&table, coal)?;
         let (ri, ro, hv, nv, ns) = (
@@ -671,8 +712,17 @@ impl Cell {
             CellKind::Internal => opts.bed_height_m,
             CellKind::Wall => opts.wall_bed_height_m,
         };
-        // a cubic lattice fill settles from ≈ 41 % to ≈ 60 % solids
-        let h0 = bed / 0.7 + 0.5 * m.radius_m;
+        // a cubic lattice fill settles from ≈ 41 % to ≈ 60 % solids; with a dense preparation
+        // a clump lattice (fewer solids: the clumps are spaced by their bounding diameter)
+        // starts taller by the ratio of the sphere lattice's solid fraction to its own
+        let loose = if prep_table.is_some() {
+            let t = m.shape.template(1.0)?;
+            let cell = (2.06 * m.shape.bounding_factor()).powi(3);
+            (4.0 / 3.0 * std::f64::consts::PI / 2.06f64.powi(3)) / (t.volume_m3 / cell)
+        } else {
+            1.0
+        };
+        let h0 = loose * bed / 0.7 + 0.5 * m.radius_m;
         let ext = ro + 0.3;
         let mut cfg = WorldConfig::new(
             Vec3::new(-ext, -ext, -0.3),
@@ -680,7 +730,7 @@ impl Cell {
             dt,
         );
         cfg.skin_m = 0.25 * m.radius_m;
-        let mut world = World::new(cfg, table)?;
+        let mut world = World::new(cfg, table.clone())?;
         world.set_num_threads(m.threads)?;
         let lip = 0.02;
         world.add_mesh(cylinder(ri, -0.05, h0 + 0.3, ns)?, smooth)?;
@@ -711,6 +761,8 @@ impl Cell {
             approached: false,
             integral_s: 0.0,
             g: G,
+            table,
+            prep_table,
         };
         c.fill(m, coal, h0)?;
         c.mass = sphere_mass_shares(&c.world);
@@ -723,12 +775,12 @@ impl Cell {
     fn fill(&mut self, m: &LabMaterial, coal: MaterialId, h0: f64) -> Result<(), FeederDemError> {
         let o = &self.opts;
         let mut rng = Lcg(m.seed ^ 0x5eed_ce11_0000_0001 ^ (self.kind as u64).wrapping_mul(0x9e37));
-        let template = if m.clumps {
-            Some(self.world.add_clump_template(coal_clump(1.0)?))
+        let template = if m.shape.is_clump() {
+            Some(self.world.add_clump_template(m.shape.template(1.0)?))
         } else {
             None
         };
-        let rb = m.radius_m * if m.clumps { 1.5 } else { 1.0 };
+        let rb = m.radius_m * m.shape.bounding_factor();
         let d = 2.06 * rb;
         let clear = rb + 0.005;
         let n = ((o.outer_radius_m + d) / d).ceil() as i64;
@@ -918,6 +970,19 @@ pub fn run_test(
     let r_nom = m.radius_m;
     let d_mean = 2.0 * r_nom * (1.0 - 0.5 * m.radius_spread);
     let mut t_bar = bar_offset_s;
+    if let Some(prep) = c.prep_table.clone() {
+        c.world.set_materials(prep)?;
+        c.run_steps(
+            per(opts.dense_prep_time_s),
+            opts.normal_stresses_pa[0],
+            0.0,
+            bar,
+            t_bar,
+            |_, _| Ok(()),
+        )?;
+        c.world.set_materials(c.table.clone())?;
+        t_bar += opts.dense_prep_time_s;
+    }
     c.run_steps(
         per(opts.consolidation_time_s),
         opts.normal_stresses_pa[0],
@@ -1333,7 +1398,7 @@ mod tests {
         // short of the vanes + 2 clump diameters and is refused naming the field; sized, both
         // cells pass with the spheres' margins
         let clumps = LabMaterial {
-            clumps: true,
+            shape: crate::feeder_dem::FineShape::Clumps,
             ..spheres
         };
         let e = ShearCellOptions::default()
@@ -1345,6 +1410,14 @@ mod tests {
         assert!(o.validate(&clumps).is_ok());
         assert!((o.wall_bed_height_m - (0.1 + 2.5 * 0.15)).abs() < 1e-9);
         assert!((o.bed_height_m - (0.2 + 3.0 * 0.15)).abs() < 1e-9);
+        // rods of the same spheres span 4 radii = 0.2 m
+        let rods = LabMaterial {
+            shape: crate::feeder_dem::FineShape::RodClumps,
+            ..spheres
+        };
+        let o = ShearCellOptions::sized_for(&rods);
+        assert!(o.validate(&rods).is_ok());
+        assert!((o.wall_bed_height_m - (0.1 + 2.5 * 0.2)).abs() < 1e-9);
     }
 
     #[test]

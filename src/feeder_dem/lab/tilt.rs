@@ -148,7 +148,7 @@ impl TiltResult {
                          coal–{} μs {:.3} (atan μ = {:.1}°), μr {:.3}{}",
                         b.particles.0,
                         b.particles.1,
-                        if m.clumps { ", 3-sphere clumps" } else { "" },
+                        m.shape_suffix(", "),
                         o.rate_deg_s,
                         match b.slide_deg {
                             Some(_) =>
