@@ -171,6 +171,63 @@ fn internal_friction_frictionless_and_frictional_spheres() {
     );
 }
 
+/// Dense preparation of a clump bed. Tetrahedral 4-sphere clumps filled on a lattice of their
+/// bounding diameter hold ≈ 22 % solids; at full friction (μs 0.5, μr 0.1) they lock into a
+/// skeleton that the lid's 10 kPa barely compacts. Settled frictionless first
+/// (`dense_prep_time_s`), they pack as a random packing of grains and, sheared at full friction,
+/// the shear zone lies where sheared granular beds do: between 45 % solids and the ≈ 70 % of
+/// the densest random packings of such clumps, denser than the unprepared bed by more than
+/// the ± 2 % scatter of a steady window. The stresses still balance (lid at its target).
+#[test]
+fn dense_preparation_packs_a_clump_bed_before_the_shear() {
+    let m = LabMaterial {
+        shape: feeder::feeder_dem::FineShape::TetraClumps,
+        ..spheres(friction(0.5, 0.3, 0.1))
+    };
+    let loose_opts = ShearCellOptions {
+        wall: false,
+        bed_height_m: 0.2 + 3.0 * 2.0 * 0.05 * 1.75,
+        ..small()
+    };
+    let dense_opts = ShearCellOptions {
+        dense_prep_time_s: 2.0,
+        ..loose_opts.clone()
+    };
+    let rho_p = 1357.0;
+    let mut rho = vec![];
+    for o in [&loose_opts, &dense_opts] {
+        let t = shear_cell::run_test(&m, o, CellKind::Internal, None, 0.0).unwrap();
+        let s = &t.stages[0];
+        println!(
+            "prep {} s: {} spheres, band ρ {:.0} (bed {:.0}) kg/m³, τ/σ {:.3}, lid {:.0} Pa, wall {:.1} s",
+            o.dense_prep_time_s,
+            t.spheres,
+            s.band_density_kg_m3,
+            s.bed_density_kg_m3,
+            s.ratio,
+            s.lid_pa,
+            t.wall_s
+        );
+        assert!(
+            (s.lid_pa / 10e3 - 1.0).abs() < 0.03,
+            "lid stress {:.0} Pa vs the target 10 kPa",
+            s.lid_pa
+        );
+        rho.push(s.band_density_kg_m3 / rho_p);
+    }
+    assert!(
+        rho[1] > 0.45 && rho[1] < 0.70,
+        "prepared clump bed: shear zone at {:.3} solids",
+        rho[1]
+    );
+    assert!(
+        rho[1] > 1.02 * rho[0],
+        "prepared {:.3} vs unprepared {:.3} solids",
+        rho[1],
+        rho[0]
+    );
+}
+
 /// Bad options are errors naming the field (no simulation is started).
 #[test]
 fn bad_options_name_the_field() {
@@ -217,6 +274,13 @@ fn bad_options_name_the_field() {
                 ..small()
             },
             "bed_height_m",
+        ),
+        (
+            ShearCellOptions {
+                dense_prep_time_s: -1.0,
+                ..small()
+            },
+            "dense_prep_time_s",
         ),
         (
             ShearCellOptions {

@@ -246,6 +246,15 @@ pub fn fingerprint(
                 "friction" | "friction_source" | "vtk_interval_s" | "threads" | "fill_seed"
             ))
     });
+    // `fine_clumps` (a bool) became `fine_shape`: spheres and the 3-sphere clumps keep the
+    // old field and value, so the runs recorded before the other shapes stay pooled
+    if let Some(v) = fields.remove("fine_shape") {
+        match v.as_str() {
+            "spheres" => fields.insert("fine_clumps".into(), "false".into()),
+            "clumps" => fields.insert("fine_clumps".into(), "true".into()),
+            _ => fields.insert("fine_shape".into(), v),
+        };
+    }
     match law.and_then(|l| serde_json::to_value(l).ok()) {
         Some(v) => flatten("law", &v, &mut fields),
         None => {
@@ -3180,6 +3189,15 @@ mod tests {
             "{d}"
         );
         assert!(!d.contains("hopper_length_m"), "{d}");
+        // the fine shape: spheres keep the field the recorded runs carry; another shape
+        // changes the hash and the diff names it
+        assert_eq!(f0.fields["fine_clumps"], "false");
+        assert!(!f0.fields.contains_key("fine_shape"));
+        let mut c = st.clone();
+        c.fine_shape = crate::feeder_dem::FineShape::TetraClumps;
+        let fc = fp(&c);
+        assert_ne!(fc.hash, f0.hash);
+        assert!(settings_diff(&f0.fields, &fc.fields).contains("fine_shape"));
         // `[dem] particle_density_kg_m3`: absent, no field (the fingerprint and the fill key
         // of the runs made before the option); stated, both change and the diff names it
         assert!(st.particle_density_kg_m3.is_none());
