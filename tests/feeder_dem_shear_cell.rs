@@ -184,9 +184,13 @@ fn dense_preparation_packs_a_clump_bed_before_the_shear() {
         shape: feeder::feeder_dem::FineShape::TetraClumps,
         ..spheres(friction(0.5, 0.3, 0.1))
     };
+    // 4 clump diameters (0.175 m) across the annulus, 3 between the vanes
+    let sized = ShearCellOptions::sized_for(&m);
     let loose_opts = ShearCellOptions {
         wall: false,
-        bed_height_m: 0.2 + 3.0 * 2.0 * 0.05 * 1.75,
+        outer_radius_m: 1.2,
+        bed_height_m: sized.bed_height_m,
+        wall_bed_height_m: sized.wall_bed_height_m,
         ..small()
     };
     let dense_opts = ShearCellOptions {

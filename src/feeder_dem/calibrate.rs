@@ -3198,6 +3198,13 @@ mod tests {
         let fc = fp(&c);
         assert_ne!(fc.hash, f0.hash);
         assert!(settings_diff(&f0.fields, &fc.fields).contains("fine_shape"));
+        // the fill key likewise: 3-sphere clumps and tetrahedra fill differently from spheres
+        let key = |st: &DemSettings| super::super::run::fill_key(st, setup.law.as_ref());
+        let mut c3 = st.clone();
+        c3.fine_shape = crate::feeder_dem::FineShape::Clumps;
+        assert_ne!(key(&c), key(&st));
+        assert_ne!(key(&c3), key(&st));
+        assert_ne!(key(&c3), key(&c));
         // `[dem] particle_density_kg_m3`: absent, no field (the fingerprint and the fill key
         // of the runs made before the option); stated, both change and the diff names it
         assert!(st.particle_density_kg_m3.is_none());

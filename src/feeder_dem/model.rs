@@ -1179,10 +1179,15 @@ impl FineShape {
             FineShape::TetraClumps => {
                 // vertices (±1, ±1, ±1) with an even number of minus signs: circumradius √3
                 let c = 0.75 * r_m / 3f64.sqrt();
-                [(1.0, 1.0, 1.0), (1.0, -1.0, -1.0), (-1.0, 1.0, -1.0), (-1.0, -1.0, 1.0)]
-                    .into_iter()
-                    .map(|(x, y, z)| Vec3::new(c * x, c * y, c * z))
-                    .collect()
+                [
+                    (1.0, 1.0, 1.0),
+                    (1.0, -1.0, -1.0),
+                    (-1.0, 1.0, -1.0),
+                    (-1.0, -1.0, 1.0),
+                ]
+                .into_iter()
+                .map(|(x, y, z)| Vec3::new(c * x, c * y, c * z))
+                .collect()
             }
             FineShape::RodClumps => (-1..=1)
                 .map(|k| Vec3::new(k as f64 * r_m, 0.0, 0.0))
@@ -1222,7 +1227,11 @@ mod tests {
         // π(4 + d)(2 − d)²/12 = 5π/12, the end spheres touch: V = 4π − 10π/12
         let rod = FineShape::RodClumps.template(r).unwrap();
         let v_rod = 4.0 * std::f64::consts::PI - 10.0 * std::f64::consts::PI / 12.0;
-        assert!((unit(rod.volume_m3) / v_rod - 1.0).abs() < 5e-3, "{}", unit(rod.volume_m3));
+        assert!(
+            (unit(rod.volume_m3) / v_rod - 1.0).abs() < 5e-3,
+            "{}",
+            unit(rod.volume_m3)
+        );
         // the tetrahedral clump is isotropic (cubic symmetry): three equal principal moments
         let tet = FineShape::TetraClumps.template(r).unwrap();
         let i = tet.inertia_per_density_m5;

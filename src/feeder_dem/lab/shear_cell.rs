@@ -118,8 +118,8 @@ use indicatif::ProgressBar;
 use serde::Serialize;
 
 use super::{LabFigure, LabMaterial};
-use crate::feeder_dem::{FeederDemError, Friction};
 use crate::feeder_dem::model::{Lcg, materials, sphere_mass_shares};
+use crate::feeder_dem::{FeederDemError, Friction};
 
 /// g \[m/s²\].
 const G: f64 = 9.81;
@@ -645,7 +645,7 @@ fn cell_materials(
     m: &LabMaterial,
     fr: &Friction,
 ) -> Result<(MaterialTable, [MaterialId; 5]), FeederDemError> {
-let (mut table, [coal, steel, rubber]) = materials(
+    let (mut table, [coal, steel, rubber]) = materials(
         fr,
         m.coal_shear_modulus_pa,
         m.coal_density_kg_m3(),
