@@ -249,11 +249,11 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         .map_err(w)?;
         writeln!(
             out,
-            "  particles: R {:.3} m (radii {:.3}–{:.3} m){}, coal G {:.1e} Pa, Δt {:.3e} s ({:.0} % of the Rayleigh time), {} threads",
+            "  particles: R {:.3} m (radii {:.3}–{:.3} m), {}, coal G {:.1e} Pa, Δt {:.3e} s ({:.0} % of the Rayleigh time), {} threads",
             m.radius_m,
             m.min_radius_m(),
             m.radius_m,
-            format!(", {}", m.shape.text()),
+            m.shape.text(),
             m.coal_shear_modulus_pa,
             dt,
             100.0 * m.time_step_fraction,
