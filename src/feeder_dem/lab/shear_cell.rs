@@ -970,28 +970,28 @@ pub fn run_test(
     let r_nom = m.radius_m;
     let d_mean = 2.0 * r_nom * (1.0 - 0.5 * m.radius_spread);
     let mut t_bar = bar_offset_s;
-    if let Some(prep) = c.prep_table.clone() {
-        c.world.set_materials(prep)?;
+    // the dense preparation (frictionless; only if asked), then the consolidation at the
+    // test's friction; base at rest, lid servoed to the first level
+    for (prep, time) in [(true, opts.dense_prep_time_s), (false, opts.consolidation_time_s)] {
+        if prep {
+            let Some(t) = c.prep_table.clone() else {
+                continue;
+            };
+            c.world.set_materials(t)?;
+        }
         c.run_steps(
-            per(opts.dense_prep_time_s),
+            per(time),
             opts.normal_stresses_pa[0],
             0.0,
             bar,
             t_bar,
             |_, _| Ok(()),
         )?;
-        c.world.set_materials(c.table.clone())?;
-        t_bar += opts.dense_prep_time_s;
+        if prep {
+            c.world.set_materials(c.table.clone())?;
+        }
+        t_bar += time;
     }
-    c.run_steps(
-        per(opts.consolidation_time_s),
-        opts.normal_stresses_pa[0],
-        0.0,
-        bar,
-        t_bar,
-        |_, _| Ok(()),
-    )?;
-    t_bar += opts.consolidation_time_s;
     if !opts.shear_gravity {
         c.world.set_gravity(Vec3::zeros());
         c.g = 0.0;
