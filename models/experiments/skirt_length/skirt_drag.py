@@ -54,19 +54,23 @@ def main(args):
               f"{s['bed_height_m'][0]:8.3f} {s['particles'][0]:8.0f}  {d} ({t_end - WINDOW_S:.1f}–{t_end:.1f} s)")
     if len(runs) < 2:
         return
-    # weighted least squares shear = a + q·d
-    w = [1.0 / max(r[3]["f_shear_kn"][1], 1e-6) ** 2 for r in runs]
-    x = [r[0] for r in runs]
-    y = [r[3]["f_shear_kn"][0] for r in runs]
-    sw = sum(w)
-    xm = sum(wi * xi for wi, xi in zip(w, x)) / sw
-    ym = sum(wi * yi for wi, yi in zip(w, y)) / sw
-    sxx = sum(wi * (xi - xm) ** 2 for wi, xi in zip(w, x))
-    q = sum(wi * (xi - xm) * (yi - ym) for wi, xi, yi in zip(w, x, y)) / sxx
-    q_se = math.sqrt(1.0 / sxx)
-    a = ym - q * xm
-    print(f"\ndrag of the skirts past the gate: q = {q:.2f} ± {q_se:.2f} kN/m "
-          f"(DIN 22101 skirt-board estimate {DIN_KN_PER_M:.2f} kN/m: DEM {100 * (q / DIN_KN_PER_M - 1):+.0f} %)")
+    # weighted least squares y = a + q·d
+    def line(key):
+        w = [1.0 / max(r[3][key][1], 1e-6) ** 2 for r in runs]
+        x = [r[0] for r in runs]
+        y = [r[3][key][0] for r in runs]
+        sw = sum(w)
+        xm = sum(wi * xi for wi, xi in zip(w, x)) / sw
+        ym = sum(wi * yi for wi, yi in zip(w, y)) / sw
+        sxx = sum(wi * (xi - xm) ** 2 for wi, xi in zip(w, x))
+        q = sum(wi * (xi - xm) * (yi - ym) for wi, xi, yi in zip(w, x, y)) / sxx
+        return ym - q * xm, q, math.sqrt(1.0 / sxx), sw, xm, sxx
+
+    a, q, q_se, sw, xm, sxx = line("f_shear_kn")
+    _, qk, qk_se, _, _, _ = line("fx_skirts_kn")
+    print(f"\ndrag of the skirts past the gate: from the belt shear q = {q:.2f} ± {q_se:.2f} kN/m, "
+          f"from the skirts' own Fx {qk:.2f} ± {qk_se:.2f} kN/m "
+          f"(DIN 22101 skirt-board estimate {DIN_KN_PER_M:.2f} kN/m)")
     ext = a + q * SITE_SKIRTS_M
     ext_se = math.sqrt(1.0 / sw + (SITE_SKIRTS_M - xm) ** 2 / sxx)
     print(f"shear at the site's {SITE_SKIRTS_M} m of skirts: {ext:.2f} ± {ext_se:.2f} kN "

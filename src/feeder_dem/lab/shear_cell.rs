@@ -972,7 +972,10 @@ pub fn run_test(
     let mut t_bar = bar_offset_s;
     // the dense preparation (frictionless; only if asked), then the consolidation at the
     // test's friction; base at rest, lid servoed to the first level
-    for (prep, time) in [(true, opts.dense_prep_time_s), (false, opts.consolidation_time_s)] {
+    for (prep, time) in [
+        (true, opts.dense_prep_time_s),
+        (false, opts.consolidation_time_s),
+    ] {
         if prep {
             let Some(t) = c.prep_table.clone() else {
                 continue;
