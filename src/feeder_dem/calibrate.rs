@@ -248,12 +248,9 @@ pub fn fingerprint(
     });
     // `fine_clumps` (a bool) became `fine_shape`: spheres and the 3-sphere clumps keep the
     // old field and value, so the runs recorded before the other shapes stay pooled
-    if let Some(v) = fields.remove("fine_shape") {
-        match v.as_str() {
-            "spheres" => fields.insert("fine_clumps".into(), "false".into()),
-            "clumps" => fields.insert("fine_clumps".into(), "true".into()),
-            _ => fields.insert("fine_shape".into(), v),
-        };
+    if let Some(b) = settings.fine_shape.legacy_fine_clumps() {
+        fields.remove("fine_shape");
+        fields.insert("fine_clumps".into(), b.to_string());
     }
     match law.and_then(|l| serde_json::to_value(l).ok()) {
         Some(v) => flatten("law", &v, &mut fields),

@@ -447,12 +447,7 @@ impl DemTable {
             return Err(DemKeyError {
                 key: "dem.fine_particles".into(),
                 value: format!("{o:?}"),
-                reason: format!(
-                    "must be one of {}",
-                    super::model::FineShape::ALL
-                        .map(|s| format!("{:?}", s.key()))
-                        .join(", ")
-                ),
+                reason: format!("must be one of {}", super::model::FineShape::key_list()),
             });
         }
         if let Some(f) = &self.fidelity

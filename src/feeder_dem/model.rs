@@ -1128,6 +1128,22 @@ impl FineShape {
         }
     }
 
+    /// The keys, quoted and comma-separated, for error messages.
+    pub fn key_list() -> String {
+        Self::ALL.map(|s| format!("{:?}", s.key())).join(", ")
+    }
+
+    /// The value of the old boolean setting `fine_clumps` this shape had before the other
+    /// shapes existed (`None` for those): the fingerprint and the fill key write it, so the
+    /// runs recorded and the fills cached before keep their identity.
+    pub fn legacy_fine_clumps(self) -> Option<bool> {
+        match self {
+            FineShape::Spheres => Some(false),
+            FineShape::Clumps => Some(true),
+            _ => None,
+        }
+    }
+
     /// The shape of a `[dem] fine_particles` value (`None` for an unknown one).
     pub fn from_key(k: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|s| s.key() == k)

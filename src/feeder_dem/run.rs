@@ -118,14 +118,6 @@ const KEY_STABLE_DEFAULTS: [&str; 4] = [
     ", fill_top_up: false",
 ];
 
-/// Settings renamed after fills were first cached, as (new, old) `Debug` text: [`fill_key`]
-/// writes the old text, so the fills cached before the rename keep their keys
-/// (`fine_clumps: bool` became `fine_shape`; its two old values map back).
-const KEY_RENAMES: [(&str, &str); 2] = [
-    (", fine_shape: Spheres", ", fine_clumps: false"),
-    (", fine_shape: Clumps", ", fine_clumps: true"),
-];
-
 /// Cache key of the fill: the settings that change the filled state, the crate version and
 /// [`FILL_REVISION`].
 pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
@@ -148,9 +140,15 @@ pub fn fill_key(settings: &DemSettings, law: Option<&RobertsPressure>) -> u64 {
     let text = KEY_STABLE_DEFAULTS
         .iter()
         .fold(text, |t, default| t.replace(default, ""));
-    let text = KEY_RENAMES
-        .iter()
-        .fold(text, |t, (new, old)| t.replace(new, old));
+    // `fine_clumps: bool` became `fine_shape`: the shapes it could name write its old text,
+    // so the fills cached before the rename keep their keys
+    let text = match settings.fine_shape.legacy_fine_clumps() {
+        Some(b) => text.replace(
+            &format!(", fine_shape: {:?}", settings.fine_shape),
+            &format!(", fine_clumps: {b}"),
+        ),
+        None => text,
+    };
     fnv1a(text.as_bytes())
 }
 

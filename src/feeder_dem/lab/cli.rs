@@ -220,9 +220,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         m.shape = crate::feeder_dem::FineShape::from_key(k).ok_or_else(|| {
             FeederDemError::Invalid(format!(
                 "--shape {k:?}: unknown particle shape; available: {}",
-                crate::feeder_dem::FineShape::ALL
-                    .map(|s| s.key())
-                    .join(", ")
+                crate::feeder_dem::FineShape::key_list()
             ))
         })?;
     }

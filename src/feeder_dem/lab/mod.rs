@@ -81,6 +81,12 @@ impl LabMaterial {
         }
     }
 
+    /// Bounding radius of one particle at the nominal size \[m\]
+    /// ([`FineShape::bounding_factor`] × R).
+    pub fn bounding_radius_m(&self) -> f64 {
+        self.radius_m * self.shape.bounding_factor()
+    }
+
     /// Coal particle density used \[kg/m³\]: the stated one, else the data sheet's.
     pub fn coal_density_kg_m3(&self) -> f64 {
         crate::feeder_dem::coal_density_kg_m3(self.particle_density_kg_m3)

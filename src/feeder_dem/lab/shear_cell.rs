@@ -123,6 +123,9 @@ use crate::feeder_dem::{FeederDemError, Friction};
 
 /// g \[m/s²\].
 const G: f64 = 9.81;
+
+/// Spacing of the fill lattice over the particles' bounding radius.
+const LATTICE_SPACING: f64 = 2.06;
 /// Steps between two servo updates and force samples.
 pub const SAMPLE_STEPS: u64 = 10;
 /// Simulated time between two velocity/density profile samples \[s\].
@@ -234,7 +237,7 @@ impl ShearCellOptions {
     /// [`Self::default`].
     pub fn sized_for(m: &LabMaterial) -> Self {
         let o = Self::default();
-        let d = 2.0 * m.radius_m * m.shape.bounding_factor();
+        let d = 2.0 * m.bounding_radius_m();
         Self {
             bed_height_m: o.bed_height_m.max(2.0 * o.vane_height_m + 3.0 * d),
             wall_bed_height_m: o.wall_bed_height_m.max(o.vane_height_m + 2.5 * d),
@@ -245,7 +248,7 @@ impl ShearCellOptions {
     /// Checks the options against the particles (the error names the field).
     pub fn validate(&self, m: &LabMaterial) -> Result<(), FeederDemError> {
         m.check()?;
-        let d = 2.0 * m.radius_m * m.shape.bounding_factor();
+        let d = 2.0 * m.bounding_radius_m();
         for (f, v) in [
             ("inner_radius_m", self.inner_radius_m),
             ("outer_radius_m", self.outer_radius_m),
@@ -583,8 +586,7 @@ struct Cell {
     integral_s: f64,
     /// Current gravity \[m/s²\] (downwards).
     g: f64,
-    /// The contact laws of the test, and the frictionless ones of a dense preparation.
-    table: MaterialTable,
+    /// The frictionless contact laws of a dense preparation.
     prep_table: Option<MaterialTable>,
 }
 
@@ -717,8 +719,8 @@ impl Cell {
         // starts taller by the ratio of the sphere lattice's solid fraction to its own
         let loose = if prep_table.is_some() {
             let t = m.shape.template(1.0)?;
-            let cell = (2.06 * m.shape.bounding_factor()).powi(3);
-            (4.0 / 3.0 * std::f64::consts::PI / 2.06f64.powi(3)) / (t.volume_m3 / cell)
+            let cell = (LATTICE_SPACING * m.shape.bounding_factor()).powi(3);
+            (4.0 / 3.0 * std::f64::consts::PI / LATTICE_SPACING.powi(3)) / (t.volume_m3 / cell)
         } else {
             1.0
         };
@@ -730,7 +732,7 @@ impl Cell {
             dt,
         );
         cfg.skin_m = 0.25 * m.radius_m;
-        let mut world = World::new(cfg, table.clone())?;
+        let mut world = World::new(cfg, table)?;
         world.set_num_threads(m.threads)?;
         let lip = 0.02;
         world.add_mesh(cylinder(ri, -0.05, h0 + 0.3, ns)?, smooth)?;
@@ -761,7 +763,6 @@ impl Cell {
             approached: false,
             integral_s: 0.0,
             g: G,
-            table,
             prep_table,
         };
         c.fill(m, coal, h0)?;
@@ -769,7 +770,7 @@ impl Cell {
         Ok(c)
     }
 
-    /// Cubic lattice (spacing 2.06 × bounding radius, odd layers offset by half a spacing,
+    /// Cubic lattice (spacing [`LATTICE_SPACING`] × bounding radius, odd layers offset by half a spacing,
     /// jitter 1 % of R) in the annulus between the base (its vanes) and the lid (its vanes),
     /// radii uniform in [(1 − spread) R, R] as the feeder's fill.
     fn fill(&mut self, m: &LabMaterial, coal: MaterialId, h0: f64) -> Result<(), FeederDemError> {
@@ -780,8 +781,8 @@ impl Cell {
         } else {
             None
         };
-        let rb = m.radius_m * m.shape.bounding_factor();
-        let d = 2.06 * rb;
+        let rb = m.bounding_radius_m();
+        let d = LATTICE_SPACING * rb;
         let clear = rb + 0.005;
         let n = ((o.outer_radius_m + d) / d).ceil() as i64;
         let nz = ((h0 - 2.0 * clear) / d).floor().max(0.0) as i64 + 1;
@@ -976,12 +977,17 @@ pub fn run_test(
         (true, opts.dense_prep_time_s),
         (false, opts.consolidation_time_s),
     ] {
-        if prep {
+        // the test's contact laws, put back after the preparation
+        let test_table = if prep {
             let Some(t) = c.prep_table.clone() else {
                 continue;
             };
+            let test = c.world.materials().clone();
             c.world.set_materials(t)?;
-        }
+            Some(test)
+        } else {
+            None
+        };
         c.run_steps(
             per(time),
             opts.normal_stresses_pa[0],
@@ -990,8 +996,8 @@ pub fn run_test(
             t_bar,
             |_, _| Ok(()),
         )?;
-        if prep {
-            c.world.set_materials(c.table.clone())?;
+        if let Some(t) = test_table {
+            c.world.set_materials(t)?;
         }
         t_bar += time;
     }
