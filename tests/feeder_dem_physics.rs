@@ -398,6 +398,20 @@ fn cv014_full_startup_runs() {
     )
     .unwrap();
     assert!(r.shear_steady_kn > 0.0 && r.capacity_tph > 0.0);
+    // the shear zone beside Method 2: Vf = pvod·BF·Lh at the seed's BF 0.95 m (pvod 14.894
+    // kPa, corrected surcharge), the servo's target at the outlet width 0.89 m (pv 14.205 kPa)
+    let z = r
+        .shear_zone
+        .expect("the default scenario has an overburden");
+    assert!(
+        (z.method2_vf_kn - 14.894 * 0.95 * 8.72).abs() < 0.05,
+        "{z:?}"
+    );
+    let target = z.outlet_target_kn.expect("outlet servo");
+    assert!((target - 14.205 * 0.89 * 8.72).abs() < 0.05, "{z:?}");
+    // the belt cannot drag the coal harder than its friction on the coal it carries
+    let mu_belt = r.friction.mu_s_coal_rubber * r.belt_load_steady_kn / z.outlet_load_steady_kn;
+    assert!(z.dem_mu_e > 0.0 && z.dem_mu_e < mu_belt, "{z:?}");
     let (a, b, c) = r.mass_balance_kg;
     assert!((a + b + c - r.inserted_t * 1e3).abs() < 1e-6 * r.inserted_t * 1e3);
 }

@@ -1605,7 +1605,7 @@ pub fn calibrate(
         times.blocks,
         particle_model_text(settings),
         if settings.overburden_at_outlet {
-            "outlet (Vf = pvod·BF·Lh, servoed)"
+            "outlet (pv(wo)·wo·Lh × factor, servoed)"
         } else {
             "lid (pv at the lid width)"
         },
@@ -2528,7 +2528,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         st.coal_shear_modulus_pa,
         particle_model_text(st),
         if st.overburden_at_outlet {
-            "outlet (Vf = pvod·BF·Lh, servoed)"
+            "outlet (pv(wo)·wo·Lh × factor, servoed)"
         } else {
             "lid (Roberts pv at the lid width)"
         }

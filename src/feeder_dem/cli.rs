@@ -28,6 +28,57 @@ fn diff(model: f64, site: f64) -> String {
     format!("{:+.1} %", 100.0 * (model - site) / site)
 }
 
+/// The shear zone beside Roberts / AS 3774 Method 2: the load through the outlet, the
+/// equivalent friction shear ÷ load, and the load at which the DEM's ratio would give the
+/// site's shear.
+fn print_shear_zone(
+    z: &super::run::ShearZone,
+    shear_kn: f64,
+    site_shear_kn: Option<f64>,
+    out: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "  shear zone beside Roberts / AS 3774 Method 2 (seed 8.4.2: Ff = μE·Vf) {:>10} {:>9}",
+        "Method 2", "diff"
+    )?;
+    let target = match z.outlet_target_kn {
+        Some(t) => format!(
+            "; servo target {t:.2} kN = pv(wo)·wo·Lh at wo {:.3} m × {:.4}",
+            z.outlet_width_m, z.overburden_factor
+        ),
+        None => String::new(),
+    };
+    writeln!(
+        out,
+        "    {:<42} {:>10.2} {:>10.2} {:>9}  (Method 2 at BF {:.3} m{target})",
+        "load through the outlet, steady [kN]",
+        z.outlet_load_steady_kn,
+        z.method2_vf_kn,
+        diff(z.outlet_load_steady_kn, z.method2_vf_kn),
+        z.method2_front_width_m,
+    )?;
+    writeln!(
+        out,
+        "    {:<42} {:>10.3} {:>10.3} {:>9}  (DEM: steady shear {shear_kn:.2} kN ÷ load)",
+        "equivalent friction μE = shear / load",
+        z.dem_mu_e,
+        z.method2_mu_e,
+        diff(z.dem_mu_e, z.method2_mu_e),
+    )?;
+    if let Some(site) = site_shear_kn {
+        writeln!(
+            out,
+            "    {:<42} {:>10.2} {:>10.2} {:>9}  (the load at which this μE gives {site:.2} kN)",
+            "load the site shear needs [kN]",
+            z.load_for_shear_kn(site),
+            z.method2_vf_kn,
+            diff(z.load_for_shear_kn(site), z.method2_vf_kn),
+        )?;
+    }
+    Ok(())
+}
+
 /// Prints the summary of a start-up run.
 pub fn print_summary(
     s: &Scenario,
@@ -125,6 +176,9 @@ pub fn print_summary(
         r.belt_load_steady_kn,
         None,
     )?;
+    if let Some(z) = &r.shear_zone {
+        print_shear_zone(z, r.shear_steady_kn, site_shear, out)?;
+    }
     let cap = s.outlet.measured_capacity_kg_s.map(|q| q * 3.6);
     row(out, "capacity through the gate [t/h]", r.capacity_tph, cap)?;
     row(
@@ -315,4 +369,42 @@ pub fn dem(
     print_summary(&s, &r, &mut std::io::stdout())
         .map_err(|e| super::io_err(Path::new("stdout"), e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shear-zone rows: the DEM's μE is shear ÷ load, and the load the site shear needs
+    /// is the site shear ÷ that μE (session 12 held-steel CV014: 80.35 kN on ≈ 110 kN).
+    #[test]
+    fn shear_zone_rows_set_the_dem_beside_method_2() {
+        let z = super::super::run::ShearZone {
+            outlet_load_steady_kn: 110.0,
+            outlet_target_kn: Some(110.25),
+            outlet_width_m: 0.89,
+            overburden_factor: 1.0,
+            method2_vf_kn: 123.38,
+            method2_front_width_m: 0.95,
+            method2_mu_e: 0.7037,
+            dem_mu_e: 80.35 / 110.0,
+        };
+        assert!((z.load_for_shear_kn(90.89) - 90.89 * 110.0 / 80.35).abs() < 1e-9);
+        let mut out = Vec::new();
+        print_shear_zone(&z, 80.35, Some(90.89), &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        for want in [
+            "load through the outlet, steady [kN]",
+            "123.38",
+            "-10.8 %",
+            "0.730",
+            "0.704",
+            "+3.8 %",
+            "load the site shear needs [kN]",
+            "124.43",
+            "at wo 0.890 m × 1.0000",
+        ] {
+            assert!(text.contains(want), "missing {want:?} in\n{text}");
+        }
+    }
 }

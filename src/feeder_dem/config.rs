@@ -52,7 +52,8 @@ pub struct DemTable {
     pub overburden_factor: Option<f64>,
     /// Where the Roberts pressure is imposed: "lid" (pv at the lid width applied by the lid;
     /// the slice may arch onto the walls) or "outlet" (the lid pressure is servoed so the
-    /// force through the outlet plane is Vf = pvod·BF·Lh, at rest and in flow; default "lid").
+    /// force through the outlet plane is pv(wo)·wo·Lh × factor at the DEM's outlet width wo, at
+    /// rest and in flow; Method 2's Vf = pvod·BF·Lh at the front width BF; default "lid").
     pub overburden_at: Option<String>,
     /// Fine (shear-zone) particles: "spheres" (default), "clumps" (rigid 3-sphere clumps,
     /// sphere radius = fine_radius_m, centres on a triangle of circumradius 0.5 × radius),
@@ -186,7 +187,7 @@ pub struct DemSettings {
     pub overburden: Overburden,
     /// Overburden multiplier.
     pub overburden_factor: f64,
-    /// Overburden servoed to give Vf = pvod·BF·Lh through the outlet plane at rest.
+    /// Overburden servoed to give pv(wo)·wo·Lh × factor through the outlet plane.
     pub overburden_at_outlet: bool,
     /// Shape of the fine layer's particles (spheres or one of the clumps).
     pub fine_shape: super::model::FineShape,

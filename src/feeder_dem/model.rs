@@ -16,7 +16,8 @@ use super::geometry::{FeederGeometry, Part, generate, lid_mesh};
 /// Roberts / AS 3774 plane-flow vertical pressure at any width of the converging hopper
 /// (seed 8.4.2): with h = B/(2 tan α) the distance from the virtual apex,
 /// `pv(B) = kFm·{γ·h/(j−1) + [ps − γ·hD/(j−1)]·(h/hD)^j}`, hD = D/(2 tan α).
-/// At B = BF this is the seed's pvod.
+/// At B = BF (the seed's front width) this is the seed's pvod; the DEM's outlet servo takes
+/// it at its own outlet width wo ([`FeederDem::outlet_target_n`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RobertsPressure {
     /// kFm.
@@ -116,7 +117,7 @@ pub struct Sample {
     pub w_below_outlet_n: f64,
     /// Vertical force transmitted through the outlet plane onto the material below it:
     /// `fz_belt − w_downstream − w_below_outlet` \[N\] (skirt and ledge friction neglected).
-    /// The analytic methods call this Vf = pvod·BF·Lh.
+    /// The analytic methods call this Vf = pvod·BF·Lh (the servo's target is pv(wo)·wo·Lh).
     pub outlet_load_n: f64,
     /// Overburden gain: lid pressure = gain × factor × Roberts pv(lid width) (1 for
     /// `overburden_at = "lid"`; servoed to Vf through the outlet for `"outlet"`).
@@ -798,8 +799,12 @@ impl FeederDem {
         Ok(())
     }
 
-    /// Target of the outlet servo: Roberts Vf = pvod·BF·Lh × factor \[N\] (pvod at the
-    /// outlet width BF, as the analytic Method 2 uses it). `None` without an overburden.
+    /// Target of the outlet servo: Roberts pv(wo)·wo·Lh × `overburden_factor` \[N\] at the
+    /// DEM's outlet width wo (`outlet.outlet_width_m`, the site's width inside the liners).
+    /// Method 2 itself takes pvod and Vf = pvod·BF·Lh at the hopper's front width BF (seed
+    /// 8.2): for CV013/CV014, BF 0.95 m against wo 0.89 m, 12 % more load (123.4 against
+    /// 110.2 kN); `overburden_factor` 1.1192 applies Method 2's load. `None` without an
+    /// overburden.
     pub fn outlet_target_n(&self) -> Option<f64> {
         let b = self.settings.outlet_width_m;
         self.overburden.map(|o| {
@@ -813,10 +818,10 @@ impl FeederDem {
     }
 
     /// Outlet servo (`overburden_at = "outlet"`): when [`gain_update_allowed`], scales the
-    /// lid pressure so that the force through the outlet plane (belt load − weight below the outlet − weight downstream) is
-    /// Vf = pvod·BF·Lh, at rest and in flow: the analytic Method 2 load the overburden
-    /// puts on the feeder (Roberts' pvod is the flow pressure), whatever the 1.3 m slice
-    /// arches onto its walls.
+    /// lid pressure so that the force through the outlet plane (belt load − weight below the
+    /// outlet − weight downstream) is [`Self::outlet_target_n`], at rest and in flow: the
+    /// Roberts load the overburden puts on the feeder (pvod is the flow pressure), whatever
+    /// the 1.3 m slice arches onto its walls.
     fn update_gain(&mut self) -> Result<(), FeederDemError> {
         let (n, sum) = self.gain_acc;
         self.gain_acc = (0, 0.0);

@@ -69,6 +69,8 @@ pub struct RunSummary {
     pub liners_steady_kn: f64,
     /// Mean vertical load on the belt over the steady window \[kN\].
     pub belt_load_steady_kn: f64,
+    /// The shear zone beside Roberts / AS 3774 Method 2 (`None` without an overburden).
+    pub shear_zone: Option<ShearZone>,
     /// Mean mass flow through the gate over the steady window \[t/h\].
     pub capacity_tph: f64,
     /// Mean mass flow into the discharge region over the steady window \[t/h\].
@@ -100,6 +102,40 @@ pub struct RunSummary {
     pub files: Vec<PathBuf>,
     /// Warnings (time step, depleted slice).
     pub warnings: Vec<String>,
+}
+
+/// The DEM's shear zone beside Roberts / AS 3774 Method 2 (seed 8.4.2): Method 2 gives the
+/// shear as Ff = μE·Vf, the vertical load through the outlet times an equivalent friction of
+/// the coal's lab angles. The DEM imposes the load (the outlet servo's target, from the same
+/// pressure law) and finds the shear, so their ratio is the DEM's equivalent friction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ShearZone {
+    /// Mean load through the outlet plane over the steady window \[kN\]
+    /// (`outlet_load_kn` of the CSV: belt load − weight below the outlet − weight past the gate).
+    pub outlet_load_steady_kn: f64,
+    /// The outlet servo's target pv(wo)·wo·Lh × `overburden_factor` \[kN\] (`None` with
+    /// `overburden_at = "lid"`).
+    pub outlet_target_kn: Option<f64>,
+    /// Outlet width wo of the DEM geometry \[m\].
+    pub outlet_width_m: f64,
+    /// `overburden_factor`.
+    pub overburden_factor: f64,
+    /// Method 2's Vf = pvod·BF·Lh of the scenario's hopper (the seed's front width BF) \[kN\].
+    pub method2_vf_kn: f64,
+    /// Method 2's front width BF \[m\].
+    pub method2_front_width_m: f64,
+    /// Method 2's equivalent friction μE on the shear plane (from δ, ψ, θ).
+    pub method2_mu_e: f64,
+    /// The DEM's equivalent friction: steady shear ÷ steady outlet load.
+    pub dem_mu_e: f64,
+}
+
+impl ShearZone {
+    /// The outlet load at which this DEM's equivalent friction gives the shear `shear_kn`
+    /// (e.g. the site's 90.89 kN) \[kN\].
+    pub fn load_for_shear_kn(&self, shear_kn: f64) -> f64 {
+        shear_kn / self.dem_mu_e
+    }
 }
 
 /// Revision of the fill procedure (insertion, settling, overburden servo): bump it when a code
@@ -382,6 +418,16 @@ pub fn run_belt_observed(
     Ok(())
 }
 
+/// Mean of `f` over the rows with t in the window (0 without rows).
+fn window_mean(rows: &[Row], win: (f64, f64), f: impl Fn(&Row) -> f64) -> f64 {
+    let sel: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.s.t_s >= win.0 && r.s.t_s <= win.1)
+        .map(f)
+        .collect();
+    sel.iter().sum::<f64>() / sel.len().max(1) as f64
+}
+
 /// Means of (shear, liners, belt load, gate flow, discharge flow, bed height past the gate,
 /// stream speed past the gate, stream bulk density past the gate) over rows with t in
 /// \[a, b\].
@@ -551,6 +597,26 @@ pub fn run_startup_rows(
         )?;
         files.push(p);
     }
+    let front_width_m = match &law {
+        Some(_) => super::full_hopper::scenario_hopper(scenario)?.front_width_m,
+        None => 0.0,
+    };
+    let shear_zone = law.as_ref().map(|(_, m2)| {
+        let load = window_mean(&rows, win, |r| r.s.outlet_load_n) / 1e3;
+        ShearZone {
+            outlet_load_steady_kn: load,
+            outlet_target_kn: m
+                .outlet_target_n()
+                .filter(|_| settings.overburden_at_outlet)
+                .map(|v| v / 1e3),
+            outlet_width_m: settings.outlet_width_m,
+            overburden_factor: settings.overburden_factor,
+            method2_vf_kn: m2.vertical_load_n / 1e3,
+            method2_front_width_m: front_width_m,
+            method2_mu_e: m2.mu_e,
+            dem_mu_e: means[0] / load.max(1e-9),
+        }
+    });
     let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
     let mut coal = dem::Material::coal_optimised();
     coal.shear_modulus_pa = settings.coal_shear_modulus_pa;
@@ -577,6 +643,7 @@ pub fn run_startup_rows(
         shear_steady_kn: means[0],
         liners_steady_kn: means[1],
         belt_load_steady_kn: means[2],
+        shear_zone,
         capacity_tph: means[3],
         capacity_discharge_tph: means[4],
         gate_stream_steady: GateStream {
