@@ -2200,28 +2200,52 @@ fn surrogate_source(st: &DemSettings, fr: &Friction, csv: &Path, steady_kn: f64)
     )
 }
 
-/// The `[dem]` keys of the particle model carried from the calibrated scenario to every
-/// feeder of the blind predictions ([`prediction_dem`]): the particles and their boundary
-/// model (sizes, layers, shape, stiffness, time step, overburden, slice, resupply, density),
-/// not a feeder's geometry.
-pub const PARTICLE_MODEL_KEYS: [&str; 16] = [
-    "fidelity",
-    "slice_height_m",
-    "fine_layer_m",
-    "fine_radius_m",
-    "coarse_radius_m",
-    "radius_spread",
-    "overburden",
-    "overburden_factor",
-    "overburden_at",
-    "fine_particles",
-    "time_step_fraction",
-    "coal_shear_modulus_pa",
-    "resupply",
-    "particle_density_kg_m3",
-    "cohesion_energy_density_j_m3",
-    "fill_top_up",
-];
+/// Declares the particle model's `[dem]` keys once: the list [`PARTICLE_MODEL_KEYS`] and
+/// [`carry_particle_model`], which copies them from one table to another.
+macro_rules! particle_model_keys {
+    ($($k:ident),* $(,)?) => {
+        /// The `[dem]` keys of the particle model carried from the calibrated scenario to
+        /// every feeder of the blind predictions ([`prediction_dem`]): the particles and their
+        /// boundary model (sizes, layers, shape, stiffness, time step, overburden, slice,
+        /// resupply, density), not a feeder's geometry.
+        pub const PARTICLE_MODEL_KEYS: &[&str] = &[$(stringify!($k)),*];
+
+        /// Sets every [`PARTICLE_MODEL_KEYS`] key of `to` to its value in `from`; returns
+        /// `key old → new` for each key that changed.
+        fn carry_particle_model(to: &mut DemTable, from: &DemTable) -> Vec<String> {
+            fn show<T: std::fmt::Debug>(v: &Option<T>) -> String {
+                v.as_ref().map_or("(default)".into(), |x| format!("{x:?}"))
+            }
+            let mut diff = vec![];
+            $(
+                if to.$k != from.$k {
+                    diff.push(format!("{} {} → {}", stringify!($k), show(&to.$k), show(&from.$k)));
+                    to.$k = from.$k.clone();
+                }
+            )*
+            diff
+        }
+    };
+}
+
+particle_model_keys!(
+    fidelity,
+    slice_height_m,
+    fine_layer_m,
+    fine_radius_m,
+    coarse_radius_m,
+    radius_spread,
+    overburden,
+    overburden_factor,
+    overburden_at,
+    fine_particles,
+    time_step_fraction,
+    coal_shear_modulus_pa,
+    resupply,
+    particle_density_kg_m3,
+    cohesion_energy_density_j_m3,
+    fill_top_up,
+);
 
 /// The `[dem]` table of a feeder's blind capacity prediction: the feeder's own table `own`
 /// with the calibrated scenario's particle model ([`PARTICLE_MODEL_KEYS`] of `calibrated`,
@@ -2235,48 +2259,12 @@ pub fn prediction_dem(
     rho: Option<f64>,
     own: &DemTable,
 ) -> (DemTable, Vec<String>) {
-    fn show<T: std::fmt::Debug>(v: &Option<T>) -> String {
-        v.as_ref().map_or("(default)".into(), |x| format!("{x:?}"))
-    }
     let mut d = own.clone();
-    let mut diff = vec![];
     let mut from = calibrated.clone();
     if rho.is_some() {
         from.particle_density_kg_m3 = rho;
     }
-    macro_rules! carry {
-        ($($k:ident),* $(,)?) => {
-            $(
-                if d.$k != from.$k {
-                    diff.push(format!(
-                        "{} {} → {}",
-                        stringify!($k),
-                        show(&d.$k),
-                        show(&from.$k)
-                    ));
-                    d.$k = from.$k.clone();
-                }
-            )*
-        };
-    }
-    carry!(
-        fidelity,
-        slice_height_m,
-        fine_layer_m,
-        fine_radius_m,
-        coarse_radius_m,
-        radius_spread,
-        overburden,
-        overburden_factor,
-        overburden_at,
-        fine_particles,
-        time_step_fraction,
-        coal_shear_modulus_pa,
-        resupply,
-        particle_density_kg_m3,
-        cohesion_energy_density_j_m3,
-        fill_top_up,
-    );
+    let diff = carry_particle_model(&mut d, &from);
     d.mu_s_coal_coal = Some(friction.mu_s_coal_coal);
     d.mu_s_coal_steel = Some(friction.mu_s_coal_steel);
     d.mu_s_coal_rubber = Some(friction.mu_s_coal_rubber);
@@ -3973,7 +3961,7 @@ mod tests {
         assert_eq!(d.particle_density_kg_m3, Some(1647.3));
         // every key of the list is carried: a calibrated table differing in that key alone
         // gives exactly that key, and the feeder takes its value
-        for k in PARTICLE_MODEL_KEYS {
+        for &k in PARTICLE_MODEL_KEYS {
             let mut v = serde_json::to_value(&cv014).unwrap();
             let x = &mut v[k];
             *x = match x.take() {
