@@ -82,6 +82,14 @@ pub struct RunRecord {
     /// averaging window \[kg/m³\] (not recorded by older files).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stream_density_kg_m3: Option<f64>,
+    /// Load through the outlet plane, mean over the averaging window \[kN\] (not recorded
+    /// by older files). The shear is this load times the shear zone's equivalent friction.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outlet_load_kn: Option<f64>,
+    /// The outlet servo's target load \[kN\] (`overburden_at = "outlet"` only; not recorded
+    /// by older files): shear × target / load is the shear at the target load.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outlet_target_kn: Option<f64>,
     /// Wall time of the run \[s\] (NaN: not recorded).
     pub wall_s: f64,
     /// The fill's identity ([`fill_seed`]): two runs with the same fill seed and fingerprint
@@ -368,6 +376,8 @@ pub fn legacy_records(rows: &[Vec<f64>], base: &Friction) -> Result<Vec<RunRecor
                 peak_kn: None,
                 particle_density_kg_m3: None,
                 stream_density_kg_m3: None,
+                outlet_load_kn: None,
+                outlet_target_kn: None,
                 wall_s: r.get(6).copied().unwrap_or(f64::NAN),
                 fill_seed: fill_seed(&fr),
                 generator_seed: None,
@@ -693,6 +703,8 @@ pub struct CalRun {
     /// Vertical force through the outlet plane (belt load − weight below the outlet −
     /// weight downstream) \[kN\].
     pub outlet_load_kn: f64,
+    /// The outlet servo's target load \[kN\] (NaN without the outlet servo).
+    pub outlet_target_kn: f64,
     /// Fx on the skirts, hopper liners, gate \[kN\].
     pub fx_walls_kn: [f64; 3],
     /// Mass flow through the gate \[t/h\].
@@ -942,6 +954,10 @@ pub fn calibration_run(
         peak_kn: peak,
         belt_load_kn: avg(&|r| r.s.fz_belt_n / 1e3),
         outlet_load_kn: avg(&|r| r.s.outlet_load_n / 1e3),
+        outlet_target_kn: m
+            .outlet_target_n()
+            .filter(|_| st.overburden_at_outlet)
+            .map_or(f64::NAN, |t| t / 1e3),
         fx_walls_kn: [
             avg(&|r| r.s.fx_skirts_n / 1e3),
             avg(&|r| r.s.fx_hopper_n / 1e3),
@@ -1545,6 +1561,18 @@ pub fn log_run(log: &mut dyn std::io::Write, k: usize, r: &CalRun, site_density_
         100.0 * r.settle.max_overlap_ratio,
         r.wall_s
     );
+    if r.outlet_target_kn.is_finite() && r.outlet_load_kn > 0.0 {
+        // the shear is the load times the shear zone's equivalent friction
+        let _ = writeln!(
+            log,
+            "        outlet load {:.1} kN = {:.0} % of the servo's target {:.1} kN in the window: μE = shear / load {:.3}, shear at the target load {:.2} kN",
+            r.outlet_load_kn,
+            100.0 * r.outlet_load_kn / r.outlet_target_kn,
+            r.outlet_target_kn,
+            r.shear_kn / r.outlet_load_kn,
+            r.shear_kn * r.outlet_target_kn / r.outlet_load_kn
+        );
+    }
     if let Some(w) = r.settle.overburden_warning() {
         let _ = writeln!(log, "        {w}");
     }
@@ -1990,6 +2018,14 @@ pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
             .stream_density_kg_m3
             .is_finite()
             .then(|| round1(r.stream_density_kg_m3)),
+        outlet_load_kn: r
+            .outlet_load_kn
+            .is_finite()
+            .then(|| (r.outlet_load_kn * 100.0).round() / 100.0),
+        outlet_target_kn: r
+            .outlet_target_kn
+            .is_finite()
+            .then(|| (r.outlet_target_kn * 100.0).round() / 100.0),
         wall_s: r.wall_s.round(),
         fill_seed: fill_identity(
             &r.friction,
@@ -2861,6 +2897,8 @@ mod tests {
             peak_kn: Some(f + 5.0),
             particle_density_kg_m3: None,
             stream_density_kg_m3: None,
+            outlet_load_kn: None,
+            outlet_target_kn: None,
             wall_s: 600.0,
             fill_seed: fill_seed(&fr),
             generator_seed: None,
@@ -3424,6 +3462,7 @@ mod tests {
             peak_kn: f + 40.0,
             belt_load_kn: 0.0,
             outlet_load_kn: 0.0,
+            outlet_target_kn: f64::NAN,
             fx_walls_kn: [0.0; 3],
             gate_flow_tph: 0.0,
             particle_density_kg_m3: 1357.0,
@@ -3485,6 +3524,7 @@ mod tests {
             peak_kn: 140.0,
             belt_load_kn: 0.0,
             outlet_load_kn: 0.0,
+            outlet_target_kn: f64::NAN,
             fx_walls_kn: [0.0; 3],
             gate_flow_tph: 2700.0,
             particle_density_kg_m3: 1684.04,
@@ -3501,6 +3541,25 @@ mod tests {
         // a run whose stream never formed (NaN) records no stream density
         r.stream_density_kg_m3 = f64::NAN;
         assert_eq!(record_of(&r, &fp.hash, "test").stream_density_kg_m3, None);
+        // without the outlet servo no target is recorded; with it, the window's load and the
+        // target (0.01 kN) are written and read back
+        assert_eq!(w.outlet_target_kn, None);
+        r.outlet_load_kn = 119.374;
+        r.outlet_target_kn = 123.3817;
+        let w = record_of(&r, &fp.hash, "test");
+        assert_eq!(
+            (w.outlet_load_kn, w.outlet_target_kn),
+            (Some(119.37), Some(123.38))
+        );
+        let text = toml::to_string(&One {
+            run: vec![w.clone()],
+        })
+        .unwrap();
+        assert!(
+            text.contains("outlet_load_kn = 119.37") && text.contains("outlet_target_kn = 123.38"),
+            "{text}"
+        );
+        assert_eq!(toml::from_str::<One>(&text).unwrap().run[0], w);
     }
 
     #[test]
@@ -3720,6 +3779,7 @@ mod tests {
             peak_kn: 130.0,
             belt_load_kn: 0.0,
             outlet_load_kn: 0.0,
+            outlet_target_kn: f64::NAN,
             fx_walls_kn: [0.0; 3],
             gate_flow_tph: 0.0,
             particle_density_kg_m3: 1600.0,
