@@ -12,8 +12,11 @@ load at which that μE gives the site's 90.89 kN, beside Method 2's Vf (123.38 k
 the servo's default target at the outlet width (110.25 kN at 0.89 m).
 """
 import csv
-import math
+import os
 import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from dem_window import block_stats  # noqa: E402
 
 BLOCKS = 6
 SITE_SHEAR_KN = 90.89
@@ -28,15 +31,7 @@ def stats(path, window):
     t_end = max(float(r["t_s"]) for r in rows)
     a, b = window if window else (t_end - 3.0, t_end)
     win = [r for r in rows if a - 1e-9 <= float(r["t_s"]) <= b + 1e-9]
-    out = {}
-    for k in KEYS:
-        x = [float(r[k]) for r in win]
-        n = len(x) // BLOCKS
-        blocks = [sum(x[i * n:(i + 1) * n]) / n for i in range(BLOCKS)]
-        mean = sum(x) / len(x)
-        sd = math.sqrt(sum((q - mean) ** 2 for q in blocks) / (BLOCKS - 1))
-        out[k] = (mean, sd / math.sqrt(BLOCKS), blocks)
-    return (a, b), out
+    return (a, b), {k: block_stats(win, k, BLOCKS) for k in KEYS}
 
 
 def main(argv):

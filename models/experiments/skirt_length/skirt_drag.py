@@ -11,7 +11,11 @@ skirt-board estimate μ2·ρ·g·h²·l (`feeder calc`: 24.787 kN over 7.28 m, �
 """
 import csv
 import math
+import os
 import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from dem_window import block_stats  # noqa: E402
 
 WINDOW_S = 2.5
 BLOCKS = 10
@@ -26,15 +30,7 @@ def window_stats(path):
     rows = list(csv.DictReader(open(path)))
     t_end = max(float(r["t_s"]) for r in rows)
     win = [r for r in rows if float(r["t_s"]) > t_end - WINDOW_S + 1e-9]
-    out = {}
-    for k in KEYS:
-        x = [float(r[k]) for r in win]
-        n = len(x) // BLOCKS
-        blocks = [sum(x[i * n:(i + 1) * n]) / n for i in range(BLOCKS)]
-        mean = sum(x) / len(x)
-        sd = math.sqrt(sum((b - mean) ** 2 for b in blocks) / (BLOCKS - 1))
-        out[k] = (mean, sd / math.sqrt(BLOCKS))
-    return t_end, out
+    return t_end, {k: block_stats(win, k, BLOCKS)[:2] for k in KEYS}
 
 
 def main(args):
