@@ -2007,9 +2007,9 @@ pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
         mu_s_coal_steel: round4(r.friction.mu_s_coal_steel),
         mu_s_coal_rubber: round4(r.friction.mu_s_coal_rubber),
         mu_r: round4(r.friction.mu_r),
-        shear_kn: (r.shear_kn * 100.0).round() / 100.0,
-        shear_se_kn: (r.shear_se_kn * 100.0).round() / 100.0,
-        peak_kn: Some((r.peak_kn * 100.0).round() / 100.0),
+        shear_kn: round2(r.shear_kn),
+        shear_se_kn: round2(r.shear_se_kn),
+        peak_kn: Some(round2(r.peak_kn)),
         particle_density_kg_m3: r
             .particle_density_kg_m3
             .is_finite()
@@ -2021,11 +2021,11 @@ pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
         outlet_load_kn: r
             .outlet_load_kn
             .is_finite()
-            .then(|| (r.outlet_load_kn * 100.0).round() / 100.0),
+            .then(|| round2(r.outlet_load_kn)),
         outlet_target_kn: r
             .outlet_target_kn
             .is_finite()
-            .then(|| (r.outlet_target_kn * 100.0).round() / 100.0),
+            .then(|| round2(r.outlet_target_kn)),
         wall_s: r.wall_s.round(),
         fill_seed: fill_identity(
             &r.friction,
@@ -2169,6 +2169,11 @@ pub fn date_of_unix(secs: i64) -> String {
 
 fn round4(x: f64) -> f64 {
     (x * 1e4).round() / 1e4
+}
+
+/// `x` rounded to 0.01 (kN in the run records).
+fn round2(x: f64) -> f64 {
+    (x * 100.0).round() / 100.0
 }
 
 fn round1(x: f64) -> f64 {

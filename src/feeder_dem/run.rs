@@ -418,26 +418,16 @@ pub fn run_belt_observed(
     Ok(())
 }
 
-/// Mean of `f` over the rows with t in the window (0 without rows).
-fn window_mean(rows: &[Row], win: (f64, f64), f: impl Fn(&Row) -> f64) -> f64 {
-    let sel: Vec<f64> = rows
-        .iter()
-        .filter(|r| r.s.t_s >= win.0 && r.s.t_s <= win.1)
-        .map(f)
-        .collect();
-    sel.iter().sum::<f64>() / sel.len().max(1) as f64
-}
-
 /// Means of (shear, liners, belt load, gate flow, discharge flow, bed height past the gate,
-/// stream speed past the gate, stream bulk density past the gate) over rows with t in
-/// \[a, b\].
-pub fn window_means(rows: &[Row], a: f64, b: f64) -> [f64; 8] {
+/// stream speed past the gate, stream bulk density past the gate, load through the outlet)
+/// over rows with t in \[a, b\].
+pub fn window_means(rows: &[Row], a: f64, b: f64) -> [f64; 9] {
     let sel: Vec<&Row> = rows
         .iter()
         .filter(|r| r.s.t_s >= a && r.s.t_s <= b)
         .collect();
     let n = sel.len().max(1) as f64;
-    let mut out = [0.0; 8];
+    let mut out = [0.0; 9];
     for r in sel {
         out[0] += r.s.shear_belt_n / 1e3;
         out[1] += (r.s.fx_hopper_n + r.s.fx_skirts_n + r.s.fx_gate_n) / 1e3;
@@ -447,6 +437,7 @@ pub fn window_means(rows: &[Row], a: f64, b: f64) -> [f64; 8] {
         out[5] += r.s.bed_height_m;
         out[6] += r.gate_speed_m_s;
         out[7] += r.gate_density_kg_m3;
+        out[8] += r.s.outlet_load_n / 1e3;
     }
     out.map(|x| x / n)
 }
@@ -602,7 +593,7 @@ pub fn run_startup_rows(
         None => 0.0,
     };
     let shear_zone = law.as_ref().map(|(_, m2)| {
-        let load = window_mean(&rows, win, |r| r.s.outlet_load_n) / 1e3;
+        let load = means[8];
         ShearZone {
             outlet_load_steady_kn: load,
             outlet_target_kn: m
