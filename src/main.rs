@@ -83,9 +83,15 @@ enum Command {
         /// written to OUT/load_surrogate_dem.toml).
         #[arg(long)]
         write_surrogate: bool,
-        /// Match the shear-force peak during the start-up ramp instead of the steady plateau
-        /// (seed 9.4 measured the start-up condition).
-        #[arg(long)]
+        /// The force matched to the site's 90.89 kN: `plateau` (the steady shear), `peak`
+        /// (the shear peak during the start-up ramp; seed 9.4 measured the start-up
+        /// condition) or `target-load` (the plateau at the outlet servo's target load:
+        /// shear × target / the window's load through the outlet; needs
+        /// `overburden_at = "outlet"`).
+        #[arg(long = "match", value_name = "QUANTITY", default_value = "plateau")]
+        matched: feeder::feeder_dem::calibrate::Matched,
+        /// Shorthand for `--match peak`.
+        #[arg(long, conflicts_with = "matched")]
         peak: bool,
         /// Friction scale s of the first new run (μ = s × the scenario's base friction;
         /// default: s* of the pooled earlier runs, or 1 without them).
@@ -431,6 +437,7 @@ fn main() -> Result<()> {
             max_runs,
             no_capacities,
             write_surrogate,
+            matched,
             peak,
             start_scale,
             merge,
@@ -445,7 +452,11 @@ fn main() -> Result<()> {
                 max_runs,
                 skip_capacities: no_capacities,
                 write_surrogate,
-                peak,
+                matched: if peak {
+                    feeder::feeder_dem::calibrate::Matched::Peak
+                } else {
+                    matched
+                },
                 start_scale,
                 merge,
                 no_merge,

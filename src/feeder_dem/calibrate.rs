@@ -150,11 +150,91 @@ impl RunRecord {
         }
     }
 
-    /// (s, matched force, SE) for the response line: the plateau, or with `peak` the start-up
-    /// peak (None when the run has no peak recorded).
-    pub fn point(&self, peak: bool) -> Option<(f64, f64, f64)> {
-        let f = if peak { self.peak_kn? } else { self.shear_kn };
-        Some((self.scale, f, self.shear_se_kn))
+    /// (s, matched force, SE) for the response line ([`Matched::force`]; None when the run
+    /// did not record what `m` needs: the start-up peak, or the outlet load and its target).
+    pub fn point(&self, m: Matched) -> Option<(f64, f64, f64)> {
+        let load = self.outlet_load_kn.zip(self.outlet_target_kn);
+        let (f, se) = m.force(self.shear_kn, self.shear_se_kn, self.peak_kn, load)?;
+        Some((self.scale, f, se))
+    }
+}
+
+/// The force a calibration matches to the site's 90.89 kN.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Matched {
+    /// The steady plateau: the shear's mean over the window (`shear_kn`).
+    #[default]
+    Plateau,
+    /// The shear-force peak during the start-up ramp (`peak_kn`; seed 9.4 measured the
+    /// start-up condition).
+    Peak,
+    /// The plateau at the outlet servo's target load: shear × target / load, with the load
+    /// through the outlet plane averaged over the same window. The belt shear is the load
+    /// through the outlet times the shear zone's equivalent friction μE (Roberts' Ff = μE·Vf,
+    /// seed 8.4.2), and the servo holds the load only to a few per cent (3–7 % under its
+    /// target in the calibration window of session 15), so this is μE × the load the
+    /// scenario states: the friction is not fitted to make up the servo's error.
+    TargetLoad,
+}
+
+impl Matched {
+    /// (force, SE) \[kN\] from a run's plateau ± SE, its start-up peak and its (outlet load,
+    /// target) \[kN\]; None when `self` needs what is missing, not finite or not positive.
+    /// The SE of [`Matched::TargetLoad`] is the plateau's scaled by the same ratio (the window
+    /// mean of the load is far steadier than the shear: its own scatter is left out).
+    pub fn force(
+        self,
+        shear_kn: f64,
+        se_kn: f64,
+        peak_kn: Option<f64>,
+        load: Option<(f64, f64)>,
+    ) -> Option<(f64, f64)> {
+        match self {
+            Matched::Plateau => Some((shear_kn, se_kn)),
+            Matched::Peak => peak_kn.filter(|p| p.is_finite()).map(|p| (p, se_kn)),
+            Matched::TargetLoad => {
+                let (l, t) =
+                    load.filter(|(l, t)| l.is_finite() && t.is_finite() && *l > 0.0 && *t > 0.0)?;
+                Some((shear_kn * t / l, se_kn * t / l))
+            }
+        }
+    }
+
+    /// What is matched, for the report and the calibration file's note.
+    pub fn text(self) -> &'static str {
+        match self {
+            Matched::Plateau => "the steady shear-force plateau after the ramp",
+            Matched::Peak => {
+                "the shear-force peak during the start-up ramp (seed 9.4: the site figure is the start-up condition)"
+            }
+            Matched::TargetLoad => {
+                "the steady plateau at the outlet servo's target load: shear × target / load through the outlet (μE × the scenario's load; the servo's own error is not fitted)"
+            }
+        }
+    }
+
+    /// The short name ([`Calibration::target`]).
+    pub fn short(self) -> &'static str {
+        match self {
+            Matched::Plateau => "steady plateau",
+            Matched::Peak => "start-up peak",
+            Matched::TargetLoad => "steady plateau at the target load",
+        }
+    }
+}
+
+impl std::str::FromStr for Matched {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "plateau" => Ok(Matched::Plateau),
+            "peak" => Ok(Matched::Peak),
+            "target-load" => Ok(Matched::TargetLoad),
+            _ => Err(format!(
+                "unknown matched quantity {s:?} (plateau | peak | target-load)"
+            )),
+        }
     }
 }
 
@@ -432,14 +512,22 @@ pub fn merge_runs(
     current: &Fingerprint,
     path: &FrictionPath,
     vouched_by: Option<&str>,
-    peak: bool,
+    matched: Matched,
 ) -> Merged {
     let accept_unfingerprinted = vouched_by.is_some();
     let mut m = Merged::default();
     let mut seen: Vec<(String, String, RunRecord)> = vec![]; // (seed, file, record) pooled
     for src in sources {
         for r in &src.records {
-            let why = skip_reason(r, src, current, path, accept_unfingerprinted, peak, &seen);
+            let why = skip_reason(
+                r,
+                src,
+                current,
+                path,
+                accept_unfingerprinted,
+                matched,
+                &seen,
+            );
             let mut r = r.clone();
             match why {
                 None => {
@@ -473,7 +561,7 @@ fn skip_reason(
     current: &Fingerprint,
     path: &FrictionPath,
     accept_unfingerprinted: bool,
-    peak: bool,
+    matched: Matched,
     seen: &[(String, String, RunRecord)],
 ) -> Option<String> {
     match &r.fingerprint {
@@ -513,8 +601,13 @@ fn skip_reason(
             r.shear_kn, r.shear_se_kn
         ));
     }
-    if peak && r.peak_kn.is_none_or(|p| !p.is_finite()) {
-        return Some("no start-up peak recorded (--peak matches the peak)".into());
+    if r.point(matched).is_none() {
+        return Some(match matched {
+            Matched::Peak => "no start-up peak recorded (--match peak matches the peak)".into(),
+            _ => "no outlet load and target load recorded (--match target-load needs both; \
+                  runs made before session 15 did not record them)"
+                .into(),
+        });
     }
     let matched = current.is_stream_matched();
     if matched && (r.particle_density_kg_m3.is_none() || r.stream_density_kg_m3.is_none()) {
@@ -728,10 +821,17 @@ pub struct CalRun {
 }
 
 impl CalRun {
-    /// The force matched to the site value: the start-up peak with `peak`, else the plateau
-    /// \[kN\].
-    pub fn matched_kn(&self, peak: bool) -> f64 {
-        if peak { self.peak_kn } else { self.shear_kn }
+    /// The force matched to the site value and its SE \[kN\] ([`Matched::force`]; NaN when
+    /// the run lacks what `m` needs).
+    pub fn matched(&self, m: Matched) -> (f64, f64) {
+        let load = Some((self.outlet_load_kn, self.outlet_target_kn));
+        m.force(self.shear_kn, self.shear_se_kn, Some(self.peak_kn), load)
+            .unwrap_or((f64::NAN, f64::NAN))
+    }
+
+    /// The matched force alone \[kN\] ([`CalRun::matched`]).
+    pub fn matched_kn(&self, m: Matched) -> f64 {
+        self.matched(m).0
     }
 }
 
@@ -1129,8 +1229,8 @@ pub fn run_settings(settings: &DemSettings, fr: &Friction, times: &CalTimes) -> 
 pub struct SearchOptions {
     /// Most new runs (0: none, re-fit the pooled earlier runs).
     pub max_runs: usize,
-    /// Match the start-up peak instead of the plateau.
-    pub peak: bool,
+    /// The force matched to the site shear.
+    pub matched: Matched,
     /// Scale of the first new run (None: s* of the pooled earlier runs, else 1).
     pub start_scale: Option<f64>,
     /// Replicate runs at the fitted s* after the search, each from its own fill generator
@@ -1615,8 +1715,10 @@ pub fn calibrate(
             setup.path.text()
         )));
     }
-    let SearchOptions { max_runs, peak, .. } = *opts;
-    let measure = |r: &CalRun| r.matched_kn(peak);
+    let SearchOptions {
+        max_runs, matched, ..
+    } = *opts;
+    let measure = |r: &CalRun| r.matched_kn(matched);
     let (settings, law, path, times) = (&setup.settings, setup.law, setup.path, setup.times);
     let _ = writeln!(
         log,
@@ -1646,7 +1748,7 @@ pub fn calibrate(
     let stream_ok =
         |q: f64| !setup.match_stream_density || (q - site).abs() <= TARGET_TOLERANCE * site;
     let mut used = used_seeds.clone();
-    let mut pts: Vec<(f64, f64, f64)> = prior.iter().filter_map(|r| r.point(peak)).collect();
+    let mut pts: Vec<(f64, f64, f64)> = prior.iter().filter_map(|r| r.point(matched)).collect();
     let n_prior = pts.len();
     // (s, φ) of the runs with both densities, for ρp = ρ_site / φ̂(s) (--match-stream-density)
     let mut phi_pts = if setup.match_stream_density {
@@ -1685,7 +1787,8 @@ pub fn calibrate(
             mark_stream_matched(setup, &mut r, &mut phi_pts);
             log_run(log, runs.len() + 1, &r, setup.site_density_kg_m3);
             used.insert(seed);
-            pts.push((s, measure(&r), r.shear_se_kn));
+            let (f, se) = r.matched(matched);
+            pts.push((s, f, se));
             on_run(&r);
             runs.push(r);
             // with --match-stream-density a run counts only with its stream density within
@@ -1816,11 +1919,7 @@ pub fn calibrate(
     };
     let _ = writeln!(log, "search stopped: {stop}");
     Ok(Calibration {
-        target: if peak {
-            "start-up peak"
-        } else {
-            "steady plateau"
-        },
+        target: matched.short(),
         path,
         scale,
         scale_se,
@@ -1938,22 +2037,22 @@ pub fn replicate_runs(
         let mut r = calibration_run(&st, setup.law, &fr, &setup.times, out_dir, "replicate", s)?;
         mark_stream_matched(setup, &mut r, phi_pts);
         log_run(log, reps.len() + 1, &r, setup.site_density_kg_m3);
-        let f = r.matched_kn(opts.peak);
+        let (f, f_se) = r.matched(opts.matched);
         if let Some(l) = before {
             let _ = writeln!(
                 log,
                 "  replicate {k} (generator seed {g:016x}): {f:.2} ± {:.2} kN vs the line before the replicates, {TARGET_SHEAR_KN:.2} ± {:.2} kN at s*: {:+.1} combined SE",
-                r.shear_se_kn,
+                f_se,
                 l.shear_se_kn,
-                (f - TARGET_SHEAR_KN) / r.shear_se_kn.hypot(l.shear_se_kn)
+                (f - TARGET_SHEAR_KN) / f_se.hypot(l.shear_se_kn)
             );
         }
         used.insert(id);
-        pts.push((s, f, r.shear_se_kn));
+        pts.push((s, f, f_se));
         on_run(&r);
         reps.push(r);
     }
-    if let Some(sc) = fill_scatter(&reps, opts.peak) {
+    if let Some(sc) = fill_scatter(&reps, opts.matched) {
         let _ = writeln!(
             log,
             "fill-to-fill scatter at s = {s:.4}: mean {:.2} kN, SD {:.2} kN over {} fills vs their mean block SE {:.2} kN (SD/SE {:.2}: {})",
@@ -1984,18 +2083,18 @@ pub struct FillScatter {
 }
 
 /// The spread of `reps` (None for fewer than two).
-pub fn fill_scatter(reps: &[CalRun], peak: bool) -> Option<FillScatter> {
+pub fn fill_scatter(reps: &[CalRun], m: Matched) -> Option<FillScatter> {
     if reps.len() < 2 {
         return None;
     }
-    let f: Vec<f64> = reps.iter().map(|r| r.matched_kn(peak)).collect();
+    let f: Vec<f64> = reps.iter().map(|r| r.matched_kn(m)).collect();
     let n = f.len() as f64;
     let mean = f.iter().sum::<f64>() / n;
     let var = f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
     Some(FillScatter {
         mean_kn: mean,
         sd_kn: var.sqrt(),
-        block_se_kn: reps.iter().map(|r| r.shear_se_kn).sum::<f64>() / n,
+        block_se_kn: reps.iter().map(|r| r.matched(m).1).sum::<f64>() / n,
     })
 }
 
@@ -2045,6 +2144,7 @@ pub fn record_of(r: &CalRun, fingerprint: &str, made_by: &str) -> RunRecord {
 const FILE_HEADER: &str = "# DEM friction calibrated to the site shear force (written by `feeder calibrate`).\n\
 # μ = s* × base: s* where the weighted response line over the pooled runs crosses 90.89 kN.\n\
 # [[run]]: every run (old and new). scale = s; shear_kn ± shear_se_kn = plateau mean ± SE; peak_kn = start-up peak;\n\
+# outlet_load_kn / outlet_target_kn = the window's mean load through the outlet / the servo's target (--match target-load);\n\
 # fill_seed = the fill's identity (same seed + same fingerprint = the same fill); fingerprint = the model settings\n\
 # ([fingerprints.<hash>] lists them); made_by = the invocation that made the run; pooled = in the fit above.\n";
 
@@ -2346,8 +2446,8 @@ pub struct CalibrateArgs {
     pub skip_capacities: bool,
     /// Also replace models/load_surrogate.toml with the DEM-calibrated curve.
     pub write_surrogate: bool,
-    /// Match the start-up peak instead of the steady plateau.
-    pub peak: bool,
+    /// The force matched to the site shear.
+    pub matched: Matched,
     /// Friction scale s of the first new run (None: s* of the pooled earlier runs, or 1 =
     /// the scenario's base friction without them).
     pub start_scale: Option<f64>,
@@ -2419,7 +2519,7 @@ pub fn earlier_runs(
         &setup.fingerprint,
         &setup.path,
         a.merge_unfingerprinted.then_some(made_by),
-        a.peak,
+        a.matched,
     );
     let used = sources
         .iter()
@@ -2448,7 +2548,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         max_runs,
         skip_capacities,
         write_surrogate,
-        peak,
+        matched,
         start_scale,
         replicates,
         ..
@@ -2469,15 +2569,13 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         "calibrating {} to the site shear force {TARGET_SHEAR_KN} kN ± 2 % (SPEC §4)",
         s.meta.name
     );
-    let _ = writeln!(
-        out,
-        "matched quantity: {}",
-        if peak {
-            "the shear-force peak during the start-up ramp (seed 9.4: the site figure is the start-up condition)"
-        } else {
-            "the steady shear-force plateau after the ramp"
-        }
-    );
+    if matched == Matched::TargetLoad && !setup.settings.overburden_at_outlet {
+        return Err(FeederDemError::Invalid(format!(
+            "--match target-load: {} has no outlet servo (`[dem] overburden_at = \"outlet\"`), so no target load to match at",
+            s.meta.name
+        )));
+    }
+    let _ = writeln!(out, "matched quantity: {}", matched.text());
     if setup.match_stream_density {
         let _ = writeln!(
             out,
@@ -2495,9 +2593,14 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             merged.skipped.len()
         );
         for r in &merged.pooled {
+            // the matched force beside the plateau when they differ (--match peak / target-load)
+            let also = match (matched, r.point(matched)) {
+                (Matched::Plateau, _) | (_, None) => String::new(),
+                (m, Some((_, f, se))) => format!(", {} {f:.2} ± {se:.2} kN", m.short()),
+            };
             let _ = writeln!(
                 out,
-                "  merged  s {:.4}: {:.2} ± {:.2} kN (fill {}; {})",
+                "  merged  s {:.4}: {:.2} ± {:.2} kN{also} (fill {}; {})",
                 r.scale, r.shear_kn, r.shear_se_kn, r.fill_seed, r.made_by
             );
         }
@@ -2511,7 +2614,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     }
     let opts = SearchOptions {
         max_runs,
-        peak,
+        matched,
         start_scale,
         replicates,
     };
@@ -2988,10 +3091,14 @@ mod tests {
             &fp,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!((m.pooled.len(), m.skipped.len()), (4, 0), "{:?}", m.skipped);
-        let mut pts: Vec<_> = m.pooled.iter().filter_map(|r| r.point(false)).collect();
+        let mut pts: Vec<_> = m
+            .pooled
+            .iter()
+            .filter_map(|r| r.point(Matched::Plateau))
+            .collect();
         pts.extend_from_slice(&all[4..]);
         let pooled = response_line(&pts, TARGET_SHEAR_KN).unwrap();
         let once = response_line(&all, TARGET_SHEAR_KN).unwrap();
@@ -3027,7 +3134,7 @@ mod tests {
             .fingerprints
             .insert(old.hash.clone(), old.fields.clone());
         let other = source("other.toml", vec![rec(&base, &old, 2.7, 94.0, 2.0)], false);
-        let m = merge_runs(&[target, other], &now, &base.into(), None, false);
+        let m = merge_runs(&[target, other], &now, &base.into(), None, Matched::Plateau);
         assert_eq!(m.pooled.len(), 1);
         assert_eq!(m.pooled[0].scale, 2.6);
         assert_eq!(m.skipped.len(), 2);
@@ -3046,7 +3153,7 @@ mod tests {
             &now,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert!(m.skipped[0].1.skipped_because.contains("not listed"));
     }
@@ -3057,7 +3164,7 @@ mod tests {
         let fp = test_fingerprint(1e8);
         let legacy = legacy_records(&session3_rows(), &base).unwrap();
         let src = || source("f", legacy.clone(), true);
-        let m = merge_runs(&[src()], &fp, &base.into(), None, false);
+        let m = merge_runs(&[src()], &fp, &base.into(), None, Matched::Plateau);
         assert_eq!((m.pooled.len(), m.skipped.len()), (0, 5));
         assert!(
             m.skipped[0]
@@ -3070,14 +3177,14 @@ mod tests {
             5,
             "skipped runs of the calibration file are kept"
         );
-        let m = merge_runs(&[src()], &fp, &base.into(), Some("inv"), false);
+        let m = merge_runs(&[src()], &fp, &base.into(), Some("inv"), Matched::Plateau);
         assert_eq!(m.pooled.len(), 5);
         for r in &m.pooled {
             assert_eq!(r.fingerprint.as_deref(), Some(fp.hash.as_str()));
             assert_eq!(r.fingerprint_vouched_by, "inv");
         }
         // legacy runs record no peak: --peak cannot pool them
-        let m = merge_runs(&[src()], &fp, &base.into(), Some("inv"), true);
+        let m = merge_runs(&[src()], &fp, &base.into(), Some("inv"), Matched::Peak);
         assert_eq!(m.pooled.len(), 0);
         // off the path (coal-steel μ of another base): skipped even when vouched for
         let mut rows = session3_rows();
@@ -3088,7 +3195,7 @@ mod tests {
             &fp,
             &base.into(),
             Some("inv"),
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 4);
         assert!(
@@ -3133,7 +3240,7 @@ mod tests {
             &fp,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 1);
         assert!(m.skipped[0].1.skipped_because.contains("the same run"));
@@ -3145,7 +3252,7 @@ mod tests {
             &fp,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 1);
         assert!(m.skipped[0].1.skipped_because.contains("already used"));
@@ -3157,7 +3264,7 @@ mod tests {
             &fp,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert!(m.skipped[0].1.skipped_because.contains("does not belong"));
         // a new run must not repeat a fill in the file
@@ -3287,7 +3394,7 @@ mod tests {
             &setup.fingerprint,
             &setup.path,
             Some("test"),
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 5);
         let opts = SearchOptions {
@@ -3307,7 +3414,11 @@ mod tests {
         )
         .unwrap();
         assert!(c.runs.is_empty());
-        let pts: Vec<_> = m.pooled.iter().filter_map(|r| r.point(false)).collect();
+        let pts: Vec<_> = m
+            .pooled
+            .iter()
+            .filter_map(|r| r.point(Matched::Plateau))
+            .collect();
         let want = normal_equations_s_star(&pts, TARGET_SHEAR_KN);
         assert!((c.scale - want).abs() < 1e-9, "{} vs {want}", c.scale);
         assert!((c.scale - 2.6234).abs() < 1e-3, "{}", c.scale);
@@ -3330,7 +3441,13 @@ mod tests {
         let f = read_calibration(&path).unwrap();
         assert!((f.mu_s_coal_coal - setup.path.base.mu_s_coal_coal * c.scale).abs() <= 0.5e-4);
         // a second re-fit of the written file pools the same five runs without the flag
-        let m2 = merge_runs(&[back], &setup.fingerprint, &setup.path, None, false);
+        let m2 = merge_runs(
+            &[back],
+            &setup.fingerprint,
+            &setup.path,
+            None,
+            Matched::Plateau,
+        );
         assert_eq!(m2.pooled.len(), 5);
     }
 
@@ -3418,7 +3535,7 @@ mod tests {
             &fp,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 3, "{:?}", m.skipped);
         // ... but a record whose identity is not that of its generator seed is refused
@@ -3429,7 +3546,7 @@ mod tests {
             &fp,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 1);
         assert!(m.skipped[0].1.skipped_because.contains("generator seed"));
@@ -3478,15 +3595,15 @@ mod tests {
             generator_seed: DEFAULT_FILL_SEED,
             stream_matched: false,
         };
-        assert!(fill_scatter(&[run(90.0, 2.0)], false).is_none());
+        assert!(fill_scatter(&[run(90.0, 2.0)], Matched::Plateau).is_none());
         // 88, 90, 95: mean 91, deviations −3, −1, 4 → s² = 26/2 = 13
         let reps = [run(88.0, 1.0), run(90.0, 2.0), run(95.0, 3.0)];
-        let sc = fill_scatter(&reps, false).unwrap();
+        let sc = fill_scatter(&reps, Matched::Plateau).unwrap();
         assert!((sc.mean_kn - 91.0).abs() < 1e-12);
         assert!((sc.sd_kn - 13f64.sqrt()).abs() < 1e-12);
         assert!((sc.block_se_kn - 2.0).abs() < 1e-12);
         // the peak is matched with --peak
-        assert!((fill_scatter(&reps, true).unwrap().mean_kn - 131.0).abs() < 1e-12);
+        assert!((fill_scatter(&reps, Matched::Peak).unwrap().mean_kn - 131.0).abs() < 1e-12);
     }
 
     #[test]
@@ -3602,9 +3719,19 @@ mod tests {
             .join("models")
             .join(super::super::CALIBRATION_FILE);
         let src = read_runs(&path, &setup.path.base, true).unwrap();
-        let m = merge_runs(&[src], &setup.fingerprint, &setup.path, None, false);
+        let m = merge_runs(
+            &[src],
+            &setup.fingerprint,
+            &setup.path,
+            None,
+            Matched::Plateau,
+        );
         assert!(m.pooled.len() >= 8, "{:?}", m.skipped);
-        let pts: Vec<_> = m.pooled.iter().filter_map(|r| r.point(false)).collect();
+        let pts: Vec<_> = m
+            .pooled
+            .iter()
+            .filter_map(|r| r.point(Matched::Plateau))
+            .collect();
         let l = adopted_line(&pts, TARGET_SHEAR_KN).unwrap();
         // s* of the stored fit (2.6018 ± 0.0282)
         assert!((l.s_star - 2.6018).abs() < 0.03, "{}", l.s_star);
@@ -3699,7 +3826,7 @@ mod tests {
         let mut src = source("f", vec![run], true);
         src.fingerprints
             .insert(d.fingerprint.hash.clone(), d.fingerprint.fields.clone());
-        let mm = merge_runs(&[src], &m.fingerprint, &m.path, None, false);
+        let mm = merge_runs(&[src], &m.fingerprint, &m.path, None, Matched::Plateau);
         assert_eq!(mm.pooled.len(), 0);
         assert!(
             mm.skipped[0].1.skipped_because.contains(STREAM_MATCH_FIELD),
@@ -3755,7 +3882,7 @@ mod tests {
             &fp,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 2, "{:?}", m.skipped);
         assert!(m.skipped[0].1.skipped_because.contains("already used"));
@@ -3769,7 +3896,7 @@ mod tests {
             &fp,
             &base.into(),
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 0);
         assert!(m.skipped[0].1.skipped_because.contains("does not belong"));
@@ -3837,7 +3964,7 @@ mod tests {
             &fp,
             &setup.path,
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 3, "{:?}", m.skipped);
         let opts = SearchOptions::default();
@@ -4164,7 +4291,7 @@ mod tests {
             &held.fingerprint,
             &held.path,
             None,
-            false,
+            Matched::Plateau,
         );
         assert_eq!(m.pooled.len(), 1);
         assert_eq!(m.pooled[0].scale, 2.6);
@@ -4179,5 +4306,138 @@ mod tests {
         let e = held_sc.dem.as_ref().unwrap().check().unwrap_err();
         assert_eq!(e.key, "dem.calibration_held");
         assert!(e.reason.contains("unknown coefficient"), "{}", e.reason);
+    }
+
+    #[test]
+    fn target_load_matches_the_shear_at_the_servo_target() {
+        // shear = μE × load: a run whose servo delivers 95 % of its target load reads 95 %
+        // of the shear at the target
+        let (f, se) = Matched::TargetLoad
+            .force(80.0, 2.0, None, Some((117.0, 123.0)))
+            .unwrap();
+        assert!((f / 123.0 - 80.0 / 117.0).abs() < 1e-12, "μE kept: {f}");
+        assert!((se - 2.0 * 123.0 / 117.0).abs() < 1e-12);
+        assert_eq!(
+            Matched::Plateau.force(80.0, 2.0, None, None),
+            Some((80.0, 2.0))
+        );
+        assert_eq!(Matched::Peak.force(80.0, 2.0, None, None), None);
+        assert_eq!(
+            Matched::Peak.force(80.0, 2.0, Some(120.0), None),
+            Some((120.0, 2.0))
+        );
+        // no load, a NaN load (no outlet servo) or a zero load: nothing to match
+        for load in [
+            None,
+            Some((f64::NAN, 123.0)),
+            Some((117.0, f64::NAN)),
+            Some((0.0, 1.0)),
+        ] {
+            assert_eq!(
+                Matched::TargetLoad.force(80.0, 2.0, None, load),
+                None,
+                "{load:?}"
+            );
+        }
+        for (t, m) in [
+            ("plateau", Matched::Plateau),
+            ("peak", Matched::Peak),
+            ("target-load", Matched::TargetLoad),
+        ] {
+            assert_eq!(t.parse::<Matched>().unwrap(), m);
+        }
+        let e = "target".parse::<Matched>().unwrap_err();
+        assert!(e.contains("plateau | peak | target-load"), "{e}");
+    }
+
+    #[test]
+    fn target_load_fit_removes_the_servo_error_from_the_friction() {
+        // μE(s) = 0.60 + 0.05 s, target load 123.4 kN: the site's 90.89 kN is μE × 123.4 at
+        // s = (90.89 / 123.4 − 0.60) / 0.05 = 2.7314. The servo delivers 93–97 % of its
+        // target in the window: the raw plateau then crosses at a higher s, the shear at
+        // the target load at the true one.
+        let base = Friction::default();
+        let fp = test_fingerprint(1e8);
+        let target = 123.4;
+        let recs: Vec<RunRecord> = [(2.0, 0.97), (2.5, 0.93), (3.0, 0.95), (3.5, 0.94)]
+            .iter()
+            .map(|&(s, frac)| {
+                let load = frac * target;
+                let mut r = rec(&base, &fp, s, (0.60 + 0.05 * s) * load, 1.5);
+                r.outlet_load_kn = Some(load);
+                r.outlet_target_kn = Some(target);
+                r
+            })
+            .collect();
+        let mut legacy = rec(&base, &fp, 2.8, 90.0, 1.5); // no load recorded
+        legacy.fill_seed = "legacy".into();
+        let mut all = recs.clone();
+        all.push(legacy);
+        let m = merge_runs(
+            &[source("f", all, true)],
+            &fp,
+            &base.into(),
+            None,
+            Matched::TargetLoad,
+        );
+        assert_eq!(m.pooled.len(), 4);
+        assert_eq!(m.skipped.len(), 1);
+        assert!(
+            m.skipped[0]
+                .1
+                .skipped_because
+                .contains("--match target-load"),
+            "{}",
+            m.skipped[0].1.skipped_because
+        );
+        let pts: Vec<_> = m
+            .pooled
+            .iter()
+            .filter_map(|r| r.point(Matched::TargetLoad))
+            .collect();
+        let fit = response_line(&pts, TARGET_SHEAR_KN).unwrap();
+        let truth = (TARGET_SHEAR_KN / target - 0.60) / 0.05;
+        assert!(
+            (fit.s_star - truth).abs() < 1e-9,
+            "{} vs {truth}",
+            fit.s_star
+        );
+        let raw: Vec<_> = m
+            .pooled
+            .iter()
+            .filter_map(|r| r.point(Matched::Plateau))
+            .collect();
+        let biased = response_line(&raw, TARGET_SHEAR_KN).unwrap();
+        assert!(biased.s_star > truth + 0.5, "raw {}", biased.s_star);
+    }
+
+    #[test]
+    fn session15_runs_refit_at_the_target_load_as_by_hand() {
+        // the three coal–steel runs of models/experiments/overburden_width/dem_calibration.toml
+        // (μcs = 0.35 s; shear ± SE, load through the outlet in the window, target Vf =
+        // pvod·BF·Lh 123.39 kN): the README's weighted line by hand gives μcs* 0.462 ± 0.052
+        let target = 123.39;
+        let pts: Vec<(f64, f64, f64)> = [
+            (1.0, 82.59, 2.85, 119.4),
+            (1.101, 83.79, 2.69, 115.2),
+            (3.0, 104.94, 3.17, 116.1),
+        ]
+        .iter()
+        .map(|&(s, f, se, load)| {
+            let (g, e) = Matched::TargetLoad
+                .force(f, se, None, Some((load, target)))
+                .unwrap();
+            (s, g, e)
+        })
+        .collect();
+        let fit = response_line(&pts, TARGET_SHEAR_KN).unwrap();
+        let mu = 0.35 * fit.s_star;
+        assert!((mu - 0.462).abs() < 0.002, "μcs* {mu}");
+        assert!(
+            (0.35 * fit.s_star_se - 0.052).abs() < 0.002,
+            "SE {}",
+            0.35 * fit.s_star_se
+        );
+        assert!((fit.s_star - normal_equations_s_star(&pts, TARGET_SHEAR_KN)).abs() < 1e-9);
     }
 }

@@ -66,6 +66,18 @@ fn print_shear_zone(
         z.method2_mu_e,
         diff(z.dem_mu_e, z.method2_mu_e),
     )?;
+    if let (Some(site), Some(t), Some(f)) =
+        (site_shear_kn, z.outlet_target_kn, z.shear_at_target_kn())
+    {
+        writeln!(
+            out,
+            "    {:<42} {:>10.2} {:>10.2} {:>9}  (site; μE × the servo target {t:.2} kN: the load held exactly)",
+            "shear at the target load [kN]",
+            f,
+            site,
+            diff(f, site),
+        )?;
+    }
     if let Some(site) = site_shear_kn {
         writeln!(
             out,
@@ -390,6 +402,7 @@ mod tests {
             dem_mu_e: 80.35 / 110.0,
         };
         assert!((z.load_for_shear_kn(90.89) - 90.89 * 110.0 / 80.35).abs() < 1e-9);
+        assert!((z.shear_at_target_kn().unwrap() - 80.35 * 110.25 / 110.0).abs() < 1e-9);
         let mut out = Vec::new();
         print_shear_zone(&z, 80.35, Some(90.89), &mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
@@ -403,6 +416,10 @@ mod tests {
             "load the site shear needs [kN]",
             "124.43",
             "at wo 0.890 m × 1.0000",
+            // μE × the target: 80.35 / 110 × 110.25 = 80.53 kN, −11.4 % of 90.89
+            "shear at the target load [kN]",
+            "80.53",
+            "-11.4 %",
         ] {
             assert!(text.contains(want), "missing {want:?} in\n{text}");
         }

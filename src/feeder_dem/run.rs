@@ -136,6 +136,13 @@ impl ShearZone {
     pub fn load_for_shear_kn(&self, shear_kn: f64) -> f64 {
         shear_kn / self.dem_mu_e
     }
+
+    /// The steady shear at the servo's target load, μE × target \[kN\]: the shear had the
+    /// servo held its target exactly (`feeder calibrate --match target-load` matches this).
+    /// `None` without the outlet servo.
+    pub fn shear_at_target_kn(&self) -> Option<f64> {
+        self.outlet_target_kn.map(|t| self.dem_mu_e * t)
+    }
 }
 
 /// Revision of the fill procedure (insertion, settling, overburden servo): bump it when a code
