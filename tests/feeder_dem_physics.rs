@@ -52,6 +52,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         particle_density_kg_m3: None,
         cohesion_energy_density_j_m3: 0.0,
         fill_top_up: false,
+        overburden_width_m: None,
     }
 }
 
@@ -65,6 +66,55 @@ fn constant(p_pa: f64) -> RobertsPressure {
         d_m: 1.0,
         tan_alpha: 0.5f64.to_radians().tan(),
     }
+}
+
+/// The outlet servo's target is Roberts' pv(b)·b·Lh × factor at the load width b: `[dem]
+/// overburden_width_m`, else the outlet width. Method 2 takes its load at the front width BF
+/// (seed 8.2), so `overburden_width_m = BF` is the same target as the factor
+/// pv(BF)·BF / (pv(wo)·wo) at the outlet width.
+#[test]
+fn outlet_servo_target_at_the_load_width() {
+    // the CV014 Method 2 law (corrected ps): kFm 1.01566, j 1.21621, ps 21.209 kPa
+    let law = RobertsPressure {
+        kfm: 1.015_658,
+        j: 1.216_209,
+        ps_pa: 21_208.69,
+        gamma_n_m3: 8826.0,
+        d_m: 10.2,
+        tan_alpha: 30f64.to_radians().tan(),
+    };
+    let mut st = small(0.3, 0.3);
+    st.overburden_at_outlet = true;
+    let lh = st.hopper_length_m;
+    let wo = st.outlet_width_m;
+    let at_wo = FeederDem::new(&st, Some(law))
+        .unwrap()
+        .outlet_target_n()
+        .unwrap();
+    assert!((at_wo - law.pressure_pa(wo) * wo * lh).abs() < 1e-6 * at_wo);
+    let bf = 0.95;
+    st.overburden_width_m = Some(bf);
+    let at_bf = FeederDem::new(&st, Some(law))
+        .unwrap()
+        .outlet_target_n()
+        .unwrap();
+    let expect = law.pressure_pa(bf) * bf * lh;
+    assert!(
+        (at_bf - expect).abs() < 1e-6 * expect,
+        "{at_bf} vs {expect}"
+    );
+    // Roberts' pv grows with the width (h = B / (2 tan α)): the wider reading carries more
+    assert!(at_bf > at_wo);
+    st.overburden_width_m = None;
+    st.overburden_factor = expect / at_wo;
+    let by_factor = FeederDem::new(&st, Some(law))
+        .unwrap()
+        .outlet_target_n()
+        .unwrap();
+    assert!((by_factor - at_bf).abs() < 1e-6 * at_bf);
+    // the CV013/CV014 factor of session 15: pv(0.95)·0.95 / (pv(0.89)·0.89) = 1.1192
+    let f = law.pressure_pa(0.95) * 0.95 / (law.pressure_pa(0.89) * 0.89);
+    assert!((f - 1.1192).abs() < 5e-4, "{f}");
 }
 
 #[test]

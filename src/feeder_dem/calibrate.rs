@@ -159,6 +159,21 @@ impl RunRecord {
     }
 }
 
+/// Where the overburden acts, for the log and the calibration note: the outlet servo with
+/// the width of its load, or the lid.
+fn overburden_text(st: &DemSettings) -> String {
+    if !st.overburden_at_outlet {
+        return "lid (Roberts pv at the lid width)".into();
+    }
+    let b = st.load_width_m();
+    let at = if (b - st.outlet_width_m).abs() < 1e-9 {
+        format!("pv(wo)·wo·Lh at wo {b:.3} m")
+    } else {
+        format!("pv(b)·b·Lh at b {b:.3} m (wo {:.3} m)", st.outlet_width_m)
+    };
+    format!("outlet ({at} × {}, servoed)", st.overburden_factor)
+}
+
 /// The force a calibration matches to the site's 90.89 kN.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -1734,11 +1749,7 @@ pub fn calibrate(
         times.window_s,
         times.blocks,
         particle_model_text(settings),
-        if settings.overburden_at_outlet {
-            "outlet (pv(wo)·wo·Lh × factor, servoed)"
-        } else {
-            "lid (pv at the lid width)"
-        },
+        overburden_text(settings),
         path.text(),
         setup.fingerprint.hash,
     );
@@ -2659,11 +2670,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         "coal G {:.0e} Pa, {}, overburden at the {}",
         st.coal_shear_modulus_pa,
         particle_model_text(st),
-        if st.overburden_at_outlet {
-            "outlet (pv(wo)·wo·Lh × factor, servoed)"
-        } else {
-            "lid (Roberts pv at the lid width)"
-        }
+        overburden_text(st)
     );
     let mut records = merged.keep.clone();
     records.extend(
@@ -3377,6 +3384,18 @@ mod tests {
         assert!(settings_diff(&f0.fields, &f4.fields).contains("fill_top_up"));
         assert_ne!(
             super::super::run::fill_key(&u, law),
+            super::super::run::fill_key(&st, law)
+        );
+        // and for the servo's load width: absent (the outlet width) is not in the
+        // fingerprint, stated changes it and the fill key
+        assert!(!f0.fields.keys().any(|k| k.contains("overburden_width")));
+        let mut w = st.clone();
+        w.overburden_width_m = Some(0.95);
+        let f5 = fp(&w);
+        assert_ne!(f5.hash, f0.hash);
+        assert!(settings_diff(&f0.fields, &f5.fields).contains("overburden_width_m"));
+        assert_ne!(
+            super::super::run::fill_key(&w, law),
             super::super::run::fill_key(&st, law)
         );
     }

@@ -44,8 +44,8 @@ fn print_shear_zone(
     )?;
     let target = match z.outlet_target_kn {
         Some(t) => format!(
-            "; servo target {t:.2} kN = pv(wo)·wo·Lh at wo {:.3} m × {:.4}",
-            z.outlet_width_m, z.overburden_factor
+            "; servo target {t:.2} kN = pv(b)·b·Lh at b {:.3} m × {:.4}",
+            z.load_width_m, z.overburden_factor
         ),
         None => String::new(),
     };
@@ -394,7 +394,7 @@ mod tests {
         let z = super::super::run::ShearZone {
             outlet_load_steady_kn: 110.0,
             outlet_target_kn: Some(110.25),
-            outlet_width_m: 0.89,
+            load_width_m: 0.89,
             overburden_factor: 1.0,
             method2_vf_kn: 123.38,
             method2_front_width_m: 0.95,
@@ -415,7 +415,7 @@ mod tests {
             "+3.8 %",
             "load the site shear needs [kN]",
             "124.43",
-            "at wo 0.890 m × 1.0000",
+            "at b 0.890 m × 1.0000",
             // μE × the target: 80.35 / 110 × 110.25 = 80.53 kN, −11.4 % of 90.89
             "shear at the target load [kN]",
             "80.53",

@@ -125,6 +125,11 @@ pub struct DemTable {
     /// the same lattice once it has come to rest (lids held at the top of the slice meanwhile;
     /// `feeder_dem::model::top_up`); the second half settles under the overburden.
     pub fill_top_up: Option<bool>,
+    /// Width at which the outlet servo takes its load, pv(b)·b·Lh × `overburden_factor` \[m\]
+    /// (`overburden_at = "outlet"`; default: the DEM's outlet width wo). Roberts' Method 2
+    /// takes pvod and Vf = pvod·BF·Lh at the hopper's front width BF (seed 8.2: 0.95 m for
+    /// CV013/CV014, against wo 0.89 m inside the liners: 12 % more load).
+    pub overburden_width_m: Option<f64>,
 }
 
 /// Which overburden boundary is applied at the top of the modelled slice.
@@ -235,6 +240,11 @@ pub struct DemSettings {
     /// fingerprints and cached fills of runs without it stay as they were.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub fill_top_up: bool,
+    /// Width of the outlet servo's load \[m\] (`[dem] overburden_width_m`; `None`: the
+    /// outlet width). Not serialised when `None` (and left out of the fill key), so the
+    /// fingerprints and cached fills of runs without it stay as they were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overburden_width_m: Option<f64>,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -245,6 +255,12 @@ impl DemSettings {
     /// Coal particle density used \[kg/m³\]: the stated one, else the data sheet's.
     pub fn coal_density_kg_m3(&self) -> f64 {
         super::coal_density_kg_m3(self.particle_density_kg_m3)
+    }
+
+    /// Width b of the outlet servo's load pv(b)·b·Lh × factor \[m\]: `[dem]
+    /// overburden_width_m`, else the outlet width.
+    pub fn load_width_m(&self) -> f64 {
+        self.overburden_width_m.unwrap_or(self.outlet_width_m)
     }
 }
 
@@ -353,6 +369,7 @@ impl DemTable {
             ("ramp_time_s", self.ramp_time_s),
             ("sample_interval_s", self.sample_interval_s),
             ("particle_density_kg_m3", self.particle_density_kg_m3),
+            ("overburden_width_m", self.overburden_width_m),
         ];
         for (k, v) in pos {
             if let Some(v) = v

@@ -212,6 +212,7 @@ impl DemSettings {
             particle_density_kg_m3: particle_density,
             cohesion_energy_density_j_m3: d.cohesion_energy_density_j_m3.unwrap_or(0.0),
             fill_top_up: d.fill_top_up.unwrap_or(false),
+            overburden_width_m: d.overburden_width_m,
         })
     }
 }

@@ -799,14 +799,15 @@ impl FeederDem {
         Ok(())
     }
 
-    /// Target of the outlet servo: Roberts pv(wo)·wo·Lh × `overburden_factor` \[N\] at the
-    /// DEM's outlet width wo (`outlet.outlet_width_m`, the site's width inside the liners).
+    /// Target of the outlet servo: Roberts pv(b)·b·Lh × `overburden_factor` \[N\] at the
+    /// load width b ([`DemSettings::load_width_m`]: `[dem] overburden_width_m`, else the DEM's
+    /// outlet width wo, `outlet.outlet_width_m`, the site's width inside the liners).
     /// Method 2 itself takes pvod and Vf = pvod·BF·Lh at the hopper's front width BF (seed
     /// 8.2): for CV013/CV014, BF 0.95 m against wo 0.89 m, 12 % more load (123.4 against
-    /// 110.2 kN); `overburden_factor` 1.1192 applies Method 2's load. `None` without an
-    /// overburden.
+    /// 110.2 kN); `overburden_width_m = 0.95` (or `overburden_factor` 1.1192 at wo) applies
+    /// Method 2's load. `None` without an overburden.
     pub fn outlet_target_n(&self) -> Option<f64> {
-        let b = self.settings.outlet_width_m;
+        let b = self.settings.load_width_m();
         self.overburden.map(|o| {
             o.pressure_pa(b) * self.settings.overburden_factor * b * self.geometry.hopper_length_m()
         })

@@ -113,11 +113,12 @@ pub struct ShearZone {
     /// Mean load through the outlet plane over the steady window \[kN\]
     /// (`outlet_load_kn` of the CSV: belt load − weight below the outlet − weight past the gate).
     pub outlet_load_steady_kn: f64,
-    /// The outlet servo's target pv(wo)·wo·Lh × `overburden_factor` \[kN\] (`None` with
+    /// The outlet servo's target pv(b)·b·Lh × `overburden_factor` \[kN\] (`None` with
     /// `overburden_at = "lid"`).
     pub outlet_target_kn: Option<f64>,
-    /// Outlet width wo of the DEM geometry \[m\].
-    pub outlet_width_m: f64,
+    /// Width b of the servo's load (`[dem] overburden_width_m`, else the outlet width wo of
+    /// the DEM geometry) \[m\].
+    pub load_width_m: f64,
     /// `overburden_factor`.
     pub overburden_factor: f64,
     /// Method 2's Vf = pvod·BF·Lh of the scenario's hopper (the seed's front width BF) \[kN\].
@@ -154,11 +155,12 @@ pub const FILL_REVISION: u32 = 2;
 /// Settings added after fills were first cached, as the `Debug` text of their default (off)
 /// value: [`fill_key`] drops them, so the fills cached before each option existed keep their
 /// keys (the data-sheet particle density is `None`). A new option of the fill appends its own.
-const KEY_STABLE_DEFAULTS: [&str; 4] = [
+const KEY_STABLE_DEFAULTS: [&str; 5] = [
     ", resupply: false",
     ", particle_density_kg_m3: None",
     ", cohesion_energy_density_j_m3: 0.0",
     ", fill_top_up: false",
+    ", overburden_width_m: None",
 ];
 
 /// Cache key of the fill: the settings that change the filled state, the crate version and
@@ -607,7 +609,7 @@ pub fn run_startup_rows(
                 .outlet_target_n()
                 .filter(|_| settings.overburden_at_outlet)
                 .map(|v| v / 1e3),
-            outlet_width_m: settings.outlet_width_m,
+            load_width_m: settings.load_width_m(),
             overburden_factor: settings.overburden_factor,
             method2_vf_kn: m2.vertical_load_n / 1e3,
             method2_front_width_m: front_width_m,
