@@ -1165,7 +1165,8 @@ pub struct CalSetup {
     pub times: CalTimes,
     /// Fingerprint of the runs this set-up makes.
     pub fingerprint: Fingerprint,
-    /// The calibration file next to the scenario.
+    /// The calibration file: the one the scenario reads (`[dem] calibration_file`), else
+    /// `dem_calibration.toml` next to it.
     pub file: PathBuf,
     /// The site's bulk density of the stream past the gate (`outlet.bulk_density_kg_m3`,
     /// seed 9.1/9.4: 860) \[kg/m³\].
@@ -1221,7 +1222,10 @@ impl CalSetup {
             path,
             times,
             fingerprint,
-            file: super::scenario_relative(scenario, super::CALIBRATION_FILE),
+            // the file the scenario reads its friction from (`[dem] calibration_file`); a
+            // scenario that names none ("") still calibrates into the default name beside it
+            file: super::calibration_path(scenario)
+                .unwrap_or_else(|| super::scenario_relative(scenario, super::CALIBRATION_FILE)),
             site_density_kg_m3: scenario.outlet.bulk_density_kg_m3,
             match_stream_density,
         })
@@ -4458,5 +4462,33 @@ mod tests {
             0.35 * fit.s_star_se
         );
         assert!((fit.s_star - normal_equations_s_star(&pts, TARGET_SHEAR_KN)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn calibrate_writes_the_file_the_scenario_reads() {
+        // `[dem] calibration_file` names the file the DEM reads its friction from: calibrate
+        // writes that one; absent or "" (none read), dem_calibration.toml beside the scenario
+        let mut sc = Scenario::default_builtin().unwrap();
+        let name = |sc: &Scenario| {
+            CalSetup::new(sc)
+                .unwrap()
+                .file
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .to_string()
+        };
+        let d = sc.dem.as_mut().unwrap();
+        d.calibration_file = Some("dem_calibration_dt020.toml".into());
+        assert_eq!(name(&sc), "dem_calibration_dt020.toml");
+        assert_eq!(
+            crate::feeder_dem::calibration_path(&sc).unwrap(),
+            CalSetup::new(&sc).unwrap().file
+        );
+        sc.dem.as_mut().unwrap().calibration_file = None;
+        assert_eq!(name(&sc), super::super::CALIBRATION_FILE);
+        sc.dem.as_mut().unwrap().calibration_file = Some(String::new());
+        assert!(crate::feeder_dem::calibration_path(&sc).is_none());
+        assert_eq!(name(&sc), super::super::CALIBRATION_FILE);
     }
 }

@@ -90,6 +90,17 @@ pub fn coal_density_kg_m3(stated: Option<f64>) -> f64 {
 /// Default calibration file name (in `models/`, next to the scenario).
 pub const CALIBRATION_FILE: &str = "dem_calibration.toml";
 
+/// The calibration file a scenario names (`[dem] calibration_file`, relative to the
+/// scenario; absent: [`CALIBRATION_FILE`]); `None` when it names none (`""`).
+pub fn calibration_path(s: &Scenario) -> Option<PathBuf> {
+    let name = s
+        .dem
+        .as_ref()
+        .and_then(|d| d.calibration_file.clone())
+        .unwrap_or_else(|| CALIBRATION_FILE.into());
+    (!name.is_empty()).then(|| scenario_relative(s, &name))
+}
+
 /// Resolves a file named in a scenario: next to the scenario file, or in `models/` for a
 /// built-in scenario.
 pub fn scenario_relative(s: &Scenario, name: &str) -> PathBuf {
@@ -125,12 +136,7 @@ impl DemSettings {
         };
         let mut friction_source = format!("scenario {} [dem] (or defaults)", s.file());
         let mut particle_density = d.particle_density_kg_m3;
-        let cal_name = d
-            .calibration_file
-            .clone()
-            .unwrap_or_else(|| CALIBRATION_FILE.into());
-        if !cal_name.is_empty() {
-            let p = scenario_relative(s, &cal_name);
+        if let Some(p) = calibration_path(s) {
             if p.exists() {
                 let (f, rho) = calibrate::read_calibration_values(&p)?;
                 friction = f;
