@@ -3351,57 +3351,39 @@ mod tests {
         assert_ne!(key(&c), key(&st));
         assert_ne!(key(&c3), key(&st));
         assert_ne!(key(&c3), key(&c));
-        // `[dem] particle_density_kg_m3`: absent, no field (the fingerprint and the fill key
-        // of the runs made before the option); stated, both change and the diff names it
+        // an option added after the fills were first cached: at its default (off) no field
+        // (no key containing `absent`), so the fingerprint and the fill key of the runs made
+        // before it stay; stated, both change and the diff names `field`
+        let law = setup.law.as_ref();
+        let both_change = |c: &DemSettings, absent: &str, field: &str| {
+            assert!(!f0.fields.keys().any(|k| k.contains(absent)), "{absent}");
+            let f = fp(c);
+            assert_ne!(f.hash, f0.hash, "{field}");
+            let d = settings_diff(&f0.fields, &f.fields);
+            assert!(d.contains(field), "{field}: {d}");
+            assert_ne!(
+                super::super::run::fill_key(c, law),
+                super::super::run::fill_key(&st, law),
+                "{field}"
+            );
+        };
+        // `[dem] particle_density_kg_m3`
         assert!(st.particle_density_kg_m3.is_none());
-        assert!(!f0.fields.keys().any(|k| k.contains("particle_density")));
         let mut r = st.clone();
         r.particle_density_kg_m3 = Some(1879.0);
-        let f2 = fp(&r);
-        assert_ne!(f2.hash, f0.hash);
-        let d = settings_diff(&f0.fields, &f2.fields);
-        assert!(d.contains("particle_density_kg_m3"), "{d}");
-        let law = setup.law.as_ref();
-        assert_ne!(
-            super::super::run::fill_key(&r, law),
-            super::super::run::fill_key(&st, law)
-        );
-        // the same for the coal–coal cohesion: 0 (cohesionless) is not in the fingerprint,
-        // a stated k changes it and the fill key
-        assert!(!f0.fields.keys().any(|k| k.contains("cohesion")));
+        both_change(&r, "particle_density", "particle_density_kg_m3");
+        // the coal–coal cohesion: 0 (cohesionless) is the default
         let mut c = st.clone();
         c.cohesion_energy_density_j_m3 = 1e6;
-        let f3 = fp(&c);
-        assert_ne!(f3.hash, f0.hash);
-        assert!(settings_diff(&f0.fields, &f3.fields).contains("cohesion_energy_density_j_m3"));
-        assert_ne!(
-            super::super::run::fill_key(&c, law),
-            super::super::run::fill_key(&st, law)
-        );
-        // and for the fill's top-up: off is not in the fingerprint, on changes it and the
-        // fill key
-        assert!(!f0.fields.keys().any(|k| k.contains("top_up")));
+        both_change(&c, "cohesion", "cohesion_energy_density_j_m3");
+        // the fill's top-up
         let mut u = st.clone();
         u.fill_top_up = true;
-        let f4 = fp(&u);
-        assert_ne!(f4.hash, f0.hash);
-        assert!(settings_diff(&f0.fields, &f4.fields).contains("fill_top_up"));
-        assert_ne!(
-            super::super::run::fill_key(&u, law),
-            super::super::run::fill_key(&st, law)
-        );
-        // and for the servo's load width: absent (the outlet width) is not in the
-        // fingerprint, stated changes it and the fill key
-        assert!(!f0.fields.keys().any(|k| k.contains("overburden_width")));
+        both_change(&u, "top_up", "fill_top_up");
+        // the servo's load width (absent: the outlet width)
         let mut w = st.clone();
         w.overburden_width_m = Some(0.95);
-        let f5 = fp(&w);
-        assert_ne!(f5.hash, f0.hash);
-        assert!(settings_diff(&f0.fields, &f5.fields).contains("overburden_width_m"));
-        assert_ne!(
-            super::super::run::fill_key(&w, law),
-            super::super::run::fill_key(&st, law)
-        );
+        both_change(&w, "overburden_width", "overburden_width_m");
     }
 
     #[test]
