@@ -429,7 +429,7 @@ fn mass_is_conserved_with_discharge() {
     let _ = Part::Belt;
 }
 
-/// Full default start-up of CV014 (≈ 3–5 min on 2 cores): the shear force must be
+/// Full default start-up of CV014 (≈ 10 min on 2 cores: fill 10 s, ramp 4 s, steady 2 s): the shear force must be
 /// positive and the flow must develop. Run with `tests/run --slow`.
 #[test]
 #[ignore = "heavy: full-size DEM start-up, run by tests/run --slow"]
@@ -449,7 +449,7 @@ fn cv014_full_startup_runs() {
     .unwrap();
     assert!(r.shear_steady_kn > 0.0 && r.capacity_tph > 0.0);
     // the shear zone beside Method 2: Vf = pvod·BF·Lh at the seed's BF 0.95 m (pvod 14.894
-    // kPa, corrected surcharge), the servo's target at the outlet width 0.89 m (pv 14.205 kPa)
+    // kPa, corrected surcharge); the servo's target is the same load, `overburden_width_m` 0.95
     let z = r
         .shear_zone
         .expect("the default scenario has an overburden");
@@ -458,7 +458,7 @@ fn cv014_full_startup_runs() {
         "{z:?}"
     );
     let target = z.outlet_target_kn.expect("outlet servo");
-    assert!((target - 14.205 * 0.89 * 8.72).abs() < 0.05, "{z:?}");
+    assert!((target - 14.894 * 0.95 * 8.72).abs() < 0.05, "{z:?}");
     // the belt cannot drag the coal harder than its friction on the coal it carries
     let mu_belt = r.friction.mu_s_coal_rubber * r.belt_load_steady_kn / z.outlet_load_steady_kn;
     assert!(z.dem_mu_e > 0.0 && z.dem_mu_e < mu_belt, "{z:?}");
@@ -536,7 +536,15 @@ fn particle_density_key_is_checked_and_reaches_every_model() {
     use feeder::feeder_dem::full_hopper::FullHopperSpec;
     use feeder::feeder_dem::lab::LabMaterial;
     use feeder::scenario::{Origin, Scenario};
-    let base = include_str!("../models/cv014.toml");
+    // the shipped file states ρp (the calibration's 1662.5); without that line it is absent
+    let shipped = include_str!("../models/cv014.toml");
+    let base: String = shipped
+        .lines()
+        .filter(|l| !l.starts_with("particle_density_kg_m3"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_eq!(base.lines().count() + 1, shipped.lines().count());
+    let base = base.as_str();
     let anchor = "fill_time_s = 10.0";
     assert!(base.contains(anchor));
     for bad in ["0.0", "-1357.0", "nan", "inf"] {

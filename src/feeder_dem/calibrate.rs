@@ -2899,6 +2899,17 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
 mod tests {
     use super::*;
 
+    /// models/experiments/coarse_layer_default/: the default scenario until session 16 with
+    /// its calibration file, the stored single-path runs of sessions 3–8 (fingerprint
+    /// 29c1f91f004ec26e) that the re-fit and fingerprint-stability tests read.
+    fn archived_default_dir() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("models/experiments/coarse_layer_default")
+    }
+
+    fn archived_default() -> Scenario {
+        Scenario::load(&archived_default_dir().join("cv014.toml")).unwrap()
+    }
+
     #[test]
     fn block_standard_error() {
         // 10 blocks of 5 samples with block means 0, 1, …, 9: mean 4.5, SE = sd(0..9)/√10
@@ -2920,8 +2931,9 @@ mod tests {
 
     #[test]
     fn particle_model_text_names_the_layers_and_resupply() {
-        // models/cv014.toml: fine spheres R 0.05 up to 0.3 m, coarse R 0.08 above, no resupply
-        let sc = crate::scenario::Scenario::builtin("models/cv014.toml").unwrap();
+        // the default until session 16: fine spheres R 0.05 up to 0.3 m, coarse R 0.08 above,
+        // no resupply
+        let sc = archived_default();
         let mut st = DemSettings::from_scenario(&sc).unwrap();
         let t = particle_model_text(&st);
         assert!(t.contains("fine spheres R 0.05 m up to 0.3 m"), "{t}");
@@ -3310,7 +3322,8 @@ mod tests {
 
     #[test]
     fn fingerprint_follows_the_model_settings_only() {
-        let sc = Scenario::default_builtin().unwrap();
+        // the scenario of the stored runs: the options added since leave its fingerprint
+        let sc = archived_default();
         let setup = CalSetup::new(&sc).unwrap();
         let t = &setup.times;
         let fp = |st: &DemSettings| fingerprint(st, setup.law.as_ref(), t, &setup.path);
@@ -3391,7 +3404,7 @@ mod tests {
         // --max-runs 0 with the five session-3 runs pooled: s* from the normal equations
         // (independent of response_line's centred form); the hand pool used s rounded to
         // 3 decimals (±5e-4 each), so it agrees within 1e-3
-        let sc = Scenario::default_builtin().unwrap();
+        let sc = archived_default();
         let setup = CalSetup::new(&sc).unwrap();
         let legacy = legacy_records(&session3_rows(), &setup.path.base).unwrap();
         let m = merge_runs(
@@ -3714,15 +3727,56 @@ mod tests {
     }
 
     #[test]
-    fn the_stored_calibration_file_still_parses_and_pools() {
-        // models/dem_calibration.toml as committed: 8 runs of fingerprint 29c1f91f004ec26e
-        // (the default mode's, unchanged by the new record fields and the new flag)
+    fn the_shipped_calibration_is_within_2_percent_at_the_target_load() {
+        // models/dem_calibration.toml as shipped: the default's runs (held-steel path, Method
+        // 2's load) pool at the target load, their line's F(s*) has an SE within ± 2 % of the
+        // site's 90.89 kN (the target), and the file's friction is that line's s*
         let sc = Scenario::default_builtin().unwrap();
         let setup = CalSetup::new(&sc).unwrap();
-        assert_eq!(setup.fingerprint.hash, "29c1f91f004ec26e");
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("models")
             .join(super::super::CALIBRATION_FILE);
+        let src = read_runs(&path, &setup.path.base, true).unwrap();
+        let m = merge_runs(
+            &[src],
+            &setup.fingerprint,
+            &setup.path,
+            None,
+            Matched::TargetLoad,
+        );
+        assert!(m.pooled.len() >= 4, "{:?}", m.skipped);
+        let pts: Vec<_> = m
+            .pooled
+            .iter()
+            .filter_map(|r| r.point(Matched::TargetLoad))
+            .collect();
+        assert_eq!(pts.len(), m.pooled.len());
+        let l = adopted_line(&pts, TARGET_SHEAR_KN).unwrap();
+        assert!(l.shear_se_kn <= 0.02 * TARGET_SHEAR_KN, "{l:?}");
+        let f = read_calibration(&path).unwrap();
+        let base = setup.path.base;
+        assert!(
+            (f.mu_s_coal_steel - base.mu_s_coal_steel * l.s_star).abs() < 1e-3,
+            "{f:?} vs s* {}",
+            l.s_star
+        );
+        // the held coefficients are the base's
+        assert_eq!(f.mu_s_coal_coal, base.mu_s_coal_coal);
+        assert_eq!(f.mu_s_coal_rubber, base.mu_s_coal_rubber);
+        assert_eq!(f.mu_r, base.mu_r);
+        // and the default scenario reads that friction
+        let st = DemSettings::from_scenario(&sc).unwrap();
+        assert_eq!(st.friction, f);
+    }
+
+    #[test]
+    fn the_stored_calibration_file_still_parses_and_pools() {
+        // the calibration file of the default until session 16: 8 runs of fingerprint
+        // 29c1f91f004ec26e (the default mode's, unchanged by the new record fields and flags)
+        let sc = archived_default();
+        let setup = CalSetup::new(&sc).unwrap();
+        assert_eq!(setup.fingerprint.hash, "29c1f91f004ec26e");
+        let path = archived_default_dir().join(super::super::CALIBRATION_FILE);
         let src = read_runs(&path, &setup.path.base, true).unwrap();
         let m = merge_runs(
             &[src],
@@ -3799,7 +3853,7 @@ mod tests {
 
     #[test]
     fn stream_matching_has_its_own_fingerprint() {
-        let sc = Scenario::default_builtin().unwrap();
+        let sc = archived_default();
         let d = CalSetup::new(&sc).unwrap();
         let m = CalSetup::with_mode(&sc, true).unwrap();
         // the default mode is the one of the stored runs
@@ -3944,7 +3998,8 @@ mod tests {
 
     #[test]
     fn stream_matched_refit_fits_rho_p_and_checks_the_stream() {
-        let sc = Scenario::default_builtin().unwrap();
+        // the single path of the default until session 16 (nothing held)
+        let sc = archived_default();
         let setup = CalSetup::with_mode(&sc, true).unwrap();
         assert_eq!(setup.site_density_kg_m3, 860.0);
         let fp = setup.fingerprint.clone();
@@ -4066,12 +4121,12 @@ mod tests {
             };
             std::fs::write(&cal, toml::to_string(&f).unwrap()).unwrap();
         };
-        // an older file without ρp: the friction only, ρp the scenario's (data sheet)
+        // a file without ρp: the friction only, ρp the scenario's (its stated 1662.5)
         file(None);
         let st = DemSettings::from_scenario(&sc).unwrap();
         assert_eq!(st.friction.mu_s_coal_coal, 0.825);
-        assert_eq!(st.particle_density_kg_m3, None);
-        assert_eq!(st.coal_density_kg_m3(), 1357.0);
+        assert_eq!(st.particle_density_kg_m3, Some(1662.5));
+        assert_eq!(st.coal_density_kg_m3(), 1662.5);
         let before = CalSetup::new(&sc).unwrap().fingerprint;
         // with ρp: both applied
         file(Some(1647.3));
@@ -4086,16 +4141,30 @@ mod tests {
         // a calibration is made at the scenario's own ρp: the default-mode fingerprint does
         // not follow the file
         let setup = CalSetup::new(&sc).unwrap();
-        assert_eq!(setup.settings.particle_density_kg_m3, None);
+        assert_eq!(setup.settings.particle_density_kg_m3, Some(1662.5));
         assert_eq!(setup.fingerprint, before);
-        // a scenario that switches the calibration file off keeps its own ρp
-        let off = scenario(&cv014.replace(
-            "calibration_file = \"dem_calibration.toml\"",
-            "calibration_file = \"\"\nparticle_density_kg_m3 = 1500.0",
-        ));
+        // a scenario that switches the calibration file off keeps its own ρp and friction
+        assert!(cv014.contains("particle_density_kg_m3 = 1662.5"));
+        let off = scenario(
+            &cv014
+                .replace(
+                    "calibration_file = \"dem_calibration.toml\"",
+                    "calibration_file = \"\"",
+                )
+                .replace(
+                    "particle_density_kg_m3 = 1662.5",
+                    "particle_density_kg_m3 = 1500.0",
+                ),
+        );
         let st = DemSettings::from_scenario(&off).unwrap();
         assert_eq!(st.particle_density_kg_m3, Some(1500.0));
-        assert_eq!(st.friction, Friction::default());
+        let own = Friction {
+            mu_s_coal_coal: 1.155,
+            mu_s_coal_steel: 0.35,
+            mu_s_coal_rubber: 1.26,
+            mu_r: 0.315,
+        };
+        assert_eq!(st.friction, own);
         // a ρp no coal has is refused, naming the key and the file
         file(Some(50.0));
         let e = DemSettings::from_scenario(&sc).unwrap_err().to_string();
@@ -4140,20 +4209,39 @@ mod tests {
         let exp = toml::from_str::<toml::Table>(&text).unwrap()["dem"].clone();
         let exp: DemTable = exp.try_into().unwrap();
         assert_eq!(exp.fine_layer_m, Some(3.0));
+        // (the built-ins share its fine layer and resupply since session 17; its Δt and ρp
+        // are its own)
         let (d, diff) = prediction_dem(&exp, &fr, None, &cv013);
         assert_eq!(d.fine_layer_m, Some(3.0));
         assert_eq!(d.resupply, Some(true));
         assert_eq!(d.particle_density_kg_m3, Some(1684.0));
+        assert_eq!(d.time_step_fraction, Some(0.15));
         assert_eq!(d.modification_length_m, cv013.modification_length_m);
         assert_eq!(d.downstream_skirt_height_m, cv013.downstream_skirt_height_m);
         assert_eq!(d.unmodified_side_height_m, cv013.unmodified_side_height_m);
-        assert_eq!(diff.len(), 3, "{diff:?}");
-        assert_eq!(diff[0], "fine_layer_m 0.3 → 3.0");
-        assert!(diff.contains(&"resupply (default) → true".to_string()));
+        assert_eq!(
+            diff,
+            [
+                "time_step_fraction 0.2 → 0.15",
+                "particle_density_kg_m3 1662.5 → 1684.0"
+            ],
+        );
+        // an archived particle model (coarse spheres above 0.3 m, no resupply) likewise
+        let old = archived_default().dem.unwrap();
+        let (d, diff) = prediction_dem(&old, &fr, None, &cv013);
+        assert_eq!((d.fine_layer_m, d.resupply), (Some(0.3), None));
+        assert!(
+            diff.contains(&"fine_layer_m 3.0 → 0.3".to_string()),
+            "{diff:?}"
+        );
+        assert!(
+            diff.contains(&"resupply true → (default)".to_string()),
+            "{diff:?}"
+        );
         // a calibrated ρp replaces the scenario's
         let (d, diff) = prediction_dem(&exp, &fr, Some(1647.3), &cv404);
         assert_eq!(d.particle_density_kg_m3, Some(1647.3));
-        assert!(diff.contains(&"particle_density_kg_m3 (default) → 1647.3".to_string()));
+        assert!(diff.contains(&"particle_density_kg_m3 1662.5 → 1647.3".to_string()));
         let (d, _) = prediction_dem(&cv014, &fr, Some(1647.3), &cv404);
         assert_eq!(d.particle_density_kg_m3, Some(1647.3));
         // every key of the list is carried: a calibrated table differing in that key alone
@@ -4164,6 +4252,7 @@ mod tests {
             *x = match x.take() {
                 serde_json::Value::Number(n) => (n.as_f64().unwrap() * 1.1).into(),
                 serde_json::Value::String(_) => "other".into(),
+                serde_json::Value::Bool(b) => (!b).into(),
                 _ if k == "resupply" || k == "fill_top_up" => true.into(),
                 _ => 1500.0.into(),
             };
@@ -4177,11 +4266,11 @@ mod tests {
 
     #[test]
     fn max_runs_0_refits_the_stored_runs_in_the_default_mode_only() {
-        // `feeder calibrate SCENARIO --max-runs 0 --no-capacities` on a copy of CV014 and of
-        // models/dem_calibration.toml: no DEM run; the default mode pools the 8 stored runs,
-        // --match-stream-density pools none of them and leaves the file as it is
+        // `feeder calibrate SCENARIO --max-runs 0 --no-capacities` on a copy of the default
+        // until session 16 and its calibration file: no DEM run; the default mode pools the 8
+        // stored runs, --match-stream-density pools none of them and leaves the file as it is
         let dir = tempfile::tempdir().unwrap();
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+        let root = archived_default_dir();
         let scen = dir.path().join("cv014.toml");
         std::fs::copy(root.join("cv014.toml"), &scen).unwrap();
         let cal = dir.path().join(super::super::CALIBRATION_FILE);
@@ -4273,7 +4362,8 @@ mod tests {
 
     #[test]
     fn a_held_path_has_its_own_fingerprint_and_pools_only_its_own_runs() {
-        let sc = Scenario::default_builtin().unwrap();
+        // from the single path of the default until session 16 (nothing held)
+        let sc = archived_default();
         let plain = CalSetup::new(&sc).unwrap();
         let mut held_sc = sc.clone();
         held_sc.dem.as_mut().unwrap().calibration_held = Some(vec!["mu_s_coal_steel".into()]);

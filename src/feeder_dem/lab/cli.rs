@@ -503,9 +503,13 @@ mod tests {
         let s = crate::scenario::Scenario::default_builtin().unwrap();
         let (b, src) = resolve_material(&s, None, true).unwrap();
         assert!(src.contains("--base"));
-        let (k, _) = resolve_material(&s, Some(2.0), false).unwrap();
+        // the default holds coal–coal, coal–rubber and μr (`calibration_held`): --scale
+        // moves the coal–steel μs only, as on its calibration path
+        let (k, src) = resolve_material(&s, Some(2.0), false).unwrap();
         assert!((k.friction.mu_s_coal_steel - 2.0 * b.friction.mu_s_coal_steel).abs() < 1e-12);
-        assert!((k.friction.mu_r - 2.0 * b.friction.mu_r).abs() < 1e-12);
+        assert_eq!(k.friction.mu_r, b.friction.mu_r);
+        assert_eq!(k.friction.mu_s_coal_coal, b.friction.mu_s_coal_coal);
+        assert!(src.contains("held"), "{src}");
         let e = resolve_material(&s, Some(-1.0), false)
             .unwrap_err()
             .to_string();
@@ -514,12 +518,12 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("--base"), "{e}");
-        // a held coefficient stays at base under --scale, as on the calibration path
+        // nothing held: every coefficient scales
         let mut h = s.clone();
-        h.dem.as_mut().unwrap().calibration_held = Some(vec!["mu_s_coal_steel".into()]);
+        h.dem.as_mut().unwrap().calibration_held = None;
         let (k, src) = resolve_material(&h, Some(2.0), false).unwrap();
-        assert_eq!(k.friction.mu_s_coal_steel, b.friction.mu_s_coal_steel);
+        assert!((k.friction.mu_r - 2.0 * b.friction.mu_r).abs() < 1e-12);
         assert!((k.friction.mu_s_coal_coal - 2.0 * b.friction.mu_s_coal_coal).abs() < 1e-12);
-        assert!(src.contains("held"), "{src}");
+        assert!(!src.contains("held"), "{src}");
     }
 }
