@@ -87,9 +87,10 @@ enum Command {
         /// (the shear peak during the start-up ramp; seed 9.4 measured the start-up
         /// condition) or `target-load` (the plateau at the outlet servo's target load:
         /// shear × target / the window's load through the outlet; needs
-        /// `overburden_at = "outlet"`).
-        #[arg(long = "match", value_name = "QUANTITY", default_value = "plateau")]
-        matched: feeder::feeder_dem::calibrate::Matched,
+        /// `overburden_at = "outlet"`). Default: the scenario's `[dem] calibration_match`
+        /// (the shipped CV014: target-load), else plateau.
+        #[arg(long = "match", value_name = "QUANTITY")]
+        matched: Option<feeder::feeder_dem::calibrate::Matched>,
         /// Shorthand for `--match peak`.
         #[arg(long, conflicts_with = "matched")]
         peak: bool,
@@ -453,7 +454,7 @@ fn main() -> Result<()> {
                 skip_capacities: no_capacities,
                 write_surrogate,
                 matched: if peak {
-                    feeder::feeder_dem::calibrate::Matched::Peak
+                    Some(feeder::feeder_dem::calibrate::Matched::Peak)
                 } else {
                     matched
                 },

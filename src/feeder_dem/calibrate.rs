@@ -2461,8 +2461,9 @@ pub struct CalibrateArgs {
     pub skip_capacities: bool,
     /// Also replace models/load_surrogate.toml with the DEM-calibrated curve.
     pub write_surrogate: bool,
-    /// The force matched to the site shear.
-    pub matched: Matched,
+    /// The force matched to the site shear (None: the scenario's `[dem] calibration_match`,
+    /// else the plateau).
+    pub matched: Option<Matched>,
     /// Friction scale s of the first new run (None: s* of the pooled earlier runs, or 1 =
     /// the scenario's base friction without them).
     pub start_scale: Option<f64>,
@@ -2497,6 +2498,7 @@ pub type EarlierRuns = (
 /// the settings of every fingerprint named. `made_by`: this invocation.
 pub fn earlier_runs(
     a: &CalibrateArgs,
+    matched: Matched,
     setup: &CalSetup,
     made_by: &str,
 ) -> Result<EarlierRuns, FeederDemError> {
@@ -2534,7 +2536,7 @@ pub fn earlier_runs(
         &setup.fingerprint,
         &setup.path,
         a.merge_unfingerprinted.then_some(made_by),
-        a.matched,
+        matched,
     );
     let used = sources
         .iter()
@@ -2555,6 +2557,26 @@ pub fn earlier_runs(
     Ok((merged, used, fps))
 }
 
+/// The force matched: `--match` when given, else the scenario's `[dem] calibration_match`,
+/// else the plateau; with where it came from, for the report.
+pub fn matched_quantity(
+    given: Option<Matched>,
+    s: &Scenario,
+) -> Result<(Matched, &'static str), FeederDemError> {
+    if let Some(m) = given {
+        return Ok((m, ""));
+    }
+    match s.dem.as_ref().and_then(|d| d.calibration_match.as_deref()) {
+        Some(text) => text
+            .parse()
+            .map(|m| (m, " (`[dem] calibration_match` of the scenario)"))
+            .map_err(|why| {
+                FeederDemError::Invalid(format!("[dem] calibration_match = {text:?}: {why}"))
+            }),
+        None => Ok((Matched::Plateau, "")),
+    }
+}
+
 /// `feeder calibrate [SCENARIO]`: calibration on CV014 (or the given scenario), pooled with
 /// the earlier runs, the calibration file, then the blind capacity predictions of the three
 /// built-in cases.
@@ -2563,20 +2585,20 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         max_runs,
         skip_capacities,
         write_surrogate,
-        matched,
         start_scale,
         replicates,
         ..
     } = *a;
     let out_dir = a.out_dir.clone();
     let s = super::cli::load_scenario(a.scenario.as_deref())?;
+    let (matched, matched_from) = matched_quantity(a.matched, &s)?;
     let setup = CalSetup::with_mode(&s, a.match_stream_density)?;
     let made_by = format!(
         "{} UTC: feeder {}",
         now_utc(),
         std::env::args().skip(1).collect::<Vec<_>>().join(" ")
     );
-    let (merged, used, fingerprints) = earlier_runs(a, &setup, &made_by)?;
+    let (merged, used, fingerprints) = earlier_runs(a, matched, &setup, &made_by)?;
     let dir = out_dir.unwrap_or_else(|| PathBuf::from("out/calibrate"));
     std::fs::create_dir_all(&dir).map_err(|e| io_err(&dir, e))?;
     let _ = writeln!(
@@ -2590,7 +2612,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             s.meta.name
         )));
     }
-    let _ = writeln!(out, "matched quantity: {}", matched.text());
+    let _ = writeln!(out, "matched quantity: {}{matched_from}", matched.text());
     if setup.match_stream_density {
         let _ = writeln!(
             out,
@@ -3513,13 +3535,17 @@ mod tests {
             merge: vec![dir.path().join("x.toml")],
             ..Default::default()
         };
-        let e = earlier_runs(&a, &setup, "t").unwrap_err().to_string();
+        let e = earlier_runs(&a, Matched::Plateau, &setup, "t")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("--no-merge") && e.contains("--merge"), "{e}");
         let a = CalibrateArgs {
             merge: vec![dir.path().join("missing.toml")],
             ..Default::default()
         };
-        let e = earlier_runs(&a, &setup, "t").unwrap_err().to_string();
+        let e = earlier_runs(&a, Matched::Plateau, &setup, "t")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("--merge") && e.contains("missing.toml"), "{e}");
     }
 
@@ -3724,6 +3750,48 @@ mod tests {
             };
             assert!(s.overburden_warning().is_none(), "{ok:?}");
         }
+    }
+
+    #[test]
+    fn the_matched_quantity_is_the_flag_else_the_scenario_else_the_plateau() {
+        let sc = Scenario::default_builtin().unwrap();
+        // the shipped CV014 states target-load
+        assert_eq!(matched_quantity(None, &sc).unwrap().0, Matched::TargetLoad);
+        assert!(
+            matched_quantity(None, &sc)
+                .unwrap()
+                .1
+                .contains("calibration_match")
+        );
+        assert_eq!(
+            matched_quantity(Some(Matched::Peak), &sc).unwrap(),
+            (Matched::Peak, "")
+        );
+        // without the key: the plateau
+        let old = archived_default();
+        assert_eq!(
+            matched_quantity(None, &old).unwrap(),
+            (Matched::Plateau, "")
+        );
+        // not a run setting: the fingerprint is the same with any
+        let mut other = sc.clone();
+        other.dem.as_mut().unwrap().calibration_match = Some("plateau".into());
+        assert_eq!(
+            CalSetup::new(&other).unwrap().fingerprint,
+            CalSetup::new(&sc).unwrap().fingerprint
+        );
+        // an unknown quantity is refused at the scenario check, naming the key
+        let text = crate::scenario::BUILTINS[1].text.replace(
+            "calibration_match = \"target-load\"",
+            "calibration_match = \"mean\"",
+        );
+        let e = Scenario::from_toml(&text, crate::scenario::Origin::Builtin("bad.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("dem.calibration_match") && e.contains("target-load"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -88,6 +88,12 @@ pub struct DemTable {
     /// "mu_s_coal_steel", "mu_s_coal_rubber", "mu_r" — e.g. `["mu_s_coal_steel"]` with the
     /// coal–steel μs set from the lab's wall friction.
     pub calibration_held: Option<Vec<String>>,
+    /// The force `feeder calibrate` matches to the site shear when `--match` is not given:
+    /// "plateau" (default), "peak" or "target-load" (the plateau at the outlet servo's
+    /// target load; needs `overburden_at = "outlet"`). The calibration's own setting, so a
+    /// re-fit or a continued search of its file matches what its runs were fitted to. Not
+    /// part of a run's settings (the runs are the same whatever is matched).
+    pub calibration_match: Option<String>,
     /// Write a VTK snapshot every this many seconds of simulated time (default 0.5; 0 = off).
     pub vtk_interval_s: Option<f64>,
     /// Output sample interval \[s\] (default 0.01).
@@ -447,6 +453,15 @@ impl DemTable {
             return Err(DemKeyError {
                 key: "dem.calibration_held".into(),
                 value: format!("{h:?}"),
+                reason,
+            });
+        }
+        if let Some(m) = &self.calibration_match
+            && let Err(reason) = m.parse::<super::calibrate::Matched>()
+        {
+            return Err(DemKeyError {
+                key: "dem.calibration_match".into(),
+                value: format!("{m:?}"),
                 reason,
             });
         }
