@@ -2557,6 +2557,36 @@ pub fn earlier_runs(
     Ok((merged, used, fps))
 }
 
+/// The report lines of the skipped runs: runs of one file skipped for the same reason share
+/// a line that lists their scales (a file of another model's runs prints one line, not one
+/// per run).
+fn skipped_lines(skipped: &[(String, RunRecord)]) -> Vec<String> {
+    let mut groups: Vec<(&str, &str, Vec<f64>)> = vec![];
+    for (file, r) in skipped {
+        match groups
+            .iter_mut()
+            .find(|g| g.0 == file.as_str() && g.1 == r.skipped_because.as_str())
+        {
+            Some(g) => g.2.push(r.scale),
+            None => groups.push((file.as_str(), r.skipped_because.as_str(), vec![r.scale])),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|(file, why, s)| {
+            let scales = s
+                .iter()
+                .map(|x| format!("{x:.4}"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            match s.len() {
+                1 => format!("skipped s {scales} ({file}): {why}"),
+                n => format!("skipped {n} runs, s {scales} ({file}): {why}"),
+            }
+        })
+        .collect()
+}
+
 /// The force matched: `--match` when given, else the scenario's `[dem] calibration_match`,
 /// else the plateau; with where it came from, for the report.
 pub fn matched_quantity(
@@ -2641,12 +2671,8 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
                 r.scale, r.shear_kn, r.shear_se_kn, r.fill_seed, r.made_by
             );
         }
-        for (file, r) in &merged.skipped {
-            let _ = writeln!(
-                out,
-                "  skipped s {:.4} ({file}): {}",
-                r.scale, r.skipped_because
-            );
+        for line in skipped_lines(&merged.skipped) {
+            let _ = writeln!(out, "  {line}");
         }
     }
     let opts = SearchOptions {
@@ -3750,6 +3776,32 @@ mod tests {
             };
             assert!(s.overburden_warning().is_none(), "{ok:?}");
         }
+    }
+
+    #[test]
+    fn skipped_runs_of_one_file_and_reason_share_a_line() {
+        let fp = test_fingerprint(1e8);
+        let base = Friction::default();
+        let r = |s: f64, why: &str| {
+            let mut r = rec(&base, &fp, s, 90.0, 2.0);
+            r.skipped_because = why.into();
+            r
+        };
+        let skipped = vec![
+            ("a.toml".to_string(), r(2.6, "other settings")),
+            ("a.toml".to_string(), r(2.4308, "other settings")),
+            ("a.toml".to_string(), r(1.0, "no load recorded")),
+            ("b.toml".to_string(), r(2.6, "other settings")),
+        ];
+        let l = skipped_lines(&skipped);
+        assert_eq!(
+            l,
+            [
+                "skipped 2 runs, s 2.6000, 2.4308 (a.toml): other settings",
+                "skipped s 1.0000 (a.toml): no load recorded",
+                "skipped s 2.6000 (b.toml): other settings",
+            ]
+        );
     }
 
     #[test]
