@@ -3846,6 +3846,19 @@ mod tests {
         );
     }
 
+    /// The runs of a stored calibration file merged for `setup`, and the (s, force, SE)
+    /// points of the pooled ones for `matched`.
+    fn stored_points(
+        setup: &CalSetup,
+        path: &Path,
+        matched: Matched,
+    ) -> (Merged, Vec<(f64, f64, f64)>) {
+        let src = read_runs(path, &setup.path.base, true).unwrap();
+        let m = merge_runs(&[src], &setup.fingerprint, &setup.path, None, matched);
+        let pts = m.pooled.iter().filter_map(|r| r.point(matched)).collect();
+        (m, pts)
+    }
+
     #[test]
     fn the_shipped_calibration_is_within_2_percent_at_the_target_load() {
         // models/dem_calibration.toml as shipped: the default's runs (held-steel path, Method
@@ -3856,20 +3869,8 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("models")
             .join(super::super::CALIBRATION_FILE);
-        let src = read_runs(&path, &setup.path.base, true).unwrap();
-        let m = merge_runs(
-            &[src],
-            &setup.fingerprint,
-            &setup.path,
-            None,
-            Matched::TargetLoad,
-        );
+        let (m, pts) = stored_points(&setup, &path, Matched::TargetLoad);
         assert!(m.pooled.len() >= 4, "{:?}", m.skipped);
-        let pts: Vec<_> = m
-            .pooled
-            .iter()
-            .filter_map(|r| r.point(Matched::TargetLoad))
-            .collect();
         assert_eq!(pts.len(), m.pooled.len());
         let l = adopted_line(&pts, TARGET_SHEAR_KN).unwrap();
         assert!(l.shear_se_kn <= 0.02 * TARGET_SHEAR_KN, "{l:?}");
@@ -3897,20 +3898,8 @@ mod tests {
         let setup = CalSetup::new(&sc).unwrap();
         assert_eq!(setup.fingerprint.hash, "29c1f91f004ec26e");
         let path = archived_default_dir().join(super::super::CALIBRATION_FILE);
-        let src = read_runs(&path, &setup.path.base, true).unwrap();
-        let m = merge_runs(
-            &[src],
-            &setup.fingerprint,
-            &setup.path,
-            None,
-            Matched::Plateau,
-        );
+        let (m, pts) = stored_points(&setup, &path, Matched::Plateau);
         assert!(m.pooled.len() >= 8, "{:?}", m.skipped);
-        let pts: Vec<_> = m
-            .pooled
-            .iter()
-            .filter_map(|r| r.point(Matched::Plateau))
-            .collect();
         let l = adopted_line(&pts, TARGET_SHEAR_KN).unwrap();
         // s* of the stored fit (2.6018 ± 0.0282)
         assert!((l.s_star - 2.6018).abs() < 0.03, "{}", l.s_star);
