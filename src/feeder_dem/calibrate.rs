@@ -2174,11 +2174,12 @@ pub fn write_calibration(
 ) -> Result<(), FeederDemError> {
     let pooled = records.iter().filter(|r| r.pooled).count();
     let fitted = c.response.is_some() && c.scale_se.is_finite();
+    let stored = as_stored(&c.friction);
     let f = CalibrationFile {
-        mu_s_coal_coal: round4(c.friction.mu_s_coal_coal),
-        mu_s_coal_steel: round4(c.friction.mu_s_coal_steel),
-        mu_s_coal_rubber: round4(c.friction.mu_s_coal_rubber),
-        mu_r: round4(c.friction.mu_r),
+        mu_s_coal_coal: stored.mu_s_coal_coal,
+        mu_s_coal_steel: stored.mu_s_coal_steel,
+        mu_s_coal_rubber: stored.mu_s_coal_rubber,
+        mu_r: stored.mu_r,
         scale: Some(round4(c.scale)),
         scale_se: fitted.then(|| round4(c.scale_se)),
         particle_density_kg_m3: c.particle_density_kg_m3,
@@ -2284,6 +2285,17 @@ pub fn date_of_unix(secs: i64) -> String {
 
 fn round4(x: f64) -> f64 {
     (x * 1e4).round() / 1e4
+}
+
+/// The friction as the calibration file stores it (4 decimals): what every scenario that reads
+/// the file runs, so the capacity predictions and the load curve are made at it too.
+fn as_stored(fr: &Friction) -> Friction {
+    Friction {
+        mu_s_coal_coal: round4(fr.mu_s_coal_coal),
+        mu_s_coal_steel: round4(fr.mu_s_coal_steel),
+        mu_s_coal_rubber: round4(fr.mu_s_coal_rubber),
+        mu_r: round4(fr.mu_r),
+    }
 }
 
 /// `x` rounded to 0.01 (kN in the run records).
@@ -2812,7 +2824,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             // re-tabulate the surrogate from the last CV014 start-up of `feeder calibrate`
             let sc = Scenario::builtin(crate::scenario::DEFAULT_BUILTIN)?;
             let mut st = DemSettings::from_scenario(&sc)?;
-            st.friction = c.friction;
+            st.friction = as_stored(&c.friction);
             let csv = dir.join("cv014").join("feeder_dem.csv");
             let rows = super::output::read_csv(&csv)?;
             let sur = super::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
@@ -2821,7 +2833,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
                 .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
                 .and_then(|v| v["shear_steady_kn"].as_f64())
                 .unwrap_or(sur.dynamic_shear_kn);
-            let src = surrogate_source(&st, &c.friction, &csv, steady);
+            let src = surrogate_source(&st, &st.friction, &csv, steady);
             let m = super::scenario_relative(&sc, "load_surrogate.toml");
             super::surrogate::write(&m, &sur, &src)?;
             let _ = writeln!(
@@ -2845,12 +2857,14 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         s.file()
     );
     let calibrated = s.dem.clone().unwrap_or_default();
+    // at the friction the file ships, so `feeder dem` on a built-in reruns its prediction
+    let fr = as_stored(&c.friction);
     let mut table: Vec<CapacityLine> = vec![];
     for b in crate::scenario::BUILTINS {
         let mut sc = Scenario::builtin(b.file)?;
         let (d, carried) = prediction_dem(
             &calibrated,
-            &c.friction,
+            &fr,
             c.particle_density_kg_m3,
             &sc.dem.clone().unwrap_or_default(),
         );
@@ -2876,7 +2890,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             let sur = super::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
             let src = surrogate_source(
                 &st,
-                &c.friction,
+                &fr,
                 &opts.out_dir.join("feeder_dem.csv"),
                 r.shear_steady_kn,
             );
@@ -3776,6 +3790,31 @@ mod tests {
             };
             assert!(s.overburden_warning().is_none(), "{ok:?}");
         }
+    }
+
+    #[test]
+    fn the_stored_friction_is_what_the_file_holds() {
+        let fr = Friction {
+            mu_s_coal_coal: 1.155,
+            mu_s_coal_steel: 0.35 * 1.404_362_9,
+            mu_s_coal_rubber: 1.26,
+            mu_r: 0.315,
+        };
+        let s = as_stored(&fr);
+        assert_eq!(s.mu_s_coal_steel, 0.4915);
+        assert_eq!((s.mu_s_coal_coal, s.mu_r), (1.155, 0.315));
+        // the file written from it reads back the same friction
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("cal.toml");
+        let f = CalibrationFile {
+            mu_s_coal_coal: s.mu_s_coal_coal,
+            mu_s_coal_steel: s.mu_s_coal_steel,
+            mu_s_coal_rubber: s.mu_s_coal_rubber,
+            mu_r: s.mu_r,
+            ..Default::default()
+        };
+        std::fs::write(&p, toml::to_string(&f).unwrap()).unwrap();
+        assert_eq!(read_calibration(&p).unwrap(), s);
     }
 
     #[test]
