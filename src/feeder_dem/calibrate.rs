@@ -2608,15 +2608,16 @@ pub fn matched_quantity(
     if let Some(m) = given {
         return Ok((m, ""));
     }
-    match s.dem.as_ref().and_then(|d| d.calibration_match.as_deref()) {
-        Some(text) => text
-            .parse()
-            .map(|m| (m, " (`[dem] calibration_match` of the scenario)"))
-            .map_err(|why| {
-                FeederDemError::Invalid(format!("[dem] calibration_match = {text:?}: {why}"))
-            }),
-        None => Ok((Matched::Plateau, "")),
-    }
+    let stated = match &s.dem {
+        Some(d) => d.calibration_match().map_err(|e| {
+            FeederDemError::Invalid(format!("{} = {}: {}", e.key, e.value, e.reason))
+        })?,
+        None => None,
+    };
+    Ok(match stated {
+        Some(m) => (m, " (`[dem] calibration_match` of the scenario)"),
+        None => (Matched::Plateau, ""),
+    })
 }
 
 /// `feeder calibrate [SCENARIO]`: calibration on CV014 (or the given scenario), pooled with

@@ -357,6 +357,21 @@ pub struct DemKeyError {
 }
 
 impl DemTable {
+    /// `calibration_match` as the quantity it names (None when absent); an unknown name is
+    /// the error naming the key.
+    pub fn calibration_match(&self) -> Result<Option<super::calibrate::Matched>, DemKeyError> {
+        self.calibration_match
+            .as_deref()
+            .map(|m| {
+                m.parse().map_err(|reason| DemKeyError {
+                    key: "dem.calibration_match".into(),
+                    value: format!("{m:?}"),
+                    reason,
+                })
+            })
+            .transpose()
+    }
+
     /// Range checks of the keys that are present (called by the scenario validation).
     pub fn check(&self) -> Result<(), DemKeyError> {
         let pos = [
@@ -456,15 +471,7 @@ impl DemTable {
                 reason,
             });
         }
-        if let Some(m) = &self.calibration_match
-            && let Err(reason) = m.parse::<super::calibrate::Matched>()
-        {
-            return Err(DemKeyError {
-                key: "dem.calibration_match".into(),
-                value: format!("{m:?}"),
-                reason,
-            });
-        }
+        self.calibration_match()?;
         if let Some(o) = &self.overburden_at
             && !matches!(o.as_str(), "lid" | "outlet")
         {
