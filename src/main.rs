@@ -122,6 +122,11 @@ enum Command {
         /// have their own settings fingerprint and never pool with the default mode's.
         #[arg(long)]
         match_stream_density: bool,
+        /// Steady running of each blind capacity prediction after its 4 s ramp [s]; the
+        /// capacity is the gate flow from 4 s after the ramp (once the stream past the gate
+        /// has densified) to the end.
+        #[arg(long, value_name = "S", default_value_t = feeder::feeder_dem::calibrate::PREDICTION_STEADY_S)]
+        prediction_steady: f64,
     },
     /// DEM laboratory tests of the feeder's particles (poured bulk density, angle of
     /// repose, tilting plate, Jenike shear cell) beside the case study's lab values.
@@ -446,6 +451,7 @@ fn main() -> Result<()> {
             merge_unfingerprinted,
             replicates,
             match_stream_density,
+            prediction_steady,
         } => Ok(feeder::feeder_dem::calibrate::cli(
             &feeder::feeder_dem::calibrate::CalibrateArgs {
                 scenario,
@@ -464,6 +470,7 @@ fn main() -> Result<()> {
                 merge_unfingerprinted,
                 replicates,
                 match_stream_density,
+                prediction_steady_s: Some(prediction_steady),
             },
             &mut std::io::stdout(),
         )?),

@@ -2494,7 +2494,16 @@ pub struct CalibrateArgs {
     /// site's bulk density (`outlet.bulk_density_kg_m3`) while s matches the shear; the runs
     /// get their own fingerprint ([`Fingerprint::with_stream_matching`]).
     pub match_stream_density: bool,
+    /// Steady running of each blind capacity prediction after the ramp \[s\] (None:
+    /// [`PREDICTION_STEADY_S`]).
+    pub prediction_steady_s: Option<f64>,
 }
+
+/// Steady running of a blind capacity prediction after its ramp \[s\]: its gate flow is
+/// measured over the last 4 s ([`super::run::steady_window`]), after the ≈ 4 s in which the
+/// stream past the gate densifies (the shipped scenarios' own 4 s measure from 1 s after the
+/// ramp, inside that transient).
+pub const PREDICTION_STEADY_S: f64 = 8.0;
 
 /// The merged earlier runs, the seeds of the fills already made with the current settings,
 /// and the settings of every fingerprint named.
@@ -2857,6 +2866,12 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         },
         s.file()
     );
+    let prediction_steady_s = a.prediction_steady_s.unwrap_or(PREDICTION_STEADY_S);
+    if !(prediction_steady_s.is_finite() && prediction_steady_s > 0.0) {
+        return Err(FeederDemError::Invalid(format!(
+            "--prediction-steady {prediction_steady_s}: the steady running of a capacity prediction must be a positive number of seconds"
+        )));
+    }
     let calibrated = s.dem.clone().unwrap_or_default();
     // at the friction the file ships, so `feeder dem` on a built-in reruns its prediction
     let fr = as_stored(&c.friction);
@@ -2882,12 +2897,13 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             use_cache: true,
             progress: false,
             write_vtk: false,
-            steady_time_s: None,
+            steady_time_s: Some(prediction_steady_s),
         };
         let (r, rows) = run::run_startup_rows(&sc, &opts)?;
         let _ = print_summary(&sc, &r, out);
         if b.file == crate::scenario::DEFAULT_BUILTIN {
-            let st = DemSettings::from_scenario(&sc)?;
+            let mut st = DemSettings::from_scenario(&sc)?;
+            st.steady_time_s = prediction_steady_s;
             let sur = super::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
             let src = surrogate_source(
                 &st,
@@ -2921,10 +2937,12 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     }
     let _ = writeln!(
         out,
-        "\n{:<30} {:>8} {:>10} {:>10} {:>8} {:>12} {:>8} {:>12} {:>8} {:>10}",
+        "\n{:<30} {:>8} {:>10} {:>6} {:>10} {:>10} {:>8} {:>12} {:>8} {:>12} {:>8} {:>10}",
         "case",
         "ρp kg/m³",
+        "window s",
         "DEM t/h",
+        "± SE",
         "site t/h",
         "diff",
         "plug t/h",
@@ -2941,11 +2959,19 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         let q = l.run.capacity_tph;
         // the DEM bed past the gate as a share of the side height
         let bed = l.run.gate_stream_steady.bed_height_m / l.side_m;
+        let fb = &l.run.capacity_blocks;
         let _ = writeln!(
             out,
-            "{:<30} {:>8.1} {q:>10.0} {:>10} {:>8} {:>12} {:>8} {:>12.0} {:>8} {:>10}",
+            "{:<30} {:>8.1} {:>10} {q:>10.0} {:>6.0} {:>10} {:>8} {:>12} {:>8} {:>12.0} {:>8} {:>10}",
             l.name,
             l.run.coal_density_kg_m3,
+            format!(
+                "{:.0}–{:.0}{}",
+                l.run.steady_window_s.0,
+                l.run.steady_window_s.1,
+                if fb.steady() { "" } else { " (!)" }
+            ),
+            fb.se_tph,
             l.site_tph.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
             d(Some(q), l.site_tph),
             l.plug_tph.map(|x| format!("{x:.0}")).unwrap_or("-".into()),
@@ -2955,6 +2981,10 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             format!("{:.0} %", 100.0 * bed),
         );
     }
+    let _ = writeln!(
+        out,
+        "DEM t/h: the gate flow over the window (each run: its ramp, then {prediction_steady_s:.0} s steady), ± the SE of its 1-s blocks; (!): the blocks trend beyond 2 SE (not steady)"
+    );
     Ok(())
 }
 

@@ -193,6 +193,21 @@ pub fn print_summary(
     }
     let cap = s.outlet.measured_capacity_kg_s.map(|q| q * 3.6);
     row(out, "capacity through the gate [t/h]", r.capacity_tph, cap)?;
+    let fb = &r.capacity_blocks;
+    writeln!(
+        out,
+        "  gate flow in {} 1-s blocks of the window: {:.0} ± {:.0} t/h (SE), trend {:+.1} ± {:.1} t/h per s: {}",
+        fb.blocks,
+        fb.mean_tph,
+        fb.se_tph,
+        fb.trend_tph_per_s,
+        fb.trend_se_tph_per_s,
+        if fb.steady() {
+            "steady (no trend beyond 2 SE)"
+        } else {
+            "NOT steady (a trend beyond 2 SE: run longer, `--steady S`)"
+        }
+    )?;
     row(
         out,
         "capacity into the discharge region [t/h]",

@@ -73,6 +73,8 @@ pub struct RunSummary {
     pub shear_zone: Option<ShearZone>,
     /// Mean mass flow through the gate over the steady window \[t/h\].
     pub capacity_tph: f64,
+    /// The gate flow over the steady window in 1-s blocks: error and trend.
+    pub capacity_blocks: FlowBlocks,
     /// Mean mass flow into the discharge region over the steady window \[t/h\].
     pub capacity_discharge_tph: f64,
     /// The stream past the gate over the steady window (means of h, v̄, ρ̄; flow as
@@ -427,6 +429,91 @@ pub fn run_belt_observed(
     Ok(())
 }
 
+/// The steady window after a ramp ending at `t_ramp_end` followed by `steady_s` of steady
+/// running \[s\]: it starts `settle` after the ramp and ends with the run, settle = 1 s for
+/// runs of up to 5 s steady (half the steady time below 2 s), rising with the steady time to 4 s
+/// from 8 s on: min(4, max(min(1, steady/2), steady − 4)). After the ramp the stream past the
+/// gate densifies for about 4 s (CV013, 15–28 s of steady running at the session-17 default:
+/// 826 kg/m³ over 14–15 s, 855 kg/m³ from 19 s; gate flow over 15–18 s 2246 t/h against 2269 t/h
+/// over 18–28 s), so a run with the time for it measures after that transient.
+pub fn steady_window(t_ramp_end: f64, steady_s: f64) -> (f64, f64) {
+    let settle = (1.0_f64.min(0.5 * steady_s)).max(steady_s - 4.0).min(4.0);
+    (t_ramp_end + settle, t_ramp_end + steady_s)
+}
+
+/// The gate flow over \[a, b\] in 1-s blocks: the mean of the block means ± its standard
+/// error, and the least-squares trend of the block means ± its standard error \[t/h, t/h per s\]
+/// (NaN where there are too few blocks: 2 for the error, 3 for the trend's). The trend says
+/// whether the window is steady: a stream still filling up rises by more than twice its error.
+pub fn flow_blocks(rows: &[Row], a: f64, b: f64) -> FlowBlocks {
+    let n = ((b - a) + 1e-9).floor().max(0.0) as usize;
+    let blocks: Vec<(f64, f64)> = (0..n)
+        .filter_map(|k| {
+            let (lo, hi) = (a + k as f64, a + k as f64 + 1.0);
+            let q: Vec<f64> = rows
+                .iter()
+                .filter(|r| r.s.t_s > lo && r.s.t_s <= hi + 1e-9)
+                .map(|r| r.gate_flow_tph)
+                .collect();
+            (!q.is_empty()).then(|| (lo + 0.5, q.iter().sum::<f64>() / q.len() as f64))
+        })
+        .collect();
+    let m = blocks.len() as f64;
+    let mean = blocks.iter().map(|x| x.1).sum::<f64>() / m;
+    let var = blocks.iter().map(|x| (x.1 - mean).powi(2)).sum::<f64>() / (m - 1.0);
+    let tm = blocks.iter().map(|x| x.0).sum::<f64>() / m;
+    let sxx = blocks.iter().map(|x| (x.0 - tm).powi(2)).sum::<f64>();
+    let slope = blocks
+        .iter()
+        .map(|x| (x.0 - tm) * (x.1 - mean))
+        .sum::<f64>()
+        / sxx;
+    let rss = blocks
+        .iter()
+        .map(|x| (x.1 - mean - slope * (x.0 - tm)).powi(2))
+        .sum::<f64>();
+    let slope_se = if blocks.len() >= 3 {
+        (rss / (m - 2.0) / sxx).sqrt()
+    } else {
+        f64::NAN
+    };
+    FlowBlocks {
+        blocks: blocks.len(),
+        mean_tph: mean,
+        se_tph: if blocks.len() >= 2 {
+            (var / m).sqrt()
+        } else {
+            f64::NAN
+        },
+        trend_tph_per_s: if blocks.len() >= 2 { slope } else { f64::NAN },
+        trend_se_tph_per_s: slope_se,
+    }
+}
+
+/// The gate flow over the steady window in 1-s blocks (see [`flow_blocks`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FlowBlocks {
+    /// Number of 1-s blocks.
+    pub blocks: usize,
+    /// Mean of the block means \[t/h\].
+    pub mean_tph: f64,
+    /// Its standard error \[t/h\].
+    pub se_tph: f64,
+    /// Least-squares trend of the block means \[t/h per s\].
+    pub trend_tph_per_s: f64,
+    /// Its standard error \[t/h per s\].
+    pub trend_se_tph_per_s: f64,
+}
+
+impl FlowBlocks {
+    /// Whether the window is steady: no trend beyond twice its error (true with too few
+    /// blocks to tell).
+    pub fn steady(&self) -> bool {
+        let (t, se) = (self.trend_tph_per_s, self.trend_se_tph_per_s);
+        t.is_nan() || se.is_nan() || t.abs() <= 2.0 * se
+    }
+}
+
 /// Means of (shear, liners, belt load, gate flow, discharge flow, bed height past the gate,
 /// stream speed past the gate, stream bulk density past the gate, load through the outlet)
 /// over rows with t in \[a, b\].
@@ -504,10 +591,7 @@ pub fn run_startup_rows(
         std::fs::create_dir_all(&vtk_dir).map_err(|e| io_err(&vtk_dir, e))?;
     }
     let t_ramp_end = settings.fill_time_s + settings.ramp_time_s;
-    let win = (
-        t_ramp_end + 1.0_f64.min(0.5 * settings.steady_time_s),
-        t_end,
-    );
+    let win = steady_window(t_ramp_end, settings.steady_time_s);
     let mut section = GateSection::new(&m.geometry);
     let t0 = Instant::now();
     run_belt_observed(
@@ -645,6 +729,7 @@ pub fn run_startup_rows(
         belt_load_steady_kn: means[2],
         shear_zone,
         capacity_tph: means[3],
+        capacity_blocks: flow_blocks(&rows, win.0, win.1),
         capacity_discharge_tph: means[4],
         gate_stream_steady: GateStream {
             flow_kg_s: means[3] / 3.6,
@@ -670,4 +755,83 @@ pub fn run_startup_rows(
     )
     .map_err(|e| io_err(&js, e))?;
     Ok((summary, rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows every 0.01 s over [a, b] with the gate flow `q(t)`.
+    fn rows(a: f64, b: f64, q: impl Fn(f64) -> f64) -> Vec<Row> {
+        let n = ((b - a) / 0.01).round() as usize;
+        (0..=n)
+            .map(|k| {
+                let t = a + 0.01 * k as f64;
+                Row {
+                    s: dem_sample(t),
+                    stage: "steady",
+                    gate_flow_tph: q(t),
+                    discharge_flow_tph: 0.0,
+                    gate_speed_m_s: 0.0,
+                    gate_density_kg_m3: 0.0,
+                }
+            })
+            .collect()
+    }
+
+    fn dem_sample(t: f64) -> super::super::model::Sample {
+        super::super::model::Sample {
+            t_s: t,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_window_waits_for_the_stream_when_the_run_is_long_enough() {
+        // the shipped 4 s of steady running: 1 s after the ramp, as before
+        assert_eq!(steady_window(14.0, 4.0), (15.0, 18.0));
+        // a capacity prediction's 8 s: the last 4 s, after the densifying transient
+        assert_eq!(steady_window(14.0, 8.0), (18.0, 22.0));
+        // a long run keeps its long window: 4 s settle, then to the end
+        assert_eq!(steady_window(14.0, 14.0), (18.0, 28.0));
+        // in between the settle grows with the steady time; short runs keep half of it
+        assert_eq!(steady_window(14.0, 6.0), (16.0, 20.0));
+        assert_eq!(steady_window(14.0, 1.0), (14.5, 15.0));
+    }
+
+    #[test]
+    fn the_blocks_tell_a_rising_flow_from_a_steady_one() {
+        // steady 2260 t/h with ± 20 t/h alternating between the 1-s blocks
+        let steady = rows(17.0, 22.0, |t| {
+            2260.0
+                + if (t.ceil() as i64) % 2 == 0 {
+                    20.0
+                } else {
+                    -20.0
+                }
+        });
+        let b = flow_blocks(&steady, 18.0, 22.0);
+        assert_eq!(b.blocks, 4);
+        assert!((b.mean_tph - 2260.0).abs() < 1.0, "{b:?}");
+        // 4 blocks of ± 20: SD 23.1, SE 11.5
+        assert!((b.se_tph - 40.0 / 3f64.sqrt() / 2.0).abs() < 0.5, "{b:?}");
+        assert!(b.steady(), "{b:?}");
+        // a stream still filling up, + 30 t/h per s with the same scatter
+        let rising = rows(14.0, 19.0, |t| {
+            2100.0
+                + 30.0 * t
+                + if (t.ceil() as i64) % 2 == 0 {
+                    5.0
+                } else {
+                    -5.0
+                }
+        });
+        let r = flow_blocks(&rising, 15.0, 19.0);
+        assert!((r.trend_tph_per_s - 30.0).abs() < 3.0, "{r:?}");
+        assert!(!r.steady(), "{r:?}");
+        // one block: a mean, no error, no trend to tell
+        let one = flow_blocks(&steady, 18.0, 19.0);
+        assert_eq!(one.blocks, 1);
+        assert!(one.se_tph.is_nan() && one.steady());
+    }
 }
