@@ -208,6 +208,8 @@ struct DemArgs {
     #[arg(long)]
     no_vtk: bool,
     /// Scenario runs: steady running time after the ramp [s] (default: dem.steady_time_s).
+    /// The steady window (capacity, shear, stream) starts 1 s after the ramp for up to 5 s,
+    /// 4 s after it from 8 s on, once the stream past the gate has densified.
     #[arg(long)]
     steady: Option<f64>,
     /// Instead of the start-up: the coarse DEM of the whole hopper at rest, its vertical

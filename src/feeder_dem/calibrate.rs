@@ -2983,7 +2983,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     }
     let _ = writeln!(
         out,
-        "DEM t/h: the gate flow over the window (each run: its ramp, then {prediction_steady_s:.0} s steady), ± the SE of its 1-s blocks; (!): the blocks trend beyond 2 SE (not steady)"
+        "DEM t/h: the gate flow over the window (each run: its ramp, then {prediction_steady_s:.0} s steady), ± the SE of its 1-s blocks; (!): the blocks trend at 95 % (not steady)"
     );
     Ok(())
 }

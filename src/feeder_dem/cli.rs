@@ -203,9 +203,9 @@ pub fn print_summary(
         fb.trend_tph_per_s,
         fb.trend_se_tph_per_s,
         if fb.steady() {
-            "steady (no trend beyond 2 SE)"
+            "steady (no trend at 95 %)"
         } else {
-            "NOT steady (a trend beyond 2 SE: run longer, `--steady S`)"
+            "NOT steady (a trend at 95 %: run longer, `--steady S`)"
         }
     )?;
     row(

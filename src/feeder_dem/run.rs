@@ -444,7 +444,7 @@ pub fn steady_window(t_ramp_end: f64, steady_s: f64) -> (f64, f64) {
 /// The gate flow over \[a, b\] in 1-s blocks: the mean of the block means ± its standard
 /// error, and the least-squares trend of the block means ± its standard error \[t/h, t/h per s\]
 /// (NaN where there are too few blocks: 2 for the error, 3 for the trend's). The trend says
-/// whether the window is steady: a stream still filling up rises by more than twice its error.
+/// whether the window is steady ([`FlowBlocks::steady`]).
 pub fn flow_blocks(rows: &[Row], a: f64, b: f64) -> FlowBlocks {
     let n = ((b - a) + 1e-9).floor().max(0.0) as usize;
     let blocks: Vec<(f64, f64)> = (0..n)
@@ -506,11 +506,24 @@ pub struct FlowBlocks {
 }
 
 impl FlowBlocks {
-    /// Whether the window is steady: no trend beyond twice its error (true with too few
-    /// blocks to tell).
+    /// Whether the window is steady: the trend is within its two-sided 95 % confidence bound,
+    /// t(0.975, blocks − 2) × its SE (true with too few blocks to tell).
     pub fn steady(&self) -> bool {
         let (t, se) = (self.trend_tph_per_s, self.trend_se_tph_per_s);
-        t.is_nan() || se.is_nan() || t.abs() <= 2.0 * se
+        t.is_nan() || se.is_nan() || t.abs() <= student_t975(self.blocks.saturating_sub(2)) * se
+    }
+}
+
+/// The two-sided 95 % quantile t(0.975, ν) of Student's t distribution: the tabulated values
+/// for ν ≤ 10, 1.96 + 2.4/ν above (within 1.1 % of the table for ν 11–120; ν 0: infinite).
+pub fn student_t975(dof: usize) -> f64 {
+    const T: [f64; 10] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+    ];
+    match dof {
+        0 => f64::INFINITY,
+        1..=10 => T[dof - 1],
+        _ => 1.96 + 2.4 / dof as f64,
     }
 }
 
@@ -829,6 +842,10 @@ mod tests {
         let r = flow_blocks(&rising, 15.0, 19.0);
         assert!((r.trend_tph_per_s - 30.0).abs() < 3.0, "{r:?}");
         assert!(!r.steady(), "{r:?}");
+        // 4 blocks: 2 degrees of freedom, so a trend of 3.6 SE is still within the 95 % bound
+        assert!((student_t975(2) - 4.303).abs() < 1e-9);
+        // the large-ν form against the table: t(0.975, 20) 2.086, t(0.975, 60) 2.000
+        assert!((student_t975(20) - 2.086).abs() < 0.01 && (student_t975(60) - 2.000).abs() < 0.01);
         // one block: a mean, no error, no trend to tell
         let one = flow_blocks(&steady, 18.0, 19.0);
         assert_eq!(one.blocks, 1);
