@@ -194,20 +194,22 @@ pub fn print_summary(
     let cap = s.outlet.measured_capacity_kg_s.map(|q| q * 3.6);
     row(out, "capacity through the gate [t/h]", r.capacity_tph, cap)?;
     let fb = &r.capacity_blocks;
-    writeln!(
-        out,
-        "  gate flow in {} 1-s blocks of the window: {:.0} ± {:.0} t/h (SE), trend {:+.1} ± {:.1} t/h per s: {}",
-        fb.blocks,
-        fb.mean_tph,
-        fb.se_tph,
-        fb.trend_tph_per_s,
-        fb.trend_se_tph_per_s,
-        if fb.steady() {
-            "steady (no trend at 95 %)"
-        } else {
-            "NOT steady (a trend at 95 %: run longer, `--steady S`)"
-        }
-    )?;
+    if fb.blocks > 0 {
+        writeln!(
+            out,
+            "  gate flow in {} 1-s blocks of the window: {:.0} ± {:.0} t/h (SE), trend {:+.1} ± {:.1} t/h per s: {}",
+            fb.blocks,
+            fb.mean_tph,
+            fb.se_tph,
+            fb.trend_tph_per_s,
+            fb.trend_se_tph_per_s,
+            if fb.steady() {
+                "steady (no trend at 95 %)"
+            } else {
+                "NOT steady (a trend at 95 %: run longer, `--steady S`)"
+            }
+        )?;
+    }
     row(
         out,
         "capacity into the discharge region [t/h]",
