@@ -2641,6 +2641,13 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         replicates,
         ..
     } = *a;
+    // checked before any run, so a bad value costs no calibration time
+    let prediction_steady_s = a.prediction_steady_s.unwrap_or(PREDICTION_STEADY_S);
+    if !(prediction_steady_s.is_finite() && prediction_steady_s > 0.0) {
+        return Err(FeederDemError::Invalid(format!(
+            "--prediction-steady {prediction_steady_s}: the steady running of a capacity prediction must be a positive number of seconds"
+        )));
+    }
     let out_dir = a.out_dir.clone();
     let s = super::cli::load_scenario(a.scenario.as_deref())?;
     let (matched, matched_from) = matched_quantity(a.matched, &s)?;
@@ -2837,6 +2844,11 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             st.friction = as_stored(&c.friction);
             let csv = dir.join("cv014").join("feeder_dem.csv");
             let rows = super::output::read_csv(&csv)?;
+            // the run's own steady time (a prediction runs PREDICTION_STEADY_S, not the
+            // scenario's), so the curve's source states what was run
+            if let Some(last) = rows.last() {
+                st.steady_time_s = (last.s.t_s - st.fill_time_s - st.ramp_time_s).max(0.0);
+            }
             let sur = super::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
             let steady = std::fs::read(dir.join("cv014").join("summary.json"))
                 .ok()
@@ -2866,12 +2878,6 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         },
         s.file()
     );
-    let prediction_steady_s = a.prediction_steady_s.unwrap_or(PREDICTION_STEADY_S);
-    if !(prediction_steady_s.is_finite() && prediction_steady_s > 0.0) {
-        return Err(FeederDemError::Invalid(format!(
-            "--prediction-steady {prediction_steady_s}: the steady running of a capacity prediction must be a positive number of seconds"
-        )));
-    }
     let calibrated = s.dem.clone().unwrap_or_default();
     // at the friction the file ships, so `feeder dem` on a built-in reruns its prediction
     let fr = as_stored(&c.friction);
@@ -3618,6 +3624,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("--merge") && e.contains("missing.toml"), "{e}");
+        // a bad prediction steady time is refused before any run or file is made
+        for bad in [0.0, -1.0, f64::NAN] {
+            let out = dir.path().join("never");
+            let a = CalibrateArgs {
+                out_dir: Some(out.clone()),
+                prediction_steady_s: Some(bad),
+                ..Default::default()
+            };
+            let e = cli(&a, &mut vec![]).unwrap_err().to_string();
+            assert!(e.contains("--prediction-steady"), "{e}");
+            assert!(!out.exists());
+        }
     }
 
     #[test]
