@@ -346,6 +346,7 @@ pub fn run(sc: &Scenario, opts: &DriveOptions) -> Result<DriveRun> {
     let load = LoadSpec {
         resistance_n,
         shear: ShearSpec::Constant { force_n: shear_n },
+        speed_share: 0.0,
     };
     let samples =
         simulate_start(&params, &load, opts.t_end_s, opts.dt_out_s).map_err(|source| {

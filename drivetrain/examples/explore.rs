@@ -10,6 +10,7 @@ fn main() {
     let load = LoadSpec {
         resistance_n: res,
         shear: drivetrain::ShearSpec::Constant { force_n: shear },
+        speed_share: 0.0,
     };
     let t0 = std::time::Instant::now();
     let s = simulate_start(&p, &load, 30.0, 0.01).unwrap();

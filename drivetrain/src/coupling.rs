@@ -4,7 +4,10 @@
 //! `λ(s, f) = λ_full(s) · f^n` where `f` is the oil fraction in the working circuit
 //! (1 = full) and `λ_full(s)` a table (estimated, `models/coupling_voith_487tss.toml`).
 //! The delay chamber drains into the working circuit through nozzles while the coupling
-//! rotates: `df/dt = (1 − f)/τ · min(1, (ω_p/ω_ref)²)` (centrifugal head ∝ ω²).
+//! rotates: `df/dt = (1 − f)^m/τ · min(1, (ω_p/ω_ref)²)` (centrifugal head ∝ ω²). With
+//! `m = 1` the fill approaches full exponentially (a laminar drain); `m = 1/2` is the
+//! orifice (Torricelli) law — flow ∝ √(level) — which fills in the finite time
+//! `2τ·√(1 − f₀)`.
 //! Oil and housing heat up with the slip power: `C dθ/dt = T·(ω_p − ω_t) + P_drag − hA (θ − θ_amb)`.
 
 use serde::{Deserialize, Serialize};
@@ -30,6 +33,10 @@ pub struct CouplingParams {
     pub initial_fill: f64,
     /// Delay-chamber drain time constant at full speed \[s\] (3 s, range 1–10 s).
     pub delay_tau_s: f64,
+    /// Exponent m of the drain law in the oil left to drain, `(1 − f)^m` \[-\] (1: an
+    /// exponential fill; 0.5: the orifice law; range 0.5–1).
+    #[serde(default = "one")]
+    pub fill_rate_exponent: f64,
     /// Primary (pump, motor side) inertia \[kg·m²\] (1.2, range 1.0–1.5).
     pub primary_inertia_kgm2: f64,
     /// Secondary (turbine, gearbox side) inertia \[kg·m²\] (0.8, range 0.5–1.0).
@@ -60,6 +67,7 @@ impl Default for CouplingParams {
             fill_exponent: 2.0,
             initial_fill: 0.5,
             delay_tau_s: 3.0,
+            fill_rate_exponent: 1.0,
             primary_inertia_kgm2: 1.2,
             secondary_inertia_kgm2: 0.8,
             heat_capacity_j_k: 65e3,
@@ -68,6 +76,10 @@ impl Default for CouplingParams {
             fusible_plug_c: 140.0,
         }
     }
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl CouplingParams {
@@ -84,6 +96,7 @@ impl CouplingParams {
         check_range(&f("fill_exponent"), self.fill_exponent, 0.5, 4.0)?;
         check_range(&f("initial_fill"), self.initial_fill, 0.05, 1.0)?;
         check_range(&f("delay_tau_s"), self.delay_tau_s, 1e-3, 600.0)?;
+        check_range(&f("fill_rate_exponent"), self.fill_rate_exponent, 0.3, 2.0)?;
         check_range(
             &f("primary_inertia_kgm2"),
             self.primary_inertia_kgm2,
@@ -133,6 +146,15 @@ impl CouplingParams {
         Ok(())
     }
 
+    /// Fill rate of the working circuit \[1/s\] at fill `f` and pump speed `w_p`, with drain
+    /// time constant `tau_s` and reference (synchronous) speed `w_ref`.
+    pub fn fill_rate(&self, f: f64, w_p: f64, w_ref: f64, tau_s: f64) -> f64 {
+        let left = (1.0 - f).max(0.0);
+        let m = self.fill_rate_exponent;
+        let drain = if m == 1.0 { left } else { left.powf(m) };
+        drain / tau_s * (w_p / w_ref).powi(2).min(1.0)
+    }
+
     /// `D⁵ · ρ` \[kg·m²\].
     pub fn rho_d5(&self) -> f64 {
         self.oil_density_kg_m3 * self.diameter_m.powi(5)
@@ -142,7 +164,12 @@ impl CouplingParams {
     pub fn lambda_full(&self, s: f64) -> f64 {
         let s = s.clamp(0.0, 1.0);
         let xs = &self.lambda_slip;
-        let k = xs.partition_point(|&x| x <= s).clamp(1, xs.len() - 1);
+        // a linear scan: the table is short and the slip mostly small
+        let n = xs.len();
+        let mut k = 1;
+        while k < n - 1 && xs[k] <= s {
+            k += 1;
+        }
         let (x0, x1) = (xs[k - 1], xs[k]);
         let (y0, y1) = (self.lambda_value[k - 1], self.lambda_value[k]);
         y0 + (y1 - y0) * (s - x0) / (x1 - x0)
@@ -198,6 +225,46 @@ mod tests {
         // overrun reverses the torque, zero slip transmits nothing
         assert!(c.torque_nm(wp, 1.01 * wp, 1.0) < 0.0);
         assert_eq!(c.torque_nm(wp, wp, 1.0), 0.0);
+    }
+
+    /// Integrate the fill at full pump speed (RK4, 1 ms) from `f0` for `t_end` seconds.
+    fn fill_after(c: &CouplingParams, f0: f64, t_end: f64) -> f64 {
+        let (w, h) = (157.0, 1e-3);
+        let r = |f: f64| c.fill_rate(f, w, w, c.delay_tau_s);
+        let mut f = f0;
+        for _ in 0..(t_end / h).round() as usize {
+            let k1 = r(f);
+            let k2 = r(f + 0.5 * h * k1);
+            let k3 = r(f + 0.5 * h * k2);
+            let k4 = r(f + h * k3);
+            f += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        }
+        f
+    }
+
+    #[test]
+    fn fill_laws_match_their_closed_forms() {
+        // m = 1: 1 − f = (1 − f0)·e^(−t/τ)
+        let c = CouplingParams::default();
+        let f = fill_after(&c, 0.5, 3.0);
+        assert!((f - (1.0 - 0.5 * (-1.0f64).exp())).abs() < 1e-6, "{f}");
+        // m = 1/2 (orifice law): √(1 − f) = √(1 − f0) − t/(2τ), full at 2τ√(1 − f0)
+        let c = CouplingParams {
+            fill_rate_exponent: 0.5,
+            ..Default::default()
+        };
+        let t_full = 2.0 * c.delay_tau_s * 0.5f64.sqrt();
+        let t_half = (0.5 * t_full * 1e3).round() / 1e3; // a whole number of steps
+        let half = fill_after(&c, 0.5, t_half);
+        let want = 1.0 - (0.5f64.sqrt() - 0.5 * t_half / c.delay_tau_s).powi(2);
+        assert!((half - want).abs() < 1e-6, "{half} vs {want}");
+        // full (to the step's resolution) just after the finite fill time, not before
+        assert!(fill_after(&c, 0.5, 0.98 * t_full) < 1.0 - 1e-4);
+        assert!(fill_after(&c, 0.5, 1.01 * t_full) > 1.0 - 1e-6);
+        // no drain while the pump stands; a quarter of the rate at half speed (head ∝ ω²)
+        assert_eq!(c.fill_rate(0.5, 0.0, 157.0, 3.0), 0.0);
+        let r = c.fill_rate(0.5, 78.5, 157.0, 3.0) / c.fill_rate(0.5, 157.0, 157.0, 3.0);
+        assert!((r - 0.25).abs() < 1e-12);
     }
 
     #[test]

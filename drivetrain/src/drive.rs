@@ -9,9 +9,13 @@
 //! rigid:   (M_p + M_b) v̇ = F_d − F_fric                     ω_t = i v / r,  M_p = J_pulley/r²
 //! elastic: M_p v̇_p = F_d − F_s,  M_b v̇_b = F_s − F_fric,    F_s = k (x_p − x_b) + c (v_p − v_b)
 //! ```
-//! `F_fric = F_res + F_shear` is Coulomb-like, Karnopp-regularized: inside the stick band
-//! |v| < v_ε the friction balances the applied force up to its full value (a = 0, no
-//! backward creep); outside it is `F_fric·sign(v)`.
+//! `F_fric = F_res + F_shear` is Coulomb friction on the friction mass (the belt + load;
+//! with a rigid belt the pulley moves with it), in one of two modes ([`Contact`]): *held* —
+//! at rest, friction balances the applied force up to its full value (no creep) — or
+//! *sliding* — `F_fric·sign(v)` against the motion. The switches are events located
+//! inside the RK4 sub-step: the breakaway where the applied force reaches the full
+//! friction, the stop where the velocity crosses zero (then held if friction can hold it).
+//! So the trajectory is continuous in every parameter, which fitting the model needs.
 //!
 //! # Integration
 //! Classical RK4 on all states together, fixed sub-steps (1 ms, 50 µs during the first
@@ -32,7 +36,7 @@ use crate::error::{Error, Result, check_input};
 use crate::motor::{C64, Motor};
 use crate::params::{DriveParams, LoadSpec};
 
-const NS: usize = 29;
+const NS: usize = 30;
 // state indices
 const W_M: usize = 6;
 const V_P: usize = 7;
@@ -57,10 +61,23 @@ const E_COOL: usize = 25;
 const E_SHEAR: usize = 26;
 const E_SRC: usize = 27;
 const E_SWITCH: usize = 28;
+/// First-order (RC) mean-square detector of a lagging meter \[A²\].
+const MS_RC: usize = 29;
 
 /// Iron-loss power drawn at the terminals while connected \[W\].
 fn d_fe_src(on: bool, v_t: C64, rfe: f64) -> f64 {
     if on { 1.5 * v_t.norm_sqr() / rfe } else { 0.0 }
+}
+
+/// How the load friction acts on the friction mass (the belt + load, with the pulley when
+/// the belt is rigid): a discrete mode between located events, so that the trajectory is
+/// continuous in every parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Contact {
+    /// At rest, friction balances the applied force (up to the resistance + shear).
+    Held,
+    /// Sliding in the direction `±1`, friction = full resistance + shear against it.
+    Sliding(f64),
 }
 
 /// Inputs set by the user / co-simulation master before a step (held constant over it).
@@ -162,6 +179,10 @@ pub struct Outputs {
     pub i_rms_a: f64,
     /// RMS over the last mains cycle, regardless of meter lag \[A\].
     pub i_rms_cycle_a: f64,
+    /// ∫₀ᵗ (i_a² + i_b² + i_c²)/3 dt, the three-phase mean square integrated since t = 0
+    /// \[A²·s\]: its difference over any interval divided by the interval is the exact
+    /// mean square of a true-RMS reading over it.
+    pub i_ms_integral_a2s: f64,
     /// Instantaneous phase-a line current \[A\].
     pub i_phase_a_a: f64,
     /// Largest instantaneous |phase current| of any phase seen so far \[A\] (inrush peak).
@@ -221,6 +242,12 @@ pub struct State {
     i_peak_a: f64,
     rms_hist: VecDeque<(f64, f64)>,
     effects_tag: String,
+    #[serde(default = "held")]
+    contact: Contact,
+}
+
+fn held() -> Contact {
+    Contact::Held
 }
 
 /// Per-evaluation quantities (one RHS call).
@@ -237,6 +264,11 @@ struct Aux {
     f_drive: f64,
     f_belt: f64,
     stuck: bool,
+    /// Applied force on the stuck mass minus the friction that can hold it \[N\]
+    /// (negative while it holds; the stick→slip event is its zero crossing).
+    excess_n: f64,
+    /// Signed force applied to the friction mass by the drive (rigid) or the belt spring \[N\].
+    applied_n: f64,
 }
 
 /// The drive model.
@@ -263,7 +295,11 @@ pub struct Drive {
     fill0: f64,
     tau_fill: f64,
     h_max: f64,
+    /// Largest eigenvalue magnitude of the dq model \[1/s\].
+    lam_max: f64,
     meter_w: f64,
+    /// Share and time constant of the meter's RC detector (`Effect::MeterLag`).
+    meter_rc: (f64, f64),
     // dynamic
     t: f64,
     y: [f64; NS],
@@ -271,6 +307,10 @@ pub struct Drive {
     t_switch: Option<f64>,
     i_peak: f64,
     rms_hist: VecDeque<(f64, f64)>,
+    contact: Contact,
+    /// The right-hand side's quantities at the end of the last step (time, values), so that
+    /// [`Drive::outputs`] after a step costs no extra evaluation.
+    aux_cache: Option<(f64, Aux)>,
     initial: Box<(f64, [f64; NS])>,
 }
 
@@ -317,14 +357,20 @@ impl Drive {
             });
         }
         let lam = dq.max_eigen_magnitude();
-        let h_max = params.solver.max_substep_s.min(0.5 / lam.max(1e-9));
+        let h_max = params
+            .solver
+            .max_substep_s
+            .min(params.solver.max_lambda_h / lam.max(1e-9));
         let v_hat = params.supply.line_voltage_v * (2.0f64 / 3.0).sqrt();
         let phi = params.supply.switch_angle_deg.to_radians();
         let (fill0, tau_fill) = match fx.fill {
             Some((tau, f0)) => (f0, tau),
             None => (cp.initial_fill, cp.delay_tau_s),
         };
-        let meter_w = fx.meter_window_s.unwrap_or(params.solver.rms_window_s);
+        let (meter_w, meter_rc) = match fx.meter {
+            Some((w, beta)) => (w, (beta, 0.5 * w)),
+            None => (params.solver.rms_window_s, (0.0, 1.0)),
+        };
         let mut y = [0.0; NS];
         y[FILL] = fill0;
         y[OIL] = cp.ambient_c;
@@ -345,7 +391,9 @@ impl Drive {
             fill0,
             tau_fill,
             h_max,
+            lam_max: lam,
             meter_w,
+            meter_rc,
             motor,
             dq,
             fx,
@@ -356,6 +404,8 @@ impl Drive {
             t_switch: Some(0.0),
             i_peak: 0.0,
             rms_hist: VecDeque::from([(0.0, 0.0)]),
+            contact: Contact::Held,
+            aux_cache: None,
             initial: Box::new((0.0, y)),
             params,
         };
@@ -429,6 +479,7 @@ impl Drive {
             self.t_switch = None;
         }
         self.inputs = *inp;
+        self.aux_cache = None;
         Ok(())
     }
 
@@ -445,6 +496,8 @@ impl Drive {
         self.t_switch = Some(0.0);
         self.i_peak = 0.0;
         self.rms_hist = VecDeque::from([(0.0, 0.0)]);
+        self.contact = Contact::Held;
+        self.aux_cache = None;
     }
 
     fn effects_tag(&self) -> String {
@@ -461,6 +514,7 @@ impl Drive {
             i_peak_a: self.i_peak,
             rms_hist: self.rms_hist.clone(),
             effects_tag: self.effects_tag(),
+            contact: self.contact,
         }
     }
 
@@ -488,6 +542,8 @@ impl Drive {
         self.t_switch = s.t_switch_s;
         self.i_peak = s.i_peak_a;
         self.rms_hist = s.rms_hist.clone();
+        self.contact = s.contact;
+        self.aux_cache = None;
         Ok(())
     }
 
@@ -496,7 +552,7 @@ impl Drive {
     }
 
     /// Right-hand side.
-    fn rhs(&self, t: f64, y: &[f64; NS]) -> ([f64; NS], Aux) {
+    fn rhs(&self, t: f64, y: &[f64; NS], contact: Contact) -> ([f64; NS], Aux) {
         let mut d = [0.0; NS];
         let mut a = Aux::default();
         let psi = [
@@ -549,7 +605,16 @@ impl Drive {
         let x_b = y[X_B];
         let v_b = y[V_B];
         let ls = self.load_spec();
-        let f_res = self.inputs.resistance_n.unwrap_or(ls.resistance_n);
+        let f_res_all = self.inputs.resistance_n.unwrap_or(ls.resistance_n);
+        // the speed-proportional part of the resistance acts only while sliding
+        let v_slide = if self.fx.elastic.is_some() {
+            v_b
+        } else {
+            y[V_P]
+        };
+        let f_res = f_res_all * (1.0 - ls.speed_share);
+        let f_visc =
+            f_res_all * ls.speed_share * v_slide.abs() / self.params.conveyor.nominal_speed_mps;
         let mut f_sh = match self.inputs.shear_force_n {
             Some(f) => f,
             None => ls.shear_at(v_b, 0.0),
@@ -561,7 +626,6 @@ impl Drive {
             f_sh *= (-rate * x_b.max(0.0) / self.params.conveyor.nominal_speed_mps).exp();
         }
         let f_c = f_res + f_sh;
-        let v_eps = self.params.solver.stick_velocity_mps;
         // gearbox efficiency in the power-flow direction, η^tanh(T_in/T_ε)
         let ln_eta = self.eta.ln();
         // tanh(±19) rounds to ±1 in f64: the saturated branches are the same numbers, cheaper
@@ -584,21 +648,21 @@ impl Drive {
             let mut ff = 0.0;
             let mut st = false;
             let mut eta_e = eta_of(t_c);
+            let mut f_app = 0.0;
             for pass in 0..2 {
-                let f_app = eta_e * ir * t_c;
+                f_app = eta_e * ir * t_c;
                 let m_eq = m_tot + eta_e * ir * ir * self.j2;
-                if v_p.abs() < v_eps && f_app.abs() <= f_c {
-                    acc = 0.0;
-                    ff = f_app;
-                    st = true;
-                } else {
-                    ff = if v_p.abs() >= v_eps {
-                        f_c * v_p.signum()
-                    } else {
-                        f_c * f_app.signum()
-                    };
-                    acc = (f_app - ff) / m_eq;
-                    st = false;
+                match contact {
+                    Contact::Held => {
+                        acc = 0.0;
+                        ff = f_app;
+                        st = true;
+                    }
+                    Contact::Sliding(dir) => {
+                        ff = (f_c + f_visc) * dir;
+                        acc = (f_app - ff) / m_eq;
+                        st = false;
+                    }
                 }
                 if pass == 0 {
                     let e2 = eta_of(t_c - self.j2 * ir * acc);
@@ -608,6 +672,8 @@ impl Drive {
                     eta_e = e2;
                 }
             }
+            a.excess_n = f_app.abs() - f_c;
+            a.applied_n = f_app;
             // T_in and F_d from the same equations that gave the acceleration (energy-consistent)
             t_in = t_c - self.j2 * ir * acc;
             f_drive = m_tot * acc + ff;
@@ -627,15 +693,14 @@ impl Drive {
             }
             t_in = t_c - self.j2 * ir * acc;
             f_drive = self.m_p * acc + fs;
-            let (ff, ab, st) = if v_b.abs() < v_eps && fs.abs() <= f_c {
-                (fs, 0.0, true)
-            } else {
-                let ff = if v_b.abs() >= v_eps {
-                    f_c * v_b.signum()
-                } else {
-                    f_c * fs.signum()
-                };
-                (ff, (fs - ff) / self.m_b, false)
+            a.excess_n = fs.abs() - f_c;
+            a.applied_n = fs;
+            let (ff, ab, st) = match contact {
+                Contact::Held => (fs, 0.0, true),
+                Contact::Sliding(dir) => {
+                    let ff = (f_c + f_visc) * dir;
+                    (ff, (fs - ff) / self.m_b, false)
+                }
             };
             f_fric = ff;
             a_p = acc;
@@ -654,7 +719,7 @@ impl Drive {
         a.f_res = if stuck && f_c > 0.0 {
             f_fric * f_res / f_c
         } else {
-            f_res
+            f_res + f_visc
         };
         a.f_shear = if stuck && f_c > 0.0 {
             f_fric * f_sh / f_c
@@ -666,7 +731,7 @@ impl Drive {
         a.stuck = stuck;
         // coupling fill and oil
         let cp = &self.coupling;
-        d[FILL] = (1.0 - fill) / self.tau_fill * (w_m / ws).powi(2).min(1.0);
+        d[FILL] = cp.fill_rate(fill, w_m, ws, self.tau_fill);
         let p_slip = t_c * (w_m - w_t);
         let p_drag = t_drag * w_m;
         let p_cool = cp.cooling_w_k * (y[OIL] - cp.ambient_c);
@@ -674,6 +739,9 @@ impl Drive {
         // energies
         let i = e.i;
         d[Q_I2] = 0.5 * e.i_line.norm_sqr();
+        if self.meter_rc.0 > 0.0 {
+            d[MS_RC] = (d[Q_I2] - y[MS_RC]) / self.meter_rc.1;
+        }
         d[E_TERM] = 1.5 * (e.v_t * e.i_line.conj()).re;
         d[E_SRC] = 1.5 * (v_src * i[0].conj()).re + d_fe_src(on, e.v_t, self.dq.rfe_ohm);
         d[E_SRC_LOSS] = 1.5 * self.dq.r_src_ohm * i[0].norm_sqr();
@@ -690,8 +758,8 @@ impl Drive {
         d[E_DRAG] = p_drag;
         d[E_GEAR] = t_in * w_t - f_drive * v_p;
         d[E_LOAD] = f_fric * v_load;
-        d[E_SHEAR] = if f_c > 0.0 {
-            f_fric * v_load * f_sh / f_c
+        d[E_SHEAR] = if f_c + f_visc > 0.0 {
+            f_fric * v_load * f_sh / (f_c + f_visc)
         } else {
             0.0
         };
@@ -704,7 +772,7 @@ impl Drive {
         (d, a)
     }
 
-    fn rk4(&self, t: f64, y: &[f64; NS], k1: &[f64; NS], h: f64) -> [f64; NS] {
+    fn rk4(&self, t: f64, y: &[f64; NS], k1: &[f64; NS], h: f64, c: Contact) -> [f64; NS] {
         let add = |y: &[f64; NS], k: &[f64; NS], s: f64| {
             let mut o = *y;
             for n in 0..NS {
@@ -712,9 +780,9 @@ impl Drive {
             }
             o
         };
-        let (k2, _) = self.rhs(t + 0.5 * h, &add(y, k1, 0.5 * h));
-        let (k3, _) = self.rhs(t + 0.5 * h, &add(y, &k2, 0.5 * h));
-        let (k4, _) = self.rhs(t + h, &add(y, &k3, h));
+        let (k2, _) = self.rhs(t + 0.5 * h, &add(y, k1, 0.5 * h), c);
+        let (k3, _) = self.rhs(t + 0.5 * h, &add(y, &k2, 0.5 * h), c);
+        let (k4, _) = self.rhs(t + h, &add(y, &k3, h), c);
         let mut o = *y;
         for n in 0..NS {
             o[n] += h / 6.0 * (k1[n] + 2.0 * k2[n] + 2.0 * k3[n] + k4[n]);
@@ -755,34 +823,25 @@ impl Drive {
         let h = h_s / n as f64;
         let t0 = self.t;
         let w_keep = self.meter_w.max(self.params.solver.rms_window_s);
-        let (mut k1, _) = self.rhs(self.t, &self.y);
+        let (mut k1, mut a_prev) = self.rhs(self.t, &self.y, self.contact);
         for k in 0..n {
-            let y = self.rk4(self.t, &self.y, &k1, h);
             let t_new = t0 + (k + 1) as f64 * h;
+            let (y, end) = self.substep(&mut k1, &a_prev, h);
             if y.iter().any(|v| !v.is_finite()) {
                 return Err(Error::Diverged {
                     t_s: t_new,
                     what: "state".into(),
                 });
             }
-            // stick band: a stuck belt stays exactly at rest (no drift from RK4 stages)
             self.y = y;
             self.t = t_new;
-            let (mut kn, mut a) = self.rhs(self.t, &self.y);
-            if a.stuck {
-                let changed = if self.fx.elastic.is_some() {
-                    std::mem::replace(&mut self.y[V_B], 0.0) != 0.0
-                } else {
-                    let c = self.y[V_P] != 0.0 || self.y[V_B] != 0.0;
-                    self.y[V_P] = 0.0;
-                    self.y[V_B] = 0.0;
-                    c
-                };
-                if changed {
-                    (kn, a) = self.rhs(self.t, &self.y);
-                }
-            }
+            let (kn, a) = match end {
+                Some(ka) => ka,
+                None => self.rhs(self.t, &self.y, self.contact),
+            };
             k1 = kn;
+            a_prev = a;
+            self.aux_cache = Some((self.t, a));
             // a phase peak never exceeds the space-vector magnitude: skip the trig otherwise
             if a.i_line.norm() > self.i_peak {
                 let ip = self.phase_peak(a.i_line);
@@ -796,6 +855,103 @@ impl Drive {
             }
         }
         Ok(())
+    }
+
+    /// Index of the friction mass's velocity (the belt; the pulley too when rigid).
+    fn v_index(&self) -> usize {
+        if self.fx.elastic.is_some() { V_B } else { V_P }
+    }
+
+    /// Put the friction mass at rest.
+    fn stop_belt(&self, y: &mut [f64; NS]) {
+        y[V_B] = 0.0;
+        if self.fx.elastic.is_none() {
+            y[V_P] = 0.0;
+        }
+    }
+
+    /// One RK4 sub-step with the contact events located inside it.
+    ///
+    /// - Held → sliding: the breakaway is the zero crossing of the excess force (applied
+    ///   minus what friction can hold), located by linear interpolation between the step's
+    ///   ends; the step is integrated held up to it and sliding after it.
+    /// - Sliding → at rest: the zero crossing of the velocity, located the same way; from
+    ///   rest, friction holds the mass if it can (else it slides the other way).
+    ///
+    /// The trajectory then moves continuously with the parameters instead of jumping by a
+    /// whole sub-step — least-squares fitting of the model needs that — and a held belt is
+    /// exactly at rest (no creep).
+    /// Returns the new state and, when no event happened, the right-hand side at it (the
+    /// next sub-step's first stage).
+    fn substep(
+        &mut self,
+        k1: &mut [f64; NS],
+        a0: &Aux,
+        h: f64,
+    ) -> ([f64; NS], Option<([f64; NS], Aux)>) {
+        let iv = self.v_index();
+        if self.contact == Contact::Held && a0.excess_n > 0.0 {
+            // the force already exceeds the hold at the start (new inputs, or t = 0)
+            self.contact = Contact::Sliding(a0.applied_n.signum());
+            *k1 = self.rhs(self.t, &self.y, self.contact).0;
+        }
+        let c = self.contact;
+        let y_full = self.rk4(self.t, &self.y, k1, h, c);
+        let (k_end, a_end) = self.rhs(self.t + h, &y_full, c);
+        let theta = match c {
+            Contact::Held if a_end.excess_n > 0.0 => {
+                Some(a0.excess_n / (a0.excess_n - a_end.excess_n))
+            }
+            Contact::Sliding(dir) if y_full[iv] * dir <= 0.0 => {
+                let (v0, v1) = (self.y[iv], y_full[iv]);
+                Some(if v0 != v1 { v0 / (v0 - v1) } else { 0.0 })
+            }
+            // slower than the stick speed at the end and the load can hold it: at rest there
+            Contact::Sliding(_)
+                if y_full[iv].abs() < self.params.solver.stick_velocity_mps
+                    && self.rhs(self.t + h, &y_full, Contact::Held).1.excess_n <= 0.0 =>
+            {
+                Some(1.0)
+            }
+            _ => None,
+        };
+        let Some(theta) = theta else {
+            return (y_full, Some((k_end, a_end)));
+        };
+        let theta = theta.clamp(0.0, 1.0);
+        let ta = self.t + theta * h;
+        let mut ya = if theta > 0.0 {
+            self.rk4(self.t, &self.y, k1, theta * h, c)
+        } else {
+            self.y
+        };
+        match c {
+            Contact::Held => {
+                let (_, a) = self.rhs(ta, &ya, c);
+                self.contact = Contact::Sliding(if a.applied_n != 0.0 {
+                    a.applied_n.signum()
+                } else {
+                    1.0
+                });
+            }
+            Contact::Sliding(_) => {
+                self.stop_belt(&mut ya);
+                let (_, a) = self.rhs(ta, &ya, Contact::Held);
+                self.contact = if a.excess_n <= 0.0 {
+                    Contact::Held
+                } else {
+                    Contact::Sliding(a.applied_n.signum())
+                };
+            }
+        }
+        if theta >= 1.0 {
+            return (ya, None);
+        }
+        let (ka, _) = self.rhs(ta, &ya, self.contact);
+        (
+            self.rk4(ta, &ya, &ka, (1.0 - theta) * h, self.contact),
+            None,
+        )
     }
 
     fn phase_peak(&self, i_line: C64) -> f64 {
@@ -834,9 +990,24 @@ impl Drive {
         ((q_now - q0).max(0.0) / w).sqrt()
     }
 
+    /// The meter's reading \[A\]: a sliding-window RMS, with a lagging meter mixed with its
+    /// RC detector.
+    fn meter_reading(&self) -> f64 {
+        let w = self.rms_over(self.meter_w);
+        let (beta, _) = self.meter_rc;
+        if beta > 0.0 {
+            ((1.0 - beta) * w * w + beta * self.y[MS_RC].max(0.0)).sqrt()
+        } else {
+            w
+        }
+    }
+
     /// Outputs at the current state.
     pub fn outputs(&self) -> Outputs {
-        let (_, a) = self.rhs(self.t, &self.y);
+        let a = match self.aux_cache {
+            Some((t, a)) if t == self.t => a,
+            _ => self.rhs(self.t, &self.y, self.contact).1,
+        };
         let y = &self.y;
         let s = 1.5 * a.v_t * a.i_line.conj();
         let s_abs = s.norm();
@@ -879,8 +1050,9 @@ impl Drive {
         };
         Outputs {
             t_s: self.t,
-            i_rms_a: self.rms_over(self.meter_w),
+            i_rms_a: self.meter_reading(),
             i_rms_cycle_a: self.rms_over(self.params.solver.rms_window_s),
+            i_ms_integral_a2s: y[Q_I2],
             i_phase_a_a: (a.i_line * C64::from_polar(1.0, th)).re,
             i_peak_a: self.i_peak,
             v_line_v: a.v_t.norm() * 1.5f64.sqrt(),
@@ -905,6 +1077,24 @@ impl Drive {
             stuck: a.stuck,
             energy,
         }
+    }
+
+    /// Change the sub-step limits from now on: the largest sub-step \[s\] and the largest
+    /// `|λ|·h` of the fastest electrical mode (see [`crate::SolverParams::max_lambda_h`]).
+    /// Once the electrical transients of a start have decayed, steady running can be
+    /// stepped coarser than the inrush needs. Errors name the argument.
+    pub fn set_substep_limits(&mut self, max_substep_s: f64, max_lambda_h: f64) -> Result<()> {
+        check_input("max_substep_s", max_substep_s)?;
+        check_input("max_lambda_h", max_lambda_h)?;
+        if !(1e-7..=0.02).contains(&max_substep_s) || !(0.05..=2.5).contains(&max_lambda_h) {
+            return Err(Error::InvalidInput {
+                input: "max_substep_s/max_lambda_h".into(),
+                value: max_substep_s,
+                reason: "need 1e-7 ≤ max_substep_s ≤ 0.02 s and 0.05 ≤ max_lambda_h ≤ 2.5".into(),
+            });
+        }
+        self.h_max = max_substep_s.min(max_lambda_h / self.lam_max.max(1e-9));
+        Ok(())
     }
 
     /// Initial working fill used (after effects).
@@ -1341,6 +1531,7 @@ mod tests {
                 speed_mps: vec![0.0, 1.0],
                 force_n: vec![90.89e3, 90.89e3],
             },
+            speed_share: 0.0,
         };
         let t = simulate_start(&params(), &load, 15.0, 0.01).unwrap();
         assert!((t.last().unwrap().i_rms_a - a.i_rms_a).abs() < 1e-6);
@@ -1364,7 +1555,10 @@ mod tests {
         assert!(v_min < 0.9 * 525.0 && v_min > 0.6 * 525.0, "{v_min}");
         // meter lag: the reading is smoother (lower peak of the RMS)
         let mut p = params();
-        p.set_effect(Effect::MeterLag { window_s: 1.0 });
+        p.set_effect(Effect::MeterLag {
+            window_s: 1.0,
+            exponential: 0.0,
+        });
         let s = simulate_start(&p, &LoadSpec::full_hopper(), 8.0, 0.01).unwrap();
         let pk = |v: &[Outputs]| v.iter().map(|o| o.i_rms_a).fold(0.0, f64::max);
         assert!(pk(&s) < 0.7 * pk(&base));
@@ -1392,6 +1586,46 @@ mod tests {
         let s = simulate_start(&p, &LoadSpec::full_hopper(), 8.0, 0.01).unwrap();
         let f_max = s.iter().map(|o| o.f_belt_n).fold(0.0, f64::max);
         assert!(f_max > 1.05 * 136.71e3, "{f_max}");
+    }
+
+    #[test]
+    fn rc_meter_is_a_first_order_lag_of_the_mean_square() {
+        // an analog RMS converter with window w: d(ms)/dt = (i² − ms)/(w/2); over output steps
+        // of 10 ms the exact discrete lag of the unlagged reading's square must follow it
+        // (the unlagged reading is itself a one-cycle RMS: a few % while the current changes
+        // within a cycle, far less at steady running)
+        let base = simulate_start(&params(), &LoadSpec::full_hopper(), 8.0, 0.01).unwrap();
+        let mut p = params();
+        p.set_effect(Effect::MeterLag {
+            window_s: 1.0,
+            exponential: 1.0,
+        });
+        let s = simulate_start(&p, &LoadSpec::full_hopper(), 8.0, 0.01).unwrap();
+        let a = (-0.01f64 / 0.5).exp();
+        let mut ms = 0.0;
+        let mut worst: f64 = 0.0;
+        for (b, o) in base.iter().zip(&s).skip(1) {
+            ms = a * ms + (1.0 - a) * b.i_rms_a.powi(2);
+            if o.t_s > 1.0 {
+                worst = worst.max((o.i_rms_a / ms.sqrt() - 1.0).abs());
+            }
+        }
+        assert!(worst < 0.03, "worst relative deviation {worst}");
+        let (b, o) = (base.last().unwrap(), s.last().unwrap());
+        assert!((o.i_rms_a / b.i_rms_a - 1.0).abs() < 0.005);
+    }
+
+    #[test]
+    fn speed_share_of_the_resistance_acts_while_sliding() {
+        // at (close to) nominal belt speed the share costs the same force; at breakaway it is
+        // absent, so the belt moves off earlier
+        let base = simulate_start(&params(), &LoadSpec::full_hopper(), 10.0, 0.01).unwrap();
+        let mut l = LoadSpec::full_hopper();
+        l.speed_share = 0.5;
+        let s = simulate_start(&params(), &l, 10.0, 0.01).unwrap();
+        let (b, o) = (base.last().unwrap(), s.last().unwrap());
+        assert!((o.i_rms_a / b.i_rms_a - 1.0).abs() < 0.01, "{} vs {}", o.i_rms_a, b.i_rms_a);
+        assert!(time_to(&s, 0.01).unwrap() < time_to(&base, 0.01).unwrap());
     }
 
     #[test]

@@ -41,11 +41,17 @@ pub enum Effect {
         /// Damping ratio of the belt mode \[-\] (0.01–0.5).
         damping_ratio: f64,
     },
-    /// The reported current is the RMS over a sliding window of `window_s` (clamp meter)
-    /// instead of one mains cycle.
+    /// The reported current lags: the meter averages the mean square over `window_s`
+    /// instead of one mains cycle. A digital meter's block RMS is a sliding window of
+    /// `window_s`; an analog RMS converter is a first-order filter of the mean square with
+    /// time constant `window_s/2` (the same mean delay). `exponential` is the share of the
+    /// second in the reading.
     MeterLag {
-        /// RMS window \[s\] (0.02–3).
+        /// Averaging window \[s\] (0.02–3).
         window_s: f64,
+        /// Share of the first-order (RC) detector in the reading \[-\] (0–1).
+        #[serde(default)]
+        exponential: f64,
     },
     /// Hopper shear falls as the hopper empties: `F_shear · exp(−rate · x/v_nom)` with x the
     /// belt travel (x/v_nom = equivalent running time at nominal speed).
@@ -111,7 +117,10 @@ impl Effect {
                 stiffness_n_m: 1.9e6,
                 damping_ratio: 0.05,
             },
-            Effect::MeterLag { window_s: 0.5 },
+            Effect::MeterLag {
+                window_s: 0.5,
+                exponential: 0.5,
+            },
             Effect::HopperDrawdown { rate_per_s: 0.01 },
             Effect::ColdCouplingOil {
                 extra_drag: 0.05,
@@ -150,7 +159,10 @@ impl Effect {
             b("stiffness_n_m", 2e5, 2e7, "N/m"),
             b("damping_ratio", 0.01, 0.5, "1"),
         ];
-        const METER: &[ParamBound] = &[b("window_s", 0.02, 3.0, "s")];
+        const METER: &[ParamBound] = &[
+            b("window_s", 0.02, 3.0, "s"),
+            b("exponential", 0.0, 1.0, "1"),
+        ];
         const DRAW: &[ParamBound] = &[b("rate_per_s", 0.0, 0.05, "1/s")];
         const COLD: &[ParamBound] = &[
             b("extra_drag", 0.0, 0.2, "1"),
@@ -188,7 +200,10 @@ impl Effect {
                 stiffness_n_m,
                 damping_ratio,
             } => vec![stiffness_n_m, damping_ratio],
-            Effect::MeterLag { window_s } => vec![window_s],
+            Effect::MeterLag {
+                window_s,
+                exponential,
+            } => vec![window_s, exponential],
             Effect::HopperDrawdown { rate_per_s } => vec![rate_per_s],
             Effect::ColdCouplingOil {
                 extra_drag,
@@ -241,7 +256,13 @@ impl Effect {
                 *stiffness_n_m = p[0];
                 *damping_ratio = p[1];
             }
-            Effect::MeterLag { window_s } => *window_s = p[0],
+            Effect::MeterLag {
+                window_s,
+                exponential,
+            } => {
+                *window_s = p[0];
+                *exponential = p[1];
+            }
             Effect::HopperDrawdown { rate_per_s } => *rate_per_s = p[0],
             Effect::ColdCouplingOil {
                 extra_drag,
@@ -276,7 +297,7 @@ pub(crate) struct ActiveEffects {
     pub fill: Option<(f64, f64)>,
     pub breakaway: Option<(f64, f64)>,
     pub elastic: Option<(f64, f64)>,
-    pub meter_window_s: Option<f64>,
+    pub meter: Option<(f64, f64)>,
     pub drawdown: Option<f64>,
     pub cold: Option<(f64, f64)>,
     pub magnetizing: Option<f64>,
@@ -304,7 +325,10 @@ impl ActiveEffects {
                     stiffness_n_m,
                     damping_ratio,
                 } => a.elastic.replace((stiffness_n_m, damping_ratio)).is_some(),
-                Effect::MeterLag { window_s } => a.meter_window_s.replace(window_s).is_some(),
+                Effect::MeterLag {
+                    window_s,
+                    exponential,
+                } => a.meter.replace((window_s, exponential)).is_some(),
                 Effect::HopperDrawdown { rate_per_s } => a.drawdown.replace(rate_per_s).is_some(),
                 Effect::ColdCouplingOil {
                     extra_drag,
@@ -340,7 +364,11 @@ mod tests {
             let err = e.set_params(&bad).unwrap_err().to_string();
             assert!(err.contains(e.bounds()[0].name), "{err}");
         }
-        let t = toml::to_string(&Effect::MeterLag { window_s: 0.5 }).unwrap();
+        let t = toml::to_string(&Effect::MeterLag {
+            window_s: 0.5,
+            exponential: 0.0,
+        })
+        .unwrap();
         assert!(t.contains("kind = \"meter_lag\""), "{t}");
     }
 }

@@ -19,7 +19,8 @@ pub mod params;
 
 pub use coupling::CouplingParams;
 pub use drive::{
-    Drive, EnergyAccount, Inputs, Outputs, State, SteadyPoint, simulate_start, steady_running,
+    Contact, Drive, EnergyAccount, Inputs, Outputs, State, SteadyPoint, simulate_start,
+    steady_running,
 };
 pub use effect::{Effect, ParamBound};
 pub use error::{Error, Result};

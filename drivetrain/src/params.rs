@@ -135,10 +135,16 @@ pub enum ShearSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
-    /// Conveyor resistance without the hopper shear \[N\] (45.82 kN calc / 46.53 kN site, SPEC §4).
+    /// Conveyor resistance without the hopper shear \[N\] (45.82 kN calc / 46.53 kN site, SPEC §4)
+    /// — at the nominal belt speed when part of it is speed-dependent.
     pub resistance_n: f64,
     /// Hopper shear.
     pub shear: ShearSpec,
+    /// Share of the resistance that is proportional to belt speed (idler seals and grease,
+    /// belt indentation), at the nominal speed \[-\] (0: all Coulomb). The rest holds the
+    /// belt at standstill like Coulomb friction.
+    #[serde(default)]
+    pub speed_share: f64,
 }
 
 impl Default for LoadSpec {
@@ -146,6 +152,7 @@ impl Default for LoadSpec {
         Self {
             resistance_n: 45.82e3,
             shear: ShearSpec::Constant { force_n: 90.89e3 },
+            speed_share: 0.0,
         }
     }
 }
@@ -161,12 +168,14 @@ impl LoadSpec {
         Self {
             resistance_n,
             shear: ShearSpec::Constant { force_n: 0.0 },
+            speed_share: 0.0,
         }
     }
 
     /// Validate; the error names the field.
     pub fn validate(&self, p: &str) -> Result<()> {
         check_range(&format!("{p}.resistance_n"), self.resistance_n, 0.0, 1e8)?;
+        check_range(&format!("{p}.speed_share"), self.speed_share, 0.0, 1.0)?;
         match &self.shear {
             ShearSpec::Constant { force_n } => {
                 check_range(&format!("{p}.shear.force_n"), *force_n, 0.0, 1e8)?
@@ -230,8 +239,19 @@ pub struct SolverParams {
     pub inrush_window_s: f64,
     /// Window of the reported RMS current \[s\] (0.02 = one mains cycle, sliding).
     pub rms_window_s: f64,
-    /// Stick band of the Coulomb load \[m/s\] (Karnopp model, 1e-4).
+    /// Stick speed of the Coulomb load \[m/s\] (1e-4): a sliding belt slower than this at
+    /// the end of a sub-step, whose load can hold it, is at rest there. (Breakaway and a
+    /// reversal through zero are located inside the sub-step, see [`crate::Drive::step`].)
     pub stick_velocity_mps: f64,
+    /// Largest `|λ|·h` of the fastest electrical mode the sub-step may reach (0.5; RK4 is
+    /// stable up to ≈ 2.8 on the real and imaginary axes, and its local error at 1.0 is
+    /// ≈ 1/120 of a mode that has itself decayed within milliseconds after the inrush).
+    #[serde(default = "default_max_lambda_h")]
+    pub max_lambda_h: f64,
+}
+
+fn default_max_lambda_h() -> f64 {
+    0.5
 }
 
 impl Default for SolverParams {
@@ -242,6 +262,7 @@ impl Default for SolverParams {
             inrush_window_s: 0.1,
             rms_window_s: 0.02,
             stick_velocity_mps: 1e-4,
+            max_lambda_h: default_max_lambda_h(),
         }
     }
 }
@@ -329,6 +350,7 @@ impl DriveParams {
         check_range("solver.inrush_substep_s", v.inrush_substep_s, 1e-7, 5e-3)?;
         check_range("solver.inrush_window_s", v.inrush_window_s, 0.0, 10.0)?;
         check_range("solver.rms_window_s", v.rms_window_s, 1e-3, 10.0)?;
+        check_range("solver.max_lambda_h", v.max_lambda_h, 0.05, 2.0)?;
         check_range(
             "solver.stick_velocity_mps",
             v.stick_velocity_mps,
