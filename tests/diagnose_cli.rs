@@ -44,7 +44,7 @@ fn json_has_the_issue_shape_and_plot_is_written() {
         "{text}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(text.contains("Calibrated nominal unknowns"), "{text}");
+    assert!(text.contains("Calibrated machine"), "{text}");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     for key in [

@@ -1624,7 +1624,12 @@ mod tests {
         l.speed_share = 0.5;
         let s = simulate_start(&params(), &l, 10.0, 0.01).unwrap();
         let (b, o) = (base.last().unwrap(), s.last().unwrap());
-        assert!((o.i_rms_a / b.i_rms_a - 1.0).abs() < 0.01, "{} vs {}", o.i_rms_a, b.i_rms_a);
+        assert!(
+            (o.i_rms_a / b.i_rms_a - 1.0).abs() < 0.01,
+            "{} vs {}",
+            o.i_rms_a,
+            b.i_rms_a
+        );
         assert!(time_to(&s, 0.01).unwrap() < time_to(&base, 0.01).unwrap());
     }
 

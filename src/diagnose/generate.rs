@@ -1,4 +1,6 @@
-//! Generator of concealed test recordings (issue 8, "proof on concealed data").
+//! Generator of same-model regression recordings: the diagnosis's own drive model with
+//! effects hidden in it. Not a proof that the method works on another machine (that is the
+//! independent plant under `tests/plant/`), but a regression test of the whole chain.
 //!
 //! Each [`Case`] hides one or two catalogue effects (parameters different from every
 //! default), or none (controls), or one effect outside the catalogue (an eccentric drive
@@ -7,13 +9,13 @@
 //! recorder's clock, sampling at 50, 10 or 1 Hz as interval RMS or mean, Gaussian
 //! instrument noise (deterministic seed), and a column subset (often the current only).
 
-use drivetrain::{Drive, Inputs, LoadSpec, Outputs, ShearSpec};
+use drivetrain::{Drive, Inputs, ShearSpec};
 
 use crate::recording::{Averaging, Channel, LoadMode, Recording, RecordingMeta};
 
-use super::drive::{DriveModel, run_from_outputs};
-use super::model::ActiveEffect;
-use super::signal::{self, UniformTrace};
+use super::drive::{DriveModel, Sampling, simulate_run};
+use super::model::{Run, StartModel};
+use super::signal;
 
 /// Physics outside the catalogue, for the "unexplained" case.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,7 +111,7 @@ pub fn cases() -> Vec<Case> {
             ..base("supply_voltage_sag", Loaded, 86.0)
         },
         Case {
-            effects: vec![("coupling_fill_delay", vec![6.5, 0.35])],
+            effects: vec![("coupling_fill_delay", vec![20.0, 0.25])],
             averaging: Mean,
             duration_s: 40.0,
             switch_on_s: 4.13,
@@ -129,7 +131,7 @@ pub fn cases() -> Vec<Case> {
             ..base("belt_elasticity", Loaded, 92.0)
         },
         Case {
-            effects: vec![("meter_lag", vec![1.2])],
+            effects: vec![("meter_lag", vec![1.2, 0.0])],
             rate_hz: 50.0,
             seed: 17,
             ..base("meter_lag", Loaded, 90.0)
@@ -157,7 +159,7 @@ pub fn cases() -> Vec<Case> {
         },
         Case {
             effects: vec![
-                ("coupling_fill_delay", vec![5.5, 0.3]),
+                ("coupling_fill_delay", vec![20.0, 0.28]),
                 ("hopper_drawdown", vec![0.005]),
             ],
             duration_s: 90.0,
@@ -205,6 +207,19 @@ impl Gauss {
     }
 }
 
+/// The machine vector of a case: the prior centres with the case's supply voltage and level.
+fn machine_of(model: &DriveModel, case: &Case) -> Vec<f64> {
+    model
+        .machine(case.mode)
+        .iter()
+        .map(|p| match p.name.as_str() {
+            "supply_v" => case.supply_v,
+            "shear_kn" | "empty_resistance_kn" => case.level_kn,
+            _ => p.start,
+        })
+        .collect()
+}
+
 /// Simulate with an eccentric pulley by stepping the drive with an external shear.
 fn simulate_eccentric(
     model: &DriveModel,
@@ -212,48 +227,57 @@ fn simulate_eccentric(
     amplitude: f64,
     t_end_s: f64,
     dt_s: f64,
-) -> Result<Vec<Outputs>, String> {
-    let levels = [case.level_kn, case.supply_v];
-    let (mut p, _) = model.configure(case.mode, &levels, &[])?;
-    p.load = LoadSpec {
-        resistance_n: model.loaded_resistance_n,
-        shear: ShearSpec::External,
-    };
+) -> Result<Run, String> {
+    let mut p = model.configure(case.mode, &machine_of(model, case), &[])?;
+    p.load.shear = ShearSpec::External;
     let d_pulley = p.conveyor.pulley_diameter_m;
     let mut d = Drive::new(&p).map_err(|e| e.to_string())?;
     let n = (t_end_s / dt_s).round() as usize;
-    let mut out = Vec::with_capacity(n + 1);
-    let mut x = 0.0;
-    for k in 0..=n {
+    let mut run = Run::default();
+    let mut prev = d.outputs();
+    for k in 1..=n {
         let f = case.level_kn
             * 1e3
             * (1.0
                 + amplitude
-                    * (2.0 * std::f64::consts::PI * x / (std::f64::consts::PI * d_pulley)).sin());
+                    * (2.0 * std::f64::consts::PI * prev.x_belt_m
+                        / (std::f64::consts::PI * d_pulley))
+                        .sin());
         d.set_inputs(&Inputs {
             shear_force_n: Some(f),
             ..Inputs::default()
         })
         .map_err(|e| e.to_string())?;
-        if k == 0 {
-            out.push(d.outputs());
-            continue;
-        }
-        d.step(k as f64 * dt_s - d.time_s())
-            .map_err(|e| e.to_string())?;
+        let t = k as f64 * dt_s;
+        d.step(t - d.time_s()).map_err(|e| e.to_string())?;
         let o = d.outputs();
-        x = o.x_belt_m;
-        out.push(o);
+        let i = ((o.i_ms_integral_a2s - prev.i_ms_integral_a2s) / dt_s)
+            .max(0.0)
+            .sqrt();
+        let mid = |f: fn(&drivetrain::Outputs) -> f64| 0.5 * (f(&prev) + f(&o));
+        for (ch, v) in [
+            (Channel::IMotorA, i),
+            (Channel::VLineV, mid(|o| o.v_line_v)),
+            (Channel::NMotorRpm, mid(|o| o.n_motor_rpm)),
+            (Channel::VBeltMps, mid(|o| o.v_belt_mps)),
+            (Channel::PKw, mid(|o| o.p_w / 1e3)),
+            (Channel::FShearKn, mid(|o| o.f_shear_n / 1e3)),
+        ] {
+            let s = run.channels.entry(ch).or_default();
+            s.ends_s.push(t);
+            s.values.push(v);
+        }
+        prev = o;
     }
-    Ok(out)
+    Ok(run)
 }
 
 /// Generate the recording of a case (in memory; [`Recording::to_csv`] writes it).
 pub fn generate(model: &DriveModel, case: &Case) -> Result<Recording, String> {
-    // finer than the diagnosis (5 ms): the data are not made at the model's resolution
-    let dt = 0.002;
+    // finer than the diagnosis (2 ms): the data are not made at the model's resolution
+    let dt = 0.001;
     let t_model_end = case.t_first_s + case.duration_s - case.switch_on_s + 0.5;
-    let out = match case.foreign {
+    let run = match case.foreign {
         Some(Foreign::EccentricPulley { amplitude }) => {
             simulate_eccentric(model, case, amplitude, t_model_end, dt)?
         }
@@ -261,21 +285,12 @@ pub fn generate(model: &DriveModel, case: &Case) -> Result<Recording, String> {
             let effects = case
                 .effects
                 .iter()
-                .map(|(name, p)| {
-                    Ok(ActiveEffect {
-                        index: model
-                            .index_of(name)
-                            .ok_or_else(|| format!("unknown effect {name}"))?,
-                        params: p.clone(),
-                    })
-                })
+                .map(|(name, p)| model.active(name, p))
                 .collect::<Result<Vec<_>, String>>()?;
-            let (p, load) =
-                model.configure(case.mode, &[case.level_kn, case.supply_v], &effects)?;
-            drivetrain::simulate_start(&p, &load, t_model_end, dt).map_err(|e| e.to_string())?
+            let p = model.configure(case.mode, &machine_of(model, case), &effects)?;
+            simulate_run(&p, t_model_end, Sampling::uniform(dt))?
         }
     };
-    let run = run_from_outputs(&out, dt);
     let n = (case.duration_s * case.rate_hz).round() as usize;
     let t: Vec<f64> = (1..=n)
         .map(|k| case.t_first_s + k as f64 / case.rate_hz)
@@ -288,12 +303,20 @@ pub fn generate(model: &DriveModel, case: &Case) -> Result<Recording, String> {
             Channel::VLineV => case.supply_v,
             _ => 0.0,
         };
-        let tr = UniformTrace {
-            dt_s: run.dt_s,
-            values: v,
-            before,
+        let avg = match (ch, case.averaging) {
+            (Channel::IMotorA | Channel::VLineV, a) => a,
+            (_, Averaging::Rms) => Averaging::Mean,
+            (_, a) => a,
         };
-        let clean = signal::resample(&tr, &t, case.switch_on_s, None, case.averaging);
+        let clean = signal::resample_pw(
+            &v.ends_s,
+            &v.values,
+            before,
+            &t,
+            case.switch_on_s,
+            None,
+            avg,
+        );
         let sigma = match ch {
             Channel::IMotorA => case.noise_a,
             Channel::VLineV => 0.8,
@@ -319,7 +342,7 @@ pub fn generate(model: &DriveModel, case: &Case) -> Result<Recording, String> {
         warnings: vec![],
         meta: RecordingMeta {
             device: Some(format!(
-                "synthetic {} Hz {} logger (concealed case `{}`)",
+                "synthetic {} Hz {} logger (same-model case `{}`)",
                 case.rate_hz, case.averaging, case.name
             )),
             averaging: case.averaging,
@@ -327,8 +350,8 @@ pub fn generate(model: &DriveModel, case: &Case) -> Result<Recording, String> {
             switch_on_s: None,
             mode: None,
             notes: Some(
-                "generated by feeder::diagnose::generate; the hidden truth is in the code, \
-                 not here"
+                "generated by feeder::diagnose::generate with the diagnosis's own drive model \
+                 (a regression case, not a proof); the hidden truth is in the code, not here"
                     .into(),
             ),
         },

@@ -1,8 +1,7 @@
-//! The diagnosis method (issue 8): align, calibrate the nominal unknowns, locate the residual
-//! windows, explain them with the effect catalogue (fits ranked by BIC with a held-out
-//! check), and report what nothing explains.
+//! The diagnosis method: check the data, align, calibrate the machine with priors, then
+//! explain what remains with the effect catalogue, decide by evidence and held-out blocks,
+//! and report what nothing explains. `docs/diagnose.md` describes it for a reader.
 
-use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -11,9 +10,11 @@ use serde::Serialize;
 
 use crate::recording::{Averaging, Channel, LoadMode, Recording};
 
-use super::fit::{FitResult, ParamSpec, bic, fit_bounded};
-use super::model::{ActiveEffect, EffectInfo, Run, StartModel, Unknown};
-use super::signal::{self, UniformTrace, Window};
+use super::checks;
+use super::ctx::{ChannelData, Ctx, Fitted, Layout};
+use super::explain::{self, Candidate, Thresholds};
+use super::model::{Run, StartModel};
+use super::signal;
 
 /// Options of a diagnosis; `None` fields come from the recording's metadata or the data.
 #[derive(Debug, Clone)]
@@ -28,13 +29,13 @@ pub struct Options {
     pub window_s: Option<f64>,
     /// Also fit pairs of effects (default true).
     pub pairs: bool,
-    /// Minimum BIC improvement for a finding (default 10: "very strong" evidence on
-    /// the Kass–Raftery scale).
-    pub min_delta_bic: f64,
-    /// Fraction of a window's excess χ² an effect must remove to be named (default 0.6).
-    pub min_explained: f64,
-    /// Model evaluations allowed per candidate fit (default 60).
-    pub max_evals: usize,
+    /// Decision thresholds.
+    pub thresholds: Thresholds,
+    /// Length of a held-out block, s (at least 5 samples are used).
+    pub block_s: f64,
+    /// Levenberg–Marquardt iterations allowed per fit (each costs one model run per
+    /// parameter).
+    pub max_iter: usize,
 }
 
 impl Default for Options {
@@ -45,14 +46,14 @@ impl Default for Options {
             averaging: None,
             window_s: None,
             pairs: true,
-            min_delta_bic: 10.0,
-            min_explained: 0.6,
-            max_evals: 60,
+            thresholds: Thresholds::default(),
+            block_s: 1.0,
+            max_iter: 40,
         }
     }
 }
 
-/// An error of the diagnosis (the recording cannot be compared with the model).
+/// An error of the diagnosis: the recording cannot be compared with the model.
 #[derive(Debug, thiserror::Error)]
 pub enum DiagnoseError {
     /// No current column.
@@ -61,12 +62,15 @@ pub enum DiagnoseError {
     /// The drive model failed.
     #[error("drive model: {0}")]
     Model(String),
-    /// The recording is too short or has no start in it.
-    #[error("{0}")]
-    Data(String),
+    /// The data hold nothing a diagnosis can use (too short, no start, a flat line).
+    #[error("nothing can be said: {0}")]
+    NothingToSay(String),
+    /// The recording is of another machine (or another kind of start).
+    #[error("not this machine: {0}")]
+    WrongMachine(String),
 }
 
-/// A start-up phase of the nominal model, in recording time.
+/// A start-up phase of the calibrated model, in recording time.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Phase {
     /// `inrush`, `run_up`, `breakaway`, `acceleration` or `steady`.
@@ -75,15 +79,38 @@ pub struct Phase {
     pub window_s: [f64; 2],
 }
 
-/// A residual window larger than the noise, in the calibrated model's residual.
+/// A residual window larger than the noise, in the calibrated model's current residual.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ResidualWindow {
     /// [start, end], recording time, s.
     pub window_s: [f64; 2],
-    /// RMS of the residual in the window, A.
+    /// RMS of the current residual in the window, A.
     pub rms_a: f64,
     /// Phases of the start the window overlaps.
     pub phases: Vec<&'static str>,
+}
+
+/// One calibrated machine parameter.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CalibratedParam {
+    /// Name.
+    pub name: String,
+    /// Unit.
+    pub unit: String,
+    /// Prior centre (median or mean).
+    pub prior: f64,
+    /// Central 95 % interval of the prior.
+    pub prior_95: [f64; 2],
+    /// Posterior (MAP) value.
+    pub posterior: f64,
+    /// Posterior one-σ, physical units (autocorrelation-aware).
+    pub posterior_sigma: f64,
+    /// Shift of the posterior from the prior centre, in prior σ.
+    pub shift_sigma: f64,
+    /// At a hard bound 3 prior σ or more from the centre (see `Param::pinned`).
+    pub pinned: bool,
+    /// Where the prior comes from.
+    pub source: String,
 }
 
 /// A named effect that explains part of the residual.
@@ -91,18 +118,41 @@ pub struct ResidualWindow {
 pub struct Finding {
     /// Catalogue name.
     pub effect: String,
-    /// Where it acts on the residual, recording time, s.
+    /// What physics it is.
+    pub description: String,
+    /// Which law of it fitted best (empty if it has one), e.g. `RC detector`.
+    pub variant: String,
+    /// Where it acts on the current, recording time, s.
     pub window_s: [f64; 2],
     /// Fitted parameters.
     pub params: BTreeMap<String, f64>,
-    /// One-sigma uncertainty of each parameter (from the Jacobian at the optimum).
+    /// One-σ of each (autocorrelation-aware posterior).
     pub params_sigma: BTreeMap<String, f64>,
-    /// RMS residual in the window with the calibrated model, A.
+    /// RMS of the current residual in the window with the calibrated machine, A.
     pub rms_before_a: f64,
-    /// RMS residual in the window with the improved model, A.
+    /// RMS of the current residual in the window with the improved model, A.
     pub rms_after_a: f64,
-    /// BIC of the improved model minus BIC without this effect (negative: evidence for it).
-    pub delta_bic: f64,
+    /// 2 ln B of the model with this effect over the model without it.
+    pub evidence_2lnb: f64,
+    /// Held-out χ² of the model without it minus with it (positive: it predicts better).
+    pub heldout_gain: f64,
+    /// For an effect that takes over machine parameters: how far beyond their prior the
+    /// recording needs them, in prior σ (name → shift).
+    pub beyond_prior_sigma: BTreeMap<String, f64>,
+    /// The machine parameters it trades off against most (|posterior correlation|), all
+    /// refitted with it.
+    pub tested_against: Vec<(String, f64)>,
+}
+
+/// Explanations the recording cannot tell apart.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ambiguity {
+    /// The effects (or effect sets, joined by `+`) that fit equally well.
+    pub effects: Vec<String>,
+    /// 2 ln B of each over the model without it.
+    pub evidence_2lnb: Vec<f64>,
+    /// What measurement would separate them.
+    pub separate_by: String,
 }
 
 /// A residual no catalogue effect explains.
@@ -114,7 +164,7 @@ pub struct Unexplained {
     pub kind: String,
     /// Frequency of a periodic residual, Hz.
     pub freq_hz: Option<f64>,
-    /// RMS of the residual in the window, A.
+    /// RMS of the current residual in the window, A.
     pub rms_a: f64,
     /// Fraction of the window's residual the kind describes.
     pub explained: f64,
@@ -122,18 +172,16 @@ pub struct Unexplained {
 
 /// One candidate explanation that was fitted.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Candidate {
+pub struct CandidateReport {
     /// Effect names.
     pub effects: Vec<String>,
-    /// BIC minus the calibrated baseline's.
-    pub delta_bic: f64,
-    /// Held-out (odd samples) χ² minus the baseline's.
-    pub heldout_delta_chi2: f64,
-    /// Best fraction of a residual window's excess χ² removed.
-    pub explained: f64,
-    /// Fitted parameters.
+    /// 2 ln B over the calibrated machine.
+    pub evidence_2lnb: f64,
+    /// Held-out χ² gain over the calibrated machine.
+    pub heldout_gain: f64,
+    /// Fitted effect parameters.
     pub params: BTreeMap<String, f64>,
-    /// Whether it passed the tests (BIC, held-out, explained).
+    /// Whether it passed the tests.
     pub accepted: bool,
 }
 
@@ -144,21 +192,23 @@ pub struct Traces {
     pub t_s: Vec<f64>,
     /// Recorded current, A.
     pub recorded_a: Vec<f64>,
-    /// Nominal model, A.
+    /// Nominal model (prior centres), A.
     pub nominal_a: Vec<f64>,
-    /// Calibrated model, A.
+    /// Calibrated machine, A.
     pub calibrated_a: Vec<f64>,
     /// Improved model (calibrated + findings), A.
     pub improved_a: Vec<f64>,
 }
 
-/// The result of a diagnosis (the JSON shape of issue 8 plus more keys).
+/// The result of a diagnosis.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Diagnosis {
     /// Recording file.
     pub recording: String,
     /// Model used.
     pub model: String,
+    /// One line: what the diagnosis concludes.
+    pub verdict: String,
     /// Switch-on time on the recording clock, s.
     pub switch_on_s: f64,
     /// How the switch-on was found.
@@ -167,34 +217,49 @@ pub struct Diagnosis {
     pub mode: LoadMode,
     /// How the mode was decided.
     pub mode_basis: String,
-    /// Samples, sampling and averaging used.
+    /// Samples.
     pub samples: usize,
     /// Mean sample interval, s.
     pub interval_s: f64,
     /// Averaging assumed.
     pub averaging: Averaging,
-    /// Estimated white noise of the current, A.
+    /// Columns used.
+    pub channels: Vec<String>,
+    /// Measured white noise of the current, A.
     pub noise_a: f64,
-    /// RMS residual of the nominal model (aligned, uncalibrated), A.
+    /// Measured noise of every channel used.
+    pub noise: BTreeMap<String, f64>,
+    /// RMS current residual of the nominal model (prior centres, aligned), A.
     pub rms_before_a: f64,
-    /// RMS residual after calibration, A.
+    /// RMS current residual of the calibrated machine, A.
     pub rms_calibrated_a: f64,
-    /// RMS residual of the improved model, A.
+    /// RMS current residual of the improved model, A.
     pub rms_after_a: f64,
-    /// Calibrated unknowns.
+    /// `rms_after_a / noise_a`.
+    pub rms_after_over_noise: f64,
+    /// Calibrated machine parameters (name → posterior).
     pub calibrated: BTreeMap<String, f64>,
-    /// Their one-sigma uncertainty.
+    /// Their posterior σ.
     pub calibrated_sigma: BTreeMap<String, f64>,
+    /// The calibration in full: prior, posterior, shift, pinned.
+    pub calibration: Vec<CalibratedParam>,
+    /// Lag-1 autocorrelation of each channel's residual in the noise model.
+    pub residual_rho: BTreeMap<String, f64>,
+    /// RMS of each channel's residual in units of its σ (noise, model floor and timing),
+    /// by stretch of the start (`before`, `run_up`, `acceleration`, `steady`), final model.
+    pub residual_sigma: BTreeMap<String, BTreeMap<String, f64>>,
     /// Start-up phases of the calibrated model, recording time.
     pub phases: Vec<Phase>,
-    /// Residual windows of the calibrated model above the noise.
+    /// Residual windows of the calibrated machine above the noise.
     pub windows: Vec<ResidualWindow>,
     /// Named effects.
     pub findings: Vec<Finding>,
+    /// Explanations that fit equally well.
+    pub ambiguous: Vec<Ambiguity>,
     /// Residual nothing in the catalogue explains.
     pub unexplained: Vec<Unexplained>,
     /// Every candidate tried, best first.
-    pub candidates: Vec<Candidate>,
+    pub candidates: Vec<CandidateReport>,
     /// Model simulations run.
     pub simulations: usize,
     /// Wall time of the diagnosis, s.
@@ -204,300 +269,41 @@ pub struct Diagnosis {
     pub traces: Traces,
 }
 
-/// Everything fixed while fitting: data, weights, model, sampling.
-struct Ctx<'a, M: StartModel + ?Sized> {
-    model: &'a M,
-    t: &'a [f64],
-    y: Vec<f64>,
-    /// Per-sample σ of the current: noise and timing (see [`sample_sigma`]).
-    sig: Vec<f64>,
-    /// Other channels fitted beside the current: (channel, data, σ).
-    others: Vec<(Channel, Vec<f64>, f64)>,
-    averaging: Averaging,
-    window_s: Option<f64>,
-    mode: LoadMode,
-    t_sim_s: f64,
-    dt_sim_s: f64,
-    sims: std::sync::atomic::AtomicUsize,
-}
-
-impl<M: StartModel + ?Sized> Ctx<'_, M> {
-    fn simulate(&self, levels: &[f64], effects: &[ActiveEffect]) -> Result<Run, String> {
-        self.sims.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        self.model
-            .simulate(self.mode, levels, effects, self.t_sim_s, self.dt_sim_s)
-    }
-
-    fn resample(&self, run: &Run, ch: Channel, levels: &[f64], offset: f64) -> Vec<f64> {
-        let v = run.channels.get(&ch).map(Vec::as_slice).unwrap_or(&[]);
-        let before = self.model.before_switch_on(ch, levels, self.mode);
-        let before = if before.is_finite() {
-            before
-        } else {
-            v.first().copied().unwrap_or(0.0)
-        };
-        let tr = UniformTrace {
-            dt_s: run.dt_s,
-            values: v,
-            before,
-        };
-        signal::resample(&tr, self.t, offset, self.window_s, self.averaging)
-    }
-
-    /// Weighted residuals (current first, then other channels) on the samples `idx`.
-    fn residuals(&self, run: &Run, levels: &[f64], offset: f64, idx: &[usize]) -> Vec<f64> {
-        let m = self.resample(run, Channel::IMotorA, levels, offset);
-        let mut r: Vec<f64> = idx
-            .iter()
-            .map(|&k| (m[k] - self.y[k]) / self.sig[k])
-            .collect();
-        for (ch, data, s) in &self.others {
-            if run.channels.contains_key(ch) {
-                let m = self.resample(run, *ch, levels, offset);
-                r.extend(idx.iter().map(|&k| (m[k] - data[k]) / s));
-            }
-        }
-        r
-    }
-}
-
-/// Layout of a fit vector: `[offset, free levels…, effect params…]`.
-#[derive(Clone)]
-struct Layout {
-    free_levels: Vec<usize>,
-    effects: Vec<usize>,
-    /// Start of the effect parameters, e.g. from the single fits.
-    start: Option<Vec<f64>>,
-    /// Effect parameters before this index keep their start; the scan covers the rest.
-    scan_from: usize,
-}
-
-struct FitOut {
-    offset: f64,
-    levels: Vec<f64>,
-    effects: Vec<ActiveEffect>,
-    fit: FitResult,
-    specs: Vec<ParamSpec>,
-}
-
-/// Fit offset, the free levels and the given effects on samples `idx`.
-#[allow(clippy::too_many_arguments)]
-fn fit_model<M: StartModel + ?Sized>(
-    ctx: &Ctx<'_, M>,
-    cat: &[EffectInfo],
-    unknowns: &[Unknown],
-    base_levels: &[f64],
-    offset0: f64,
-    offset_halfwidth: f64,
-    layout: &Layout,
-    idx: &[usize],
-    max_evals: usize,
-) -> Option<FitOut> {
-    let mut specs = vec![ParamSpec {
-        name: "switch_on_s".into(),
-        lo: offset0 - offset_halfwidth,
-        hi: offset0 + offset_halfwidth,
-        start: offset0,
-    }];
-    for &l in &layout.free_levels {
-        let u = &unknowns[l].spec;
-        specs.push(ParamSpec {
-            start: base_levels[l].clamp(u.lo + 1e-6 * (u.hi - u.lo), u.hi - 1e-6 * (u.hi - u.lo)),
-            ..u.clone()
-        });
-    }
-    for &e in &layout.effects {
-        for p in &cat[e].params {
-            specs.push(ParamSpec {
-                name: format!("{}.{}", cat[e].name, p.name),
-                ..p.clone()
-            });
-        }
-    }
-    let split = |p: &[f64]| -> (f64, Vec<f64>, Vec<ActiveEffect>) {
-        let mut levels = base_levels.to_vec();
-        let mut k = 1;
-        for &l in &layout.free_levels {
-            levels[l] = p[k];
-            k += 1;
-        }
-        let mut eff = Vec::new();
-        for &e in &layout.effects {
-            let n = cat[e].params.len();
-            eff.push(ActiveEffect {
-                index: e,
-                params: p[k..k + n].to_vec(),
-            });
-            k += n;
-        }
-        (p[0], levels, eff)
+/// Start-up phases of a run (model time), from its current and belt speed.
+pub fn phases_of(run: &Run) -> Vec<(&'static str, f64, f64)> {
+    const DT: f64 = 0.005;
+    let Some(cur) = run.current() else {
+        return vec![];
     };
-    // cache the simulation: the offset needs none
-    let cache: RefCell<Option<(Vec<f64>, Run)>> = RefCell::new(None);
-    let f = |p: &[f64]| -> Option<Vec<f64>> {
-        let (off, levels, eff) = split(p);
-        let key = p[1..].to_vec();
-        let hit = matches!(cache.borrow().as_ref(), Some((k, _)) if *k == key);
-        if !hit {
-            let run = ctx.simulate(&levels, &eff).ok()?;
-            *cache.borrow_mut() = Some((key, run));
-        }
-        let c = cache.borrow();
-        let run = &c.as_ref()?.1;
-        Some(ctx.residuals(run, &levels, off, idx))
-    };
-    // coarse starts for the effect parameters (their misfit is multimodal, e.g. the phase
-    // of a belt oscillation): scan each parameter over 13 points of its range — log-spaced
-    // where the range spans more than a decade — one at a time (twice for two or more),
-    // then run LM from the best scan point and from the best one at least two grid steps
-    // away from it; keep the better fit
-    let n_eff_params: usize = specs.len() - 1 - layout.free_levels.len();
-    let mut starts: Vec<Vec<f64>> = vec![specs.iter().map(|s| s.start).collect()];
-    if let Some(st) = &layout.start {
-        let first = 1 + layout.free_levels.len();
-        for (k, v) in st.iter().enumerate() {
-            if let Some(x) = starts[0].get_mut(first + k) {
-                *x = *v;
-            }
-        }
-    }
-    if n_eff_params > layout.scan_from {
-        let first = 1 + layout.free_levels.len() + layout.scan_from;
-        const Q: usize = 13;
-        let grid = |j: usize, q: usize| -> f64 {
-            let (lo, hi) = (specs[j].lo, specs[j].hi);
-            let x = (q as f64 + 0.5) / Q as f64;
-            if lo > 0.0 && hi / lo > 10.0 {
-                lo * (hi / lo).powf(x)
-            } else {
-                lo + x * (hi - lo)
-            }
-        };
-        let sse = |p: &[f64]| f(p).map(|r| r.iter().map(|v| v * v).sum::<f64>());
-        let mut best_start = starts[0].clone();
-        let mut best = sse(&best_start).unwrap_or(f64::INFINITY);
-        // (sse, point, parameter index, grid index) of every scanned point
-        let mut seen: Vec<(f64, Vec<f64>, usize, usize)> = Vec::new();
-        for _ in 0..1 {
-            for j in first..specs.len() {
-                let base = best_start.clone();
-                for q in 0..Q {
-                    let mut p = base.clone();
-                    p[j] = grid(j, q);
-                    if let Some(e) = sse(&p) {
-                        seen.push((e, p.clone(), j, q));
-                        if e < best {
-                            best = e;
-                            best_start = p;
-                        }
-                    }
-                }
-            }
-        }
-        starts = vec![best_start.clone()];
-        // the best point of the scans that is far from the best start in its own parameter
-        let far = |p: &Vec<f64>, j: usize, q: usize| -> bool {
-            let _ = p;
-            let bq = (0..Q)
-                .min_by(|&a, &b| {
-                    (grid(j, a) - best_start[j])
-                        .abs()
-                        .total_cmp(&(grid(j, b) - best_start[j]).abs())
-                })
-                .unwrap_or(0);
-            q.abs_diff(bq) >= 2
-        };
-        if let Some(second) = seen
-            .iter()
-            .filter(|(_, p, j, q)| far(p, *j, *q))
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-        {
-            starts.push(second.1.clone());
-        }
-    }
-    let mut fit: Option<FitResult> = None;
-    for st in &starts {
-        let sp: Vec<ParamSpec> = specs
-            .iter()
-            .zip(st)
-            .map(|(s, &v)| {
-                let w = s.hi - s.lo;
-                ParamSpec {
-                    start: v.clamp(s.lo + 1e-6 * w, s.hi - 1e-6 * w),
-                    ..s.clone()
-                }
-            })
-            .collect();
-        if let Some(r) = fit_bounded(&f, &sp, max_evals)
-            && fit.as_ref().is_none_or(|b| r.sse < b.sse)
-        {
-            fit = Some(r);
-        }
-        // at the noise level already (χ²/n ≤ 1.3): another start cannot do materially better
-        if fit.as_ref().is_some_and(|b| b.sse <= 1.3 * b.n as f64) {
-            break;
-        }
-    }
-    let fit = fit?;
-    let (offset, levels, effects) = split(&fit.params);
-    Some(FitOut {
-        offset,
-        levels,
-        effects,
-        fit,
-        specs,
-    })
-}
-
-fn window_of(t: &[f64], a: f64, b: f64) -> Window {
-    let i0 = t.partition_point(|&x| x < a);
-    let i1 = t.partition_point(|&x| x <= b);
-    Window {
-        t0_s: a,
-        t1_s: b,
-        i0,
-        i1,
-    }
-}
-
-fn rms_in(r: &[f64], w: &Window) -> f64 {
-    signal::rms(&r[w.i0..w.i1.min(r.len())])
-}
-
-/// Start-up phases of a run (model time), from its speed channels if present.
-fn phases_of(run: &Run) -> Vec<(&'static str, f64, f64)> {
-    let i = run.current();
+    let i = cur.uniform(DT);
     let n = i.len();
     if n < 4 {
         return vec![];
     }
-    let dt = run.dt_s;
-    let t_end = n as f64 * dt;
-    let tail = &i[(n * 4 / 5)..];
-    let steady = signal::median(tail);
-    let peak_k = (0..n.min((1.0 / dt) as usize + 1))
+    let t_end = n as f64 * DT;
+    let steady = signal::median(&i[(n * 4 / 5)..]);
+    let peak_k = (0..n.min((1.0 / DT) as usize + 1))
         .max_by(|&a, &b| i[a].total_cmp(&i[b]))
         .unwrap_or(0);
-    // inrush: until the current first falls below the mean of peak and steady
     let half = 0.5 * (i[peak_k] + steady);
     let t_inrush = (peak_k..n)
         .find(|&k| i[k] < half)
-        .map(|k| k as f64 * dt)
+        .map(|k| k as f64 * DT)
         .unwrap_or(0.2);
-    // run-up of the motor: until the current is within 10 % of its final value for good
     let t_runup = (0..n)
         .rev()
         .find(|&k| (i[k] - steady).abs() > 0.1 * steady.max(1.0))
-        .map(|k| (k + 1) as f64 * dt)
+        .map(|k| (k + 1) as f64 * DT)
         .unwrap_or(t_inrush)
         .max(t_inrush);
     let mut out = vec![("inrush", 0.0, t_inrush)];
-    if let Some(v) = run.channels.get(&Channel::VBeltMps) {
-        let vf = signal::median(&v[(n * 4 / 5)..]);
+    if let Some(vs) = run.channels.get(&Channel::VBeltMps) {
+        let v = vs.uniform(DT);
+        let vf = signal::median(&v[(v.len() * 4 / 5)..]);
         let t_of = |frac: f64| {
             v.iter()
                 .position(|&x| x > frac * vf)
-                .map(|k| k as f64 * dt)
+                .map(|k| k as f64 * DT)
                 .unwrap_or(t_end)
         };
         let t_move = t_of(0.02).max(t_inrush);
@@ -516,31 +322,745 @@ fn phases_of(run: &Run) -> Vec<(&'static str, f64, f64)> {
     out
 }
 
-/// Timing uncertainty of a sample, s: the model's output resolution and the recorder's
-/// clock jitter (1 ms). Where the current changes fast (inrush) this, not the noise,
-/// bounds how well any model can match a sample.
-pub const TIMING_S: f64 = 1e-3;
+/// Where the recording's start is, the mode and the nominal alignment.
+struct Aligned {
+    mode_basis: String,
+    offset: f64,
+    offset_source: String,
+    offset_known: bool,
+    halfwidth: f64,
+}
 
-/// Relative accuracy of the model's current (1 %): what a model fitted to a data sheet
-/// can promise at best, and the accuracy class of a good clamp meter.
-pub const MODEL_REL: f64 = 0.01;
-
-/// Per-sample σ: `√(σ² + (δt·dy/dt)² + (ε·y)²)` with `dy/dt` from central differences of
-/// the recording, δt = [`TIMING_S`] and ε = [`MODEL_REL`].
-pub fn sample_sigma(t: &[f64], y: &[f64], sigma: f64) -> Vec<f64> {
-    let n = y.len();
-    (0..n)
-        .map(|k| {
-            let a = k.saturating_sub(1);
-            let b = (k + 1).min(n - 1);
-            let slope = if b > a {
-                (y[b] - y[a]) / (t[b] - t[a])
+/// Tell loaded from empty and find the switch-on with the nominal machine.
+fn align<M: StartModel + ?Sized>(
+    ctx: &mut Ctx<'_, M>,
+    rec: &Recording,
+    opts: &Options,
+    interval: f64,
+) -> Result<Aligned, DiagnoseError> {
+    let t = ctx.t;
+    let n = t.len();
+    let y = ctx.chans[0].y.clone();
+    let coarse = signal::threshold_onset(t, &y, 0.3)
+        .ok_or_else(|| DiagnoseError::NothingToSay("the current is never positive".into()))?;
+    let (lo, hi) = (coarse - 1.5 - 1.5 * interval, coarse + 0.5 + interval);
+    let given = opts.switch_on_s.or(rec.meta.switch_on_s);
+    let avg = ctx.chans[0].averaging;
+    let offset_of = |ctx: &Ctx<'_, M>, run: &Run, mach: &[f64]| -> f64 {
+        match given {
+            Some(s) => s,
+            None => {
+                signal::estimate_offset(
+                    |o| {
+                        let m = ctx.predict(run, mach, o, Channel::IMotorA, avg);
+                        m.iter().zip(&y).map(|(a, b)| (a - b).powi(2)).sum()
+                    },
+                    lo,
+                    hi,
+                    (interval / 2.0).clamp(0.005, 0.1),
+                )
+                .0
+            }
+        }
+    };
+    let tail = n * 4 / 5;
+    let (mode, mode_basis) = match (opts.mode.or(rec.meta.mode), rec.channel(Channel::FShearKn)) {
+        (Some(m), _) => (
+            m,
+            if opts.mode.is_some() {
+                "given on the command line"
             } else {
-                0.0
+                "given in the sidecar"
+            }
+            .to_string(),
+        ),
+        (None, Some(f)) => {
+            let fs = signal::median(&f[tail..]);
+            let m = if fs > 10.0 {
+                LoadMode::Loaded
+            } else {
+                LoadMode::Empty
             };
-            (sigma * sigma + (TIMING_S * slope).powi(2) + (MODEL_REL * y[k]).powi(2)).sqrt()
+            (
+                m,
+                format!("detected: running shear force {fs:.1} kN (loaded above 10 kN)"),
+            )
+        }
+        (None, None) => {
+            let steady_rec = signal::median(&y[tail..]);
+            let mut levels = Vec::new();
+            for m in [LoadMode::Loaded, LoadMode::Empty] {
+                ctx.set_mode(m);
+                let mach = ctx.nominal_machine();
+                let run = ctx.run(&mach, &[]).map_err(DiagnoseError::Model)?;
+                let off = offset_of(ctx, &run, &mach);
+                let cur = ctx.predict(&run, &mach, off, Channel::IMotorA, avg);
+                levels.push(signal::median(&cur[tail..]));
+            }
+            let m = if (steady_rec / levels[0]).ln().abs() <= (steady_rec / levels[1]).ln().abs() {
+                LoadMode::Loaded
+            } else {
+                LoadMode::Empty
+            };
+            (
+                m,
+                format!(
+                    "detected: running current {steady_rec:.1} A vs nominal machine {:.1} A loaded / {:.1} A empty",
+                    levels[0], levels[1]
+                ),
+            )
+        }
+    };
+    ctx.set_mode(mode);
+    let mach = ctx.nominal_machine();
+    let run = ctx.run(&mach, &[]).map_err(DiagnoseError::Model)?;
+    let offset = offset_of(ctx, &run, &mach);
+    let offset_source = match (opts.switch_on_s, rec.meta.switch_on_s) {
+        (Some(_), _) => "given on the command line",
+        (None, Some(_)) => "given in the sidecar",
+        _ => "estimated: fitted with the machine (started from the least-squares alignment of the nominal model)",
+    }
+    .to_string();
+    Ok(Aligned {
+        mode_basis,
+        offset,
+        offset_source,
+        offset_known: given.is_some(),
+        halfwidth: if given.is_some() {
+            1e-6
+        } else {
+            (1.5 * interval).max(0.3)
+        },
+    })
+}
+
+/// Read the recording into fitted channels (the current first); the shear force only
+/// where the belt moves (a load cell's reading at standstill depends on how the hopper
+/// rests on the belt, which no model of the drive knows).
+fn channels(rec: &Recording, averaging: Averaging) -> Result<Vec<ChannelData>, DiagnoseError> {
+    let name = rec.path.display().to_string();
+    let i = rec
+        .channel(Channel::IMotorA)
+        .ok_or_else(|| DiagnoseError::NoCurrent(name.clone()))?;
+    let t = &rec.t_s;
+    let mut v = vec![ChannelData::new(Channel::IMotorA, t, i, averaging)];
+    for ch in [
+        Channel::VLineV,
+        Channel::NMotorRpm,
+        Channel::VBeltMps,
+        Channel::PKw,
+        Channel::FShearKn,
+    ] {
+        if let Some(d) = rec.channel(ch) {
+            v.push(ChannelData::new(ch, t, d, averaging));
+        }
+    }
+    Ok(v)
+}
+
+/// Keep shear rows only where the belt moves: the recorded belt speed, else the nominal
+/// model's.
+fn restrict_shear_rows<M: StartModel + ?Sized>(ctx: &mut Ctx<'_, M>, offset: f64) {
+    let Some(fi) = ctx.chans.iter().position(|c| c.ch == Channel::FShearKn) else {
+        return;
+    };
+    let moving: Vec<bool> = match ctx.chans.iter().find(|c| c.ch == Channel::VBeltMps) {
+        Some(v) => v.y.iter().map(|&x| x > 0.02).collect(),
+        None => {
+            let mach = ctx.nominal_machine();
+            match ctx.run(&mach, &[]) {
+                Ok(run) => ctx
+                    .predict(&run, &mach, offset, Channel::VBeltMps, Averaging::Mean)
+                    .iter()
+                    .map(|&x| x > 0.02)
+                    .collect(),
+                Err(_) => vec![true; ctx.t.len()],
+            }
+        }
+    };
+    ctx.chans[fi].idx = (0..ctx.t.len()).filter(|&k| moving[k]).collect();
+    ctx.rebuild_rows();
+}
+
+/// Where the recorded current has settled: 1 s after it last left ±10 % of its final
+/// level (at most the start of the last 30 % of the recording).
+fn settled_s(t: &[f64], y: &[f64]) -> f64 {
+    let n = t.len();
+    let level = signal::median(&y[n * 4 / 5..]);
+    let last = (0..n)
+        .rev()
+        .find(|&k| (y[k] - level).abs() > 0.1 * level.abs().max(1.0))
+        .map_or(t[0], |k| t[k]);
+    (last + 1.0).min(t[(n * 7) / 10])
+}
+
+/// The machine parameters that set the levels of steady running.
+const LEVELS: [&str; 7] = [
+    "supply_v",
+    "xm_scale",
+    "r_run_scale",
+    "lambda_scale",
+    "resistance_kn",
+    "empty_resistance_kn",
+    "shear_kn",
+];
+
+/// The motor's parameters, which its electrical run-up identifies.
+const MOTOR: [&str; 10] = [
+    "supply_v",
+    "source_x_ohm",
+    "xm_scale",
+    "r_run_scale",
+    "r_start_scale",
+    "x_stator_scale",
+    "x_start_scale",
+    "x_run_scale",
+    "j_motor_kgm2",
+    "switch_angle_deg",
+];
+
+/// Calibrate the machine. Stage 1 fits the levels of steady running on the settled part of
+/// the recording (supply voltage, magnetizing reactance, running-cage resistance, the
+/// coupling's λ, resistance, shear) — a neutral machine that every explanation starts
+/// from. Stage 2 scans the contactor's closing angle (its misfit is periodic) and fits all
+/// machine parameters and the switch-on together (MAP): the calibrated machine.
+fn calibrate<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    al: &Aligned,
+    opts: &Options,
+) -> Result<(Fitted, Vec<f64>), DiagnoseError> {
+    let failed = || {
+        DiagnoseError::Model("calibration failed: the model did not run at the prior centre".into())
+    };
+    let mut base = ctx.nominal_machine();
+    let t_set = settled_s(ctx.t, &ctx.chans[0].y);
+    let keep: Vec<bool> = ctx.rows.t_s.iter().map(|&t| t >= t_set).collect();
+    let levels = Layout {
+        free: (0..ctx.machine.len())
+            .filter(|&i| LEVELS.contains(&ctx.machine[i].name.as_str()))
+            .collect(),
+        effects: vec![],
+    };
+    if keep.iter().filter(|k| **k).count() >= 10 {
+        let f1 = ctx
+            .fit_rows(
+                &levels,
+                &base,
+                &[],
+                al.offset,
+                1e-6,
+                opts.max_iter,
+                Some(&keep),
+            )
+            .ok_or_else(failed)?;
+        base = f1.machine;
+    }
+    if let Some(ia) = ctx
+        .machine
+        .iter()
+        .position(|p| p.name == "switch_angle_deg")
+    {
+        let angles = [15.0, 45.0, 75.0, 105.0, 135.0, 165.0];
+        let best = angles
+            .par_iter()
+            .filter_map(|&a| {
+                let mut m = base.clone();
+                m[ia] = a;
+                let run = ctx.run(&m, &[]).ok()?;
+                let r = ctx.residuals(&run, &m, al.offset);
+                Some((r.iter().map(|v| v * v).sum::<f64>(), a))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((_, a)) = best {
+            base[ia] = a;
+        }
+    }
+    // the motor's own run-up: inrush to the end of the current's first fall below 40 % of
+    // its peak — the motor circuit and the motor-side inertia, before the coupling loads it
+    let y = &ctx.chans[0].y;
+    let k_peak = (0..y.len())
+        .max_by(|&a, &b| y[a].total_cmp(&y[b]))
+        .unwrap_or(0);
+    let k_end = (k_peak..y.len()).find(|&k| y[k] < 0.4 * y[k_peak]);
+    if let Some(k_end) = k_end {
+        let t_end = ctx.t[k_end] + 0.1;
+        let keep: Vec<bool> = ctx.rows.t_s.iter().map(|&t| t <= t_end).collect();
+        let motor = Layout {
+            free: (0..ctx.machine.len())
+                .filter(|&i| MOTOR.contains(&ctx.machine[i].name.as_str()))
+                .collect(),
+            effects: vec![],
+        };
+        if keep.iter().filter(|k| **k).count() >= motor.free.len() + 5
+            && let Some(f) = ctx.fit_rows(
+                &motor,
+                &base,
+                &[],
+                al.offset,
+                al.halfwidth,
+                opts.max_iter,
+                Some(&keep),
+            )
+        {
+            base = f.machine;
+        }
+    }
+    // the coupling's fill law sets when the load comes on and the belt starts: a coarse
+    // grid over it (runs are cheap), the best points start the joint fits
+    let grid_starts = fill_grid(ctx, &base, al.offset);
+    let neutral = grid_starts.first().cloned().unwrap_or_else(|| base.clone());
+    let layout = Layout {
+        free: (0..ctx.machine.len()).collect(),
+        effects: vec![],
+    };
+    // coarse samples leave the switch-on and the run-up's length to trade off: start from
+    // the aligned switch-on and half a sample either side
+    let interval = (ctx.t[ctx.t.len() - 1] - ctx.t[0]) / (ctx.t.len() - 1) as f64;
+    let offsets: Vec<f64> = if interval > 0.1 && al.halfwidth > 1e-3 {
+        vec![
+            al.offset,
+            al.offset - 0.5 * interval,
+            al.offset + 0.5 * interval,
+        ]
+    } else {
+        vec![al.offset]
+    };
+    let starts: Vec<(f64, &Vec<f64>)> = grid_starts
+        .iter()
+        .enumerate()
+        .flat_map(|(k, m)| {
+            // the offset starts from the best grid point only
+            let offs = if k == 0 {
+                offsets.clone()
+            } else {
+                vec![al.offset]
+            };
+            offs.into_iter().map(move |o| (o, m))
         })
-        .collect()
+        .collect();
+    let cal = starts
+        .par_iter()
+        .filter_map(|&(o, m)| {
+            // the switch-on's bounds are those of the alignment for every start
+            let mut params = ctx.params_of(&layout, m, &[], al.offset, al.halfwidth);
+            params[0].start = o;
+            ctx.fit_params(&layout, m, params, opts.max_iter.max(FULL_ITER), None)
+        })
+        .min_by(|a, b| objective(a).total_cmp(&objective(b)))
+        .ok_or_else(failed)?;
+    Ok((cal, neutral))
+}
+
+/// Points of the fill-law grid: drain time constant, working fill at standstill, drain-law
+/// exponent (from the prior centres out to ≈ 2.8 prior σ: a fill law far from the data
+/// sheet must still be reachable for the joint fit).
+const FILL_GRID: [(&str, [f64; 5]); 3] = [
+    ("delay_tau_s", [1.5, 3.0, 5.5, 9.0, 16.0]),
+    ("initial_fill", [0.3, 0.45, 0.6, f64::NAN, f64::NAN]),
+    ("fill_rate_exponent", [0.5, 0.75, 1.0, f64::NAN, f64::NAN]),
+];
+/// Grid points that start a joint calibration fit.
+const GRID_STARTS: usize = 3;
+
+/// The [`GRID_STARTS`] best machines of the fill-law grid about `base` (by weighted misfit
+/// and prior), best first; `base` itself when the grid's parameters are not free.
+fn fill_grid<M: StartModel + ?Sized>(ctx: &Ctx<'_, M>, base: &[f64], offset: f64) -> Vec<Vec<f64>> {
+    let mut points = vec![base.to_vec()];
+    for (name, values) in FILL_GRID {
+        let Some(i) = ctx.machine.iter().position(|p| p.name == name) else {
+            continue;
+        };
+        points = points
+            .iter()
+            .flat_map(|m| {
+                values.iter().filter(|v| v.is_finite()).map(move |&v| {
+                    let mut m = m.clone();
+                    m[i] = v;
+                    m
+                })
+            })
+            .collect();
+    }
+    let mut scored: Vec<(f64, Vec<f64>)> = points
+        .into_par_iter()
+        .filter_map(|m| {
+            let run = ctx.run(&m, &[]).ok()?;
+            let r = ctx.residuals(&run, &m, offset);
+            let prior: f64 = ctx
+                .machine
+                .iter()
+                .zip(&m)
+                .filter_map(|(p, &v)| p.prior_z(v))
+                .map(|z| z * z)
+                .sum();
+            Some((r.iter().map(|v| v * v).sum::<f64>() + prior, m))
+        })
+        .collect();
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+    scored.truncate(GRID_STARTS);
+    if scored.is_empty() {
+        return vec![base.to_vec()];
+    }
+    scored.into_iter().map(|(_, m)| m).collect()
+}
+
+/// Largest widening of a stretch's σ by the model-discrepancy weighting (10 × the noise).
+const MAX_DISCREPANCY_S2: f64 = 100.0;
+
+fn layout_all<M: StartModel + ?Sized>(ctx: &Ctx<'_, M>) -> Layout {
+    Layout {
+        free: (0..ctx.machine.len()).collect(),
+        effects: vec![],
+    }
+}
+
+/// Widen the σ of each transient noise segment (electrical run-up, breakaway and
+/// acceleration) by the calibrated machine's misfit there (√s² of its AR(1) noise model, at
+/// most 10 ×) and refit the machine; the input fit when the refit fails. Another motor's
+/// run-up never matches a data-sheet model to the noise, but steady running is set by
+/// levels the calibration fits directly: a misfit there (a ripple, a drift) is physics to
+/// explain or report, not model discrepancy, and keeps the measured σ.
+fn reweight<M: StartModel + ?Sized>(
+    ctx: &mut Ctx<'_, M>,
+    layout: &Layout,
+    cal: Fitted,
+    al: &Aligned,
+    opts: &Options,
+) -> Fitted {
+    let noise = super::evidence::NoiseModel::estimate(&cal.fit.residuals, &ctx.rows);
+    let per = ctx
+        .rows
+        .segment_channel
+        .len()
+        .checked_div(ctx.rows.n_channels)
+        .unwrap_or(1);
+    let transient = |g: usize| {
+        let s = g % per;
+        s > 0 && s + 1 < per
+    };
+    let mut row = 0;
+    for c in 0..ctx.chans.len() {
+        let idx = ctx.chans[c].idx.clone();
+        for &k in &idx {
+            let g = ctx.rows.segment[row];
+            if transient(g) {
+                ctx.chans[c].sig[k] *= noise.s2[g].min(MAX_DISCREPANCY_S2).sqrt();
+            }
+            row += 1;
+        }
+    }
+    let params = ctx.params_of(layout, &cal.machine, &[], al.offset, al.halfwidth);
+    let mut params = params;
+    params[0].start = cal.offset;
+    ctx.fit_params(
+        layout,
+        &cal.machine,
+        params,
+        opts.max_iter.max(FULL_ITER),
+        None,
+    )
+    .unwrap_or(cal)
+}
+
+/// Noise segments: before the switch-on, the electrical run-up, the belt's breakaway and
+/// acceleration (to 1 s after full speed), steady running — from the calibrated machine.
+fn noise_bounds<M: StartModel + ?Sized>(ctx: &Ctx<'_, M>, cal: &Fitted) -> Vec<f64> {
+    let Ok(run) = ctx.run(&cal.machine, &[]) else {
+        return vec![cal.offset];
+    };
+    let ph = phases_of(&run);
+    let end = |names: &[&str]| {
+        ph.iter()
+            .filter(|p| names.contains(&p.0))
+            .map(|p| p.2)
+            .fold(0.0, f64::max)
+    };
+    let t_run = end(&["inrush", "run_up"]);
+    let t_acc = end(&["breakaway", "acceleration"]).max(t_run) + 1.0;
+    vec![cal.offset - 0.05, cal.offset + t_run, cal.offset + t_acc]
+}
+
+/// The MAP objective of a fit (data χ² + prior Σz², in the fit's own weights).
+fn objective(f: &Fitted) -> f64 {
+    f.fit.chi2 + f.fit.prior_chi2
+}
+
+/// Iterations of a screening fit of a candidate, of its continuation, and of the machine's
+/// own fits. A screening fit shows which explanations are worth finishing; each iteration
+/// costs one model run per free parameter.
+const SCREEN_ITER: usize = 8;
+const FULL_ITER: usize = 30;
+
+/// A fitting start: the machine values to start from and which machine parameters are
+/// free (`None`: all).
+struct Start<'a> {
+    base: Fitted,
+    only: Option<&'a [&'a str]>,
+    /// The base's Jacobian (switch-on and every machine parameter), for the scans.
+    jac: Option<nalgebra::DMatrix<f64>>,
+}
+
+/// Fit one effect set from each start and keep the best.
+fn fit_best<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    set: &[usize],
+    starts: &[Start<'_>],
+    effect_starts: impl Fn(&Fitted) -> Vec<Vec<f64>>,
+    scan: bool,
+    al: &Aligned,
+    max_iter: usize,
+) -> Option<Candidate> {
+    starts
+        .iter()
+        .filter_map(|st| {
+            let b = &st.base;
+            explain::fit_set(
+                ctx,
+                set,
+                b,
+                effect_starts(b),
+                scan,
+                al.halfwidth,
+                max_iter,
+                st.only,
+                st.jac.as_ref(),
+            )
+        })
+        .min_by(|a, b| objective(a).total_cmp(&objective(b)))
+        .map(|f| Candidate {
+            set: set.to_vec(),
+            fitted: f,
+            score: None,
+        })
+}
+
+/// Finish a screened candidate: every free parameter, from where the screening ended and
+/// from the neutral machine with the screened effect values — missing physics bends the
+/// calibrated machine, and a screening that started from it can stay in that bend.
+fn finish<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    c: &Candidate,
+    neutral: &Fitted,
+    al: &Aligned,
+) -> Candidate {
+    let f = &c.fitted;
+    let starts: Vec<Vec<f64>> = f.effects.iter().map(|e| e.params.clone()).collect();
+    let mut from_neutral = neutral.clone();
+    from_neutral.offset = f.offset;
+    [f, &from_neutral]
+        .par_iter()
+        .filter_map(|b| {
+            explain::fit_set(
+                ctx,
+                &c.set,
+                b,
+                starts.clone(),
+                false,
+                al.halfwidth,
+                FULL_ITER,
+                None,
+                None,
+            )
+        })
+        .chain(std::iter::once(f.clone()).par_bridge())
+        .min_by(|a, b| objective(a).total_cmp(&objective(b)))
+        .map(|g| Candidate {
+            set: c.set.clone(),
+            fitted: g,
+            score: None,
+        })
+        .unwrap_or_else(|| c.clone())
+}
+
+/// Give the machine alone every chance an explanation had: refit it from the machine values
+/// of the accepted candidates (their effect parameters absorbed where they stand for
+/// machine parameters). A candidate that only found a better machine is no explanation.
+fn repolish_machine<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    cands: &mut [Candidate],
+    al: &Aligned,
+    opts: &Options,
+) -> bool {
+    let d = explain::decide(cands, opts.thresholds, &ctx.catalogue);
+    let mut order: Vec<usize> = (1..cands.len()).filter(|&i| d.accepted[i]).collect();
+    order.sort_by(|&a, &b| cands[a].m2lnz().total_cmp(&cands[b].m2lnz()));
+    order.truncate(2);
+    let layout = Layout {
+        free: (0..ctx.machine.len()).collect(),
+        effects: vec![],
+    };
+    let m0 = objective(&cands[0].fitted);
+    let refits: Vec<Fitted> = order
+        .par_iter()
+        .filter_map(|&i| {
+            let f = &cands[i].fitted;
+            let mut base = f.machine.clone();
+            for e in &f.effects {
+                ctx.model.absorb(e.index, ctx.mode, &e.params, &mut base);
+            }
+            // one run says whether the machine alone does better from there
+            let params = ctx.params_of(&layout, &base, &[], f.offset, al.halfwidth);
+            let p: Vec<f64> = params.iter().map(|q| q.start).collect();
+            if ctx.objective(&layout, &base, &params, &p)? >= m0 - 0.5 {
+                return None;
+            }
+            ctx.fit(&layout, &base, &[], f.offset, al.halfwidth, FULL_ITER)
+        })
+        .collect();
+    let mut improved = false;
+    for r in refits {
+        if objective(&r) < objective(&cands[0].fitted) - 0.5 {
+            cands[0].fitted = r;
+            improved = true;
+        }
+    }
+    improved
+}
+
+/// Fit the candidates. Screening: every effect valid in the mode, from the calibrated
+/// machine and from the neutral machine — missing physics bends the calibration, and the
+/// neutral start is free of that — keeping the better; the three best are then finished. The machine alone
+/// is refitted from the accepted ones' values, and pairs of the best accepted one with the
+/// next best are fitted last. Returns them with the common noise model.
+fn candidates<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    cal: &Fitted,
+    neutral: &[f64],
+    al: &Aligned,
+    opts: &Options,
+    block_s: f64,
+) -> (Vec<Candidate>, super::evidence::NoiseModel) {
+    let mut neutral_fit = cal.clone();
+    neutral_fit.machine = neutral.to_vec();
+    let neutral_start = neutral_fit.clone();
+    let all = Layout {
+        free: (0..ctx.machine.len()).collect(),
+        effects: vec![],
+    };
+    let neutral_jac = {
+        let params = ctx.params_of(&all, neutral, &[], cal.offset, al.halfwidth);
+        let p: Vec<f64> = params.iter().map(|q| q.start).collect();
+        let f = |q: &[f64]| -> Option<Vec<f64>> {
+            let (off, mach, eff) = ctx.split(&all, neutral, q);
+            let run = ctx.run(&mach, &eff).ok()?;
+            Some(ctx.residuals(&run, &mach, off))
+        };
+        f(&p).and_then(|r0| super::fit::jacobian_g(&f, &params, &p, &r0))
+    };
+    let starts = [
+        Start {
+            base: cal.clone(),
+            only: None,
+            jac: Some(cal.fit.jac_g.clone()),
+        },
+        Start {
+            base: neutral_fit,
+            only: None,
+            jac: neutral_jac,
+        },
+    ];
+    let valid: Vec<usize> = (0..ctx.catalogue.len())
+        .filter(|&e| ctx.catalogue[e].modes.contains(&ctx.mode))
+        .collect();
+    let from: Vec<(&Fitted, Option<&nalgebra::DMatrix<f64>>)> =
+        starts.iter().map(|s| (&s.base, s.jac.as_ref())).collect();
+    let singles: Vec<Candidate> = valid
+        .par_iter()
+        .filter_map(|&e| {
+            explain::screen(ctx, e, &from, al.halfwidth, SCREEN_ITER).map(|f| Candidate {
+                set: vec![e],
+                fitted: f,
+                score: None,
+            })
+        })
+        .collect();
+    let mut cands = vec![Candidate {
+        set: vec![],
+        fitted: cal.clone(),
+        score: None,
+    }];
+    cands.extend(singles);
+    explain::score_all(ctx, &mut cands, al.offset, block_s);
+    let mut order: Vec<usize> = (1..cands.len()).collect();
+    order.sort_by(|&a, &b| cands[a].m2lnz().total_cmp(&cands[b].m2lnz()));
+    order.truncate(3);
+    let finished: Vec<(usize, Candidate)> = order
+        .par_iter()
+        .map(|&i| (i, finish(ctx, &cands[i], &neutral_start, al)))
+        .collect();
+    for (i, c) in finished {
+        cands[i] = c;
+    }
+    let mut noise = explain::score_all(ctx, &mut cands, al.offset, block_s);
+    for _ in 0..2 {
+        if !repolish_machine(ctx, &mut cands, al, opts) {
+            break;
+        }
+        noise = explain::score_all(ctx, &mut cands, al.offset, block_s);
+    }
+    if !opts.pairs {
+        return (cands, noise);
+    }
+    let d = explain::decide(&cands, opts.thresholds, &ctx.catalogue);
+    let Some(b) = d.chosen else {
+        return (cands, noise);
+    };
+    let first = cands[b].set[0];
+    let first_name = &ctx.catalogue[first].name;
+    let mut partners: Vec<usize> = (1..cands.len())
+        .filter(|&i| {
+            i != b
+                && cands[i].set.len() == 1
+                && &ctx.catalogue[cands[i].set[0]].name != first_name
+                && cands[i].m2lnz() < cands[0].m2lnz()
+        })
+        .collect();
+    partners.sort_by(|&a, &c| cands[a].m2lnz().total_cmp(&cands[c].m2lnz()));
+    partners.truncate(3);
+    // a pair only for what the best single leaves above the noise
+    let t = ctx.t;
+    let sig = &ctx.chans[0].sig;
+    let left: Vec<f64> = ctx
+        .current_of(&cands[b].fitted)
+        .unwrap_or_default()
+        .iter()
+        .zip(&ctx.chans[0].y)
+        .zip(sig)
+        .map(|((m, y), s)| (y - m) / s)
+        .collect();
+    let interval = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    let min_samples = if interval > 0.5 { 2 } else { 3 };
+    if left.len() == t.len()
+        && signal::excess_windows(t, &left, 1.0, (3.0 * interval).max(0.5), 1.0, min_samples)
+            .is_empty()
+    {
+        return (cands, noise);
+    }
+    let pair_start = [Start {
+        base: cands[b].fitted.clone(),
+        only: None,
+        jac: None,
+    }];
+    let pairs: Vec<Candidate> = partners
+        .par_iter()
+        .filter_map(|&i| {
+            let e = cands[i].set[0];
+            let p1 = cands[b].fitted.effects[0].params.clone();
+            let p2 = cands[i].fitted.effects[0].params.clone();
+            fit_best(
+                ctx,
+                &[first, e],
+                &pair_start,
+                |_| vec![p1.clone(), p2.clone()],
+                false,
+                al,
+                FULL_ITER,
+            )
+        })
+        .collect();
+    cands.extend(pairs);
+    let noise = explain::score_all(ctx, &mut cands, al.offset, block_s);
+    (cands, noise)
 }
 
 /// Diagnose a recording against a drive model. See the module docs for the method.
@@ -550,545 +1070,58 @@ pub fn diagnose<M: StartModel + ?Sized>(
     opts: &Options,
 ) -> Result<Diagnosis, DiagnoseError> {
     let started = Instant::now();
-    let name = rec.path.display().to_string();
-    let y = rec
-        .channel(Channel::IMotorA)
-        .ok_or_else(|| DiagnoseError::NoCurrent(name.clone()))?
-        .to_vec();
-    let t = &rec.t_s[..];
-    let n = t.len();
-    if n < 8 {
-        return Err(DiagnoseError::Data(format!(
-            "{name}: {n} samples; diagnosis needs at least 8"
-        )));
-    }
     let averaging = opts.averaging.unwrap_or(rec.meta.averaging);
     let window_s = opts.window_s.or(rec.meta.window_s);
     let interval = rec.mean_interval_s();
-    // noise: high-pass MAD, floored at 0.5 % of the running level (instrument accuracy and
-    // the model's own error; a clamp meter is a 1–2 % instrument)
-    let sigma = signal::noise_sigma(&y).max(1e-3);
-    let sig = sample_sigma(t, &y, sigma);
-    let rn = |r: &[f64]| -> Vec<f64> { r.iter().zip(&sig).map(|(a, s)| a / s).collect() };
-    let mut others = Vec::new();
-    for ch in [
-        Channel::VLineV,
-        Channel::NMotorRpm,
-        Channel::VBeltMps,
-        Channel::PKw,
-    ] {
-        if let Some(d) = rec.channel(ch) {
-            let lv = signal::median(d).abs();
-            let s = signal::noise_sigma(d).max(0.005 * lv).max(1e-3);
-            others.push((ch, d.to_vec(), s));
-        }
-    }
-    // model sampling: the recording's resolution (a few model points per sample), at
-    // least one supply cycle (the model's RMS is per cycle)
-    let dt_sim_s = 0.005;
-    let mut ctx = Ctx {
-        model,
-        t,
-        y: y.clone(),
-        sig: sig.clone(),
-        others,
+    let chans = channels(rec, averaging)?;
+    checks::data(rec, &chans)?;
+    let t = &rec.t_s[..];
+    let n = t.len();
+    let coarse = signal::threshold_onset(t, &chans[0].y, 0.3).unwrap_or(t[0]);
+    let t_sim_s = t[n - 1] - (coarse - 1.5 - 3.0 * interval - 0.5) + 1.0;
+    let mut ctx = Ctx::new(model, LoadMode::Loaded, t, chans, window_s, t_sim_s);
+    let al = align(&mut ctx, rec, opts, interval)?;
+    restrict_shear_rows(&mut ctx, al.offset);
+    let y = ctx.chans[0].y.clone();
+    let avg = ctx.chans[0].averaging;
+    let nominal_mach = ctx.nominal_machine();
+    let nominal_run = ctx.run(&nominal_mach, &[]).map_err(DiagnoseError::Model)?;
+    let nominal_a = ctx.predict(
+        &nominal_run,
+        &nominal_mach,
+        al.offset,
+        Channel::IMotorA,
+        avg,
+    );
+    let (cal, neutral) = calibrate(&ctx, &al, opts)?;
+    let bounds = noise_bounds(&ctx, &cal);
+    ctx.rows.set_segments(&bounds);
+    // model discrepancy: where the calibrated machine misses the recording by more than the
+    // noise (a data-sheet model's run-up never matches another motor's to 1 %), widen the
+    // σ of that stretch of that channel to the misfit it shows, for every model alike, and
+    // refit the machine with those weights
+    let all = layout_all(&ctx);
+    let cal = reweight(&mut ctx, &all, cal, &al, opts);
+    let block_s = opts.block_s.max(5.0 * interval);
+    let (cands, noise) = candidates(&ctx, &cal, &neutral, &al, opts, block_s);
+    let decision = explain::decide(&cands, opts.thresholds, &ctx.catalogue);
+    // a machine that needs parameters far beyond their priors even with the best
+    // explanation is another machine
+    checks::machine(&ctx, &cands[explain::final_index(&decision, &cands)].fitted)?;
+    super::assemble::assemble(super::assemble::Parts {
+        rec,
+        ctx: &ctx,
+        opts,
+        started,
         averaging,
-        window_s,
-        mode: LoadMode::Loaded,
-        t_sim_s: 0.0,
-        dt_sim_s,
-        sims: Default::default(),
-    };
-    // --- 1. align and tell the mode ------------------------------------------------------
-    let coarse = signal::threshold_onset(t, &y, 0.3)
-        .ok_or_else(|| DiagnoseError::Data(format!("{name}: the current is never positive")))?;
-    let lo = coarse - 1.5 - 1.5 * interval;
-    let hi = coarse + 0.5 + interval;
-    ctx.t_sim_s = t[n - 1] - lo + 1.0;
-    let modes: Vec<LoadMode> = match opts.mode.or(rec.meta.mode) {
-        Some(m) => vec![m],
-        None => vec![LoadMode::Loaded, LoadMode::Empty],
-    };
-    let all = (0..n).collect::<Vec<_>>();
-    let mut per_mode = Vec::new();
-    for &m in &modes {
-        ctx.mode = m;
-        let levels: Vec<f64> = model.unknowns(m).iter().map(|u| u.spec.start).collect();
-        let run = ctx.simulate(&levels, &[]).map_err(DiagnoseError::Model)?;
-        let cur = |off: f64| ctx.resample(&run, Channel::IMotorA, &levels, off);
-        let (off, _) = match opts.switch_on_s.or(rec.meta.switch_on_s) {
-            Some(s) => (s, 0.0),
-            None => signal::estimate_offset(
-                |o| cur(o).iter().zip(&y).map(|(a, b)| (a - b).powi(2)).sum(),
-                lo,
-                hi,
-                (interval / 2.0).clamp(0.01, 0.1),
-            ),
-        };
-        let m_cur = cur(off);
-        let tail0 = n * 4 / 5;
-        let steady_model = signal::median(&m_cur[tail0..]);
-        per_mode.push((m, levels, run, off, steady_model));
-    }
-    let steady_rec = signal::median(&y[n * 4 / 5..]);
-    let pick = per_mode
-        .iter()
-        .enumerate()
-        .min_by(|a, b| {
-            let da = (steady_rec / a.1.4).ln().abs();
-            let db = (steady_rec / b.1.4).ln().abs();
-            da.total_cmp(&db)
-        })
-        .map(|(k, _)| k)
-        .unwrap_or(0);
-    let mode_basis = if modes.len() == 1 {
-        if opts.mode.is_some() {
-            "given on the command line".to_string()
-        } else {
-            "given in the sidecar".to_string()
-        }
-    } else {
-        format!(
-            "detected: running current {:.1} A vs nominal model {:.1} A loaded / {:.1} A empty",
-            steady_rec, per_mode[0].4, per_mode[1].4
-        )
-    };
-    let (mode, nominal_levels, nominal_run, off_nominal, _) = per_mode.swap_remove(pick);
-    ctx.mode = mode;
-    let switch_on_source = if opts.switch_on_s.is_some() {
-        "given on the command line"
-    } else if rec.meta.switch_on_s.is_some() {
-        "given in the sidecar"
-    } else {
-        "estimated: least squares of the resampled nominal model over the offset"
-    }
-    .to_string();
-    let offset_known = opts.switch_on_s.or(rec.meta.switch_on_s).is_some();
-    let nominal_a = ctx.resample(&nominal_run, Channel::IMotorA, &nominal_levels, off_nominal);
-    let r_nominal: Vec<f64> = nominal_a.iter().zip(&y).map(|(m, d)| d - m).collect();
-    let rms_before_a = signal::rms(&r_nominal);
-
-    // --- 2. calibrate the nominal unknowns on the steady running part ---------------------
-    let unknowns = model.unknowns(mode);
-    let cat = model.catalogue();
-    let free_levels: Vec<usize> = unknowns
-        .iter()
-        .enumerate()
-        .filter(|(_, u)| u.needs.is_none_or(|c| rec.channel(c).is_some()))
-        .map(|(k, _)| k)
-        .collect();
-    let ph = phases_of(&nominal_run);
-    let t_steady_model = ph
-        .iter()
-        .find(|p| p.0 == "steady")
-        .map(|p| p.1 + 1.0)
-        .unwrap_or(0.0);
-    let steady_idx: Vec<usize> = (0..n)
-        .filter(|&k| t[k] - off_nominal >= t_steady_model)
-        .collect();
-    let cal_idx = if steady_idx.len() >= 5 {
-        steady_idx
-    } else {
-        all.clone()
-    };
-    let halfwidth = if offset_known {
-        1e-6
-    } else {
-        (1.5 * interval).max(0.3)
-    };
-    let cal = fit_model(
-        &ctx,
-        &cat,
-        &unknowns,
-        &nominal_levels,
-        off_nominal,
-        1e-6,
-        &Layout {
-            free_levels: free_levels.clone(),
-            effects: vec![],
-            start: None,
-            scan_from: 0,
-        },
-        &cal_idx,
-        opts.max_evals,
-    )
-    .ok_or_else(|| DiagnoseError::Model("calibration failed".into()))?;
-    let cal_levels = cal.levels.clone();
-    // re-align with the calibrated levels on the whole record
-    let cal_run = ctx
-        .simulate(&cal_levels, &[])
-        .map_err(DiagnoseError::Model)?;
-    let mut switch_on_s = if offset_known {
-        off_nominal
-    } else {
-        let cur = |off: f64| ctx.resample(&cal_run, Channel::IMotorA, &cal_levels, off);
-        signal::estimate_offset(
-            |o| cur(o).iter().zip(&y).map(|(a, b)| (a - b).powi(2)).sum(),
-            off_nominal - halfwidth,
-            off_nominal + halfwidth,
-            (interval / 2.0).clamp(0.01, 0.1),
-        )
-        .0
-    };
-    let calibrated_a = ctx.resample(&cal_run, Channel::IMotorA, &cal_levels, switch_on_s);
-    let r_cal: Vec<f64> = calibrated_a.iter().zip(&y).map(|(m, d)| d - m).collect();
-    let rms_calibrated_a = signal::rms(&r_cal);
-    let mut calibrated = BTreeMap::new();
-    let mut calibrated_sigma = BTreeMap::new();
-    for (k, u) in unknowns.iter().enumerate() {
-        calibrated.insert(u.spec.name.clone(), cal_levels[k]);
-        if let Some(j) = free_levels.iter().position(|&l| l == k) {
-            calibrated_sigma.insert(u.spec.name.clone(), cal.fit.sigma[1 + j]);
-        }
-    }
-    let phases: Vec<Phase> = phases_of(&cal_run)
-        .into_iter()
-        .map(|(nm, a, b)| Phase {
-            name: nm,
-            window_s: [a + switch_on_s, (b + switch_on_s).min(t[n - 1])],
-        })
-        .collect();
-    let phases_over = |w: &Window| -> Vec<&'static str> {
-        phases
-            .iter()
-            .filter(|p| p.window_s[0] <= w.t1_s && p.window_s[1] >= w.t0_s)
-            .map(|p| p.name)
-            .collect()
-    };
-
-    // --- 3. locate ------------------------------------------------------------------------
-    let smooth_s = (3.0 * interval).max(0.5);
-    let min_samples = if interval > 0.5 { 2 } else { 3 };
-    let wins = signal::excess_windows(t, &rn(&r_cal), 1.0, smooth_s, 1.0, min_samples);
-    let windows: Vec<ResidualWindow> = wins
-        .iter()
-        .map(|w| ResidualWindow {
-            window_s: [w.t0_s, w.t1_s],
-            rms_a: rms_in(&r_cal, w),
-            phases: phases_over(w),
-        })
-        .collect();
-
-    let mut findings = Vec::new();
-    let mut candidates = Vec::new();
-    let mut improved_a = calibrated_a.clone();
-    if !wins.is_empty() {
-        // --- 4. explain ----------------------------------------------------------------------
-        let even: Vec<usize> = (0..n).step_by(2).collect();
-        let odd: Vec<usize> = (1..n).step_by(2).collect();
-        let hw = halfwidth;
-        let base = fit_model(
-            &ctx,
-            &cat,
-            &unknowns,
-            &cal_levels,
-            switch_on_s,
-            hw,
-            &Layout {
-                free_levels: free_levels.clone(),
-                effects: vec![],
-                start: None,
-                scan_from: 0,
-            },
-            &even,
-            opts.max_evals,
-        )
-        .ok_or_else(|| DiagnoseError::Model("baseline fit failed".into()))?;
-        let score = |fo: &FitOut| -> Option<(f64, f64, Vec<f64>)> {
-            // full-data χ² and held-out χ² with the parameters fitted on the even samples
-            let run = ctx.simulate(&fo.levels, &fo.effects).ok()?;
-            let r_all = ctx.residuals(&run, &fo.levels, fo.offset, &all);
-            let chi_all: f64 = r_all.iter().map(|v| v * v).sum();
-            let r_odd = ctx.residuals(&run, &fo.levels, fo.offset, &odd);
-            let chi_odd: f64 = r_odd.iter().map(|v| v * v).sum();
-            let cur = ctx.resample(&run, Channel::IMotorA, &fo.levels, fo.offset);
-            Some((chi_all, chi_odd, cur))
-        };
-        let n_res = ctx
-            .residuals(&cal_run, &cal_levels, switch_on_s, &all)
-            .len();
-        let (chi_base, chi_base_odd, _) =
-            score(&base).ok_or_else(|| DiagnoseError::Model("baseline failed".into()))?;
-        let k_base = base.specs.len();
-        let bic_base = bic(chi_base, k_base, n_res);
-        // the largest fraction of a window's excess χ² (over the reference residual) that a
-        // model removes
-        let explained_vs = |cur: &[f64], r_ref: &[f64], wins: &[Window]| -> f64 {
-            wins.iter()
-                .map(|w| {
-                    let before: f64 = (w.i0..w.i1).map(|k| (r_ref[k] / sig[k]).powi(2)).sum();
-                    let after: f64 = (w.i0..w.i1)
-                        .map(|k| ((y[k] - cur[k]) / sig[k]).powi(2))
-                        .sum();
-                    let nw = w.len() as f64;
-                    let excess = (before - nw).max(1e-9);
-                    (1.0 - (after - nw).max(0.0) / excess).clamp(0.0, 1.0)
-                })
-                .fold(0.0, f64::max)
-        };
-        struct Scored {
-            effects: Vec<usize>,
-            fo: FitOut,
-            delta_bic: f64,
-            heldout: f64,
-            explained: f64,
-            cur: Vec<f64>,
-            chi: f64,
-        }
-        let try_set =
-            |set: Vec<usize>, start: Option<Vec<f64>>, scan_from: usize| -> Option<Scored> {
-                let fo = fit_model(
-                    &ctx,
-                    &cat,
-                    &unknowns,
-                    &cal_levels,
-                    switch_on_s,
-                    hw,
-                    &Layout {
-                        free_levels: free_levels.clone(),
-                        effects: set.clone(),
-                        start,
-                        scan_from,
-                    },
-                    &even,
-                    opts.max_evals,
-                )?;
-                let (chi, chi_odd, cur) = score(&fo)?;
-                let delta_bic = bic(chi, fo.specs.len(), n_res) - bic_base;
-                Some(Scored {
-                    effects: set,
-                    heldout: chi_odd - chi_base_odd,
-                    explained: explained_vs(&cur, &r_cal, &wins),
-                    fo,
-                    delta_bic,
-                    cur,
-                    chi,
-                })
-            };
-        let valid: Vec<usize> = (0..cat.len())
-            .filter(|&e| cat[e].modes.contains(&mode))
-            .collect();
-        let mut singles: Vec<Scored> = valid
-            .par_iter()
-            .filter_map(|&e| try_set(vec![e], None, 0))
-            .collect();
-        singles.sort_by(|a, b| a.delta_bic.total_cmp(&b.delta_bic));
-        let ln_odd = (odd.len().max(2) as f64).ln();
-        let passes = |s: &Scored, ref_bic: f64, ref_heldout: f64, ref_chi: f64, k_extra: usize| {
-            let _ = ref_chi;
-            s.delta_bic - ref_bic < -opts.min_delta_bic
-                && s.heldout - ref_heldout < -(k_extra as f64) * ln_odd
-        };
-        let mut chosen: Option<Scored> = None;
-        let mut accepted_flags: Vec<(Vec<usize>, bool)> = Vec::new();
-        for s in &singles {
-            let ok = passes(s, 0.0, 0.0, chi_base, cat[s.effects[0]].params.len())
-                && s.explained >= opts.min_explained;
-            accepted_flags.push((s.effects.clone(), ok));
-        }
-        let best_single = singles
-            .iter()
-            .position(|s| accepted_flags.iter().any(|(e, ok)| *ok && *e == s.effects));
-        let mut pair_scored: Vec<Scored> = Vec::new();
-        if let Some(b) = best_single {
-            let s1 = &singles[b];
-            let first = s1.effects[0];
-            // smallest set: a second effect only for what the first leaves above the noise
-            let r1: Vec<f64> = s1.cur.iter().zip(&y).map(|(m, d)| d - m).collect();
-            let wins1 = signal::excess_windows(t, &rn(&r1), 1.0, smooth_s, 1.0, min_samples);
-            if opts.pairs && !wins1.is_empty() {
-                // the first effect starts at its fit, the partner's parameters are scanned
-                // with it in place (its single fit saw the first effect's residual)
-                let partners: Vec<usize> = singles
-                    .iter()
-                    .filter(|s| s.effects[0] != first && s.delta_bic < 0.0)
-                    .map(|s| s.effects[0])
-                    .collect();
-                let p1 = s1.fo.effects[0].params.clone();
-                pair_scored = partners
-                    .par_iter()
-                    .filter_map(|&p| {
-                        let st: Vec<f64> = p1
-                            .iter()
-                            .copied()
-                            .chain(cat[p].params.iter().map(|s| s.start))
-                            .collect();
-                        try_set(vec![first, p], Some(st), p1.len())
-                    })
-                    .collect();
-                for p in pair_scored.iter_mut() {
-                    p.explained = explained_vs(&p.cur, &r1, &wins1);
-                }
-                pair_scored.sort_by(|a, b| a.delta_bic.total_cmp(&b.delta_bic));
-            }
-            let mut best_pair = None;
-            for (k, p) in pair_scored.iter().enumerate() {
-                let extra = cat[p.effects[1]].params.len();
-                // the partner must add evidence beyond the single and explain most of what
-                // the single leaves
-                let ok = passes(p, s1.delta_bic, s1.heldout, s1.chi, extra)
-                    && p.explained >= opts.min_explained;
-                accepted_flags.push((p.effects.clone(), ok));
-                if ok && best_pair.is_none() {
-                    best_pair = Some(k);
-                }
-            }
-            chosen = Some(match best_pair {
-                Some(k) => pair_scored.swap_remove(k),
-                None => singles.swap_remove(b),
-            });
-        }
-        // candidate summary (best first)
-        let summarise = |s: &Scored| {
-            let mut params = BTreeMap::new();
-            for (spec, v) in s.fo.specs.iter().zip(&s.fo.fit.params) {
-                params.insert(spec.name.clone(), *v);
-            }
-            Candidate {
-                effects: s.effects.iter().map(|&e| cat[e].name.clone()).collect(),
-                delta_bic: s.delta_bic,
-                heldout_delta_chi2: s.heldout,
-                explained: s.explained,
-                params,
-                accepted: accepted_flags.iter().any(|(e, ok)| *ok && *e == s.effects),
-            }
-        };
-        candidates.extend(singles.iter().map(summarise));
-        candidates.extend(pair_scored.iter().map(summarise));
-        if let Some(c) = &chosen {
-            candidates.push(summarise(c));
-        }
-        candidates.sort_by(|a, b| a.delta_bic.total_cmp(&b.delta_bic));
-        candidates.dedup_by(|a, b| a.effects == b.effects);
-
-        if let Some(c) = chosen {
-            improved_a = c.cur.clone();
-            // re-align with the effects in (e.g. a meter lag delays the apparent onset the
-            // nominal alignment saw), by the same unweighted least squares as step 1
-            if !offset_known && let Ok(run) = ctx.simulate(&c.fo.levels, &c.fo.effects) {
-                let cur = |off: f64| ctx.resample(&run, Channel::IMotorA, &c.fo.levels, off);
-                let (off, _) = signal::estimate_offset(
-                    |o| cur(o).iter().zip(&y).map(|(a, b)| (a - b).powi(2)).sum(),
-                    c.fo.offset - halfwidth,
-                    c.fo.offset + halfwidth,
-                    (interval / 2.0).clamp(0.01, 0.1),
-                );
-                switch_on_s = off;
-                improved_a = cur(off);
-            }
-            let r_imp: Vec<f64> = improved_a.iter().zip(&y).map(|(m, d)| d - m).collect();
-            for (j, ae) in c.fo.effects.iter().enumerate() {
-                let info = &cat[ae.index];
-                // the model without this effect: where it acts and what it is worth
-                let rest: Vec<ActiveEffect> =
-                    c.fo.effects
-                        .iter()
-                        .enumerate()
-                        .filter(|(i, _)| *i != j)
-                        .map(|(_, e)| e.clone())
-                        .collect();
-                let Ok(run_wo) = ctx.simulate(&c.fo.levels, &rest) else {
-                    continue;
-                };
-                let cur_wo = ctx.resample(&run_wo, Channel::IMotorA, &c.fo.levels, switch_on_s);
-                let r_wo = ctx.residuals(&run_wo, &c.fo.levels, c.fo.offset, &all);
-                let chi_wo: f64 = r_wo.iter().map(|v| v * v).sum();
-                let k_wo = c.fo.specs.len() - info.params.len();
-                let delta_bic = bic(c.chi, c.fo.specs.len(), n_res) - bic(chi_wo, k_wo, n_res);
-                let acts: Vec<usize> = (0..n)
-                    .filter(|&k| (improved_a[k] - cur_wo[k]).abs() > sig[k])
-                    .collect();
-                let (a, b) = match (acts.first(), acts.last()) {
-                    (Some(&a), Some(&b)) => (a, b),
-                    _ => continue,
-                };
-                // its window: the residual windows it acts in, else where it acts
-                let act_w = Window {
-                    t0_s: t[a],
-                    t1_s: t[b],
-                    i0: a,
-                    i1: b + 1,
-                };
-                let inside: Vec<&Window> = wins.iter().filter(|w| w.overlap(&act_w) > 0).collect();
-                let w = match (inside.first(), inside.last()) {
-                    (Some(f), Some(l)) => window_of(t, f.t0_s, l.t1_s),
-                    _ => act_w,
-                };
-                let mut params = BTreeMap::new();
-                let mut params_sigma = BTreeMap::new();
-                let off = 1
-                    + free_levels.len()
-                    + c.fo.effects[..j]
-                        .iter()
-                        .map(|e| cat[e.index].params.len())
-                        .sum::<usize>();
-                for (i, p) in info.params.iter().enumerate() {
-                    params.insert(p.name.clone(), ae.params[i]);
-                    params_sigma.insert(p.name.clone(), c.fo.fit.sigma[off + i]);
-                }
-                findings.push(Finding {
-                    effect: info.name.clone(),
-                    window_s: [w.t0_s, w.t1_s],
-                    params,
-                    params_sigma,
-                    rms_before_a: rms_in(&r_cal, &w),
-                    rms_after_a: rms_in(&r_imp, &w),
-                    delta_bic,
-                });
-            }
-            // the levels refitted together with the effects
-            for (k, u) in unknowns.iter().enumerate() {
-                calibrated.insert(u.spec.name.clone(), c.fo.levels[k]);
-            }
-        }
-    }
-    let r_imp: Vec<f64> = improved_a.iter().zip(&y).map(|(m, d)| d - m).collect();
-    let rms_after_a = signal::rms(&r_imp);
-
-    // --- 5. what nothing explains ---------------------------------------------------------
-    let mut unexplained = Vec::new();
-    if !wins.is_empty() {
-        for w in signal::excess_windows(t, &rn(&r_imp), 1.0, smooth_s, 1.0, min_samples) {
-            let c = signal::characterise(&t[w.i0..w.i1], &r_imp[w.i0..w.i1], sigma);
-            unexplained.push(Unexplained {
-                window_s: [w.t0_s, w.t1_s],
-                kind: c.kind.to_string(),
-                freq_hz: c.freq_hz,
-                rms_a: c.rms,
-                explained: c.explained,
-            });
-        }
-    }
-    let simulations = ctx.sims.load(std::sync::atomic::Ordering::Relaxed);
-    Ok(Diagnosis {
-        recording: name,
-        model: model.name(),
-        switch_on_s,
-        switch_on_source,
-        mode,
-        mode_basis,
-        samples: n,
-        interval_s: interval,
-        averaging,
-        noise_a: sigma,
-        rms_before_a,
-        rms_calibrated_a,
-        rms_after_a,
-        calibrated,
-        calibrated_sigma,
-        phases,
-        windows,
-        findings,
-        unexplained,
-        candidates,
-        simulations,
-        runtime_s: started.elapsed().as_secs_f64(),
-        traces: Traces {
-            t_s: t.to_vec(),
-            recorded_a: y,
-            nominal_a,
-            calibrated_a,
-            improved_a,
-        },
+        interval,
+        y,
+        nominal_a,
+        cands,
+        decision,
+        mode_basis: al.mode_basis,
+        offset_source: al.offset_source,
+        offset_known: al.offset_known,
+        noise,
     })
 }

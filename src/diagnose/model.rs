@@ -1,5 +1,5 @@
-//! What diagnosis needs from a drive model: the catalogue of optional physical effects with
-//! parameter bounds, the nominal unknowns a site never knows exactly, and a simulated
+//! What diagnosis needs from a drive model: the machine parameters with their priors, the
+//! catalogue of optional physical effects with parameter bounds, and a simulated
 //! direct-on-line start. The drivetrain adapter implements [`StartModel`]; tests may use a
 //! synthetic one.
 
@@ -7,31 +7,27 @@ use std::collections::BTreeMap;
 
 use crate::recording::{Channel, LoadMode};
 
-use super::fit::ParamSpec;
+use super::fit::Param;
+use super::priors::Prior;
 
 /// One named effect of the catalogue.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EffectInfo {
     /// Name, e.g. `coupling_fill_delay`.
     pub name: String,
+    /// Variant of the effect's law (empty if it has one), e.g. `RC detector`: variants of
+    /// one name are one explanation.
+    pub variant: String,
     /// One line: what physics it adds.
     pub description: String,
-    /// Parameters with physical bounds; `start` is the model's default value.
-    pub params: Vec<ParamSpec>,
+    /// Parameters with physical bounds and uniform priors; `start` is the model's default.
+    pub params: Vec<Param>,
     /// Modes it can occur in (e.g. `hopper_drawdown` only loaded).
     pub modes: Vec<LoadMode>,
-}
-
-/// A nominal unknown: a level to calibrate within physical bounds.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Unknown {
-    /// Name as reported under `calibrated`, with its unit (e.g. `empty_resistance_kn`).
-    pub spec: ParamSpec,
-    /// The recording channel without which it cannot be told apart from the others (e.g.
-    /// the supply voltage needs `v_line_v`); `None`: the current alone determines it.
-    pub needs: Option<Channel>,
-    /// Where the bounds and the nominal value come from.
-    pub source: String,
+    /// Machine parameters whose physics this effect takes over: with the effect on they
+    /// are not fitted and their prior no longer applies (e.g. `coupling_fill_delay` takes the
+    /// fill law's initial fill and time constant beyond the coupling data's range).
+    pub replaces: Vec<String>,
 }
 
 /// An effect switched on with parameter values: index into the catalogue and its vector.
@@ -43,55 +39,93 @@ pub struct ActiveEffect {
     pub params: Vec<f64>,
 }
 
-/// A simulated start: channels sampled uniformly from switch-on (t = 0).
-#[derive(Debug, Clone, PartialEq)]
+/// One channel of a simulated start: piecewise constant, value `values[k]` on
+/// `[ends_s[k−1], ends_s[k])` from switch-on (t = 0; `ends_s[−1]` = 0).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Series {
+    /// End of each interval, s, ascending.
+    pub ends_s: Vec<f64>,
+    /// Value on each interval (the interval's true RMS for the current, its mean otherwise).
+    pub values: Vec<f64>,
+}
+
+impl Series {
+    /// Values on a uniform grid of `dt_s` from 0 (the interval each grid point falls in).
+    pub fn uniform(&self, dt_s: f64) -> Vec<f64> {
+        let t_end = self.ends_s.last().copied().unwrap_or(0.0);
+        let n = (t_end / dt_s).floor() as usize;
+        let mut out = Vec::with_capacity(n);
+        let mut k = 0;
+        for i in 0..n {
+            let t = (i as f64 + 0.5) * dt_s;
+            while k + 1 < self.ends_s.len() && self.ends_s[k] <= t {
+                k += 1;
+            }
+            out.push(self.values[k]);
+        }
+        out
+    }
+
+    /// Value at model time `t` (the last value after the end; `before` before 0).
+    pub fn at(&self, t: f64, before: f64) -> f64 {
+        if t < 0.0 || self.values.is_empty() {
+            return before;
+        }
+        let k = self.ends_s.partition_point(|&e| e <= t);
+        self.values[k.min(self.values.len() - 1)]
+    }
+}
+
+/// A simulated start from switch-on (t = 0).
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Run {
-    /// Sample interval, s; `values[i]` holds on `[i·dt, (i+1)·dt)`.
-    pub dt_s: f64,
-    /// Channels the model produces (at least `i_motor_a`, RMS per supply cycle), SI as named.
-    pub channels: BTreeMap<Channel, Vec<f64>>,
+    /// Channels the model produces, SI as named. The current is that of the recorded phase
+    /// while the stator DC offset makes the phases differ, the three-phase RMS after.
+    pub channels: BTreeMap<Channel, Series>,
 }
 
 impl Run {
-    /// The motor current, A RMS.
-    pub fn current(&self) -> &[f64] {
-        self.channels
-            .get(&Channel::IMotorA)
-            .map(Vec::as_slice)
-            .unwrap_or(&[])
+    /// The current series.
+    pub fn current(&self) -> Option<&Series> {
+        self.channels.get(&Channel::IMotorA)
     }
     /// Duration, s.
     pub fn duration_s(&self) -> f64 {
-        self.current().len() as f64 * self.dt_s
+        self.current()
+            .and_then(|s| s.ends_s.last().copied())
+            .unwrap_or(0.0)
     }
 }
 
-/// A drive model that diagnosis can fit.
+/// A drive model that diagnosis can calibrate and extend.
 pub trait StartModel: Sync {
     /// The catalogue of optional effects (same order on every call).
     fn catalogue(&self) -> Vec<EffectInfo>;
-    /// The nominal unknowns for a mode — levels a site never knows exactly (empty-belt
-    /// resistance, shear level, supply voltage) — with physical bounds; `start` = nominal.
-    fn unknowns(&self, mode: LoadMode) -> Vec<Unknown>;
-    /// Simulate a direct-on-line start from standstill for `t_end_s` seconds, sampled at
-    /// `dt_s` (the model may round it), with the unknowns set to `levels` (order of
-    /// [`StartModel::unknowns`]) and the listed effects switched on.
+    /// The machine parameters of a mode, in a fixed order, each with bounds and a prior
+    /// (Gaussian from the prior table, or uniform for what nothing is known about).
+    fn machine(&self, mode: LoadMode) -> Vec<Param>;
+    /// The documented prior of a machine parameter (source, unit), if it has one.
+    fn machine_prior(&self, name: &str) -> Option<Prior>;
+    /// Start values of an effect's parameters given the machine's values: for an effect
+    /// that replaces machine parameters, their current values; else the catalogue default.
+    fn effect_start(&self, index: usize, mode: LoadMode, machine: &[f64]) -> Vec<f64>;
+    /// The machine values that an effect's parameters stand for, for the effects that
+    /// replace machine parameters (the inverse of [`StartModel::effect_start`], clamped to
+    /// the machine's bounds); other machine values are left as they are.
+    fn absorb(&self, index: usize, mode: LoadMode, effect: &[f64], machine: &mut [f64]);
+    /// Simulate a direct-on-line start from standstill for `t_end_s` seconds with the
+    /// machine parameters `machine` (order of [`StartModel::machine`]) and the listed
+    /// effects switched on, sampled finely enough for the instrument models.
     fn simulate(
         &self,
         mode: LoadMode,
-        levels: &[f64],
+        machine: &[f64],
         effects: &[ActiveEffect],
         t_end_s: f64,
-        dt_s: f64,
     ) -> Result<Run, String>;
-    /// Channel value before switch-on (0 A for the current; the supply voltage for `v_line_v`).
-    fn before_switch_on(&self, channel: Channel, levels: &[f64], mode: LoadMode) -> f64 {
-        let _ = (levels, mode);
-        match channel {
-            Channel::IMotorA | Channel::PKw | Channel::NMotorRpm | Channel::VBeltMps => 0.0,
-            _ => f64::NAN,
-        }
-    }
-    /// Short name of the model for the report (e.g. "drivetrain dq model, data-sheet fit").
+    /// Channel value before switch-on (0 for current, power and speeds; the supply voltage
+    /// for `v_line_v`).
+    fn before_switch_on(&self, channel: Channel, machine: &[f64], mode: LoadMode) -> f64;
+    /// Short name of the model for the report.
     fn name(&self) -> String;
 }

@@ -11,28 +11,48 @@ use super::method::Diagnosis;
 pub fn report(d: &Diagnosis) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "Diagnosis of {}", d.recording);
+    let _ = writeln!(s, "  verdict     {}", d.verdict);
     let _ = writeln!(s, "  model       {}", d.model);
     let _ = writeln!(
         s,
-        "  samples     {} at {:.3} s ({}), noise σ ≈ {:.2} A",
-        d.samples, d.interval_s, d.averaging, d.noise_a
+        "  samples     {} at {:.3} s ({}), columns {}",
+        d.samples,
+        d.interval_s,
+        d.averaging,
+        d.channels.join(", ")
     );
+    let noise: Vec<String> = d.noise.iter().map(|(k, v)| format!("{k} {v:.3}")).collect();
+    let _ = writeln!(s, "  noise σ     {}", noise.join(", "));
     let _ = writeln!(
         s,
         "  switch-on   {:.3} s on the recorder clock ({})",
         d.switch_on_s, d.switch_on_source
     );
     let _ = writeln!(s, "  mode        {} ({})", d.mode, d.mode_basis);
-    let _ = writeln!(s, "\nCalibrated nominal unknowns (not missing physics):");
-    for (k, v) in &d.calibrated {
-        match d.calibrated_sigma.get(k) {
-            Some(sg) if sg.is_finite() => {
-                let _ = writeln!(s, "  {k:<22} {v:>10.2} ± {sg:.2}");
-            }
-            _ => {
-                let _ = writeln!(s, "  {k:<22} {v:>10.2}   (held at nominal)");
-            }
-        }
+    let _ = writeln!(
+        s,
+        "\nCalibrated machine (MAP against the priors; not missing physics):\n  {:<20} {:>10} {:>21}  {:>12} {:>10} {:>7}",
+        "parameter", "prior", "prior 95 %", "posterior", "± σ", "shift"
+    );
+    for c in &d.calibration {
+        let flag = if c.pinned {
+            "  PINNED at a bound"
+        } else if c.shift_sigma.abs() > 3.0 {
+            "  beyond 3σ"
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            s,
+            "  {:<20} {:>10} {:>10} … {:<10} {:>10} {:>10} {:>+6.1}σ{flag}",
+            c.name,
+            num(c.prior),
+            num(c.prior_95[0]),
+            num(c.prior_95[1]),
+            num(c.posterior),
+            num(c.posterior_sigma),
+            c.shift_sigma,
+        );
     }
     let _ = writeln!(s, "\nStart-up phases (recording time):");
     for p in &d.phases {
@@ -42,11 +62,14 @@ pub fn report(d: &Diagnosis) -> String {
             p.name, p.window_s[0], p.window_s[1]
         );
     }
-    let _ = writeln!(s, "\nResidual windows above the noise (calibrated model):");
+    let _ = writeln!(
+        s,
+        "\nResidual windows above the noise (calibrated machine):"
+    );
     if d.windows.is_empty() {
         let _ = writeln!(
             s,
-            "  none: the recording matches the model within the noise"
+            "  none: the recording matches the calibrated machine within the noise"
         );
     }
     for w in &d.windows {
@@ -66,18 +89,51 @@ pub fn report(d: &Diagnosis) -> String {
     for f in &d.findings {
         let _ = writeln!(
             s,
-            "  {}  window {:.2} … {:.2} s   ΔBIC {:.1}",
-            f.effect, f.window_s[0], f.window_s[1], f.delta_bic
+            "  {}{}  ({})\n      window {:.2} … {:.2} s   2 ln B = {:.1}   held-out gain {:.1}",
+            f.effect,
+            if f.variant.is_empty() {
+                String::new()
+            } else {
+                format!(" [{}]", f.variant)
+            },
+            f.description,
+            f.window_s[0],
+            f.window_s[1],
+            f.evidence_2lnb,
+            f.heldout_gain
         );
         for (k, v) in &f.params {
             let sg = f.params_sigma.get(k).copied().unwrap_or(f64::INFINITY);
             let _ = writeln!(s, "      {k:<16} {v:>12.5} ± {sg:.2e}");
+        }
+        for (k, z) in &f.beyond_prior_sigma {
+            let _ = writeln!(s, "      needs {k} at {z:+.1} σ of its prior");
+        }
+        if !f.tested_against.is_empty() {
+            let t: Vec<String> = f
+                .tested_against
+                .iter()
+                .map(|(n, r)| format!("{n} (ρ {r:+.2})"))
+                .collect();
+            let _ = writeln!(s, "      refitted with it: {}", t.join(", "));
         }
         let _ = writeln!(
             s,
             "      RMS in window {:.2} A → {:.2} A",
             f.rms_before_a, f.rms_after_a
         );
+    }
+    if !d.ambiguous.is_empty() {
+        let _ = writeln!(s, "\nAmbiguous (fit equally well; nothing named for them):");
+        for a in &d.ambiguous {
+            let ev: Vec<String> = a
+                .effects
+                .iter()
+                .zip(&a.evidence_2lnb)
+                .map(|(e, b)| format!("{e} (2 ln B {b:.1})"))
+                .collect();
+            let _ = writeln!(s, "  {}\n      {}", ev.join(" vs "), a.separate_by);
+        }
     }
     let _ = writeln!(s, "\nUnexplained (no catalogue effect explains it):");
     if d.unexplained.is_empty() {
@@ -97,27 +153,39 @@ pub fn report(d: &Diagnosis) -> String {
     if !d.candidates.is_empty() {
         let _ = writeln!(
             s,
-            "\nCandidates tried (ΔBIC vs calibrated; held-out Δχ²; explained):"
+            "\nCandidates tried (2 ln B and held-out gain over the calibrated machine):"
         );
-        for c in d.candidates.iter().take(12) {
+        for c in d.candidates.iter().take(14) {
             let _ = writeln!(
                 s,
-                "  {:<45} {:>10.1} {:>10.1} {:>6.2} {}",
+                "  {:<45} {:>10.1} {:>10.1} {}",
                 c.effects.join(" + "),
-                c.delta_bic,
-                c.heldout_delta_chi2,
-                c.explained,
+                c.evidence_2lnb,
+                c.heldout_gain,
                 if c.accepted { "accepted" } else { "" }
             );
         }
     }
     let _ = writeln!(
         s,
-        "\nRMS error overall: nominal {:.2} A → calibrated {:.2} A → improved {:.2} A",
-        d.rms_before_a, d.rms_calibrated_a, d.rms_after_a
+        "\nRMS current error: nominal {:.2} A → calibrated {:.2} A → improved {:.2} A = {:.1} × the noise σ {:.2} A",
+        d.rms_before_a, d.rms_calibrated_a, d.rms_after_a, d.rms_after_over_noise, d.noise_a
     );
     let _ = writeln!(s, "({} model runs, {:.1} s)", d.simulations, d.runtime_s);
     s
+}
+
+/// A number in 4 significant digits, scientific outside 1e-3 … 1e5.
+fn num(v: f64) -> String {
+    if !v.is_finite() {
+        return "—".into();
+    }
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e5).contains(&a) {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.4}")
+    }
 }
 
 /// Plot recording, nominal and improved model with the windows shaded, residual below.

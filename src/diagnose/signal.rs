@@ -130,6 +130,154 @@ pub fn resample(
         .collect()
 }
 
+/// [`resample`] of a piecewise-constant trace with intervals of any length: `values[k]` on
+/// `[ends[k−1], ends[k])` from model time 0, `before` before it, the last value after the
+/// end.
+pub fn resample_pw(
+    ends: &[f64],
+    values: &[f64],
+    before: f64,
+    t_rec_s: &[f64],
+    switch_on_s: f64,
+    window_s: Option<f64>,
+    averaging: Averaging,
+) -> Vec<f64> {
+    let m = values.len().min(ends.len());
+    let mut s1 = Vec::with_capacity(m + 1);
+    let mut s2 = Vec::with_capacity(m + 1);
+    let (mut a, mut b, mut t0) = (0.0, 0.0, 0.0);
+    s1.push(0.0);
+    s2.push(0.0);
+    for k in 0..m {
+        let w = ends[k] - t0;
+        a += values[k] * w;
+        b += values[k] * values[k] * w;
+        s1.push(a);
+        s2.push(b);
+        t0 = ends[k];
+    }
+    let last = if m > 0 { values[m - 1] } else { before };
+    let t_end = if m > 0 { ends[m - 1] } else { 0.0 };
+    // ∫₀ᵗ x and ∫₀ᵗ x² (t ≥ 0)
+    let integ = |t: f64| -> (f64, f64) {
+        if t <= 0.0 || m == 0 {
+            return (0.0, 0.0);
+        }
+        if t >= t_end {
+            let e = t - t_end;
+            return (s1[m] + last * e, s2[m] + last * last * e);
+        }
+        let k = ends[..m].partition_point(|&x| x <= t);
+        let start = if k == 0 { 0.0 } else { ends[k - 1] };
+        let v = values[k];
+        (s1[k] + v * (t - start), s2[k] + v * v * (t - start))
+    };
+    let at = |t: f64| -> f64 {
+        if t < 0.0 || m == 0 {
+            before
+        } else {
+            values[ends[..m].partition_point(|&x| x <= t).min(m - 1)]
+        }
+    };
+    let n = t_rec_s.len();
+    (0..n)
+        .map(|k| {
+            let t = t_rec_s[k] - switch_on_s;
+            if averaging == Averaging::Instant {
+                return at(t);
+            }
+            let w = window_s.unwrap_or_else(|| {
+                if k > 0 {
+                    t_rec_s[k] - t_rec_s[k - 1]
+                } else if n > 1 {
+                    t_rec_s[1] - t_rec_s[0]
+                } else {
+                    1e-3
+                }
+            });
+            if w <= 1e-6 {
+                return at(t);
+            }
+            let (a0, b0) = (t - w, t);
+            let pre = (0.0f64.min(b0) - a0).max(0.0);
+            let (x1, x2) = integ(b0.max(0.0));
+            let (y1, y2) = integ(a0.max(0.0));
+            let (i1, i2) = (x1 - y1 + before * pre, x2 - y2 + before * before * pre);
+            match averaging {
+                Averaging::Rms => (i2 / w).max(0.0).sqrt(),
+                _ => i1 / w,
+            }
+        })
+        .collect()
+}
+
+/// [`resample`] of a trace that is `fine` (finer intervals) on model time `[0, t_split_s)`
+/// and `coarse` from `t_split_s` on: each sample's window integral is the sum of the two
+/// parts, so a window that straddles the split is exact. `fine.before` is used before 0.
+pub fn resample_split(
+    fine: &UniformTrace<'_>,
+    t_split_s: f64,
+    coarse: &UniformTrace<'_>,
+    t_rec_s: &[f64],
+    switch_on_s: f64,
+    window_s: Option<f64>,
+    averaging: Averaging,
+) -> Vec<f64> {
+    if fine.values.is_empty() || t_split_s <= 0.0 {
+        return resample(coarse, t_rec_s, switch_on_s, window_s, averaging);
+    }
+    let pf = Prefix::new(fine.values);
+    let pc = Prefix::new(coarse.values);
+    let n = t_rec_s.len();
+    let both = |a: f64, b: f64| -> (f64, f64) {
+        let (f1, f2) = if a < t_split_s {
+            fine.window(&pf, a, b.min(t_split_s))
+        } else {
+            (0.0, 0.0)
+        };
+        let (c1, c2) = if b > t_split_s {
+            let (x1, x2) = coarse.integrals(&pc, b);
+            let (y1, y2) = coarse.integrals(&pc, a.max(t_split_s));
+            (x1 - y1, x2 - y2)
+        } else {
+            (0.0, 0.0)
+        };
+        (f1 + c1, f2 + c2)
+    };
+    (0..n)
+        .map(|k| {
+            let t = t_rec_s[k] - switch_on_s;
+            let at = |t: f64| {
+                if t < t_split_s {
+                    fine.at(t)
+                } else {
+                    coarse.at(t)
+                }
+            };
+            if averaging == Averaging::Instant {
+                return at(t);
+            }
+            let w = window_s.unwrap_or_else(|| {
+                if k > 0 {
+                    t_rec_s[k] - t_rec_s[k - 1]
+                } else if n > 1 {
+                    t_rec_s[1] - t_rec_s[0]
+                } else {
+                    coarse.dt_s
+                }
+            });
+            if w <= 0.5 * fine.dt_s {
+                return at(t - 0.5 * w);
+            }
+            let (s1, s2) = both(t - w, t);
+            match averaging {
+                Averaging::Rms => (s2 / w).max(0.0).sqrt(),
+                _ => s1 / w,
+            }
+        })
+        .collect()
+}
+
 /// First recording time where `x` rises above `fraction` of its maximum (a coarse onset).
 pub fn threshold_onset(t_s: &[f64], x: &[f64], fraction: f64) -> Option<f64> {
     let max = x.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -657,6 +805,60 @@ mod tests {
         assert!((r[2] - (0.75f64 * 100.0).sqrt()).abs() < 1e-9);
         let i = resample(&tr, &t, 2.25, None, Averaging::Instant);
         assert_eq!(i, vec![0.0, 0.0, 10.0, 10.0]);
+    }
+
+    /// Variable-length intervals integrate exactly: 20 A on [0, 0.5), 10 A on [0.5, 3).
+    #[test]
+    fn piecewise_resampling_handles_uneven_intervals() {
+        let ends = [0.25, 0.5, 1.0, 3.0];
+        let values = [20.0, 20.0, 10.0, 10.0];
+        let t = [0.5, 1.0, 3.0, 5.0];
+        let r = resample_pw(&ends, &values, 0.0, &t, 0.0, Some(1.0), Averaging::Rms);
+        assert!((r[0] - 200f64.sqrt()).abs() < 1e-9, "{}", r[0]);
+        assert!((r[1] - 250f64.sqrt()).abs() < 1e-9, "{}", r[1]);
+        assert!((r[2] - 10.0).abs() < 1e-9 && (r[3] - 10.0).abs() < 1e-9);
+        let m = resample_pw(&ends, &values, 0.0, &t, 0.0, Some(1.0), Averaging::Mean);
+        assert!((m[1] - 15.0).abs() < 1e-9, "{}", m[1]);
+        let i = resample_pw(
+            &ends,
+            &values,
+            7.0,
+            &[-1.0, 0.1, 0.7],
+            0.0,
+            None,
+            Averaging::Instant,
+        );
+        assert_eq!(i, vec![7.0, 20.0, 10.0]);
+    }
+
+    /// A window across the split of a fine and a coarse trace integrates both parts: with
+    /// a fine 20 A and a coarse 10 A, a 1-s RMS window half over each reads √((400+100)/2).
+    #[test]
+    fn split_resampling_integrates_both_parts() {
+        let f = vec![20.0; 500];
+        let c = vec![10.0; 100];
+        let fine = UniformTrace {
+            dt_s: 1e-3,
+            values: &f,
+            before: 0.0,
+        };
+        let coarse = UniformTrace {
+            dt_s: 0.05,
+            values: &c,
+            before: 0.0,
+        };
+        let t = [0.5, 1.0, 3.0];
+        let r = resample_split(&fine, 0.5, &coarse, &t, 0.0, Some(1.0), Averaging::Rms);
+        // first window [−0.5, 0.5]: half before switch-on (0 A), half fine
+        assert!((r[0] - (0.5f64 * 400.0).sqrt()).abs() < 1e-9, "{}", r[0]);
+        assert!(
+            (r[1] - (0.5f64 * 400.0 + 0.5 * 100.0).sqrt()).abs() < 1e-9,
+            "{}",
+            r[1]
+        );
+        assert!((r[2] - 10.0).abs() < 1e-9, "{}", r[2]);
+        let m = resample_split(&fine, 0.5, &coarse, &t, 0.0, Some(1.0), Averaging::Mean);
+        assert!((m[1] - 15.0).abs() < 1e-9, "{}", m[1]);
     }
 
     #[test]

@@ -14,7 +14,6 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
-use crate::recording::LoadMode;
 use crate::report::{Row, Section, Table};
 
 use super::drive::DriveModel;
@@ -154,10 +153,9 @@ fn steady_at(
         }],
         None => vec![],
     };
-    let (mut p, _) = model
-        .configure(LoadMode::Empty, &[force_n / 1e3, v], &effects)
+    let p = model
+        .data_sheet_params(v, drivetrain::LoadSpec::empty(force_n), &effects)
         .map_err(anyhow::Error::msg)?;
-    p.load.resistance_n = force_n;
     let sp = drivetrain::steady_running(&p, 0.0).context("steady state")?;
     Ok((sp.motor.current_a, sp.motor.p_in_w, sp.motor.power_factor))
 }

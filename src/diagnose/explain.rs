@@ -1,0 +1,493 @@
+//! Explaining what the calibrated machine leaves: every catalogue effect fitted together
+//! with the machine parameters, pairs for what one effect leaves, each scored by its
+//! evidence and on held-out blocks; the decision between them, with ambiguity as an answer.
+
+use rayon::prelude::*;
+
+use crate::recording::Channel;
+
+use nalgebra::{DMatrix, DVector};
+
+use super::ctx::{Ctx, Fitted, Layout};
+use super::evidence::{self, NoiseModel, Score};
+use super::fit::{Param, PriorG, jacobian_g};
+use super::model::{EffectInfo, StartModel};
+
+/// Thresholds of the decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    /// 2 ln B an effect needs over the model without it (10: "very strong", Kass–Raftery).
+    pub evidence: f64,
+    /// Explanations closer than this in 2 ln B are not told apart (6: below "strong").
+    pub ambiguity: f64,
+}
+
+impl Default for Thresholds {
+    fn default() -> Self {
+        Thresholds {
+            evidence: 10.0,
+            ambiguity: 6.0,
+        }
+    }
+}
+
+/// One fitted explanation (the calibrated machine has no effects).
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    /// Catalogue indices.
+    pub set: Vec<usize>,
+    /// The fit.
+    pub fitted: Fitted,
+    /// Its score under the common noise model.
+    pub score: Option<Score>,
+}
+
+impl Candidate {
+    /// An explanation is admissible when it needs no machine parameter at a hard bound far
+    /// from its prior ([`Param::pinned`]): one that does asks for another machine.
+    pub fn admissible(&self) -> bool {
+        let f = &self.fitted;
+        f.params
+            .iter()
+            .zip(&f.fit.params)
+            .all(|(q, &v)| !q.pinned(v))
+    }
+
+    /// −2 ln Z (∞ if unscored).
+    pub fn m2lnz(&self) -> f64 {
+        self.score.as_ref().map_or(f64::INFINITY, |s| s.m2lnz)
+    }
+    /// Cross-validation score (∞ if unscored).
+    pub fn cv(&self) -> f64 {
+        self.score.as_ref().map_or(f64::INFINITY, |s| s.cv)
+    }
+}
+
+/// Grid of an effect's start scan, as fractions of each parameter's range in its fit
+/// coordinate: one parameter on 10 points, two on 7 × 5; the first point sits just inside
+/// the lower bound — the no-effect end of every parameter that does not stand for a
+/// machine parameter.
+fn scan_grid(n: usize) -> Vec<Vec<f64>> {
+    const ONE: [f64; 10] = [0.002, 0.06, 0.16, 0.27, 0.38, 0.5, 0.62, 0.74, 0.86, 0.97];
+    const A: [f64; 7] = [0.002, 0.1, 0.25, 0.42, 0.6, 0.78, 0.95];
+    const B: [f64; 5] = [0.002, 0.2, 0.5, 0.8, 0.98];
+    match n {
+        1 => ONE.iter().map(|&x| vec![x]).collect(),
+        2 => A
+            .iter()
+            .flat_map(|&x| B.iter().map(move |&y| vec![x, y]))
+            .collect(),
+        _ => vec![],
+    }
+}
+
+/// The start of an effect fit by a profile scan: over a grid of the effect's parameters,
+/// each point is simulated once and the machine parameters are moved by one Gauss–Newton
+/// step with the Jacobian of the start (a linearised profile over the machine). So an
+/// effect's start is judged by how well it fits with a machine that may adapt to it — not
+/// with the machine as the start left it, which missing physics may have bent. Returns the
+/// start's fit vector with the best point's effect parameters.
+fn profile_scan<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    layout: &Layout,
+    base: &[f64],
+    params: &[Param],
+    p0: &[f64],
+    j_machine: Option<&DMatrix<f64>>,
+) -> Option<(f64, Vec<f64>)> {
+    let nm = 1 + layout.free.len();
+    let grid = scan_grid(params.len() - nm);
+    if grid.is_empty() {
+        return None;
+    }
+    let f = |p: &[f64]| -> Option<Vec<f64>> {
+        let (off, mach, eff) = ctx.split(layout, base, p);
+        let run = ctx.run(&mach, &eff).ok()?;
+        Some(ctx.residuals(&run, &mach, off))
+    };
+    // the machine part of the Jacobian: the start's own (columns: switch-on, every machine
+    // parameter) where it is given, else computed with the effect at its start
+    let jm = match j_machine {
+        Some(j) if j.ncols() == 1 + ctx.machine.len() && j.nrows() == ctx.rows.len() => {
+            let cols: Vec<usize> = std::iter::once(0)
+                .chain(layout.free.iter().map(|&i| 1 + i))
+                .collect();
+            DMatrix::from_fn(j.nrows(), nm, |r, c| j[(r, cols[c])])
+        }
+        _ => {
+            let r0 = f(p0)?;
+            let fm = |q: &[f64]| -> Option<Vec<f64>> {
+                let mut pp = p0.to_vec();
+                pp[..nm].copy_from_slice(q);
+                f(&pp)
+            };
+            jacobian_g(&fm, &params[..nm], &p0[..nm], &r0)?
+        }
+    };
+    let mut a = jm.transpose() * &jm;
+    let mut prior_grad = DVector::zeros(nm);
+    for (i, q) in params[..nm].iter().enumerate() {
+        a[(i, i)] += q.prior_precision();
+        if let PriorG::Gauss { sigma, .. } = q.prior {
+            prior_grad[i] = q.prior_z(p0[i]).unwrap_or(0.0) / sigma;
+        }
+    }
+    let ch = a.cholesky()?;
+    // the grid, and the start itself: for an effect that stands for machine parameters the
+    // start is those parameters' calibrated values — the point where the effect explains at
+    // least what the calibration did
+    let points: Vec<Vec<f64>> = std::iter::once(p0.to_vec())
+        .chain(grid.iter().map(|fr| {
+            let mut p = p0.to_vec();
+            for (k, &x) in fr.iter().enumerate() {
+                let q = &params[nm + k];
+                let (lo, hi) = q.g_bounds();
+                p[nm + k] = q.p(lo + (hi - lo) * x);
+            }
+            p
+        }))
+        .collect();
+    let tries: Vec<(f64, Vec<f64>)> = points
+        .into_par_iter()
+        .filter_map(|p| {
+            let r = f(&p)?;
+            let rv = DVector::from_column_slice(&r);
+            let g = jm.transpose() * &rv + &prior_grad;
+            let delta = -ch.solve(&g);
+            let mut moved = p.clone();
+            for i in 0..nm {
+                let q = &params[i];
+                let (lo, hi) = q.g_bounds();
+                let w = hi - lo;
+                let gi = (q.g(p0[i]) + delta[i]).clamp(lo + 1e-3 * w, hi - 1e-3 * w);
+                moved[i] = q.p(gi);
+            }
+            let lin = &rv + &jm * &delta;
+            let prior: f64 = params
+                .iter()
+                .zip(&moved)
+                .filter_map(|(q, &v)| q.prior_z(v))
+                .map(|z| z * z)
+                .sum();
+            // ranked by the profiled objective; the fit itself starts from the start's
+            // machine (one Gauss–Newton step from a poor start can land anywhere)
+            Some((lin.norm_squared() + prior, p))
+        })
+        .collect();
+    tries.into_iter().min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// Fit an effect set from `base` and the effects' `starts`; with `scan`, from the best
+/// point of a [`profile_scan`] (the effects' misfit can be multimodal, e.g. the phase of a
+/// belt oscillation, and the start's machine may be bent by what the effect explains).
+///
+/// `only` restricts the free machine parameters to those named; `j_machine` is the
+/// Jacobian of the base (columns: switch-on, every machine parameter) for the scan.
+#[allow(clippy::too_many_arguments)]
+pub fn fit_set<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    set: &[usize],
+    base: &Fitted,
+    starts: Vec<Vec<f64>>,
+    scan: bool,
+    halfwidth: f64,
+    max_iter: usize,
+    only: Option<&[&str]>,
+    j_machine: Option<&DMatrix<f64>>,
+) -> Option<Fitted> {
+    let layout = Layout {
+        free: ctx
+            .free_for(set)
+            .into_iter()
+            .filter(|&i| only.is_none_or(|o| o.contains(&ctx.machine[i].name.as_str())))
+            .collect(),
+        effects: set.to_vec(),
+    };
+    let params = ctx.params_of(&layout, &base.machine, &starts, base.offset, halfwidth);
+    let mut p: Vec<f64> = params.iter().map(|q| q.start).collect();
+    if scan && let Some((_, q)) = profile_scan(ctx, &layout, &base.machine, &params, &p, j_machine)
+    {
+        p = q;
+    }
+    let (_, machine, effects) = ctx.split(&layout, &base.machine, &p);
+    let effect_starts: Vec<Vec<f64>> = effects.into_iter().map(|e| e.params).collect();
+    ctx.fit(
+        &layout,
+        &machine,
+        &effect_starts,
+        base.offset,
+        halfwidth,
+        max_iter,
+    )
+}
+
+/// Screen one effect from several starts (machine values with their Jacobian): a profile
+/// scan from each, then one fit from the start and effect values whose profiled objective
+/// is lowest.
+pub fn screen<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    e: usize,
+    starts: &[(&Fitted, Option<&DMatrix<f64>>)],
+    halfwidth: f64,
+    max_iter: usize,
+) -> Option<Fitted> {
+    let layout = Layout {
+        free: ctx.free_for(&[e]),
+        effects: vec![e],
+    };
+    let best = starts
+        .iter()
+        .filter_map(|(base, jac)| {
+            let es = vec![ctx.model.effect_start(e, ctx.mode, &base.machine)];
+            let params = ctx.params_of(&layout, &base.machine, &es, base.offset, halfwidth);
+            let p0: Vec<f64> = params.iter().map(|q| q.start).collect();
+            profile_scan(ctx, &layout, &base.machine, &params, &p0, *jac)
+                .map(|(o, p)| (o, p, *base))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))?;
+    let (_, p, base) = best;
+    let (_, machine, effects) = ctx.split(&layout, &base.machine, &p);
+    let effect_starts: Vec<Vec<f64>> = effects.into_iter().map(|x| x.params).collect();
+    let fitted = ctx.fit(
+        &layout,
+        &machine,
+        &effect_starts,
+        base.offset,
+        halfwidth,
+        max_iter,
+    );
+    // the scan ranks its points by a linearised profile, which can mislead; an effect that
+    // stands for machine parameters explains at least what the first start's machine did
+    // with its values, so a fit that ends worse than that point is refitted from there
+    let (first, _) = starts.first()?;
+    let es = vec![ctx.model.effect_start(e, ctx.mode, &first.machine)];
+    let params = ctx.params_of(&layout, &first.machine, &es, first.offset, halfwidth);
+    let p0: Vec<f64> = params.iter().map(|q| q.start).collect();
+    let at_start = ctx.objective(&layout, &first.machine, &params, &p0);
+    match (fitted, at_start) {
+        (Some(f), Some(o)) if f.fit.chi2 + f.fit.prior_chi2 <= o => Some(f),
+        (f, Some(_)) => ctx
+            .fit(
+                &layout,
+                &first.machine,
+                &es,
+                first.offset,
+                halfwidth,
+                max_iter,
+            )
+            .or(f),
+        (f, None) => f,
+    }
+}
+
+/// Score every candidate under one noise model, estimated from the best-fitting of them.
+pub fn score_all<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    cands: &mut [Candidate],
+    t_switch_s: f64,
+    block_s: f64,
+) -> NoiseModel {
+    let reference = cands
+        .iter()
+        .min_by(|a, b| a.fitted.fit.chi2.total_cmp(&b.fitted.fit.chi2))
+        .map(|c| c.fitted.fit.residuals.clone())
+        .unwrap_or_default();
+    let noise = NoiseModel::estimate(&reference, &ctx.rows);
+    let blocks = evidence::time_blocks(&ctx.rows, t_switch_s - 0.5, block_s);
+    for c in cands.iter_mut() {
+        c.score = Some(evidence::score(
+            &c.fitted.fit,
+            &c.fitted.params,
+            &ctx.rows,
+            &noise,
+            &blocks,
+        ));
+    }
+    noise
+}
+
+/// An unresolved choice between explanations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tie {
+    /// Candidate indices that fit equally well.
+    pub candidates: Vec<usize>,
+}
+
+/// The decision.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Decision {
+    /// Candidate index of the accepted explanation (`None`: the calibrated machine).
+    pub chosen: Option<usize>,
+    /// Explanations that fit as well as the chosen one or as each other.
+    pub ties: Vec<Tie>,
+    /// Accepted flag per candidate.
+    pub accepted: Vec<bool>,
+}
+
+/// 2 ln B of candidate `c` over candidate `r`, and its held-out gain.
+pub fn versus(cands: &[Candidate], c: usize, r: usize) -> (f64, f64) {
+    (
+        cands[r].m2lnz() - cands[c].m2lnz(),
+        cands[r].cv() - cands[c].cv(),
+    )
+}
+
+/// Decide: candidate 0 is the calibrated machine; a set is accepted when it beats the
+/// set without its last effect by `evidence`, predicts the held-out blocks better and is
+/// admissible ([`Candidate::admissible`]).
+/// Ties (closer than `ambiguity`) among the accepted sets of the chosen size are reported.
+pub fn decide(cands: &[Candidate], th: Thresholds, cat: &[EffectInfo]) -> Decision {
+    let names = |i: usize| -> Vec<&str> {
+        let mut v: Vec<&str> = cands[i].set.iter().map(|&e| cat[e].name.as_str()).collect();
+        v.sort_unstable();
+        v
+    };
+    let n = cands.len();
+    let mut accepted = vec![false; n];
+    let find = |set: &[usize]| cands.iter().position(|c| c.set == set);
+    for i in 1..n {
+        let s = &cands[i].set;
+        let parent = find(&s[..s.len() - 1]).unwrap_or(0);
+        if s.len() > 1 && !accepted[parent] {
+            continue;
+        }
+        let (bf, cv) = versus(cands, i, parent);
+        accepted[i] = bf >= th.evidence && cv > 0.0 && cands[i].admissible();
+    }
+    let best_of = |len: usize| -> Option<usize> {
+        (1..n)
+            .filter(|&i| accepted[i] && cands[i].set.len() == len)
+            .min_by(|&a, &b| cands[a].m2lnz().total_cmp(&cands[b].m2lnz()))
+    };
+    let mut chosen = best_of(1);
+    if let Some(b1) = chosen
+        && let Some(b2) = best_of(2)
+        && cands[b2].set[0] == cands[b1].set[0]
+    {
+        chosen = Some(b2);
+    }
+    let mut ties = Vec::new();
+    if let Some(c) = chosen {
+        let len = cands[c].set.len();
+        let rivals: Vec<usize> = (1..n)
+            .filter(|&i| {
+                i != c
+                    && accepted[i]
+                    && cands[i].set.len() == len
+                    && names(i) != names(c)
+                    && cands[i].m2lnz() - cands[c].m2lnz() < th.ambiguity
+            })
+            .collect();
+        // one rival per explanation (variants of an effect are one)
+        let mut seen = vec![names(c)];
+        let rivals: Vec<usize> = rivals
+            .into_iter()
+            .filter(|&i| {
+                let n = names(i);
+                let new = !seen.contains(&n);
+                seen.push(n);
+                new
+            })
+            .collect();
+        if !rivals.is_empty() {
+            let mut t = vec![c];
+            t.extend(rivals);
+            ties.push(Tie { candidates: t });
+        }
+    }
+    Decision {
+        chosen,
+        ties,
+        accepted,
+    }
+}
+
+/// The candidate the diagnosis ends with: the chosen one; with a tie among single effects
+/// the calibrated machine (nothing is named); with a tie among pairs the shared first effect.
+pub fn final_index(d: &Decision, cands: &[Candidate]) -> usize {
+    let tie_singles = d
+        .ties
+        .iter()
+        .any(|tie| tie.candidates.iter().all(|&c| cands[c].set.len() == 1));
+    match (d.chosen, tie_singles) {
+        (Some(_), true) | (None, _) => 0,
+        (Some(c), false) if !d.ties.is_empty() => {
+            let first = cands[c].set[0];
+            cands.iter().position(|k| k.set == [first]).unwrap_or(c)
+        }
+        (Some(c), false) => c,
+    }
+}
+
+/// Typical measurement noise of a channel, for saying how large a difference would look.
+pub fn typical_noise(ch: Channel) -> f64 {
+    match ch {
+        Channel::IMotorA => 1.3,
+        Channel::VLineV => 1.5,
+        Channel::NMotorRpm => 1.5,
+        Channel::VBeltMps => 0.003,
+        Channel::PKw => 0.3,
+        Channel::FShearKn => 0.5,
+    }
+}
+
+/// What measurement would separate two explanations: the channel (recorded or not) where
+/// their predictions differ most against its typical noise, when, and the sampling rate
+/// that would resolve it.
+pub fn separation<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    a: &Fitted,
+    b: &Fitted,
+    recorded: &[Channel],
+    interval_s: f64,
+) -> String {
+    let (Ok(ra), Ok(rb)) = (
+        ctx.run(&a.machine, &a.effects),
+        ctx.run(&b.machine, &b.effects),
+    ) else {
+        return "no model run to compare".into();
+    };
+    let mut best: Option<(Channel, f64, f64, f64)> = None;
+    const DT: f64 = 0.005;
+    for ch in Channel::ALL {
+        let (Some(x), Some(y)) = (ra.channels.get(&ch), rb.channels.get(&ch)) else {
+            continue;
+        };
+        let (x, y) = (x.uniform(DT), y.uniform(DT));
+        let d: Vec<f64> = x.iter().zip(&y).map(|(p, q)| (p - q).abs()).collect();
+        let (k, m) = d.iter().enumerate().fold(
+            (0, 0.0),
+            |acc, (k, &v)| if v > acc.1 { (k, v) } else { acc },
+        );
+        let z = m / typical_noise(ch);
+        let span = d.iter().filter(|&&v| v > 0.5 * m).count() as f64 * DT;
+        if best.is_none_or(|b| z > b.1) {
+            best = Some((ch, z, k as f64 * DT, span));
+        }
+    }
+    let Some((ch, z, at, span)) = best else {
+        return "the model gives no channel to compare".into();
+    };
+    if z < 2.0 {
+        return "no recordable channel separates them (they differ by less than 2 × the typical noise everywhere)".into();
+    }
+    let rate = (5.0 / span.max(0.02)).ceil();
+    let has = recorded.contains(&ch);
+    let how = if has && 1.0 / interval_s.max(1e-9) < rate {
+        format!(
+            "record it at ≥ {rate:.0} Hz (this recording has {:.0} Hz)",
+            1.0 / interval_s
+        )
+    } else if has {
+        "it is recorded: the two fit it equally well within the noise model".to_string()
+    } else {
+        format!("add a `{}` column at ≥ {rate:.0} Hz", ch.column())
+    };
+    format!(
+        "they differ most in `{}` ({:.1} × its typical noise, {:.2} s after switch-on, over ≈ {:.2} s): {how}",
+        ch.column(),
+        z,
+        at,
+        span
+    )
+}
