@@ -272,6 +272,14 @@ enum BenchTarget {
         #[arg(long)]
         phases: bool,
     },
+    /// Wall time of `feeder diagnose` against its target (60 s per 35 s at 50 Hz).
+    Diagnose {
+        /// Built-in same-model cases to time, comma separated.
+        #[arg(long, value_delimiter = ',', default_values_t = ["control_loaded".to_string(), "supply_voltage_sag".to_string()])]
+        cases: Vec<String>,
+        /// Recordings (CSV) to time as well.
+        recordings: Vec<PathBuf>,
+    },
 }
 
 fn run_dem(a: DemArgs) -> Result<()> {
@@ -359,6 +367,9 @@ fn run_bench(t: BenchTarget) -> Result<()> {
                 phases,
             };
             feeder::bench::run(&opts, &mut std::io::stdout())
+        }
+        BenchTarget::Diagnose { cases, recordings } => {
+            feeder::diagnose::cli::bench(&cases, &recordings, &mut std::io::stdout())
         }
     }
 }

@@ -167,13 +167,91 @@ pub fn run(a: &DiagnoseArgs) -> Result<()> {
     let d = diagnose(&rec, &model, &opts)?;
     print!("{}", output::report(&d));
     if let Some(j) = &a.json {
-        std::fs::write(j, serde_json::to_string_pretty(&d)?)
-            .with_context(|| format!("write {}", j.display()))?;
+        write_atomically(j, |tmp| {
+            std::fs::write(tmp, serde_json::to_string_pretty(&d)?)?;
+            Ok(())
+        })?;
         println!("wrote {}", j.display());
     }
     if let Some(p) = &a.plot {
-        output::plot(&d, p).map_err(|e| anyhow::anyhow!("plot {}: {e}", p.display()))?;
+        write_atomically(p, |tmp| {
+            output::plot(&d, tmp).map_err(|e| anyhow::anyhow!("plot: {e}"))
+        })?;
         println!("wrote {}", p.display());
     }
+    Ok(())
+}
+
+/// Write `path` through a temporary file beside it and a rename, so an interrupted run
+/// never leaves a half-written file.
+fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("{}: not a file name", path.display()))?;
+    // the extension stays (the plot's format is read from it)
+    let mut tmp_name = std::ffi::OsString::from(".partial-");
+    tmp_name.push(name);
+    let tmp = path.with_file_name(tmp_name);
+    let written = write(&tmp).with_context(|| format!("write {}", tmp.display()));
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("rename {} to {}", tmp.display(), path.display()))
+}
+
+/// The wall-time target of one diagnosis of a 35 s recording at 50 Hz on a 2-core machine.
+pub const WALL_TARGET_S: f64 = 60.0;
+
+/// `feeder bench diagnose`: time the diagnosis of built-in cases of the same-model suite
+/// (generated, [`generate::cases`]) and of recordings given, against [`WALL_TARGET_S`].
+pub fn bench(cases: &[String], recordings: &[PathBuf], out: &mut dyn std::io::Write) -> Result<()> {
+    let model = load_model(None)?;
+    let mut recs: Vec<(String, Recording)> = Vec::new();
+    for name in cases {
+        let c = generate::cases()
+            .into_iter()
+            .find(|c| c.name == *name)
+            .with_context(|| {
+                format!("no built-in case `{name}` (see feeder diagnose --generate)")
+            })?;
+        recs.push((
+            name.clone(),
+            generate::generate(&model, &c).map_err(anyhow::Error::msg)?,
+        ));
+    }
+    for p in recordings {
+        recs.push((p.display().to_string(), Recording::read(p)?));
+    }
+    writeln!(
+        out,
+        "{:<34} {:>7} {:>8} {:>7} {:>8} {:>7} {:>8}",
+        "recording", "samples", "span s", "rate Hz", "runs", "wall s", "/ target"
+    )?;
+    for (name, rec) in &recs {
+        let t0 = std::time::Instant::now();
+        let d = diagnose(rec, &model, &Options::default())?;
+        let wall = t0.elapsed().as_secs_f64();
+        let span = rec.t_s[rec.t_s.len() - 1] - rec.t_s[0];
+        // the target is for 35 s at 50 Hz: scale it with the recording's span
+        let target = WALL_TARGET_S * (span / 35.0).max(1.0);
+        writeln!(
+            out,
+            "{:<34} {:>7} {:>8.1} {:>7.1} {:>8} {:>7.1} {:>8.2}",
+            name,
+            rec.len(),
+            span,
+            1.0 / rec.mean_interval_s(),
+            d.simulations,
+            wall,
+            wall / target
+        )?;
+    }
+    writeln!(
+        out,
+        "target: {WALL_TARGET_S} s per 35 s of recording at 50 Hz ({} threads)",
+        rayon::current_num_threads()
+    )?;
     Ok(())
 }
