@@ -209,10 +209,22 @@ pub fn fit_set<M: StartModel + ?Sized>(
     {
         p = q;
     }
-    let (_, machine, effects) = ctx.split(&layout, &base.machine, &p);
+    fit_from(ctx, &layout, base, &p, halfwidth, max_iter)
+}
+
+/// Fit `layout` from the fit vector `p` about `base` (its machine and switch-on).
+fn fit_from<M: StartModel + ?Sized>(
+    ctx: &Ctx<'_, M>,
+    layout: &Layout,
+    base: &Fitted,
+    p: &[f64],
+    halfwidth: f64,
+    max_iter: usize,
+) -> Option<Fitted> {
+    let (_, machine, effects) = ctx.split(layout, &base.machine, p);
     let effect_starts: Vec<Vec<f64>> = effects.into_iter().map(|e| e.params).collect();
     ctx.fit(
-        &layout,
+        layout,
         &machine,
         &effect_starts,
         base.offset,
@@ -246,16 +258,7 @@ pub fn screen<M: StartModel + ?Sized>(
         })
         .min_by(|a, b| a.0.total_cmp(&b.0))?;
     let (_, p, base) = best;
-    let (_, machine, effects) = ctx.split(&layout, &base.machine, &p);
-    let effect_starts: Vec<Vec<f64>> = effects.into_iter().map(|x| x.params).collect();
-    let fitted = ctx.fit(
-        &layout,
-        &machine,
-        &effect_starts,
-        base.offset,
-        halfwidth,
-        max_iter,
-    );
+    let fitted = fit_from(ctx, &layout, base, &p, halfwidth, max_iter);
     // the scan ranks its points by a linearised profile, which can mislead; an effect that
     // stands for machine parameters explains at least what the first start's machine did
     // with its values, so a fit that ends worse than that point is refitted from there
