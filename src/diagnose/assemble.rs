@@ -469,8 +469,10 @@ fn verdict(f: &[Finding], a: &[Ambiguity], u: &[Unexplained], rms: f64, noise: f
         rms / noise.max(1e-9)
     );
     let named: Vec<&str> = f.iter().map(|x| x.effect.as_str()).collect();
-    let mut s = if named.is_empty() && a.is_empty() {
+    let mut s = if named.is_empty() && a.is_empty() && u.is_empty() {
         "the calibrated machine explains the recording: no missing physics".to_string()
+    } else if named.is_empty() && a.is_empty() {
+        "no catalogue effect explains what the calibrated machine leaves".to_string()
     } else if named.is_empty() {
         format!("ambiguous between {}", a[0].effects.join(" and "))
     } else {
