@@ -344,6 +344,24 @@ impl DriveModel {
     }
 }
 
+/// The recorded channels over one output interval from `prev` to `o`: the current `i` as
+/// given (its RMS over the interval), every other channel the interval's mid value.
+pub(crate) fn interval_values(
+    prev: &drivetrain::Outputs,
+    o: &drivetrain::Outputs,
+    i: f64,
+) -> [(Channel, f64); 6] {
+    let mid = |f: fn(&drivetrain::Outputs) -> f64| 0.5 * (f(prev) + f(o));
+    [
+        (Channel::IMotorA, i),
+        (Channel::VLineV, mid(|o| o.v_line_v)),
+        (Channel::NMotorRpm, mid(|o| o.n_motor_rpm)),
+        (Channel::VBeltMps, mid(|o| o.v_belt_mps)),
+        (Channel::PKw, mid(|o| o.p_w / 1e3)),
+        (Channel::FShearKn, mid(|o| o.f_shear_n / 1e3)),
+    ]
+}
+
 /// How a fitting run is stepped and sampled.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sampling {
@@ -419,14 +437,7 @@ pub fn simulate_run(p: &DriveParams, t_end_s: f64, s: Sampling) -> Result<Run, S
                 .max(0.0)
                 .sqrt()
         };
-        for (c, v) in [
-            (Channel::IMotorA, i),
-            (Channel::VLineV, mid(|o| o.v_line_v)),
-            (Channel::NMotorRpm, mid(|o| o.n_motor_rpm)),
-            (Channel::VBeltMps, mid(|o| o.v_belt_mps)),
-            (Channel::PKw, mid(|o| o.p_w / 1e3)),
-            (Channel::FShearKn, mid(|o| o.f_shear_n / 1e3)),
-        ] {
+        for (c, v) in interval_values(&prev, &o, i) {
             if let Some(x) = run.channels.get_mut(&c) {
                 x.ends_s.push(t_next);
                 x.values.push(v);

@@ -254,15 +254,7 @@ fn simulate_eccentric(
         let i = ((o.i_ms_integral_a2s - prev.i_ms_integral_a2s) / dt_s)
             .max(0.0)
             .sqrt();
-        let mid = |f: fn(&drivetrain::Outputs) -> f64| 0.5 * (f(&prev) + f(&o));
-        for (ch, v) in [
-            (Channel::IMotorA, i),
-            (Channel::VLineV, mid(|o| o.v_line_v)),
-            (Channel::NMotorRpm, mid(|o| o.n_motor_rpm)),
-            (Channel::VBeltMps, mid(|o| o.v_belt_mps)),
-            (Channel::PKw, mid(|o| o.p_w / 1e3)),
-            (Channel::FShearKn, mid(|o| o.f_shear_n / 1e3)),
-        ] {
+        for (ch, v) in super::drive::interval_values(&prev, &o, i) {
             let s = run.channels.entry(ch).or_default();
             s.ends_s.push(t);
             s.values.push(v);

@@ -89,6 +89,21 @@ impl UniformTrace<'_> {
     }
 }
 
+/// The averaging window of sample `k`: the instrument's `window_s`, else the interval
+/// since the previous sample (the first sample takes the next interval; a single sample
+/// `fallback_s`).
+fn sample_window(t_rec_s: &[f64], k: usize, window_s: Option<f64>, fallback_s: f64) -> f64 {
+    window_s.unwrap_or_else(|| {
+        if k > 0 {
+            t_rec_s[k] - t_rec_s[k - 1]
+        } else if t_rec_s.len() > 1 {
+            t_rec_s[1] - t_rec_s[0]
+        } else {
+            fallback_s
+        }
+    })
+}
+
 /// Resample a model trace to the recording's sample instants like the instrument does.
 ///
 /// Sample `k` at recording time `t_k` covers the model window `[t_k − w_k, t_k] − switch_on_s`
@@ -109,15 +124,7 @@ pub fn resample(
             if averaging == Averaging::Instant {
                 return trace.at(t);
             }
-            let w = window_s.unwrap_or_else(|| {
-                if k > 0 {
-                    t_rec_s[k] - t_rec_s[k - 1]
-                } else if n > 1 {
-                    t_rec_s[1] - t_rec_s[0]
-                } else {
-                    trace.dt_s
-                }
-            });
+            let w = sample_window(t_rec_s, k, window_s, trace.dt_s);
             if w <= 0.5 * trace.dt_s {
                 return trace.at(t - 0.5 * w);
             }
@@ -257,15 +264,7 @@ pub fn resample_split(
             if averaging == Averaging::Instant {
                 return at(t);
             }
-            let w = window_s.unwrap_or_else(|| {
-                if k > 0 {
-                    t_rec_s[k] - t_rec_s[k - 1]
-                } else if n > 1 {
-                    t_rec_s[1] - t_rec_s[0]
-                } else {
-                    coarse.dt_s
-                }
-            });
+            let w = sample_window(t_rec_s, k, window_s, coarse.dt_s);
             if w <= 0.5 * fine.dt_s {
                 return at(t - 0.5 * w);
             }
