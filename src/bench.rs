@@ -342,7 +342,7 @@ pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
     if opts.peer && !peer {
         writeln!(
             out,
-            "LIGGGHTS not found: `apt-get install -y liggghts openmpi-bin` to compare (README)."
+            "LIGGGHTS not found: `apt-get install -y liggghts openmpi-bin` to compare (docs/dem-engine.md)."
         )?;
     }
     writeln!(

@@ -189,7 +189,7 @@ pub struct SelectedJson {
     pub installed_power_ok: Option<bool>,
 }
 
-/// The `--json` document. Top-level keys are stable (README "feeder calc"): the design keys
+/// The `--json` document. Top-level keys are stable (docs/calc.md): the design keys
 /// without suffix follow the case study's own chain (seed-literal Method 2 × 1.15, the given
 /// conveyor resistance, ηT as printed) and reproduce its figures; `*_corrected_*` keys are the
 /// corrected chain. Units in key names; intermediates in SI.

@@ -4707,7 +4707,8 @@ mod tests {
     fn session15_runs_refit_at_the_target_load_as_by_hand() {
         // the three coal–steel runs of models/experiments/overburden_width/dem_calibration.toml
         // (μcs = 0.35 s; shear ± SE, load through the outlet in the window, target Vf =
-        // pvod·BF·Lh 123.39 kN): the README's weighted line by hand gives μcs* 0.462 ± 0.052
+        // pvod·BF·Lh 123.39 kN): the weighted line by hand gives μcs* 0.462 ± 0.052
+        // (docs/dem-experiments.md)
         let target = 123.39;
         let pts: Vec<(f64, f64, f64)> = [
             (1.0, 82.59, 2.85, 119.4),

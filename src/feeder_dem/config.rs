@@ -122,7 +122,7 @@ pub struct DemTable {
     /// A the overlap area; default 0 = cohesionless). The walls get none. A value should come
     /// from the laboratory tests (`feeder lab --tests repose,shear --cohesion K` beside the
     /// lab's φr 38°, δ 57°), not from the site shear, with the zero-load overlap `feeder lab`
-    /// prints kept below ≈ 5 % of R (README "Cohesion").
+    /// prints kept below ≈ 5 % of R (docs/lab.md, "Cohesion").
     pub cohesion_energy_density_j_m3: Option<f64>,
     /// Top the slice up during the fill (default false): the lattice fill places one particle
     /// per lattice point of the largest diameter, so a broad `radius_spread` alone inserts

@@ -264,7 +264,7 @@ impl GateSection {
 
     /// Where the stream past the gate falls short of the skirt channel running full at belt
     /// speed (side height × skirt width × v at `rho_kg_m3`, the site's capacity law within
-    /// −1…+4 %, README): the capacity slab's map split by cell into the belt layer (the
+    /// −1…+4 %, docs/calc.md): the capacity slab's map split by cell into the belt layer (the
     /// lowest cell row), the skirt layers (the outermost cell column each side), the upper and
     /// lower halves of the corners under the hopper side walls (|y| beyond the outlet's
     /// half-width) and the core under the outlet, each beside plug flow through its part of

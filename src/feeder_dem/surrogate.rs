@@ -138,7 +138,7 @@ fn breakaway_note(s: &Surrogate) -> String {
              # displacement- rather than speed-driven and hold for this ramp rate only.\n\
              # The largest shear in the ramp is {:.2} kN at {:.2} m/s ({:.3} × the steady level):\n\
              # with the outlet servo this start-up peak is the arch of the locked slice releasing\n\
-             # onto the outlet before the servo gain comes down (README, feeder dem), so it is a\n\
+             # onto the outlet before the servo gain comes down (docs/feeder-dem.md), so it is a\n\
              # time-since-start effect of this model tabulated against speed.\n#\n",
             s.at_rest_kn,
             s.breakaway_factor,
