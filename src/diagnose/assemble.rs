@@ -179,26 +179,11 @@ fn finding<M: StartModel + ?Sized>(
             score.sigma_phys(&f.params, &f.fit.params, off + i),
         );
     }
-    // how far beyond the machine's prior the replaced parameters had to go
-    let mut beyond = BTreeMap::new();
-    for name in &info.replaces {
-        if let Some(mi) = ctx.machine.iter().position(|m| &m.name == name) {
-            let value = match (info.name.as_str(), name.as_str()) {
-                (_, "source_x_ohm") => params.get("source_x_ohm").copied(),
-                (_, "initial_fill") => params.get("initial_fill").copied(),
-                (_, "delay_tau_s") => params.get("tau_s").copied(),
-                (_, "belt_stiffness_n_m") => params.get("stiffness_n_m").copied(),
-                (_, "belt_damping_ratio") => params.get("damping_ratio").copied(),
-                (_, "xm_scale") => params.get("scale").copied(),
-                _ => None,
-            };
-            if let Some(v) = value
-                && let Some(z) = ctx.machine[mi].prior_z(v.max(1e-12))
-            {
-                beyond.insert(name.clone(), z);
-            }
-        }
-    }
+    // how far beyond the machine's prior the data alone put the parameters it stands for
+    let beyond: BTreeMap<String, f64> = explain::conflicts(c, j, &ctx.catalogue, &ctx.machine)
+        .into_iter()
+        .map(|(n, z, _)| (n, z))
+        .collect();
     // the machine parameters it trades off against most
     let mut corr: Vec<(String, f64)> = Vec::new();
     for (mj, &mi) in f.layout.free.iter().enumerate() {
@@ -340,6 +325,11 @@ pub fn assemble<M: StartModel + ?Sized>(p: Parts<'_, '_, M>) -> Result<Diagnosis
                 evidence_2lnb: ev,
                 heldout_gain: cv,
                 params,
+                share_removed: explain::share(&p.cands, i, 0),
+                beyond_prior_sigma: (0..c.set.len())
+                    .flat_map(|j| explain::conflicts(c, j, &ctx.catalogue, &ctx.machine))
+                    .map(|(n, z, _)| (n, z))
+                    .collect(),
                 accepted: p.decision.accepted[i],
             }
         })

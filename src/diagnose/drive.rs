@@ -7,7 +7,7 @@ use drivetrain::{Drive, DriveParams, Effect, LoadSpec, ShearSpec};
 use crate::recording::{Channel, LoadMode};
 
 use super::fit::Param;
-use super::model::{ActiveEffect, EffectInfo, Run, Series, StartModel};
+use super::model::{ActiveEffect, Beyond, EffectInfo, Run, Series, Side, StartModel};
 use super::priors::{Prior, Priors};
 
 /// Source resistance as a fraction of the source reactance in the calibrated machine
@@ -472,7 +472,7 @@ impl StartModel for DriveModel {
                 let e = &entry.effect;
                 let p0 = e.params();
                 let bounds = e.bounds();
-                let params = entry
+                let params: Vec<Param> = entry
                     .free()
                     .into_iter()
                     .map(|k| {
@@ -500,6 +500,30 @@ impl StartModel for DriveModel {
                     Effect::MotorMagnetizing { .. } => &["xm_scale"],
                     _ => &[],
                 };
+                let beyond: &[(&str, &str, Side)] = match e {
+                    Effect::SupplyVoltageSag { .. } => {
+                        &[("source_x_ohm", "source_x_ohm", Side::Above)]
+                    }
+                    Effect::CouplingFillDelay { .. } => &[
+                        ("tau_s", "delay_tau_s", Side::Above),
+                        ("initial_fill", "initial_fill", Side::Below),
+                    ],
+                    Effect::BeltElasticity { .. } => {
+                        &[("stiffness_n_m", "belt_stiffness_n_m", Side::Below)]
+                    }
+                    Effect::MotorMagnetizing { .. } => &[("scale", "xm_scale", Side::Either)],
+                    _ => &[],
+                };
+                // only the parameters this variant fits
+                let beyond: Vec<Beyond> = beyond
+                    .iter()
+                    .filter(|(p, _, _)| params.iter().any(|q: &Param| q.name == *p))
+                    .map(|&(p, m, side)| Beyond {
+                        effect_param: p.to_string(),
+                        machine_param: m.to_string(),
+                        side,
+                    })
+                    .collect();
                 EffectInfo {
                     name: e.name().to_string(),
                     variant: entry.variant.to_string(),
@@ -507,6 +531,7 @@ impl StartModel for DriveModel {
                     params,
                     modes,
                     replaces: replaces.iter().map(|s| s.to_string()).collect(),
+                    beyond,
                 }
             })
             .collect()

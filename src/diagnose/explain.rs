@@ -20,6 +20,12 @@ pub struct Thresholds {
     pub evidence: f64,
     /// Explanations closer than this in 2 ln B are not told apart (6: below "strong").
     pub ambiguity: f64,
+    /// Share of what the model without an effect leaves above the noise (its χ² beyond the
+    /// number of rows) that the effect has to remove to be named by its evidence (0.2). Over
+    /// thousands of samples a misfit far below the noise — one effect's law patching the
+    /// shape of another's — still reaches any evidence threshold; an effect that is named has
+    /// to show a fit that improves.
+    pub min_share: f64,
 }
 
 impl Default for Thresholds {
@@ -27,6 +33,7 @@ impl Default for Thresholds {
         Thresholds {
             evidence: 10.0,
             ambiguity: 6.0,
+            min_share: 0.2,
         }
     }
 }
@@ -61,6 +68,18 @@ impl Candidate {
     pub fn cv(&self) -> f64 {
         self.score.as_ref().map_or(f64::INFINITY, |s| s.cv)
     }
+}
+
+/// Share of what candidate `r` leaves above the noise that candidate `c` removes:
+/// `(χ²_r − χ²_c) / (χ²_r − n)` over the n weighted residual rows (0 when `r` is at the
+/// noise: there is nothing left to explain).
+pub fn share(cands: &[Candidate], c: usize, r: usize) -> f64 {
+    let (fc, fr) = (&cands[c].fitted.fit, &cands[r].fitted.fit);
+    let excess = fr.chi2 - fr.residuals.len() as f64;
+    if excess <= 0.0 {
+        return 0.0;
+    }
+    (fr.chi2 - fc.chi2) / excess
 }
 
 /// Grid of an effect's start scan, as fractions of each parameter's range in its fit
@@ -325,6 +344,84 @@ pub struct Decision {
     pub ties: Vec<Tie>,
     /// Accepted flag per candidate.
     pub accepted: Vec<bool>,
+    /// Per candidate: its last effect's prior–data conflict ([`conflict`]) where that
+    /// effect stands for a machine parameter.
+    pub conflict: Vec<Option<(String, f64)>>,
+    /// Per candidate: beats the set without its last effect (by evidence or conflict, and
+    /// on the held-out blocks) but needs a machine parameter at a bound — a strong single
+    /// effect that another effect may complete.
+    pub strong: Vec<bool>,
+}
+
+/// Prior–data conflict that names an effect standing for a machine parameter: |z| ≥ 3,
+/// two-sided 0.27 % if the prior is right — with the four such parameters of the
+/// catalogue about 1 % per recording.
+pub const CONFLICT_Z: f64 = 3.0;
+
+/// The prior–data conflict of effect `j` of candidate `c`, for each of its parameters
+/// that stands for a machine parameter ([`EffectInfo::beyond`]):
+/// ```text
+/// z = (g(θ̂) − μ) / √(σ² + s²)
+/// ```
+/// with θ̂ ± s the effect parameter's estimate under its uniform prior — what the data
+/// alone say of the machine parameter — and `N(μ, σ²)` the machine parameter's prior in
+/// its fit coordinate g: the standardised distance of the data's estimate in its
+/// prior-predictive distribution (Box 1980; Evans & Moshonov 2006). A weak effect — a
+/// magnetizing reactance 30 % off the data sheet — gains too little χ² to pay the Occam
+/// factor of a uniform prior over the effect's whole physical range, yet is a value the
+/// documented prior excludes. An estimate at the effect's own physical bound is no reading
+/// of the machine parameter. Returns (machine parameter, z, on the effect's side).
+pub fn conflicts(
+    c: &Candidate,
+    j: usize,
+    cat: &[EffectInfo],
+    machine: &[Param],
+) -> Vec<(String, f64, bool)> {
+    let f = &c.fitted;
+    let (Some(&e), Some(score)) = (f.layout.effects.get(j), c.score.as_ref()) else {
+        return vec![];
+    };
+    let info = &cat[e];
+    let off = f.effect_offset(cat, j);
+    info.beyond
+        .iter()
+        .filter_map(|b| {
+            let k = info.params.iter().position(|q| q.name == b.effect_param)?;
+            let m = machine.iter().find(|q| q.name == b.machine_param)?;
+            let PriorG::Gauss { mu, sigma } = m.prior else {
+                return None;
+            };
+            let v = f.fit.params[off + k];
+            // an estimate at the effect's own physical bound says the data want more than
+            // the effect can be: no reading of the machine parameter
+            if info.params[k].bound_margin(v) < 0.005 {
+                return None;
+            }
+            let s_phys = score.sigma_phys(&f.params, &f.fit.params, off + k);
+            let s = match m.transform {
+                super::fit::Transform::Linear => s_phys,
+                super::fit::Transform::Log => s_phys / v.abs().max(1e-300),
+            };
+            let z = (m.g(v.max(1e-300)) - mu) / (sigma * sigma + s * s).sqrt();
+            z.is_finite()
+                .then(|| (b.machine_param.clone(), z, b.side.holds(z)))
+        })
+        .collect()
+}
+
+/// The largest prior–data conflict of effect `j` of candidate `c` on the effect's side
+/// ([`conflicts`]).
+pub fn conflict(
+    c: &Candidate,
+    j: usize,
+    cat: &[EffectInfo],
+    machine: &[Param],
+) -> Option<(String, f64)> {
+    conflicts(c, j, cat, machine)
+        .into_iter()
+        .filter(|x| x.2)
+        .map(|(n, z, _)| (n, z))
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
 }
 
 /// 2 ln B of candidate `c` over candidate `r`, and its held-out gain.
@@ -335,11 +432,22 @@ pub fn versus(cands: &[Candidate], c: usize, r: usize) -> (f64, f64) {
     )
 }
 
-/// Decide: candidate 0 is the calibrated machine; a set is accepted when it beats the
-/// set without its last effect by `evidence`, predicts the held-out blocks better and is
-/// admissible ([`Candidate::admissible`]).
+/// Decide: candidate 0 is the calibrated machine. Every effect of a set must earn its
+/// place: the set beats each set without one of its effects (where that was fitted; the
+/// calibrated machine for a single) by `evidence` and removes at least `min_share` of what
+/// that set leaves above the noise ([`share`]) — or, for an effect that stands for a
+/// machine parameter, shows a prior–data conflict beyond [`CONFLICT_Z`] — and predicts the
+/// held-out blocks better. A single is accepted when it earns its place and is admissible
+/// ([`Candidate::admissible`]); a pair when it earns both places, is admissible and its
+/// first effect is accepted — or strong alone but inadmissible, the machine standing in
+/// for the effect the pair adds.
 /// Ties (closer than `ambiguity`) among the accepted sets of the chosen size are reported.
-pub fn decide(cands: &[Candidate], th: Thresholds, cat: &[EffectInfo]) -> Decision {
+pub fn decide(
+    cands: &[Candidate],
+    th: Thresholds,
+    cat: &[EffectInfo],
+    machine: &[Param],
+) -> Decision {
     let names = |i: usize| -> Vec<&str> {
         let mut v: Vec<&str> = cands[i].set.iter().map(|&e| cat[e].name.as_str()).collect();
         v.sort_unstable();
@@ -347,15 +455,46 @@ pub fn decide(cands: &[Candidate], th: Thresholds, cat: &[EffectInfo]) -> Decisi
     };
     let n = cands.len();
     let mut accepted = vec![false; n];
+    let mut strong = vec![false; n];
     let find = |set: &[usize]| cands.iter().position(|c| c.set == set);
+    // effect `j` of candidate `i` is needed: the set without it does worse
+    let earns = |i: usize, j: usize| -> bool {
+        let s = &cands[i].set;
+        let rest: Vec<usize> = s
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| k != j)
+            .map(|(_, &e)| e)
+            .collect();
+        let Some(r) = (if rest.is_empty() {
+            Some(0)
+        } else {
+            find(&rest)
+        }) else {
+            return true;
+        };
+        let (bf, cv) = versus(cands, i, r);
+        let beyond =
+            conflict(&cands[i], j, cat, machine).is_some_and(|(_, z)| z.abs() >= CONFLICT_Z);
+        ((bf >= th.evidence && share(cands, i, r) >= th.min_share) || beyond) && cv > 0.0
+    };
+    let conflicts: Vec<Option<(String, f64)>> = (0..n)
+        .map(|i| match cands[i].set.len() {
+            0 => None,
+            len => conflict(&cands[i], len - 1, cat, machine),
+        })
+        .collect();
     for i in 1..n {
         let s = &cands[i].set;
-        let parent = find(&s[..s.len() - 1]).unwrap_or(0);
-        if s.len() > 1 && !accepted[parent] {
-            continue;
+        let all_earn = (0..s.len()).all(|j| earns(i, j));
+        if s.len() > 1 {
+            let parent = find(&s[..s.len() - 1]).unwrap_or(0);
+            if !(accepted[parent] || strong[parent]) {
+                continue;
+            }
         }
-        let (bf, cv) = versus(cands, i, parent);
-        accepted[i] = bf >= th.evidence && cv > 0.0 && cands[i].admissible();
+        accepted[i] = all_earn && cands[i].admissible();
+        strong[i] = all_earn && !cands[i].admissible();
     }
     let best_of = |len: usize| -> Option<usize> {
         (1..n)
@@ -363,9 +502,8 @@ pub fn decide(cands: &[Candidate], th: Thresholds, cat: &[EffectInfo]) -> Decisi
             .min_by(|&a, &b| cands[a].m2lnz().total_cmp(&cands[b].m2lnz()))
     };
     let mut chosen = best_of(1);
-    if let Some(b1) = chosen
-        && let Some(b2) = best_of(2)
-        && cands[b2].set[0] == cands[b1].set[0]
+    if let Some(b2) = best_of(2)
+        && chosen.is_none_or(|b1| cands[b2].set[0] == cands[b1].set[0])
     {
         chosen = Some(b2);
     }
@@ -402,6 +540,8 @@ pub fn decide(cands: &[Candidate], th: Thresholds, cat: &[EffectInfo]) -> Decisi
         chosen,
         ties,
         accepted,
+        conflict: conflicts,
+        strong,
     }
 }
 
@@ -493,4 +633,199 @@ pub fn separation<M: StartModel + ?Sized>(
         at,
         span
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diagnose::fit::{FitResult, Transform};
+    use crate::diagnose::model::{Beyond, Side};
+    use crate::recording::LoadMode;
+
+    /// The machine: one lognormal parameter `xm_scale` (median 1, σ_ln 0.1).
+    fn machine() -> Vec<Param> {
+        vec![Param {
+            name: "xm_scale".into(),
+            lo: 0.6,
+            hi: 1.6,
+            start: 1.0,
+            transform: Transform::Log,
+            prior: PriorG::Gauss {
+                mu: 0.0,
+                sigma: 0.1,
+            },
+        }]
+    }
+
+    /// Catalogue: 0 an effect standing for `xm_scale` (either side), 1 and 2 plain ones.
+    fn catalogue() -> Vec<EffectInfo> {
+        let plain = |name: &str| EffectInfo {
+            name: name.into(),
+            variant: String::new(),
+            description: String::new(),
+            params: vec![Param::uniform("a", 0.0, 1.0, 0.5)],
+            modes: vec![LoadMode::Loaded],
+            replaces: vec![],
+            beyond: vec![],
+        };
+        let mut mag = plain("motor_magnetizing");
+        mag.params = vec![Param::uniform("scale", 0.6, 1.6, 1.0)];
+        mag.replaces = vec!["xm_scale".into()];
+        mag.beyond = vec![Beyond {
+            effect_param: "scale".into(),
+            machine_param: "xm_scale".into(),
+            side: Side::Either,
+        }];
+        vec![mag, plain("breakaway_friction"), plain("meter_lag")]
+    }
+
+    /// A candidate of `set` with effect values `values` (σ `sigma` each, physical), the
+    /// machine `xm` (free unless an effect replaces it), −2 ln Z and held-out score.
+    fn cand(set: &[usize], values: &[f64], sigma: f64, xm: f64, m2lnz: f64, cv: f64) -> Candidate {
+        let cat = catalogue();
+        let free: Vec<usize> = if set.contains(&0) { vec![] } else { vec![0] };
+        let mut params = vec![Param::uniform("switch_on_s", 0.0, 1.0, 0.5)];
+        let mut p = vec![0.5];
+        for _ in &free {
+            params.push(machine()[0].clone());
+            p.push(xm);
+        }
+        for (&e, &v) in set.iter().zip(values) {
+            params.push(cat[e].params[0].clone());
+            p.push(v);
+        }
+        let k = p.len();
+        let mut cov = DMatrix::zeros(k, k);
+        for (j, q) in params.iter().enumerate() {
+            // σ in each parameter's fit coordinate
+            cov[(j, j)] = match q.transform {
+                Transform::Log => (sigma / p[j]).powi(2),
+                Transform::Linear => sigma * sigma,
+            };
+        }
+        Candidate {
+            set: set.to_vec(),
+            fitted: Fitted {
+                layout: Layout {
+                    free,
+                    effects: set.to_vec(),
+                },
+                params,
+                // χ² as −2 ln Z, over 100 rows
+                fit: FitResult {
+                    params: p,
+                    residuals: vec![0.0; 100],
+                    chi2: m2lnz,
+                    prior_chi2: 0.0,
+                    jac_g: DMatrix::zeros(0, k),
+                    evaluations: 0,
+                },
+                offset: 0.5,
+                machine: vec![xm],
+                effects: vec![],
+            },
+            score: Some(Score {
+                chi2: 0.0,
+                prior_chi2: 0.0,
+                m2lnz,
+                cv,
+                cov_g: cov,
+            }),
+        }
+    }
+
+    fn decide_on(cands: &[Candidate]) -> Decision {
+        decide(cands, Thresholds::default(), &catalogue(), &machine())
+    }
+
+    #[test]
+    fn conflict_is_the_prior_predictive_distance() {
+        // X_m at 0.70: ln 0.7 = −0.357 = −3.57 prior σ; data σ 0.007 (1 %) hardly widens it
+        let c = cand(&[0], &[0.70], 0.007, 1.0, 0.0, 0.0);
+        let (name, z) = conflict(&c, 0, &catalogue(), &machine()).unwrap();
+        assert_eq!(name, "xm_scale");
+        let expect = 0.7f64.ln() / (0.1f64.powi(2) + 0.01f64.powi(2)).sqrt();
+        assert!((z - expect).abs() < 1e-9, "z {z} vs {expect}");
+        // at the effect's own bound (0.6) it is no reading of X_m
+        let at_bound = cand(&[0], &[0.6], 0.007, 1.0, 0.0, 0.0);
+        assert!(conflict(&at_bound, 0, &catalogue(), &machine()).is_none());
+        // the same estimate from data that barely know it (σ 0.2 = 29 %) is no conflict
+        let vague = cand(&[0], &[0.70], 0.2, 1.0, 0.0, 0.0);
+        let (_, z) = conflict(&vague, 0, &catalogue(), &machine()).unwrap();
+        assert!(z.abs() < 1.5, "vague data: z {z}");
+    }
+
+    #[test]
+    fn a_weak_effect_beyond_its_prior_is_named_without_the_evidence() {
+        // 2 ln B only 4 (the uniform prior's Occam factor), but X_m at −3.6 σ
+        let cands = vec![
+            cand(&[], &[], 0.0, 0.8, 100.0, 50.0),
+            cand(&[0], &[0.70], 0.007, 1.0, 96.0, 45.0),
+        ];
+        let d = decide_on(&cands);
+        assert!(d.accepted[1], "{d:?}");
+        assert_eq!(d.chosen, Some(1));
+        // within its prior (−1.5 σ) it needs the evidence, which it lacks
+        let cands = vec![
+            cand(&[], &[], 0.0, 0.9, 100.0, 50.0),
+            cand(&[0], &[0.86], 0.007, 1.0, 96.0, 45.0),
+        ];
+        assert_eq!(decide_on(&cands).chosen, None);
+        // beyond its prior but worse on the held-out blocks: not named
+        let cands = vec![
+            cand(&[], &[], 0.0, 0.8, 100.0, 50.0),
+            cand(&[0], &[0.70], 0.007, 1.0, 96.0, 55.0),
+        ];
+        assert_eq!(decide_on(&cands).chosen, None);
+    }
+
+    #[test]
+    fn a_pair_is_named_only_when_its_second_effect_is_needed() {
+        // the pair of the best single (2) with 1 beats single 1 strongly but not single 2:
+        // effect 1 adds nothing that 2 does not explain alone
+        let cands = vec![
+            cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
+            cand(&[1], &[0.5], 0.01, 1.0, 900.0, 450.0),
+            cand(&[2], &[0.5], 0.01, 1.0, 800.0, 400.0),
+            cand(&[2, 1], &[0.5, 0.5], 0.01, 1.0, 797.0, 399.0),
+        ];
+        let d = decide_on(&cands);
+        assert!(!d.accepted[3], "{d:?}");
+        assert_eq!(d.chosen, Some(2));
+        // with both needed the pair is the answer
+        let mut cands = cands;
+        cands[3] = cand(&[2, 1], &[0.5, 0.5], 0.01, 1.0, 600.0, 300.0);
+        assert_eq!(decide_on(&cands).chosen, Some(3));
+        // strong evidence over thousands of rows, but it removes 3 % of what the single
+        // leaves above the noise: one law patching another's shape, not a second effect
+        let cands = vec![
+            cand(&[], &[], 0.0, 1.0, 10000.0, 5000.0),
+            cand(&[2], &[0.5], 0.01, 1.0, 2000.0, 1000.0),
+            cand(&[1], &[0.5], 0.01, 1.0, 9000.0, 4500.0),
+            cand(&[2, 1], &[0.5, 0.5], 0.01, 1.0, 1950.0, 975.0),
+        ];
+        let d = decide_on(&cands);
+        assert!(!d.accepted[3], "{d:?}");
+        assert_eq!(d.chosen, Some(1));
+    }
+
+    #[test]
+    fn a_strong_single_at_a_bound_can_be_completed_by_a_pair() {
+        // single 1 is strong but needs X_m at its bound (another machine), nothing else is
+        // accepted; the pair with effect 2 frees the machine
+        let pinned_xm = 0.6;
+        let cands = vec![
+            cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
+            cand(&[1], &[0.5], 0.01, pinned_xm, 800.0, 400.0),
+            cand(&[2], &[0.5], 0.01, 1.0, 995.0, 497.0),
+            cand(&[1, 2], &[0.5, 0.5], 0.01, 1.0, 600.0, 300.0),
+        ];
+        assert!(!cands[1].admissible());
+        let d = decide_on(&cands);
+        assert!(d.strong[1] && !d.accepted[1], "{d:?}");
+        assert_eq!(d.chosen, Some(3));
+        // without the pair nothing is named
+        let d = decide_on(&cands[..3]);
+        assert_eq!(d.chosen, None);
+    }
 }

@@ -181,6 +181,12 @@ pub struct CandidateReport {
     pub heldout_gain: f64,
     /// Fitted effect parameters.
     pub params: BTreeMap<String, f64>,
+    /// Share of what the calibrated machine leaves above the noise that it removes
+    /// ([`super::explain::share`]).
+    pub share_removed: f64,
+    /// Prior–data conflict of the machine parameters its effects stand for, in σ
+    /// ([`super::explain::conflicts`]).
+    pub beyond_prior_sigma: BTreeMap<String, f64>,
     /// Whether it passed the tests.
     pub accepted: bool,
 }
@@ -881,7 +887,7 @@ fn repolish_machine<M: StartModel + ?Sized>(
     al: &Aligned,
     opts: &Options,
 ) -> bool {
-    let d = explain::decide(cands, opts.thresholds, &ctx.catalogue);
+    let d = explain::decide(cands, opts.thresholds, &ctx.catalogue, &ctx.machine);
     let mut order: Vec<usize> = (1..cands.len()).filter(|&i| d.accepted[i]).collect();
     order.sort_by(|&a, &b| cands[a].m2lnz().total_cmp(&cands[b].m2lnz()));
     order.truncate(2);
@@ -1001,21 +1007,43 @@ fn candidates<M: StartModel + ?Sized>(
     if !opts.pairs {
         return (cands, noise);
     }
-    let d = explain::decide(&cands, opts.thresholds, &ctx.catalogue);
-    let Some(b) = d.chosen else {
+    let d = explain::decide(&cands, opts.thresholds, &ctx.catalogue, &ctx.machine);
+    // the first effect: the accepted single, else the best single that is strong but
+    // needs a machine parameter at a bound (which a second effect may free)
+    let strongest = (1..cands.len())
+        .filter(|&i| d.strong[i] && cands[i].set.len() == 1)
+        .min_by(|&a, &c| cands[a].m2lnz().total_cmp(&cands[c].m2lnz()));
+    let Some(b) = d.chosen.or(strongest) else {
         return (cands, noise);
     };
     let first = cands[b].set[0];
     let first_name = &ctx.catalogue[first].name;
+    let conflicted = |i: usize| {
+        d.conflict[i]
+            .as_ref()
+            .is_some_and(|(_, z)| z.abs() >= explain::CONFLICT_Z)
+    };
     let mut partners: Vec<usize> = (1..cands.len())
         .filter(|&i| {
             i != b
                 && cands[i].set.len() == 1
                 && &ctx.catalogue[cands[i].set[0]].name != first_name
-                && cands[i].m2lnz() < cands[0].m2lnz()
+                && (cands[i].m2lnz() < cands[0].m2lnz() || conflicted(i))
         })
         .collect();
-    partners.sort_by(|&a, &c| cands[a].m2lnz().total_cmp(&cands[c].m2lnz()));
+    // conflicts first, then by evidence; one variant per effect
+    partners.sort_by(|&a, &c| {
+        conflicted(c)
+            .cmp(&conflicted(a))
+            .then(cands[a].m2lnz().total_cmp(&cands[c].m2lnz()))
+    });
+    let mut seen: Vec<&str> = Vec::new();
+    partners.retain(|&i| {
+        let name = ctx.catalogue[cands[i].set[0]].name.as_str();
+        let new = !seen.contains(&name);
+        seen.push(name);
+        new
+    });
     partners.truncate(3);
     // a pair only for what the best single leaves above the noise
     let t = ctx.t;
@@ -1104,7 +1132,7 @@ pub fn diagnose<M: StartModel + ?Sized>(
     let cal = reweight(&mut ctx, &all, cal, &al, opts);
     let block_s = opts.block_s.max(5.0 * interval);
     let (cands, noise) = candidates(&ctx, &cal, &neutral, &al, opts, block_s);
-    let decision = explain::decide(&cands, opts.thresholds, &ctx.catalogue);
+    let decision = explain::decide(&cands, opts.thresholds, &ctx.catalogue, &ctx.machine);
     // a machine that needs parameters far beyond their priors even with the best
     // explanation is another machine
     checks::machine(&ctx, &cands[explain::final_index(&decision, &cands)].fitted)?;

@@ -17,8 +17,9 @@
 //!    (Laplace evidence under an AR(1) noise model of the residual, [`evidence`]) and
 //!    predicts held-out contiguous time blocks better. An effect that acts on a machine
 //!    parameter (fill law, supply impedance, X_m, belt strand) takes that parameter beyond
-//!    its prior, so it has to be needed beyond what the prior allows. Pairs are fitted for
-//!    what one effect leaves.
+//!    its prior, so it has to be needed beyond what the prior allows: by the evidence, or
+//!    by a prior–data conflict of |z| ≥ 3 ([`explain::conflict`]). Pairs are fitted for
+//!    what one effect leaves, and every effect of a pair has to be needed.
 //! 5. **Ambiguity is an answer** — explanations closer than 2 ln B = 6 are reported as
 //!    ambiguous, with the channel and sampling rate that would separate them.
 //! 6. **Unexplained** — what is still above the noise is characterised (periodic with its

@@ -28,6 +28,44 @@ pub struct EffectInfo {
     /// are not fitted and their prior no longer applies (e.g. `coupling_fill_delay` takes the
     /// fill law's initial fill and time constant beyond the coupling data's range).
     pub replaces: Vec<String>,
+    /// For an effect that replaces machine parameters: which of its parameters stands for
+    /// which machine parameter, and on which side of that parameter's prior the effect lies
+    /// (a weak supply has a *larger* source reactance). The effect is named when the
+    /// recording needs the parameter there, beyond its prior ([`crate::diagnose::explain`]).
+    pub beyond: Vec<Beyond>,
+}
+
+/// Which side of a machine parameter's prior an effect lies on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// Above the prior (e.g. a slower delay-chamber drain).
+    Above,
+    /// Below the prior (e.g. a softer belt).
+    Below,
+    /// Either side (a magnetizing reactance off the data sheet either way).
+    Either,
+}
+
+impl Side {
+    /// True if a prior shift `z` (in σ, signed) lies on this side.
+    pub fn holds(self, z: f64) -> bool {
+        match self {
+            Side::Above => z > 0.0,
+            Side::Below => z < 0.0,
+            Side::Either => true,
+        }
+    }
+}
+
+/// An effect parameter that stands for a machine parameter beyond its prior.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Beyond {
+    /// Name of the effect's parameter (in [`EffectInfo::params`]).
+    pub effect_param: String,
+    /// Name of the machine parameter (in [`StartModel::machine`]), same unit.
+    pub machine_param: String,
+    /// Side of the prior the effect lies on.
+    pub side: Side,
 }
 
 /// An effect switched on with parameter values: index into the catalogue and its vector.
