@@ -20,8 +20,9 @@ pub struct Thresholds {
     pub evidence: f64,
     /// Explanations closer than this in 2 ln B are not told apart (6: below "strong").
     pub ambiguity: f64,
-    /// Share of what the model without an effect leaves above the noise (its χ² beyond the
-    /// number of rows) that the effect has to remove to be named by its evidence (0.2). Over
+    /// Share of what the model without an effect leaves above the noise ([`share`]: the
+    /// current's χ² against the measured noise beyond its number of samples) that the
+    /// effect has to remove to be named by its evidence (0.2). Over
     /// thousands of samples a misfit far below the noise — one effect's law patching the
     /// shape of another's — still reaches any evidence threshold; an effect that is named has
     /// to show a fit that improves.
@@ -70,16 +71,21 @@ impl Candidate {
     }
 }
 
-/// Share of what candidate `r` leaves above the noise that candidate `c` removes:
-/// `(χ²_r − χ²_c) / (χ²_r − n)` over the n weighted residual rows (0 when `r` is at the
-/// noise: there is nothing left to explain).
+/// Share of what candidate `r` leaves above the noise that candidate `c` removes, on the
+/// current against the recording's measured noise:
+/// `(χ²_r − χ²_c) / (χ²_r − n)` with `χ² = Σ ((recorded − model)/σ_noise)²` over the n
+/// current samples (0 when `r` is at the noise: there is nothing left to explain). The
+/// fit's own weights are not used: their model floor and the widening of the transient
+/// stretches would count a misfit of many σ as noise.
 pub fn share(cands: &[Candidate], c: usize, r: usize) -> f64 {
-    let (fc, fr) = (&cands[c].fitted.fit, &cands[r].fitted.fit);
-    let excess = fr.chi2 - fr.residuals.len() as f64;
-    if excess <= 0.0 {
+    let (Some(sc), Some(sr)) = (cands[c].score.as_ref(), cands[r].score.as_ref()) else {
+        return 0.0;
+    };
+    let excess = sr.current_chi2 - sr.current_rows as f64;
+    if !(excess > 0.0) || !sc.current_chi2.is_finite() {
         return 0.0;
     }
-    (fr.chi2 - fc.chi2) / excess
+    (sr.current_chi2 - sc.current_chi2) / excess
 }
 
 /// Grid of an effect's start scan, as fractions of each parameter's range in its fit
@@ -316,14 +322,22 @@ pub fn score_all<M: StartModel + ?Sized>(
         .unwrap_or_default();
     let noise = NoiseModel::estimate(&reference, &ctx.rows);
     let blocks = evidence::time_blocks(&ctx.rows, t_switch_s - 0.5, block_s);
-    for c in cands.iter_mut() {
-        c.score = Some(evidence::score(
-            &c.fitted.fit,
-            &c.fitted.params,
-            &ctx.rows,
-            &noise,
-            &blocks,
-        ));
+    let ch = &ctx.chans[0];
+    let currents: Vec<Option<Vec<f64>>> = cands
+        .par_iter()
+        .map(|c| ctx.current_of(&c.fitted))
+        .collect();
+    for (c, cur) in cands.iter_mut().zip(currents) {
+        let mut sc = evidence::score(&c.fitted.fit, &c.fitted.params, &ctx.rows, &noise, &blocks);
+        if let Some(m) = cur.filter(|m| m.len() == ch.y.len()) {
+            sc.current_chi2 =
+                ch.y.iter()
+                    .zip(&m)
+                    .map(|(y, m)| ((y - m) / ch.noise).powi(2))
+                    .sum();
+            sc.current_rows = m.len();
+        }
+        c.score = Some(sc);
     }
     noise
 }
@@ -681,6 +695,7 @@ mod tests {
 
     /// A candidate of `set` with effect values `values` (σ `sigma` each, physical), the
     /// machine `xm` (free unless an effect replaces it), −2 ln Z and held-out score.
+    /// The current's χ² against the noise is −2 ln Z, over 100 samples.
     fn cand(set: &[usize], values: &[f64], sigma: f64, xm: f64, m2lnz: f64, cv: f64) -> Candidate {
         let cat = catalogue();
         let free: Vec<usize> = if set.contains(&0) { vec![] } else { vec![0] };
@@ -711,11 +726,10 @@ mod tests {
                     effects: set.to_vec(),
                 },
                 params,
-                // χ² as −2 ln Z, over 100 rows
                 fit: FitResult {
                     params: p,
-                    residuals: vec![0.0; 100],
-                    chi2: m2lnz,
+                    residuals: vec![],
+                    chi2: 0.0,
                     prior_chi2: 0.0,
                     jac_g: DMatrix::zeros(0, k),
                     evaluations: 0,
@@ -730,6 +744,8 @@ mod tests {
                 m2lnz,
                 cv,
                 cov_g: cov,
+                current_chi2: m2lnz,
+                current_rows: 100,
             }),
         }
     }
