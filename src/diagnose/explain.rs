@@ -82,7 +82,7 @@ pub fn share(cands: &[Candidate], c: usize, r: usize) -> f64 {
         return 0.0;
     };
     let excess = sr.current_chi2 - sr.current_rows as f64;
-    if !(excess > 0.0) || !sc.current_chi2.is_finite() {
+    if excess.is_nan() || excess <= 0.0 || !sc.current_chi2.is_finite() {
         return 0.0;
     }
     (sr.current_chi2 - sc.current_chi2) / excess
