@@ -1,7 +1,7 @@
 //! `feeder dem --example belt-heap`: a heap of coal poured onto a belt that then starts,
 //! written as VTK every N steps (ParaView: open `particles.pvd` and the `mesh_*.vtp`).
 //!
-//! The feeder-scale DEM (issue 5) will take over `feeder dem SCENARIO`; this module only
+//! The feeder-scale DEM will take over `feeder dem SCENARIO`; this module only
 //! holds the engine demonstration.
 
 use std::io::Write;
@@ -215,7 +215,7 @@ pub fn run_belt_heap(opts: &BeltHeapOptions, log: &mut dyn Write) -> Result<Vec<
     Ok(written)
 }
 
-/// Whether a path looks like a scenario (reserved for the feeder-scale DEM, issue 5).
+/// Whether a path looks like a scenario (reserved for the feeder-scale DEM).
 pub fn is_scenario(p: &Path) -> bool {
     p.extension().is_some_and(|e| e == "toml")
 }

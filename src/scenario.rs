@@ -136,7 +136,7 @@ pub struct RawScenario {
     pub site: Option<RawSite>,
     /// `[seed]`.
     pub seed: Option<SeedFigures>,
-    /// `[dem]`: DEM feeder model settings (issue 5), see [`crate::feeder_dem::DemTable`].
+    /// `[dem]`: DEM feeder model settings, see [`crate::feeder_dem::DemTable`].
     pub dem: Option<crate::feeder_dem::DemTable>,
 }
 

@@ -1,4 +1,4 @@
-//! The feeder DEM (`crate::feeder_dem`, issue 5) as a [`BeltLoad`]: the filled and settled
+//! The feeder DEM (`crate::feeder_dem`) as a [`BeltLoad`]: the filled and settled
 //! hopper (cached checkpoint, the same one `feeder dem` writes) is restored, then at every
 //! macro step the belt speed from the drive is imposed on the DEM belt surface, the DEM runs
 //! its own steps over the macro step, and the shear force averaged over those steps goes

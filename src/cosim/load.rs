@@ -1,7 +1,7 @@
 //! The belt-load side: anything that turns the belt speed into the hopper's horizontal shear
 //! force on the belt. Implementations: [`ConstantLoad`], [`SurrogateLoad`] (the
 //! DEM-calibrated table `models/load_surrogate.toml`, in process), [`FmuSurrogateLoad`]
-//! (the same table through `FeederLoadSurrogate.fmu`). The feeder DEM (issue 5) plugs in
+//! (the same table through `FeederLoadSurrogate.fmu`). The feeder DEM plugs in
 //! here by implementing [`BeltLoad`].
 
 use std::path::{Path, PathBuf};

@@ -1,4 +1,4 @@
-//! A coarse DEM of the **whole** hopper at rest (issue 5, overburden option): the plane-flow
+//! A coarse DEM of the **whole** hopper at rest (overburden option): the plane-flow
 //! wedge of the scenario (`[hopper]`: half-angle α, top width D, length Lh, the vertical-wall
 //! section H and the surcharge heap at the repose angle φr; `[outlet]`: outlet width), filled
 //! with coarse spheres of the calibrated coal, closed at the outlet plane by a floor (the belt

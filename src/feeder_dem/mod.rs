@@ -1,4 +1,4 @@
-//! The belt feeder in DEM (issue 5): parametric geometry from the scenario, fill and
+//! The belt feeder in DEM: parametric geometry from the scenario, fill and
 //! overburden, the start-up run (`feeder dem SCENARIO`), calibration of the friction
 //! coefficients to the site shear force (`feeder calibrate`), and the load surrogate.
 //!

@@ -162,7 +162,7 @@ pub fn write(path: &Path, s: &Surrogate, source: &str) -> Result<(), FeederDemEr
         "# FeederLoadSurrogate: horizontal shear force of the hopper load on the feeder belt against\n\
          # belt speed and belt acceleration, read by the FeederLoadSurrogate FMU (resources/) and by\n\
          # in-process users of the `fmu` crate.\n#\n\
-         # STATUS: DEM-calibrated (issue 5), written by `feeder calibrate` from {source}.\n\
+         # STATUS: DEM-calibrated, written by `feeder calibrate` from {source}.\n\
          # Rows: mean DEM shear force on the belt in speed bins of the start-up ramp (0 → full speed\n\
          # at {:.3} m/s²); the standstill row is the breakaway peak (largest shear while v < {} m/s);\n\
          # speeds from 92 % of full speed up: the steady plateau (the drive runs at 2–4 % slip).\n\
