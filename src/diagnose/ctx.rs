@@ -460,6 +460,22 @@ impl<'a, M: StartModel + ?Sized> Ctx<'a, M> {
         Some(r.iter().map(|v| v * v).sum::<f64>() + prior)
     }
 
+    /// Per recorded channel, Σ ((recorded − model) / measured noise σ)² over its samples and
+    /// their number ([`super::evidence::Score::noise_chi2`]).
+    pub fn noise_chi2(&self, f: &Fitted) -> Option<Vec<(f64, usize)>> {
+        let run = self.run(&f.machine, &f.effects).ok()?;
+        self.chans
+            .iter()
+            .map(|c| {
+                let m = self.predict(&run, &f.machine, f.offset, c.ch, c.averaging);
+                (m.len() == c.y.len()).then(|| {
+                    let chi2 = c.y.iter().zip(&m).map(|(y, m)| ((y - m) / c.noise).powi(2));
+                    (chi2.sum(), m.len())
+                })
+            })
+            .collect()
+    }
+
     /// The current predicted by a fitted model at every sample.
     pub fn current_of(&self, f: &Fitted) -> Option<Vec<f64>> {
         let run = self.run(&f.machine, &f.effects).ok()?;

@@ -224,12 +224,11 @@ pub struct Score {
     pub cv: f64,
     /// Posterior covariance in the fit coordinates g.
     pub cov_g: DMatrix<f64>,
-    /// Σ ((recorded − model) / measured noise σ)² over the current's samples (NaN until
-    /// set: [`super::explain::score_all`]) — the misfit against the instrument's noise
-    /// alone, without the model floor and discrepancy widening of the weights.
-    pub current_chi2: f64,
-    /// Number of current samples in `current_chi2`.
-    pub current_rows: usize,
+    /// Per recorded channel (in the order of [`super::ctx::Ctx::chans`]): Σ ((recorded −
+    /// model) / measured noise σ)² over its samples and their number (empty until set:
+    /// [`super::explain::score_all`]) — the misfit against the instrument's noise alone,
+    /// without the model floor and discrepancy widening of the weights.
+    pub noise_chi2: Vec<(f64, usize)>,
 }
 
 impl Score {
@@ -343,8 +342,7 @@ pub fn score(
         m2lnz,
         cv,
         cov_g,
-        current_chi2: f64::NAN,
-        current_rows: 0,
+        noise_chi2: Vec::new(),
     }
 }
 

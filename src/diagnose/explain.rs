@@ -72,20 +72,27 @@ impl Candidate {
 }
 
 /// Share of what candidate `r` leaves above the noise that candidate `c` removes, on the
-/// current against the recording's measured noise:
+/// recorded channel where it removes most, each against the recording's measured noise:
 /// `(χ²_r − χ²_c) / (χ²_r − n)` with `χ² = Σ ((recorded − model)/σ_noise)²` over the n
-/// current samples (0 when `r` is at the noise: there is nothing left to explain). The
-/// fit's own weights are not used: their model floor and the widening of the transient
-/// stretches would count a misfit of many σ as noise.
+/// samples of the channel. A channel on which `r` is at the noise — its excess `χ²_r − n`
+/// within three standard deviations `√(2n)` of a χ²ₙ variable — has nothing left to
+/// explain and counts 0. Every channel is looked at because an effect shows where its
+/// physics acts: cold oil drag and a soft belt in the speeds and the power, a magnetizing
+/// reactance in the current. The fit's own weights are not used: their model floor and the
+/// widening of the transient stretches would count a misfit of many σ as noise.
 pub fn share(cands: &[Candidate], c: usize, r: usize) -> f64 {
     let (Some(sc), Some(sr)) = (cands[c].score.as_ref(), cands[r].score.as_ref()) else {
         return 0.0;
     };
-    let excess = sr.current_chi2 - sr.current_rows as f64;
-    if excess.is_nan() || excess <= 0.0 || !sc.current_chi2.is_finite() {
-        return 0.0;
-    }
-    (sr.current_chi2 - sc.current_chi2) / excess
+    sr.noise_chi2
+        .iter()
+        .zip(&sc.noise_chi2)
+        .filter_map(|(&(chi_r, n), &(chi_c, _))| {
+            let excess = chi_r - n as f64;
+            (excess > 3.0 * (2.0 * n as f64).sqrt() && chi_c.is_finite())
+                .then(|| (chi_r - chi_c) / excess)
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Grid of an effect's start scan, as fractions of each parameter's range in its fit
@@ -322,21 +329,13 @@ pub fn score_all<M: StartModel + ?Sized>(
         .unwrap_or_default();
     let noise = NoiseModel::estimate(&reference, &ctx.rows);
     let blocks = evidence::time_blocks(&ctx.rows, t_switch_s - 0.5, block_s);
-    let ch = &ctx.chans[0];
-    let currents: Vec<Option<Vec<f64>>> = cands
+    let misfits: Vec<Option<Vec<(f64, usize)>>> = cands
         .par_iter()
-        .map(|c| ctx.current_of(&c.fitted))
+        .map(|c| ctx.noise_chi2(&c.fitted))
         .collect();
-    for (c, cur) in cands.iter_mut().zip(currents) {
+    for (c, misfit) in cands.iter_mut().zip(misfits) {
         let mut sc = evidence::score(&c.fitted.fit, &c.fitted.params, &ctx.rows, &noise, &blocks);
-        if let Some(m) = cur.filter(|m| m.len() == ch.y.len()) {
-            sc.current_chi2 =
-                ch.y.iter()
-                    .zip(&m)
-                    .map(|(y, m)| ((y - m) / ch.noise).powi(2))
-                    .sum();
-            sc.current_rows = m.len();
-        }
+        sc.noise_chi2 = misfit.unwrap_or_default();
         c.score = Some(sc);
     }
     noise
@@ -371,6 +370,13 @@ pub struct Decision {
 /// two-sided 0.27 % if the prior is right — with the four such parameters of the
 /// catalogue about 1 % per recording.
 pub const CONFLICT_Z: f64 = 3.0;
+
+/// Held-out loss (−2 ln predictive density) that an effect named by a prior–data conflict
+/// may cost: 2, the 84 % point of χ²₁ — what one parameter more moves the held-out score by
+/// chance. Where the calibrated machine already moved the parameter the effect stands for
+/// (to a value its prior excludes), the effect changes the fit by nothing and the held-out
+/// blocks cannot show a gain; they must not show a loss.
+pub const CV_TOLERANCE: f64 = 2.0;
 
 /// The prior–data conflict of effect `j` of candidate `c`, for each of its parameters
 /// that stands for a machine parameter ([`EffectInfo::beyond`]):
@@ -490,7 +496,8 @@ pub fn decide(
         let (bf, cv) = versus(cands, i, r);
         let beyond =
             conflict(&cands[i], j, cat, machine).is_some_and(|(_, z)| z.abs() >= CONFLICT_Z);
-        ((bf >= th.evidence && share(cands, i, r) >= th.min_share) || beyond) && cv > 0.0
+        (bf >= th.evidence && share(cands, i, r) >= th.min_share && cv > 0.0)
+            || (beyond && cv > -CV_TOLERANCE)
     };
     let conflicts: Vec<Option<(String, f64)>> = (0..n)
         .map(|i| match cands[i].set.len() {
@@ -744,8 +751,7 @@ mod tests {
                 m2lnz,
                 cv,
                 cov_g: cov,
-                current_chi2: m2lnz,
-                current_rows: 100,
+                noise_chi2: vec![(m2lnz, 100)],
             }),
         }
     }
@@ -793,6 +799,28 @@ mod tests {
             cand(&[0], &[0.70], 0.007, 1.0, 96.0, 55.0),
         ];
         assert_eq!(decide_on(&cands).chosen, None);
+        // the calibrated machine already moved X_m there: no gain, no loss — named
+        let cands = vec![
+            cand(&[], &[], 0.0, 0.70, 100.0, 50.0),
+            cand(&[0], &[0.70], 0.007, 1.0, 100.0, 50.0),
+        ];
+        assert_eq!(decide_on(&cands).chosen, Some(1));
+    }
+
+    #[test]
+    fn share_is_taken_on_the_channel_where_the_effect_acts() {
+        // two channels of 1000 samples: the current at the noise (excess 20 < 3√2000 = 134),
+        // the speed 4000 above it; the effect takes 2000 of the speed's excess
+        let mut cands = vec![
+            cand(&[], &[], 0.0, 1.0, 0.0, 0.0),
+            cand(&[1], &[0.5], 0.01, 1.0, 0.0, 0.0),
+        ];
+        cands[0].score.as_mut().unwrap().noise_chi2 = vec![(1020.0, 1000), (5000.0, 1000)];
+        cands[1].score.as_mut().unwrap().noise_chi2 = vec![(1000.0, 1000), (3000.0, 1000)];
+        assert!((share(&cands, 1, 0) - 0.5).abs() < 1e-12);
+        // a channel at the noise never counts, however large its relative change
+        cands[0].score.as_mut().unwrap().noise_chi2 = vec![(1100.0, 1000), (1000.0, 1000)];
+        assert_eq!(share(&cands, 1, 0), 0.0);
     }
 
     #[test]
