@@ -14,6 +14,7 @@
 //!   feeder DEM), which also packages `FeederLoadDEM.fmu` ([`package::build_dem`]).
 //! - [`state`]: the FMU-state registry (get/set/free FMU state) both C layers share.
 //! - [`package`]: writes the `.fmu` zip archives.
+//! - [`units`]: the units' SI definitions and display units written to the XML.
 //! - [`models`]: the models (`FeederLoadSurrogate`, `FeederDrive`).
 #![warn(missing_docs)]
 
@@ -24,6 +25,7 @@ pub mod model;
 pub mod models;
 pub mod package;
 pub mod state;
+pub mod units;
 pub mod uri;
 pub mod variable;
 pub mod xml;

@@ -61,7 +61,43 @@ fn unit_definitions(out: &mut String, units: &BTreeSet<&str>) {
     }
     out.push_str("  <UnitDefinitions>\n");
     for u in units {
-        let _ = writeln!(out, "    <Unit name=\"{}\"/>", escape(u));
+        let Some(def) = crate::units::lookup(u) else {
+            let _ = writeln!(out, "    <Unit name=\"{}\"/>", escape(u));
+            continue;
+        };
+        let _ = writeln!(out, "    <Unit name=\"{}\">", escape(u));
+        let dm = def.dims;
+        let mut base = String::new();
+        for (name, e) in [
+            ("kg", dm.kg),
+            ("m", dm.m),
+            ("s", dm.s),
+            ("A", dm.a),
+            ("K", dm.k),
+            ("rad", dm.rad),
+        ] {
+            if e != 0 {
+                let _ = write!(base, " {name}=\"{e}\"");
+            }
+        }
+        if def.factor != 1.0 {
+            let _ = write!(base, " factor=\"{}\"", real(def.factor));
+        }
+        if def.offset != 0.0 {
+            let _ = write!(base, " offset=\"{}\"", real(def.offset));
+        }
+        let _ = writeln!(out, "      <BaseUnit{base}/>");
+        for du in def.display {
+            let mut a = format!(" name=\"{}\"", escape(du.name));
+            if du.factor != 1.0 {
+                let _ = write!(a, " factor=\"{}\"", real(du.factor));
+            }
+            if du.offset != 0.0 {
+                let _ = write!(a, " offset=\"{}\"", real(du.offset));
+            }
+            let _ = writeln!(out, "      <DisplayUnit{a}/>");
+        }
+        out.push_str("    </Unit>\n");
     }
     out.push_str("  </UnitDefinitions>\n");
 }
@@ -93,6 +129,9 @@ fn type_attrs<M>(v: &Variable<M>) -> String {
         } => {
             if !unit.is_empty() {
                 let _ = write!(a, " unit=\"{}\"", escape(unit));
+            }
+            if let Some(du) = crate::units::display_unit(unit) {
+                let _ = write!(a, " displayUnit=\"{}\"", escape(du));
             }
             if let Some(x) = min {
                 let _ = write!(a, " min=\"{}\"", real(x));
@@ -392,7 +431,7 @@ mod tests {
         }
         // every unit used is defined
         for u in units(&vars) {
-            assert!(x.contains(&format!("<Unit name=\"{u}\"/>")));
+            assert!(x.contains(&format!("<Unit name=\"{u}\">")), "{u}");
         }
     }
 

@@ -8,7 +8,7 @@ import fmpy
 import pytest
 from fmpy.validation import validate_fmu
 
-from conftest import FMI2_FMUS, FMI3_FMUS, fmu_or_skip
+from conftest import DEM_FMU, FMI2_FMUS, FMI3_FMUS, fmu_or_skip
 
 ALL = FMI2_FMUS + FMI3_FMUS
 
@@ -51,3 +51,40 @@ def test_fmpy_cli_validate(fmu_dir, name):
     fmpy_cli = Path(sys.executable).parent / "fmpy"
     r = subprocess.run([str(fmpy_cli), "validate", str(path)], capture_output=True, text=True)
     assert r.returncode == 0 and "No problems found" in r.stdout, r.stdout + r.stderr
+
+
+# SI value of one unit of each quantity, derived independently of the FMU's table:
+# (kg, m, s, A, K, rad) exponents, factor, offset
+SI = {
+    "rpm": ((0, 0, -1, 0, 0, 1), 2 * 3.141592653589793 / 60, 0.0),
+    "degC": ((0, 0, 0, 0, 1, 0), 1.0, 273.15),
+    "deg": ((0, 0, 0, 0, 0, 1), 3.141592653589793 / 180, 0.0),
+    "t/h": ((1, 0, -1, 0, 0, 0), 1000 / 3600, 0.0),
+    "N": ((1, 1, -2, 0, 0, 0), 1.0, 0.0),
+    "W": ((1, 2, -3, 0, 0, 0), 1.0, 0.0),
+    "V": ((1, 2, -3, -1, 0, 0), 1.0, 0.0),
+    "A": ((0, 0, 0, 1, 0, 0), 1.0, 0.0),
+    "m/s": ((0, 1, -1, 0, 0, 0), 1.0, 0.0),
+}
+
+
+@pytest.mark.parametrize("name", ALL + [DEM_FMU])
+def test_units_convert_as_fmpy_reads_them(fmu_dir, name):
+    """Every variable's unit has a BaseUnit as fmpy parses it; the non-SI units convert."""
+    md = fmpy.read_model_description(str(fmu_or_skip(fmu_dir, name)))
+    units = {u.name: u for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        if v.unit is None:
+            continue
+        u = units[v.unit]
+        assert u.baseUnit is not None, f"{v.name}: unit {v.unit} without BaseUnit"
+        if v.displayUnit is not None:
+            assert v.displayUnit in [d.name for d in u.displayUnits], (v.name, v.displayUnit)
+    for uname, (exps, factor, offset) in SI.items():
+        if uname not in units:
+            continue
+        b = units[uname].baseUnit
+        got = tuple(int(getattr(b, k)) for k in ("kg", "m", "s", "A", "K", "rad"))
+        assert got == exps, (uname, got)
+        assert abs(b.factor - factor) <= 1e-12 * factor, (uname, b.factor)
+        assert abs(b.offset - offset) <= 1e-9, (uname, b.offset)
