@@ -330,6 +330,17 @@ pub fn assemble<M: StartModel + ?Sized>(p: Parts<'_, '_, M>) -> Result<Diagnosis
                     .flat_map(|j| explain::conflicts(c, j, &ctx.catalogue, &ctx.machine))
                     .map(|(n, z, _)| (n, z))
                     .collect(),
+                noise_chi2: c
+                    .score
+                    .as_ref()
+                    .map(|s| {
+                        ctx.chans
+                            .iter()
+                            .zip(&s.noise_chi2)
+                            .map(|(ch, &x)| (ch.ch.column().to_string(), x))
+                            .collect()
+                    })
+                    .unwrap_or_default(),
                 accepted: p.decision.accepted[i],
             }
         })

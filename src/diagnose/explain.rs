@@ -76,7 +76,8 @@ impl Candidate {
 /// `(χ²_r − χ²_c) / (χ²_r − n)` with `χ² = Σ ((recorded − model)/σ_noise)²` over the n
 /// samples of the channel. A channel on which `r` is at the noise — its excess `χ²_r − n`
 /// within three standard deviations `√(2n)` of a χ²ₙ variable — has nothing left to
-/// explain and counts 0. Every channel is looked at because an effect shows where its
+/// explain and counts 0; so does a channel on which `c` removes less than that: an
+/// improvement the noise alone makes is no fit that improves. Every channel is looked at because an effect shows where its
 /// physics acts: cold oil drag and a soft belt in the speeds and the power, a magnetizing
 /// reactance in the current. The fit's own weights are not used: their model floor and the
 /// widening of the transient stretches would count a misfit of many σ as noise.
@@ -89,7 +90,8 @@ pub fn share(cands: &[Candidate], c: usize, r: usize) -> f64 {
         .zip(&sc.noise_chi2)
         .filter_map(|(&(chi_r, n), &(chi_c, _))| {
             let excess = chi_r - n as f64;
-            (excess > 3.0 * (2.0 * n as f64).sqrt() && chi_c.is_finite())
+            let scatter = 3.0 * (2.0 * n as f64).sqrt();
+            (excess > scatter && chi_c.is_finite() && chi_r - chi_c > scatter)
                 .then(|| (chi_r - chi_c) / excess)
         })
         .fold(0.0, f64::max)
@@ -444,6 +446,36 @@ pub fn conflict(
         .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
 }
 
+/// An effect that stands for machine parameters ([`EffectInfo::beyond`]) reads at least one
+/// of them on its own side of the prior's centre: a "soft belt" whose strand comes out
+/// stiffer than the data sheet's, or a "fill delay" with a faster drain and more oil at
+/// rest, is that machine parameter re-estimated — a better calibration, not missing
+/// physics. Effects that stand for no machine parameter (or whose estimate sits at the
+/// effect's own bound, which reads nothing) pass.
+pub fn on_its_side(c: &Candidate, j: usize, cat: &[EffectInfo], machine: &[Param]) -> bool {
+    let readings = conflicts(c, j, cat, machine);
+    readings.is_empty() || readings.iter().any(|r| r.2)
+}
+
+/// An effect that stands for no machine parameter is absent when its strength — its first
+/// parameter, whose lower bound is no effect (no drag, no drawdown, no lag, a static
+/// friction equal to the dynamic) — sits at that bound. Whatever such a fit gains over the
+/// calibrated machine comes from the machine's parameters refitted from another start,
+/// not from the effect.
+pub fn absent(c: &Candidate, j: usize, cat: &[EffectInfo]) -> bool {
+    let f = &c.fitted;
+    let Some(&e) = f.layout.effects.get(j) else {
+        return false;
+    };
+    let info = &cat[e];
+    let Some(q) = info.params.first().filter(|_| info.beyond.is_empty()) else {
+        return false;
+    };
+    let v = f.fit.params[f.effect_offset(cat, j)];
+    let (a, b) = q.g_bounds();
+    (q.g(v) - a) / (b - a) < 0.005
+}
+
 /// 2 ln B of candidate `c` over candidate `r`, and its held-out gain.
 pub fn versus(cands: &[Candidate], c: usize, r: usize) -> (f64, f64) {
     (
@@ -453,9 +485,11 @@ pub fn versus(cands: &[Candidate], c: usize, r: usize) -> (f64, f64) {
 }
 
 /// Decide: candidate 0 is the calibrated machine. Every effect of a set must earn its
-/// place: the set beats each set without one of its effects (where that was fitted; the
-/// calibrated machine for a single) by `evidence` and removes at least `min_share` of what
-/// that set leaves above the noise ([`share`]) — or, for an effect that stands for a
+/// place: it is not fitted at its absence ([`absent`]), and the set beats each set without
+/// one of its effects (where that was fitted; the calibrated machine for a single) by
+/// `evidence`, removes at least `min_share` of what that set leaves above the noise
+/// ([`share`]) and reads its machine parameters on its own side ([`on_its_side`]) — or, for
+/// an effect that stands for a
 /// machine parameter, shows a prior–data conflict beyond [`CONFLICT_Z`] — and predicts the
 /// held-out blocks better. A single is accepted when it earns its place and is admissible
 /// ([`Candidate::admissible`]); a pair when it earns both places, is admissible and its
@@ -496,8 +530,12 @@ pub fn decide(
         let (bf, cv) = versus(cands, i, r);
         let beyond =
             conflict(&cands[i], j, cat, machine).is_some_and(|(_, z)| z.abs() >= CONFLICT_Z);
-        (bf >= th.evidence && share(cands, i, r) >= th.min_share && cv > 0.0)
-            || (beyond && cv > -CV_TOLERANCE)
+        !absent(&cands[i], j, cat)
+            && ((bf >= th.evidence
+                && share(cands, i, r) >= th.min_share
+                && cv > 0.0
+                && on_its_side(&cands[i], j, cat, machine))
+                || (beyond && cv > -CV_TOLERANCE))
     };
     let conflicts: Vec<Option<(String, f64)>> = (0..n)
         .map(|i| match cands[i].set.len() {
@@ -808,6 +846,38 @@ mod tests {
     }
 
     #[test]
+    fn an_effect_read_on_the_wrong_side_of_its_prior_is_a_recalibration() {
+        // an effect that can only lower X_m: strong evidence, a large share — but the data
+        // put X_m above its prior centre, so it is X_m re-estimated, not the effect
+        let mut cat = catalogue();
+        cat[0].beyond[0].side = Side::Below;
+        let decide_here = |xm: f64| {
+            let cands = vec![
+                cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
+                cand(&[0], &[xm], 0.01, 1.0, 800.0, 400.0),
+            ];
+            decide(&cands, Thresholds::default(), &cat, &machine()).chosen
+        };
+        assert_eq!(decide_here(1.05), None);
+        assert_eq!(decide_here(0.95), Some(1));
+    }
+
+    #[test]
+    fn an_effect_at_its_absence_is_not_named() {
+        // breakaway friction (strength 0..1 in the test catalogue) fitted at 0: its gain is
+        // the machine refitted, not the effect
+        let cands = vec![
+            cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
+            cand(&[1], &[0.0], 0.01, 1.0, 800.0, 400.0),
+        ];
+        assert!(absent(&cands[1], 0, &catalogue()));
+        assert_eq!(decide_on(&cands).chosen, None);
+        let mut cands = cands;
+        cands[1] = cand(&[1], &[0.3], 0.01, 1.0, 800.0, 400.0);
+        assert_eq!(decide_on(&cands).chosen, Some(1));
+    }
+
+    #[test]
     fn share_is_taken_on_the_channel_where_the_effect_acts() {
         // two channels of 1000 samples: the current at the noise (excess 20 < 3√2000 = 134),
         // the speed 4000 above it; the effect takes 2000 of the speed's excess
@@ -820,6 +890,11 @@ mod tests {
         assert!((share(&cands, 1, 0) - 0.5).abs() < 1e-12);
         // a channel at the noise never counts, however large its relative change
         cands[0].score.as_mut().unwrap().noise_chi2 = vec![(1100.0, 1000), (1000.0, 1000)];
+        assert_eq!(share(&cands, 1, 0), 0.0);
+        // nor does an improvement within the noise's scatter (100 < 134), however large a
+        // part of a small excess it is
+        cands[0].score.as_mut().unwrap().noise_chi2 = vec![(1300.0, 1000), (5000.0, 1000)];
+        cands[1].score.as_mut().unwrap().noise_chi2 = vec![(1200.0, 1000), (5000.0, 1000)];
         assert_eq!(share(&cands, 1, 0), 0.0);
     }
 

@@ -187,6 +187,9 @@ pub struct CandidateReport {
     /// Prior–data conflict of the machine parameters its effects stand for, in σ
     /// ([`super::explain::conflicts`]).
     pub beyond_prior_sigma: BTreeMap<String, f64>,
+    /// Per recorded channel: Σ ((recorded − model)/σ_noise)² over its samples, and their
+    /// number ([`super::evidence::Score::noise_chi2`]).
+    pub noise_chi2: BTreeMap<String, (f64, usize)>,
     /// Whether it passed the tests.
     pub accepted: bool,
 }
