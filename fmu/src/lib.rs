@@ -14,10 +14,12 @@
 //!   feeder DEM), which also packages `FeederLoadDEM.fmu` ([`package::build_dem`]).
 //! - [`state`]: the FMU-state registry (get/set/free FMU state) both C layers share.
 //! - [`package`]: writes the `.fmu` zip archives.
+//! - [`doc`]: `documentation/index.html` and the icon of each archive.
 //! - [`units`]: the units' SI definitions and display units written to the XML.
 //! - [`models`]: the models (`FeederLoadSurrogate`, `FeederDrive`).
 #![warn(missing_docs)]
 
+pub mod doc;
 pub mod fmi2;
 pub mod fmi3;
 pub mod instance;

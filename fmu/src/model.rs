@@ -25,6 +25,11 @@ pub struct ModelInfo {
     pub max_step_s: f64,
     /// Files of `models/` copied into the FMU's `resources/` folder.
     pub resource_files: &'static [&'static str],
+    /// HTML paragraphs of `documentation/index.html` ([`crate::doc`]): the model's
+    /// assumptions, where it is valid, and the reference data it was checked against.
+    pub notes: &'static str,
+    /// Background colour of the FMU icon (0xRRGGBB).
+    pub icon_rgb: u32,
 }
 
 /// A co-simulation model. The FMI layers (`fmi2`, `fmi3`) own the state machine, argument

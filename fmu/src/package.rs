@@ -28,6 +28,23 @@ pub enum FmiVersion {
 }
 
 impl FmiVersion {
+    /// "2.0" or "3.0".
+    pub fn label(self) -> &'static str {
+        match self {
+            FmiVersion::V2 => "2.0",
+            FmiVersion::V3 => "3.0",
+        }
+    }
+
+    /// Where the icon goes in the archive: `model.png` (FMI 2.0 §2.3),
+    /// `terminalsAndIcons/icon.png` (FMI 3.0 §2.5).
+    pub fn icon_path(self) -> &'static str {
+        match self {
+            FmiVersion::V2 => "model.png",
+            FmiVersion::V3 => "terminalsAndIcons/icon.png",
+        }
+    }
+
     /// Platform folder inside `binaries/`.
     pub fn platform_dir(self) -> &'static str {
         match self {
@@ -50,6 +67,8 @@ pub struct FmuTarget {
     pub info: ModelInfo,
     /// The generated `modelDescription.xml`.
     pub model_description: String,
+    /// The generated `documentation/index.html` ([`crate::doc::index_html`]).
+    pub documentation: String,
 }
 
 impl FmuTarget {
@@ -68,6 +87,7 @@ impl FmuTarget {
                 FmiVersion::V2 => model_description_fmi2::<M>(),
                 FmiVersion::V3 => model_description_fmi3::<M>(),
             },
+            documentation: crate::doc::index_html::<M>(v.label()),
         }
     }
 
@@ -216,17 +236,24 @@ pub fn write_fmu_with(
     let lib = std::fs::read(lib_path).map_err(io(lib_path))?;
     std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
     let out = out_dir.join(t.file_name);
-    let file = File::create(&out).map_err(io(&out))?;
+    // written beside and renamed into place: an interrupted build leaves no half archive
+    let part = out_dir.join(format!(".{}.part", t.file_name));
+    let file = File::create(&part).map_err(io(&part))?;
     let mut zip = zip::ZipWriter::new(file);
     let opts = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated);
     let zerr = |e: zip::result::ZipError| Error::Package(format!("{}: {e}", t.file_name));
     let mut add = |name: &str, data: &[u8]| -> Result<(), Error> {
         zip.start_file(name, opts).map_err(zerr)?;
-        zip.write_all(data).map_err(io(&out))?;
+        zip.write_all(data).map_err(io(&part))?;
         Ok(())
     };
     add("modelDescription.xml", t.model_description.as_bytes())?;
+    add("documentation/index.html", t.documentation.as_bytes())?;
+    add(
+        t.version.icon_path(),
+        &crate::doc::icon_png(t.info.icon_rgb),
+    )?;
     add(
         &format!(
             "binaries/{}/{}.so",
@@ -240,6 +267,7 @@ pub fn write_fmu_with(
         add(&format!("resources/{r}"), &data)?;
     }
     zip.finish().map_err(zerr)?;
+    std::fs::rename(&part, &out).map_err(io(&out))?;
     Ok(out)
 }
 
@@ -364,6 +392,12 @@ mod tests {
                 "{names:?}"
             );
             assert!(names.contains(&bin), "{names:?}");
+            assert!(names.contains(&"documentation/index.html".to_owned()));
+            assert!(names.contains(&t.version.icon_path().to_owned()));
+            assert!(
+                !out.with_file_name(format!(".{}.part", t.file_name))
+                    .exists()
+            );
             for r in t.info.resource_files {
                 assert!(names.contains(&format!("resources/{r}")), "{names:?}");
             }

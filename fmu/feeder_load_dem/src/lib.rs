@@ -306,6 +306,23 @@ impl CoSimModel for FeederLoadDem {
         // than freezing the importer for minutes.
         max_step_s: 1.0,
         resource_files: &[],
+        notes: "<h2>Model</h2>\n<p>The feeder DEM itself: the hopper, skirts and belt of the \
+                scenario shipped in <code>resources/</code> with the calibrated coal as spheres \
+                (Hertz–Mindlin contacts with rolling resistance), restored at initialization \
+                from the settled fill in <code>resources/fill.ckpt</code>. Each communication \
+                step runs whole DEM steps with the belt surface at the input speed and reports \
+                the belt shear force (mean over the step), the gate and discharge mass flows, \
+                the bed height and the vertical load on the belt.</p>\n\
+                <h2>Assumptions and validity</h2>\n<ul><li>Starts at switch-on: the end of the \
+                fill, belt at rest.</li><li>Steps shorter than one DEM step accumulate; steps \
+                longer than 1 s are refused (about 10 s of wall time per simulated second at \
+                the shipped scenario on two cores).</li><li>The fill checkpoint makes most of \
+                the archive; its size grows with the scenario's particle count.</li></ul>\n\
+                <h2>Reference data</h2>\n<p>The coal–steel friction is calibrated to the site's \
+                belt shear of 90.89 kN (CV014 at the servo's target load); the capacities of \
+                CV014, CV404 and CV013 were fitted while the model was chosen (docs/validation.md \
+                of the feeder project).</p>",
+        icon_rgb: 0x8d6e63,
     };
 
     fn variables() -> Vec<Variable<Self>> {

@@ -695,6 +695,30 @@ impl CoSimModel for DriveModel {
         default_step_s: 1e-3,
         max_step_s: 100.0,
         resource_files: &[DRIVE_FILE, COUPLING_FILE],
+        notes: "<h2>Model</h2>\n<p>Direct-on-line start of the belt feeder drive of the case study \
+                (hopper belt feeder CV014): a 525 V supply with source impedance; a 110 kW \
+                four-pole induction motor as a dq model with a double-cage rotor fitted to its data \
+                sheet (rated current, efficiency and power factor at part load, locked-rotor \
+                current and torque, breakdown torque); a Voith 487 TSS fluid coupling with \
+                delay-chamber fill law and slip characteristic; the 91.57:1 gearbox; the 820 mm \
+                drive pulley; the belt and load as one translating mass against the belt \
+                shear and conveyor resistance given as inputs. Its parameters are the data sheets \
+                in <code>resources/</code> (drive_110kw.toml, coupling_voith_487tss.toml); each \
+                parameter's description names its source.</p>\n\
+                <h2>Assumptions and validity</h2>\n<ul><li>Balanced three-phase supply; no \
+                saturation of the main flux beyond the fitted magnetizing reactance.</li>\
+                <li>The coupling oil starts at its set temperature; the optional effects \
+                (<code>effects.*</code>) add what the base model leaves out: voltage sag, slower \
+                fill, breakaway friction, a soft belt, meter lag, hopper drawdown, cold oil, a \
+                changed magnetizing reactance.</li><li>Valid from standstill to steady running at \
+                up to the rated motor load; the belt force inputs are the loads at the belt, \
+                positive resisting motion.</li></ul>\n\
+                <h2>Reference data</h2>\n<p>Checked against the site running currents of CV014: \
+                132 A with a full hopper, 45 A with an empty belt (power factor 0.85), with the \
+                shear force 90.89 kN and the conveyor resistance 45.82 kN back-calculated from \
+                the site; <code>feeder startup</code> prints the model's figures beside these \
+                (docs/startup.md, docs/validation.md of the feeder project).</p>",
+        icon_rgb: 0x1f4e79,
     };
 
     fn variables() -> Vec<Variable<Self>> {

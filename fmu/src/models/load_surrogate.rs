@@ -230,6 +230,23 @@ impl CoSimModel for LoadSurrogate {
         default_step_s: 1e-3,
         max_step_s: 1e9,
         resource_files: &[TABLE_FILE],
+        notes: "<h2>Model</h2>\n<p>The horizontal shear force of the hopper material on the \
+                feeder belt as a table of force against belt speed and belt acceleration, \
+                interpolated bilinearly (<code>resources/load_surrogate.toml</code>). The table \
+                is the start-up of the feeder DEM of CV014 (<code>feeder calibrate \
+                --write-surrogate</code>), whose coal friction is calibrated to the shear force \
+                back-calculated from the site, 90.89 kN at the servo's target load. The \
+                acceleration is estimated from the speed history with a first-order filter.</p>\n\
+                <h2>Assumptions and validity</h2>\n<ul><li>A full hopper at the scenario's fill; \
+                the force depends on the present speed and acceleration only (no memory of the \
+                bed's history beyond the filter).</li><li>Outside the table's speed and \
+                acceleration range the force is held at the nearest edge.</li><li><code>scale</code> \
+                multiplies the whole table (another fill level or material, to first order).</li></ul>\n\
+                <h2>Reference data</h2>\n<p>The steady force is the DEM's, calibrated to the site's \
+                90.89 kN; coupled to FeederDrive it gives the start-up current of \
+                <code>feeder startup</code>, compared there with the site's 132 A running \
+                current.</p>",
+        icon_rgb: 0x2e7d32,
     };
 
     fn variables() -> Vec<Variable<Self>> {
