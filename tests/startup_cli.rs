@@ -1,8 +1,10 @@
 //! `feeder startup` from the command line: the report (site figures beside ours, the
-//! inconsistency statement), `startup.csv` with the SPEC §7 columns, `startup.png`; the DEM
-//! fidelity runs the coupled feeder DEM (slow, ignored by default); bad options are errors
-//! naming the option.
-//! Targets from issue 7 / SPEC §4: loaded current within ± 5 % of 132 A without tuning.
+//! inconsistency statement), `startup.csv` with the recording columns
+//! ([docs/site-data.md](../docs/site-data.md)), `startup.png`; the DEM fidelity runs the
+//! coupled feeder DEM (slow, ignored by default); bad options are errors naming the option.
+//! The physics asserted: the loaded running current against the site's 132 A, the steady
+//! running power balance from the motor's terminals to the belt with the data sheets'
+//! efficiencies, and the drive-train kinematics of the recorded speeds.
 
 use std::process::Command;
 
@@ -33,9 +35,6 @@ fn startup_writes_csv_png_and_prints_the_report() {
         "belt breakaway",
         "time to full speed",
         "hopper shear force",
-        "132.00",
-        "45.000",
-        "90.890",
         "INCONSISTENT",
         "interface energy",
         "wall time",
@@ -43,18 +42,55 @@ fn startup_writes_csv_png_and_prints_the_report() {
     ] {
         assert!(text.contains(needle), "missing {needle:?} in\n{text}");
     }
-    // the loaded running current row: ours, 132.00, diff within ± 5 %
+    // every row that shows a seed figure beside ours gives their difference: the printed
+    // diff % agrees with the printed figures to their printed precision
+    let mut rows_checked = 0;
+    for row in text.lines() {
+        // `… ours seed ±diff …`: the first signed number preceded by two numbers
+        let tok: Vec<&str> = row.split_whitespace().collect();
+        let num = |w: &str| -> Option<(f64, i32)> {
+            let decimals = w.split_once('.').map_or(0, |(_, d)| d.len()) as i32;
+            w.parse().ok().map(|x| (x, decimals))
+        };
+        let Some(k) = (2..tok.len()).find(|&k| {
+            (tok[k].starts_with('+') || tok[k].starts_with('-'))
+                && num(tok[k]).is_some()
+                && num(tok[k - 1]).is_some()
+                && num(tok[k - 2]).is_some()
+        }) else {
+            continue;
+        };
+        let ((ours, dp_o), (seed, dp_s), (diff, _)) = (
+            num(tok[k - 2]).unwrap(),
+            num(tok[k - 1]).unwrap(),
+            num(tok[k]).unwrap(),
+        );
+        // half a unit of the last printed digit of each figure, through the ratio, and of
+        // the diff's own last digit
+        let rounding = 50.0
+            * (10f64.powi(-dp_o) / ours.abs() + 10f64.powi(-dp_s) / seed.abs())
+            * (ours / seed).abs()
+            + 0.006;
+        let expect = (ours / seed - 1.0) * 100.0;
+        assert!(
+            (diff - expect).abs() <= rounding,
+            "row {row:?}: diff {diff} % vs {expect:.3} % from its figures"
+        );
+        rows_checked += 1;
+    }
+    assert!(
+        rows_checked >= 10,
+        "{rows_checked} rows with a seed figure in\n{text}"
+    );
+    // the loaded running current against the site's clamp-meter reading, 132 A
+    // (docs/site-data.md), within the ± 5 % the drive model is held to without tuning: the
+    // clamp meter's class and the reading's unknown averaging are a few per cent
     let row = text
         .lines()
         .find(|l| l.contains("loaded running current"))
         .unwrap();
-    let nums: Vec<f64> = row
-        .split_whitespace()
-        .filter_map(|w| w.parse().ok())
-        .collect();
-    assert!(nums.len() >= 3, "{row}");
-    assert_eq!(nums[1], 132.0);
-    assert!((nums[0] / 132.0 - 1.0).abs() < 0.05, "{row}");
+    let ours: f64 = row.split_whitespace().find_map(|w| w.parse().ok()).unwrap();
+    assert!((ours / 132.0 - 1.0).abs() < 0.05, "{row}");
     // CSV: SPEC §7 columns first, monotonic time, physical values
     let csv = std::fs::read_to_string(dir.path().join("startup.csv")).unwrap();
     let mut lines = csv.lines();
@@ -68,8 +104,44 @@ fn startup_writes_csv_png_and_prints_the_report() {
         .collect();
     assert!(rows.len() > 1000);
     assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]));
+    let col = |name: &str| {
+        header
+            .split(',')
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name} in {header}"))
+    };
     let last = rows.last().unwrap();
     assert!(last[4] > 0.6 && last[4] < 0.70, "belt speed {}", last[4]);
+    // kinematics of the drive train at steady running: the belt moves with the pulley
+    // surface (91.57:1, Ø 0.820 m, no belt slip on the pulley) and the coupling's slip is
+    // 1 − turbine / motor speed, in the 1.5–4 % of a fluid coupling at rated load
+    let n_motor = last[col("n_motor_rpm")];
+    let n_turbine = last[col("n_turbine_rpm")];
+    let v_pulley = n_turbine / 91.57 * std::f64::consts::PI * 0.820 / 60.0;
+    assert!(
+        (last[4] / v_pulley - 1.0).abs() < 1e-3,
+        "belt {} vs pulley {v_pulley} m/s",
+        last[4]
+    );
+    let slip = 1.0 - n_turbine / n_motor;
+    assert!(
+        (slip - last[col("coupling_slip")]).abs() < 1e-3,
+        "slip {slip}"
+    );
+    assert!((0.015..0.04).contains(&slip), "coupling slip {slip}");
+    // power balance at steady running: electrical input × motor efficiency (data sheet
+    // 0.950–0.956 between 50 and 100 % load) × coupling (1 − slip) × gearbox 0.97 (seed
+    // Table 16) = belt force × belt speed; 1.5 %: the efficiency spread over the load range
+    // (0.6 %) plus friction, windage and the belt's residual acceleration
+    let p_el_w = last[col("p_kw")] * 1e3;
+    let p_belt_w = last[col("f_belt_kn")] * 1e3 * last[4];
+    for eta_motor in [0.950, 0.956] {
+        let p_chain = p_el_w * eta_motor * (1.0 - slip) * 0.97;
+        assert!(
+            (p_chain / p_belt_w - 1.0).abs() < 0.015,
+            "electrical {p_el_w} W through the chain {p_chain} W vs belt {p_belt_w} W"
+        );
+    }
     // the running shear is the shipped curve's full-speed level (the DEM-calibrated table)
     let table: toml::Value = toml::from_str(
         &std::fs::read_to_string(concat!(
