@@ -105,6 +105,11 @@ pub fn targets() -> Vec<FmuTarget> {
             "feeder_load_surrogate",
             FmiVersion::V2,
         ),
+        FmuTarget::new::<LoadSurrogate>(
+            "FeederLoadSurrogate_fmi3.fmu",
+            "feeder_load_surrogate",
+            FmiVersion::V3,
+        ),
         FmuTarget::new::<DriveModel>("FeederDrive.fmu", "feeder_drive", FmiVersion::V2),
         FmuTarget::new::<DriveModel>("FeederDrive_fmi3.fmu", "feeder_drive", FmiVersion::V3),
     ]

@@ -14,7 +14,7 @@ ROOT = Path(os.environ.get("FEEDER_ROOT", HERE.parents[1]))
 sys.path.insert(0, str(HERE))
 
 FMI2_FMUS = ["FeederLoadSurrogate.fmu", "FeederDrive.fmu"]
-FMI3_FMUS = ["FeederDrive_fmi3.fmu"]
+FMI3_FMUS = ["FeederDrive_fmi3.fmu", "FeederLoadSurrogate_fmi3.fmu"]
 # The DEM load (tests in test_load_dem_fmu.py only: its doStep runs the DEM).
 DEM_FMU = "FeederLoadDEM.fmu"
 # The scenario the tests' FeederLoadDEM.fmu ships: CV014 with the seed's soft coal (G 1e6,

@@ -1,5 +1,6 @@
-"""Randomized FMI 3.0 call sequences against FeederDrive_fmi3.fmu (run in a subprocess by
-test_fmi3.py so that a crash is detected). usage: python fmi3_fuzz.py FMU SEED N_CALLS
+"""Randomized FMI 3.0 call sequences against an FMI 3.0 FMU (FeederDrive_fmi3.fmu,
+FeederLoadSurrogate_fmi3.fmu; run in a subprocess by test_fmi3.py so that a crash is
+detected). usage: python fmi3_fuzz.py FMU SEED N_CALLS
 Prints one JSON line with the number of calls and the statuses seen."""
 
 import ctypes as C

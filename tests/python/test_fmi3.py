@@ -78,15 +78,16 @@ def test_fmpy_reads_and_simulates_fmi3(fmu_dir):
     assert abs(r["motor_speed_rpm"][-1] - 1500.0) < 15.0
 
 
+@pytest.mark.parametrize("name", ["FeederDrive_fmi3.fmu", "FeederLoadSurrogate_fmi3.fmu"])
 @pytest.mark.parametrize("seed", [1, 2026])
-def test_fmi3_random_call_sequences_never_crash(fmu_dir, seed):
+def test_fmi3_random_call_sequences_never_crash(fmu_dir, seed, name):
     import json
     import subprocess
     import sys
     from pathlib import Path
 
     here = Path(__file__).resolve().parent
-    path = fmu_or_skip(fmu_dir, "FeederDrive_fmi3.fmu")
+    path = fmu_or_skip(fmu_dir, name)
     r = subprocess.run([sys.executable, str(here / "fmi3_fuzz.py"), str(path), str(seed), "10000"],
                        capture_output=True, text=True, timeout=600, cwd=here)
     assert r.returncode == 0, f"exit {r.returncode}\n{r.stderr[-4000:]}"

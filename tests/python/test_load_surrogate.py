@@ -88,3 +88,24 @@ def test_surrogate_scale_parameter(fmu_dir):
                           start_values={"scale": 0.5}, output=["shear_force_n"])
     running = bilinear(speed, accel, force, FULL_SPEED_MPS, 0.0)
     assert np.allclose(r["shear_force_n"], 0.5 * running, rtol=1e-9)
+
+
+def test_fmi3_build_runs_as_the_fmi2_build(fmu_dir):
+    """FeederLoadSurrogate_fmi3.fmu: the same variables and, under fmpy's FMI 3.0 master, the
+    same trajectory as the FMI 2.0 archive to the last bit (one library, one model)."""
+    p2 = fmu_or_skip(fmu_dir, "FeederLoadSurrogate.fmu")
+    p3 = fmu_or_skip(fmu_dir, "FeederLoadSurrogate_fmi3.fmu")
+    md2, md3 = fmpy.read_model_description(str(p2)), fmpy.read_model_description(str(p3))
+    assert md3.fmiVersion == "3.0"
+    v2 = {v.name: (v.causality, v.unit) for v in md2.modelVariables}
+    v3 = {v.name: (v.causality, v.unit) for v in md3.modelVariables if v.name != "time"}
+    assert v2 == v3
+    inp = np.array([(0.0, 0.0), (1.0, 0.0), (2.0, FULL_SPEED_MPS), (4.0, FULL_SPEED_MPS)],
+                   dtype=[("time", float), ("belt_speed_mps", float)])
+    out = ["shear_force_n", "belt_accel_mps2"]
+    r2 = fmpy.simulate_fmu(str(p2), stop_time=4.0, step_size=1e-2, input=inp, output=out)
+    r3 = fmpy.simulate_fmu(str(p3), stop_time=4.0, step_size=1e-2, input=inp, output=out)
+    assert len(r2) == len(r3)
+    for name in out:
+        assert np.array_equal(r2[name], r3[name]), name
+    assert r3["shear_force_n"].max() > 0.0
