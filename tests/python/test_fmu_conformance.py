@@ -88,3 +88,22 @@ def test_units_convert_as_fmpy_reads_them(fmu_dir, name):
         assert got == exps, (uname, got)
         assert abs(b.factor - factor) <= 1e-12 * factor, (uname, b.factor)
         assert abs(b.offset - offset) <= 1e-9, (uname, b.offset)
+
+
+@pytest.mark.parametrize("name", ALL + [DEM_FMU])
+def test_each_archive_documents_itself(fmu_dir, name):
+    """documentation/index.html names every variable, each variable has a description, and the
+    icon is where its FMI version puts it (2.0: model.png, 3.0: terminalsAndIcons/icon.png)."""
+    import zipfile
+
+    path = fmu_or_skip(fmu_dir, name)
+    md = fmpy.read_model_description(str(path))
+    with zipfile.ZipFile(path) as z:
+        html = z.read("documentation/index.html").decode()
+        icon = "terminalsAndIcons/icon.png" if md.fmiVersion == "3.0" else "model.png"
+        assert z.read(icon)[:8] == b"\x89PNG\r\n\x1a\n"
+    for v in md.modelVariables:
+        if v.name == "time":
+            continue
+        assert v.description and v.description.strip(), f"{v.name} has no description"
+        assert f"<code>{v.name}</code>" in html, f"{v.name} missing from documentation/index.html"
