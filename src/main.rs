@@ -390,6 +390,17 @@ enum FmuAction {
         #[arg(long)]
         dem_scenario: Option<PathBuf>,
     },
+    /// Write the FMI cross-check result set of every FeederDrive and FeederLoadSurrogate
+    /// archive (FMI 2.0 and 3.0): fmus/<version>/cs/<platform>/feeder/<version>/<Model>/ with
+    /// the archive, <Model>_in.csv, <Model>_ref.csv, <Model>_ref.opt and ReadMe.md.
+    CrossCheck {
+        /// Folder of the built archives (default: build them into target/fmu first).
+        #[arg(long)]
+        fmu_dir: Option<PathBuf>,
+        /// Root of the result set (default: target/fmu-cross-check).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Print the generated modelDescription.xml of one FMU (file name, e.g. FeederDrive.fmu).
     Describe {
         /// Archive name as listed by `feeder fmu build`.
@@ -409,6 +420,22 @@ fn run_fmu(action: FmuAction) -> Result<()> {
                 "{}",
                 fmu::package::build_dem(&root, out.as_deref(), dem_scenario.as_deref())?.display()
             );
+            Ok(())
+        }
+        FmuAction::CrossCheck { fmu_dir, out } => {
+            let root = fmu::package::default_workspace_root();
+            let fmu_dir = match fmu_dir {
+                Some(d) => d,
+                None => {
+                    fmu::package::build_all(&root, None)?;
+                    fmu::package::target_dir(&root).join("fmu")
+                }
+            };
+            let out =
+                out.unwrap_or_else(|| fmu::package::target_dir(&root).join("fmu-cross-check"));
+            for d in fmu::crosscheck::write_all(&fmu_dir, &root.join("models"), &out)? {
+                println!("{}", d.display());
+            }
             Ok(())
         }
         FmuAction::Describe { name } => {

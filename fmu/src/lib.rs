@@ -14,11 +14,13 @@
 //!   feeder DEM), which also packages `FeederLoadDEM.fmu` ([`package::build_dem`]).
 //! - [`state`]: the FMU-state registry (get/set/free FMU state) both C layers share.
 //! - [`package`]: writes the `.fmu` zip archives.
+//! - [`crosscheck`]: the FMI cross-check result set of each archive (`feeder fmu cross-check`).
 //! - [`doc`]: `documentation/index.html` and the icon of each archive.
 //! - [`units`]: the units' SI definitions and display units written to the XML.
 //! - [`models`]: the models (`FeederLoadSurrogate`, `FeederDrive`).
 #![warn(missing_docs)]
 
+pub mod crosscheck;
 pub mod doc;
 pub mod fmi2;
 pub mod fmi3;

@@ -1,0 +1,73 @@
+"""FMI cross-check result sets (`feeder fmu cross-check`): each exported archive's folder
+passes fmpy's cross-check validator (file sizes, modelDescription, `_ref.opt`, `_in.csv`,
+`_ref.csv`), and fmpy as the importer reproduces `_ref.csv` from `_in.csv` within the
+cross-check rules' tolerance band; its result folder (`_out.csv`, `passed`) passes the
+result validator too."""
+
+import os
+import shutil
+import subprocess
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy.cross_check.validate_vendor_repo import (read_csv, validate_cross_check_result,
+                                                   validate_test_fmu)
+from fmpy.util import read_ref_opt_file
+
+from conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def cc_root(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cross-check")
+    subprocess.run(["cargo", "run", "--release", "--quiet", "--", "fmu", "cross-check",
+                    "--fmu-dir", str(fmu_dir), "--out", str(out)], cwd=ROOT, check=True)
+    return out
+
+
+def model_dirs(root):
+    for dirpath, _, files in os.walk(root / "fmus"):
+        if any(f.endswith(".fmu") for f in files):
+            yield dirpath
+
+
+def test_every_archive_has_a_valid_cross_check_folder(cc_root):
+    dirs = list(model_dirs(cc_root))
+    # FeederDrive and FeederLoadSurrogate, each in FMI 2.0 and 3.0
+    assert len(dirs) == 4, dirs
+    for d in dirs:
+        problems = validate_test_fmu(d)
+        assert problems == [], "\n".join(problems)
+        assert os.path.isfile(os.path.join(d, "ReadMe.md"))
+
+
+def test_fmpy_reproduces_the_reference(cc_root):
+    import fmpy as f
+
+    for d in model_dirs(cc_root):
+        name = os.path.basename(d)
+        opt = read_ref_opt_file(os.path.join(d, f"{name}_ref.opt"))
+        ref = read_csv(os.path.join(d, f"{name}_ref.csv"))
+        inp = read_csv(os.path.join(d, f"{name}_in.csv"))
+        res = fmpy.simulate_fmu(os.path.join(d, f"{name}.fmu"), start_time=opt["StartTime"],
+                                stop_time=opt["StopTime"], step_size=opt["StepSize"],
+                                output_interval=opt["OutputInterval"], input=inp,
+                                output=list(ref.dtype.names[1:]))
+        # the importer's result folder, as the cross-check repository lays it out
+        parts = d.split(os.sep)
+        fmi_version, fmi_type, platform, tool, tool_version = parts[-6:-1]
+        rdir = os.path.join(str(cc_root), "results", fmi_version, fmi_type, platform, "FMPy",
+                            f.__version__, tool, tool_version, name)
+        os.makedirs(rdir, exist_ok=True)
+        names = ["time"] + list(ref.dtype.names[1:])
+        np.savetxt(os.path.join(rdir, f"{name}_out.csv"),
+                   np.column_stack([res[n] for n in names]), delimiter=",",
+                   header=",".join(f'"{n}"' for n in names), comments="")
+        from fmpy.cross_check import validate_result
+        problem = validate_result(result=res, reference=ref, t_start=opt["StartTime"],
+                                  t_stop=opt["StopTime"])
+        assert problem is None, f"{d}: {problem}"
+        open(os.path.join(rdir, "passed"), "w").close()
+        problems = validate_cross_check_result(rdir)
+        assert problems == [], "\n".join(problems)
