@@ -138,11 +138,14 @@ pub const DEM_CRATE: &str = "feeder_load_dem";
 pub const DEM_PACKAGER: &str = "feeder-load-dem-package";
 /// Archive name of the DEM load FMU.
 pub const DEM_FMU: &str = "FeederLoadDEM.fmu";
+/// Archive name of the DEM load FMU in FMI 3.0 (the same library, written beside it).
+pub const DEM_FMU3: &str = "FeederLoadDEM_fmi3.fmu";
 
-/// Every archive `feeder fmu build` writes: [`targets`] and [`DEM_FMU`].
+/// Every archive `feeder fmu build` writes: [`targets`], [`DEM_FMU`] and [`DEM_FMU3`].
 pub fn fmu_names() -> Vec<&'static str> {
     let mut v: Vec<&'static str> = targets().iter().map(|t| t.file_name).collect();
     v.push(DEM_FMU);
+    v.push(DEM_FMU3);
     v
 }
 
@@ -154,7 +157,7 @@ pub fn describe(root: &Path, name: &str) -> Result<String, Error> {
     if let Some(t) = targets().into_iter().find(|t| t.file_name == name) {
         return Ok(t.model_description);
     }
-    if name != DEM_FMU {
+    if name != DEM_FMU && name != DEM_FMU3 {
         return Err(Error::Package(format!(
             "unknown FMU {name:?}; known: {}",
             fmu_names().join(", ")
@@ -163,7 +166,11 @@ pub fn describe(root: &Path, name: &str) -> Result<String, Error> {
     cargo_build_crates(root, &[DEM_CRATE])?;
     let exe = target_dir(root).join("release").join(DEM_PACKAGER);
     let out = Command::new(&exe)
-        .arg("--describe")
+        .arg(if name == DEM_FMU3 {
+            "--describe3"
+        } else {
+            "--describe"
+        })
         .output()
         .map_err(|e| Error::Package(format!("cannot run {}: {e}", exe.display())))?;
     if !out.status.success() {

@@ -17,6 +17,7 @@ FMI2_FMUS = ["FeederLoadSurrogate.fmu", "FeederDrive.fmu"]
 FMI3_FMUS = ["FeederDrive_fmi3.fmu", "FeederLoadSurrogate_fmi3.fmu"]
 # The DEM load (tests in test_load_dem_fmu.py only: its doStep runs the DEM).
 DEM_FMU = "FeederLoadDEM.fmu"
+DEM_FMU3 = "FeederLoadDEM_fmi3.fmu"
 # The scenario the tests' FeederLoadDEM.fmu ships: CV014 with the seed's soft coal (G 1e6,
 # Δt 10 × the default's), so the FMI behaviour checks cost seconds, not minutes. The default
 # scenario's physics is checked by the Rust tests and `feeder dem` / `feeder calibrate`.

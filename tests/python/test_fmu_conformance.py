@@ -8,7 +8,7 @@ import fmpy
 import pytest
 from fmpy.validation import validate_fmu
 
-from conftest import DEM_FMU, FMI2_FMUS, FMI3_FMUS, fmu_or_skip
+from conftest import DEM_FMU, DEM_FMU3, FMI2_FMUS, FMI3_FMUS, fmu_or_skip
 
 ALL = FMI2_FMUS + FMI3_FMUS
 
@@ -68,7 +68,7 @@ SI = {
 }
 
 
-@pytest.mark.parametrize("name", ALL + [DEM_FMU])
+@pytest.mark.parametrize("name", ALL + [DEM_FMU, DEM_FMU3])
 def test_units_convert_as_fmpy_reads_them(fmu_dir, name):
     """Every variable's unit has a BaseUnit as fmpy parses it; the non-SI units convert."""
     md = fmpy.read_model_description(str(fmu_or_skip(fmu_dir, name)))
@@ -90,7 +90,7 @@ def test_units_convert_as_fmpy_reads_them(fmu_dir, name):
         assert abs(b.offset - offset) <= 1e-9, (uname, b.offset)
 
 
-@pytest.mark.parametrize("name", ALL + [DEM_FMU])
+@pytest.mark.parametrize("name", ALL + [DEM_FMU, DEM_FMU3])
 def test_each_archive_documents_itself(fmu_dir, name):
     """documentation/index.html names every variable, each variable has a description, and the
     icon is where its FMI version puts it (2.0: model.png, 3.0: terminalsAndIcons/icon.png)."""

@@ -36,7 +36,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 import test_fmi2_sequences as seq
-from conftest import DEM_FMU, DEM_SCENARIO, ROOT, fmu_or_skip
+from conftest import DEM_FMU, DEM_FMU3, DEM_SCENARIO, ROOT, fmu_or_skip
 from fmi2_ctypes import Fmu2
 
 T_END = 0.7  # s after switch-on: breakaway ≈ 0.3 s, shear ≈ 10 kN by the end
@@ -292,3 +292,30 @@ def test_fmu_state_get_set_repeats_the_steps(dem_fmu):
         np.testing.assert_allclose(second, first, rtol=1e-9, atol=1e-6)
     finally:
         load.close()
+
+
+def test_fmi3_build_runs_as_the_fmi2_build(fmu_dir):
+    """FeederLoadDEM_fmi3.fmu (the same library through FMI 3.0): fmpy validates it, and with one
+    DEM thread (a fixed summation order) fmpy's FMI 3.0 run of 0.03 s of belt start gives the
+    FMI 2.0 run's outputs to the last bit; its FMI 3.0 fuzz of 2,000 calls never crashes."""
+    p2, p3 = fmu_or_skip(fmu_dir, DEM_FMU), fmu_or_skip(fmu_dir, DEM_FMU3)
+    assert validate_fmu(str(p3)) == []
+    md3 = fmpy.read_model_description(str(p3))
+    assert md3.fmiVersion == "3.0"
+    v2 = {v.name for v in fmpy.read_model_description(str(p2)).modelVariables}
+    assert {v.name for v in md3.modelVariables} - {"time"} == v2
+    inp = np.array([(0.0, 0.0), (0.03, 0.3)], dtype=[("time", float), ("belt_speed_mps", float)])
+    out = ["shear_force_n", "belt_vertical_load_n", "discharged_mass_kg"]
+    kw = dict(stop_time=0.03, step_size=2e-3, input=inp, output=out,
+              start_values={"dem_threads": 1})
+    r2 = fmpy.simulate_fmu(str(p2), **kw)
+    r3 = fmpy.simulate_fmu(str(p3), **kw)
+    for name in out:
+        assert np.array_equal(r2[name], r3[name]), name
+    assert r3["shear_force_n"].max() > 0.0
+    r = subprocess.run([sys.executable, str(Path(__file__).parent / "fmi3_fuzz.py"), str(p3),
+                        "2026", "2000"], capture_output=True, text=True, timeout=600,
+                       cwd=Path(__file__).parent)
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stderr[-4000:]}"
+    counts = json.loads(r.stdout.strip().splitlines()[-1])["counts"]
+    assert all("4" not in v for v in counts.values()), counts

@@ -1,4 +1,4 @@
-//! The `FeederLoadDEM` FMU (FMI 2.0 Co-Simulation): the feeder DEM of the application crate
+//! The `FeederLoadDEM` FMU (FMI 2.0 and 3.0 Co-Simulation, one library): the feeder DEM of the application crate
 //! (`feeder::feeder_dem`, the same model `feeder dem` and `feeder startup --fidelity dem`
 //! run) as a belt load. Input: belt speed; outputs: horizontal shear force of the material
 //! on the belt, mass flows, bed height, particle count.
@@ -92,6 +92,11 @@ pub struct FillInfo {
 /// `feeder-load-dem-package --describe`). Needs no resources and no DEM fill.
 pub fn model_description() -> String {
     fmu::xml::model_description_fmi2::<FeederLoadDem>()
+}
+
+/// The FMI 3.0 `modelDescription.xml` of `FeederLoadDEM_fmi3.fmu`.
+pub fn model_description_fmi3() -> String {
+    fmu::xml::model_description_fmi3::<FeederLoadDem>()
 }
 
 /// The key as written to `fill.toml`.
@@ -507,6 +512,7 @@ impl CoSimModel for FeederLoadDem {
 }
 
 fmu::export_fmi2!(FeederLoadDem);
+fmu::export_fmi3!(FeederLoadDem);
 
 #[cfg(test)]
 mod tests {

@@ -22,8 +22,10 @@ pub const DEFAULT_SCENARIO: &str = "models/cv014.toml";
 /// What [`package`] did.
 #[derive(Debug, Clone)]
 pub struct Packaged {
-    /// The archive.
+    /// The archive (FMI 2.0).
     pub path: PathBuf,
+    /// The FMI 3.0 archive of the same library and resources.
+    pub path_fmi3: PathBuf,
     /// The fill description written to `resources/fill.toml`.
     pub info: FillInfo,
     /// The fill came from the cache.
@@ -43,7 +45,8 @@ pub fn cache_dir(root: &Path, scenario: &Path) -> PathBuf {
     root.join(feeder_dem::cli::default_out_dir(Some(scenario)))
 }
 
-/// Builds the archive `out_dir/FeederLoadDEM.fmu` from the compiled library `lib` and the
+/// Builds the archives `out_dir/FeederLoadDEM.fmu` and `FeederLoadDEM_fmi3.fmu` from the
+/// compiled library `lib` and the
 /// scenario file `scenario` (its calibration file next to it). `progress`: show the DEM's
 /// progress bar while a fill is computed.
 pub fn package(
@@ -141,9 +144,16 @@ pub fn package(
         FmiVersion::V2,
     );
     let path = write_fmu_with(&t, lib, &resources, out_dir)?;
+    let t3 = FmuTarget::new::<FeederLoadDem>(
+        fmu::package::DEM_FMU3,
+        fmu::package::DEM_CRATE,
+        FmiVersion::V3,
+    );
+    let path_fmi3 = write_fmu_with(&t3, lib, &resources, out_dir)?;
     let _ = std::fs::remove_dir_all(&staging);
     Ok(Packaged {
         path,
+        path_fmi3,
         info,
         fill_cached: cached,
         fill_wall_s,

@@ -1,9 +1,9 @@
 //! `feeder-load-dem-package --root ROOT --out DIR --lib LIBRARY [--scenario FILE]`: writes
-//! `DIR/FeederLoadDEM.fmu` (run by `feeder fmu build` after building this crate). The fill
+//! `DIR/FeederLoadDEM.fmu` and `DIR/FeederLoadDEM_fmi3.fmu` (run by `feeder fmu build` after building this crate). The fill
 //! is computed once into `ROOT/out/dem-<scenario>/` (the `feeder dem` cache) if missing.
 //!
-//! `feeder-load-dem-package --describe`: prints the FMU's `modelDescription.xml` only (no
-//! fill, no archive; `feeder fmu describe FeederLoadDEM.fmu`).
+//! `feeder-load-dem-package --describe` (`--describe3`): prints the FMI 2.0 (3.0)
+//! `modelDescription.xml` only (no fill, no archive; `feeder fmu describe FeederLoadDEM.fmu`).
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -13,12 +13,16 @@ fn main() -> ExitCode {
     let mut out: Option<PathBuf> = None;
     let mut lib: Option<PathBuf> = None;
     let mut scenario: Option<PathBuf> = None;
-    if std::env::args_os()
-        .nth(1)
-        .is_some_and(|a| a == "--describe")
-    {
-        print!("{}", feeder_load_dem::model_description());
-        return ExitCode::SUCCESS;
+    match std::env::args_os().nth(1) {
+        Some(a) if a == "--describe" => {
+            print!("{}", feeder_load_dem::model_description());
+            return ExitCode::SUCCESS;
+        }
+        Some(a) if a == "--describe3" => {
+            print!("{}", feeder_load_dem::model_description_fmi3());
+            return ExitCode::SUCCESS;
+        }
+        _ => {}
     }
     let mut args = std::env::args_os().skip(1);
     while let Some(a) = args.next() {
@@ -56,6 +60,7 @@ fn main() -> ExitCode {
     let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
     match feeder_load_dem::package::package(&root, &scenario, &lib, &out, progress) {
         Ok(p) => {
+            eprintln!("{}", p.path_fmi3.display());
             eprintln!(
                 "{}: {} particles, fill {} ({}), packaged in {:.1} s",
                 p.path.display(),
