@@ -112,7 +112,7 @@ fn outlet_servo_target_at_the_load_width() {
         .outlet_target_n()
         .unwrap();
     assert!((by_factor - at_bf).abs() < 1e-6 * at_bf);
-    // the CV013/CV014 factor of session 15: pv(0.95)·0.95 / (pv(0.89)·0.89) = 1.1192
+    // the CV013/CV014 factor of the target-load calibration: pv(0.95)·0.95 / (pv(0.89)·0.89) = 1.1192
     let f = law.pressure_pa(0.95) * 0.95 / (law.pressure_pa(0.89) * 0.89);
     assert!((f - 1.1192).abs() < 5e-4, "{f}");
 }

@@ -188,7 +188,7 @@ pub enum Matched {
     /// through the outlet plane averaged over the same window. The belt shear is the load
     /// through the outlet times the shear zone's equivalent friction μE (Roberts' Ff = μE·Vf,
     /// seed 8.4.2), and the servo holds the load only to a few per cent (3–7 % under its
-    /// target in the calibration window of session 15), so this is μE × the load the
+    /// target in the target-load calibration's window), so this is μE × the load the
     /// scenario states: the friction is not fitted to make up the servo's error.
     TargetLoad,
 }
@@ -620,7 +620,7 @@ fn skip_reason(
         return Some(match matched {
             Matched::Peak => "no start-up peak recorded (--match peak matches the peak)".into(),
             _ => "no outlet load and target load recorded (--match target-load needs both; \
-                  runs made before session 15 did not record them)"
+                  runs made before loads were recorded per run did not record them)"
                 .into(),
         });
     }
@@ -2998,8 +2998,8 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
 mod tests {
     use super::*;
 
-    /// models/experiments/coarse_layer_default/: the default scenario until session 16 with
-    /// its calibration file, the stored single-path runs of sessions 3–8 (fingerprint
+    /// models/experiments/coarse_layer_default/: the default scenario before the fine-layer default, with
+    /// its calibration file, the stored single-path runs (fingerprint
     /// 29c1f91f004ec26e) that the re-fit and fingerprint-stability tests read.
     fn archived_default_dir() -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("models/experiments/coarse_layer_default")
@@ -3030,7 +3030,7 @@ mod tests {
 
     #[test]
     fn particle_model_text_names_the_layers_and_resupply() {
-        // the default until session 16: fine spheres R 0.05 up to 0.3 m, coarse R 0.08 above,
+        // the default before the fine-layer default: fine spheres R 0.05 up to 0.3 m, coarse R 0.08 above,
         // no resupply
         let sc = archived_default();
         let mut st = DemSettings::from_scenario(&sc).unwrap();
@@ -3159,8 +3159,8 @@ mod tests {
         }
     }
 
-    /// The session-3 rows of models/dem_calibration.toml (before per-run records).
-    fn session3_rows() -> Vec<Vec<f64>> {
+    /// The first rows of models/dem_calibration.toml (before per-run records).
+    fn legacy_rows() -> Vec<Vec<f64>> {
         vec![
             vec![1.43, 1.17, 1.56, 0.39, 97.22, 5.22, 315.0],
             vec![1.3369, 1.0939, 1.4585, 0.3646, 83.85, 2.09, 538.0],
@@ -3284,7 +3284,7 @@ mod tests {
     fn unfingerprinted_runs_need_the_flag_and_the_path() {
         let base = Friction::default();
         let fp = test_fingerprint(1e8);
-        let legacy = legacy_records(&session3_rows(), &base).unwrap();
+        let legacy = legacy_records(&legacy_rows(), &base).unwrap();
         let src = || source("f", legacy.clone(), true);
         let m = merge_runs(&[src()], &fp, &base.into(), None, Matched::Plateau);
         assert_eq!((m.pooled.len(), m.skipped.len()), (0, 5));
@@ -3309,7 +3309,7 @@ mod tests {
         let m = merge_runs(&[src()], &fp, &base.into(), Some("inv"), Matched::Peak);
         assert_eq!(m.pooled.len(), 0);
         // off the path (coal-steel μ of another base): skipped even when vouched for
-        let mut rows = session3_rows();
+        let mut rows = legacy_rows();
         rows[0][1] = 1.30;
         let off = legacy_records(&rows, &base).unwrap();
         let m = merge_runs(
@@ -3337,10 +3337,10 @@ mod tests {
         // ratio μ/base agrees with the projected s within 0.5e-4/0.15 + 0.5e-4 (s rounding)
         let base = Friction::default();
         let b = [0.55, 0.45, 0.60, 0.15];
-        for (r, row) in legacy_records(&session3_rows(), &base)
+        for (r, row) in legacy_records(&legacy_rows(), &base)
             .unwrap()
             .iter()
-            .zip(session3_rows())
+            .zip(legacy_rows())
         {
             for k in 0..4 {
                 assert!((row[k] / b[k] - r.scale).abs() < 0.5e-4 / 0.15 + 0.5e-4);
@@ -3499,13 +3499,13 @@ mod tests {
     }
 
     #[test]
-    fn refit_of_the_session3_runs_without_running() {
-        // --max-runs 0 with the five session-3 runs pooled: s* from the normal equations
+    fn refit_of_the_legacy_runs_without_running() {
+        // --max-runs 0 with the five legacy runs pooled: s* from the normal equations
         // (independent of response_line's centred form); the hand pool used s rounded to
         // 3 decimals (±5e-4 each), so it agrees within 1e-3
         let sc = archived_default();
         let setup = CalSetup::new(&sc).unwrap();
-        let legacy = legacy_records(&session3_rows(), &setup.path.base).unwrap();
+        let legacy = legacy_records(&legacy_rows(), &setup.path.base).unwrap();
         let m = merge_runs(
             &[source("f", legacy, true)],
             &setup.fingerprint,
@@ -3980,7 +3980,7 @@ mod tests {
 
     #[test]
     fn the_stored_calibration_file_still_parses_and_pools() {
-        // the calibration file of the default until session 16: 8 runs of fingerprint
+        // the calibration file of the default before the fine-layer default: 8 runs of fingerprint
         // 29c1f91f004ec26e (the default mode's, unchanged by the new record fields and flags)
         let sc = archived_default();
         let setup = CalSetup::new(&sc).unwrap();
@@ -4195,7 +4195,7 @@ mod tests {
 
     #[test]
     fn stream_matched_refit_fits_rho_p_and_checks_the_stream() {
-        // the single path of the default until session 16 (nothing held)
+        // the single path of the default before the fine-layer default (nothing held)
         let sc = archived_default();
         let setup = CalSetup::with_mode(&sc, true).unwrap();
         assert_eq!(setup.site_density_kg_m3, 860.0);
@@ -4406,7 +4406,7 @@ mod tests {
         let exp = toml::from_str::<toml::Table>(&text).unwrap()["dem"].clone();
         let exp: DemTable = exp.try_into().unwrap();
         assert_eq!(exp.fine_layer_m, Some(3.0));
-        // (the built-ins share its fine layer and resupply since session 17; its Δt and ρp
+        // (the built-ins share its fine layer and resupply since the fine-layer default; its Δt and ρp
         // are its own)
         let (d, diff) = prediction_dem(&exp, &fr, None, &cv013);
         assert_eq!(d.fine_layer_m, Some(3.0));
@@ -4464,8 +4464,9 @@ mod tests {
     #[test]
     fn max_runs_0_refits_the_stored_runs_in_the_default_mode_only() {
         // `feeder calibrate SCENARIO --max-runs 0 --no-capacities` on a copy of the default
-        // until session 16 and its calibration file: no DEM run; the default mode pools the 8
-        // stored runs, --match-stream-density pools none of them and leaves the file as it is
+        // before the fine-layer default and its calibration file: no DEM run; the default
+        // mode pools the 8 stored runs, --match-stream-density pools none of them and leaves
+        // the file as it is
         let dir = tempfile::tempdir().unwrap();
         let root = archived_default_dir();
         let scen = dir.path().join("cv014.toml");
@@ -4559,7 +4560,7 @@ mod tests {
 
     #[test]
     fn a_held_path_has_its_own_fingerprint_and_pools_only_its_own_runs() {
-        // from the single path of the default until session 16 (nothing held)
+        // from the single path of the default before the fine-layer default (nothing held)
         let sc = archived_default();
         let plain = CalSetup::new(&sc).unwrap();
         let mut held_sc = sc.clone();
@@ -4704,7 +4705,7 @@ mod tests {
     }
 
     #[test]
-    fn session15_runs_refit_at_the_target_load_as_by_hand() {
+    fn target_load_runs_refit_at_the_target_load_as_by_hand() {
         // the three coal–steel runs of models/experiments/overburden_width/dem_calibration.toml
         // (μcs = 0.35 s; shear ± SE, load through the outlet in the window, target Vf =
         // pvod·BF·Lh 123.39 kN): the weighted line by hand gives μcs* 0.462 ± 0.052

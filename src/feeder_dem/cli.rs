@@ -405,7 +405,7 @@ mod tests {
     use super::*;
 
     /// The shear-zone rows: the DEM's μE is shear ÷ load, and the load the site shear needs
-    /// is the site shear ÷ that μE (session 12 held-steel CV014: 80.35 kN on ≈ 110 kN).
+    /// is the site shear ÷ that μE (held-steel CV014: 80.35 kN on ≈ 110 kN).
     #[test]
     fn shear_zone_rows_set_the_dem_beside_method_2() {
         let z = super::super::run::ShearZone {

@@ -173,7 +173,7 @@ pub const GAIN_EXPONENT: f64 = 0.3;
 /// Bounds of the overburden gain (a lid pressure outside them is reported, not applied).
 /// The upper bound is wide: with the calibrated wall friction the 1.3 m slice carries most
 /// of the lid force on its converging walls (Janssen), so the lid needs many times the
-/// Roberts pv at its width for the outlet to see Vf (session 2: the old cap of 6 left only
+/// Roberts pv at its width for the outlet to see Vf (the old cap of 6 left only
 /// 42–62 % of Vf at the outlet of the G 1e8 fills).
 pub const GAIN_BOUNDS: (f64, f64) = (0.2, 40.0);
 
@@ -216,7 +216,7 @@ pub fn outlet_servo_warning(lid_gain: f64, outlet_ratio: f64, vf_n: Option<f64>)
 /// pass a higher pressure on, and raising the gain then only winds it up. Once the belt has
 /// moved (`flowing`) the lids chase a draining bed, and the proportional lid servo (speed
 /// [`LID_SERVO_SPEED_M_S`] × relative error) lags its target by ≈ drawdown speed / 0.3 m/s
-/// (a resupplied fine run, session 7: 2740 t/h draw down the lids at ≈ 0.05 m/s, and they
+/// (a resupplied fine run: 2740 t/h draw down the lids at ≈ 0.05 m/s, and they
 /// carried 68–87 % of their target through the steady running). With the rest rule every
 /// update was then skipped: the gain froze at 6.3 from 13.8 s and the outlet load climbed to
 /// 1.9 × Vf. So in flow a decrease is always applied (it cannot wind up), and an increase

@@ -433,7 +433,7 @@ pub fn run_belt_observed(
 /// running \[s\]: it starts `settle` after the ramp and ends with the run, settle = 1 s for
 /// runs of up to 5 s steady (half the steady time below 2 s), rising with the steady time to 4 s
 /// from 8 s on: min(4, max(min(1, steady/2), steady − 4)). After the ramp the stream past the
-/// gate densifies for about 4 s (CV013, 15–28 s of steady running at the session-17 default:
+/// gate densifies for about 4 s (CV013, 15–28 s of steady running at the fine-layer default:
 /// 826 kg/m³ over 14–15 s, 832–842 over 15–18 s, 849–867 from 18 s on; gate flow over 15–18 s
 /// 2246 t/h against 2269 t/h over 18–28 s), so a run with the time for it measures after that transient.
 pub fn steady_window(t_ramp_end: f64, steady_s: f64) -> (f64, f64) {

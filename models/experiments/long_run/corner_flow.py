@@ -1,4 +1,4 @@
-"""Steady flow under the ledges of CV404 from a run's VTK snapshots (session 11).
+"""Steady flow under the ledges of CV404 from a run's VTK snapshots.
 
 python3 corner_flow.py VTK_DIR T0   (snapshots at t >= T0 s; CV404: back wall 1.0 m, gate 9.72 m,
 outlet half width 0.4425 m, skirts 0.975 m, ledges 0.615 m, belt 0.8 m/s)
