@@ -206,7 +206,7 @@ fn write_atomic(path: &Path, text: &[u8]) -> Result<(), Error> {
         path: path.to_path_buf(),
         source: e,
     };
-    let tmp = path.with_extension("part");
+    let tmp = crate::package::part_path(path);
     std::fs::write(&tmp, text).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
 }

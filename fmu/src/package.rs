@@ -233,6 +233,12 @@ pub fn write_fmu(
     )
 }
 
+/// Where a file is written before it is renamed to `path`: `.<name>.part` beside it.
+pub(crate) fn part_path(path: &Path) -> PathBuf {
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    path.with_file_name(format!(".{name}.part"))
+}
+
 /// Writes one archive to `out_dir` with the library `lib_path` and the `resources`
 /// (name inside `resources/`, file to copy). Returns the archive path.
 pub fn write_fmu_with(
@@ -249,7 +255,7 @@ pub fn write_fmu_with(
     std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
     let out = out_dir.join(t.file_name);
     // written beside and renamed into place: an interrupted build leaves no half archive
-    let part = out_dir.join(format!(".{}.part", t.file_name));
+    let part = part_path(&out);
     let file = File::create(&part).map_err(io(&part))?;
     let mut zip = zip::ZipWriter::new(file);
     let opts = zip::write::SimpleFileOptions::default()

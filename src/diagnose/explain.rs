@@ -20,9 +20,10 @@ pub struct Thresholds {
     pub evidence: f64,
     /// Explanations closer than this in 2 ln B are not told apart (6: below "strong").
     pub ambiguity: f64,
-    /// Share of what the model without an effect leaves above the noise ([`share`]: the
-    /// current's χ² against the measured noise beyond its number of samples) that the
-    /// effect has to remove to be named by its evidence (0.2). Over
+    /// Share of what the model without an effect leaves above the noise ([`share`]: on the
+    /// recorded channel where it removes most, χ² against the measured noise beyond the
+    /// channel's number of samples) that the effect has to remove to be named by its
+    /// evidence (0.2). Over
     /// thousands of samples a misfit far below the noise — one effect's law patching the
     /// shape of another's — still reaches any evidence threshold; an effect that is named has
     /// to show a fit that improves.
@@ -77,8 +78,8 @@ impl Candidate {
 /// samples of the channel. A channel on which `r` is at the noise — its excess `χ²_r − n`
 /// within three standard deviations `√(2n)` of a χ²ₙ variable — has nothing left to
 /// explain and counts 0; so does a channel on which `c` removes less than that: an
-/// improvement the noise alone makes is no fit that improves. Every channel is looked at because an effect shows where its
-/// physics acts: cold oil drag and a soft belt in the speeds and the power, a magnetizing
+/// improvement the noise alone makes is no fit that improves. Every channel is looked at
+/// because an effect shows where its physics acts: cold oil drag and a soft belt in the speeds and the power, a magnetizing
 /// reactance in the current. The fit's own weights are not used: their model floor and the
 /// widening of the transient stretches would count a misfit of many σ as noise.
 pub fn share(cands: &[Candidate], c: usize, r: usize) -> f64 {
@@ -451,9 +452,8 @@ pub fn conflict(
 /// stiffer than the data sheet's, or a "fill delay" with a faster drain and more oil at
 /// rest, is that machine parameter re-estimated — a better calibration, not missing
 /// physics. Effects that stand for no machine parameter (or whose estimate sits at the
-/// effect's own bound, which reads nothing) pass.
-pub fn on_its_side(c: &Candidate, j: usize, cat: &[EffectInfo], machine: &[Param]) -> bool {
-    let readings = conflicts(c, j, cat, machine);
+/// effect's own bound, which reads nothing) pass. `readings`: the effect's [`conflicts`].
+pub fn on_its_side(readings: &[(String, f64, bool)]) -> bool {
     readings.is_empty() || readings.iter().any(|r| r.2)
 }
 
@@ -528,13 +528,13 @@ pub fn decide(
             return true;
         };
         let (bf, cv) = versus(cands, i, r);
-        let beyond =
-            conflict(&cands[i], j, cat, machine).is_some_and(|(_, z)| z.abs() >= CONFLICT_Z);
+        let readings = conflicts(&cands[i], j, cat, machine);
+        let beyond = readings.iter().any(|x| x.2 && x.1.abs() >= CONFLICT_Z);
         !absent(&cands[i], j, cat)
             && ((bf >= th.evidence
                 && share(cands, i, r) >= th.min_share
                 && cv > 0.0
-                && on_its_side(&cands[i], j, cat, machine))
+                && on_its_side(&readings))
                 || (beyond && cv > -CV_TOLERANCE))
     };
     let conflicts: Vec<Option<(String, f64)>> = (0..n)
