@@ -229,16 +229,16 @@ pub fn write_case<M: CrossCheck>(
         .join(TOOL)
         .join(env!("CARGO_PKG_VERSION"))
         .join(model);
-    std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
-        path: dir.clone(),
-        source: e,
-    })?;
-    let fmu = dir.join(format!("{model}.fmu"));
+    // the archive first: a missing one leaves no folder behind
     let bytes = std::fs::read(archive).map_err(|e| Error::Io {
         path: archive.to_path_buf(),
         source: e,
     })?;
-    write_atomic(&fmu, &bytes)?;
+    std::fs::create_dir_all(&dir).map_err(|e| Error::Io {
+        path: dir.clone(),
+        source: e,
+    })?;
+    write_atomic(&dir.join(format!("{model}.fmu")), &bytes)?;
     // inputs at every point of every signal
     let mut times: Vec<f64> = case
         .inputs
