@@ -206,6 +206,13 @@ fn finding<M: StartModel + ?Sized>(
         evidence_2lnb: ev,
         heldout_gain: cv,
         beyond_prior_sigma: beyond,
+        machine_conflict_sigma: if rest.is_empty() {
+            explain::machine_conflict(&cands[0], e, &ctx.catalogue)
+                .into_iter()
+                .collect()
+        } else {
+            BTreeMap::new()
+        },
         tested_against: corr,
     })
 }

@@ -500,28 +500,37 @@ impl StartModel for DriveModel {
                     Effect::MotorMagnetizing { .. } => &["xm_scale"],
                     _ => &[],
                 };
-                let beyond: &[(&str, &str, Side)] = match e {
+                // (effect parameter, machine parameter, side, the machine's own conflict
+                // names the effect). The magnetizing reactance is not specific: the
+                // calibrated X_m scale of another motor structure also moves beyond 3σ
+                // under a phase unbalance, belt slip or a meter lag (docs/diagnose.md,
+                // decision 12); the supply reactance, the fill law and the belt stiffness
+                // did not on any recording without their effect.
+                let beyond: &[(&str, &str, Side, bool)] = match e {
                     Effect::SupplyVoltageSag { .. } => {
-                        &[("source_x_ohm", "source_x_ohm", Side::Above)]
+                        &[("source_x_ohm", "source_x_ohm", Side::Above, true)]
                     }
                     Effect::CouplingFillDelay { .. } => &[
-                        ("tau_s", "delay_tau_s", Side::Above),
-                        ("initial_fill", "initial_fill", Side::Below),
+                        ("tau_s", "delay_tau_s", Side::Above, true),
+                        ("initial_fill", "initial_fill", Side::Below, true),
                     ],
                     Effect::BeltElasticity { .. } => {
-                        &[("stiffness_n_m", "belt_stiffness_n_m", Side::Below)]
+                        &[("stiffness_n_m", "belt_stiffness_n_m", Side::Below, true)]
                     }
-                    Effect::MotorMagnetizing { .. } => &[("scale", "xm_scale", Side::Either)],
+                    Effect::MotorMagnetizing { .. } => {
+                        &[("scale", "xm_scale", Side::Either, false)]
+                    }
                     _ => &[],
                 };
                 // only the parameters this variant fits
                 let beyond: Vec<Beyond> = beyond
                     .iter()
-                    .filter(|(p, _, _)| params.iter().any(|q: &Param| q.name == *p))
-                    .map(|&(p, m, side)| Beyond {
+                    .filter(|(p, _, _, _)| params.iter().any(|q: &Param| q.name == *p))
+                    .map(|&(p, m, side, names)| Beyond {
                         effect_param: p.to_string(),
                         machine_param: m.to_string(),
                         side,
+                        machine_conflict_names: names,
                     })
                     .collect();
                 EffectInfo {

@@ -447,6 +447,31 @@ pub fn conflict(
         .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
 }
 
+/// The calibrated machine's own prior–data conflict on a parameter that names effect `e`
+/// ([`Beyond::machine_conflict_names`]): the machine candidate `m` puts it at
+/// `z = (g(θ̂) − μ)/σ ≥` [`CONFLICT_Z`] on the effect's side. The effect then needs no gain
+/// over the machine: the two put the parameter at the same place, so evidence and held-out
+/// blocks compare a model with itself, and the finding is the machine's reading — a value
+/// the documented prior excludes. Returns (machine parameter, z).
+pub fn machine_conflict(m: &Candidate, e: usize, cat: &[EffectInfo]) -> Option<(String, f64)> {
+    let f = &m.fitted;
+    cat.get(e)?
+        .beyond
+        .iter()
+        .filter(|b| b.machine_conflict_names)
+        .filter_map(|b| {
+            let (q, &v) = f
+                .params
+                .iter()
+                .zip(&f.fit.params)
+                .find(|(q, _)| q.name == b.machine_param)?;
+            let z = q.prior_z(v)?;
+            (z.abs() >= CONFLICT_Z && b.side.holds(z) && !q.pinned(v))
+                .then(|| (b.machine_param.clone(), z))
+        })
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+}
+
 /// An effect that stands for machine parameters ([`EffectInfo::beyond`]) reads at least one
 /// of them on its own side of the prior's centre: a "soft belt" whose strand comes out
 /// stiffer than the data sheet's, or a "fill delay" with a faster drain and more oil at
@@ -530,12 +555,18 @@ pub fn decide(
         let (bf, cv) = versus(cands, i, r);
         let readings = conflicts(&cands[i], j, cat, machine);
         let beyond = readings.iter().any(|x| x.2 && x.1.abs() >= CONFLICT_Z);
+        // a single effect against the calibrated machine that already needs its parameter
+        // beyond the prior
+        let machine_reads = rest.is_empty()
+            && machine_conflict(&cands[0], s[j], cat).is_some()
+            && on_its_side(&readings);
         !absent(&cands[i], j, cat)
             && ((bf >= th.evidence
                 && share(cands, i, r) >= th.min_share
                 && cv > 0.0
                 && on_its_side(&readings))
-                || (beyond && cv > -CV_TOLERANCE))
+                || (beyond && cv > -CV_TOLERANCE)
+                || machine_reads)
     };
     let conflicts: Vec<Option<(String, f64)>> = (0..n)
         .map(|i| match cands[i].set.len() {
@@ -734,6 +765,7 @@ mod tests {
             effect_param: "scale".into(),
             machine_param: "xm_scale".into(),
             side: Side::Either,
+            machine_conflict_names: true,
         }];
         vec![mag, plain("breakaway_friction"), plain("meter_lag")]
     }
@@ -843,6 +875,37 @@ mod tests {
             cand(&[0], &[0.70], 0.007, 1.0, 100.0, 50.0),
         ];
         assert_eq!(decide_on(&cands).chosen, Some(1));
+    }
+
+    #[test]
+    fn the_calibrated_machines_own_conflict_names_a_specific_effect() {
+        // the machine needs X_m at 0.70 (−3.57 σ); the effect refits it there but costs on
+        // the held-out blocks (−10): the finding is the machine's reading
+        let cands = |xm_machine: f64, xm_effect: f64| {
+            vec![
+                cand(&[], &[], 0.0, xm_machine, 100.0, 50.0),
+                cand(&[0], &[xm_effect], 0.007, 1.0, 104.0, 60.0),
+            ]
+        };
+        let d = decide_on(&cands(0.70, 0.70));
+        assert_eq!(d.chosen, Some(1), "{d:?}");
+        let (name, z) = machine_conflict(&cands(0.70, 0.70)[0], 0, &catalogue()).unwrap();
+        assert_eq!(name, "xm_scale");
+        assert!((z - 0.7f64.ln() / 0.1).abs() < 1e-9, "z {z}");
+        // the machine within 3 σ (0.75: −2.9 σ): the effect needs its own case
+        assert_eq!(decide_on(&cands(0.75, 0.70)).chosen, None);
+        // a parameter not specific to the effect does not name it
+        let mut cat = catalogue();
+        cat[0].beyond[0].machine_conflict_names = false;
+        let d = decide(&cands(0.70, 0.70), Thresholds::default(), &cat, &machine());
+        assert_eq!(d.chosen, None);
+        // the machine beyond its prior on the side the effect cannot take
+        let mut cat = catalogue();
+        cat[0].beyond[0].side = Side::Above;
+        let d = decide(&cands(0.70, 0.70), Thresholds::default(), &cat, &machine());
+        assert_eq!(d.chosen, None);
+        // the machine at its hard bound (0.6) asks for another machine, not this effect
+        assert!(machine_conflict(&cands(0.6, 0.70)[0], 0, &catalogue()).is_none());
     }
 
     #[test]

@@ -139,6 +139,10 @@ pub struct Finding {
     /// For an effect that takes over machine parameters: how far beyond their prior the
     /// recording needs them, in prior σ (name → shift).
     pub beyond_prior_sigma: BTreeMap<String, f64>,
+    /// For a single effect named by the calibrated machine's own prior–data conflict
+    /// ([`super::explain::machine_conflict`]): that parameter and its shift in prior σ
+    /// (empty otherwise).
+    pub machine_conflict_sigma: BTreeMap<String, f64>,
     /// The machine parameters it trades off against most (|posterior correlation|), all
     /// refitted with it.
     pub tested_against: Vec<(String, f64)>,

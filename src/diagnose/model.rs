@@ -66,6 +66,10 @@ pub struct Beyond {
     pub machine_param: String,
     /// Side of the prior the effect lies on.
     pub side: Side,
+    /// The calibrated machine's own estimate of `machine_param` beyond
+    /// [`crate::diagnose::explain::CONFLICT_Z`] on `side` names the effect: the parameter is
+    /// specific to it (nothing else a start-up recording holds moves it that far).
+    pub machine_conflict_names: bool,
 }
 
 /// An effect switched on with parameter values: index into the catalogue and its vector.

@@ -109,6 +109,12 @@ pub fn report(d: &Diagnosis) -> String {
         for (k, z) in &f.beyond_prior_sigma {
             let _ = writeln!(s, "      needs {k} at {z:+.1} σ of its prior");
         }
+        for (k, z) in &f.machine_conflict_sigma {
+            let _ = writeln!(
+                s,
+                "      named by the calibrated machine's own {k} at {z:+.1} σ of its prior"
+            );
+        }
         if !f.tested_against.is_empty() {
             let t: Vec<String> = f
                 .tested_against
