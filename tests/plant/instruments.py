@@ -54,9 +54,10 @@ def rms_detector(x, dt, n_sub, tau):
     return np.sqrt(np.maximum(m[ends], 0.0))
 
 
-def measure(fine, dt, n_sub, columns, rng, noise, meter_tau=None):
+def measure(fine, dt, n_sub, columns, rng, noise, meter_tau=None, quantise=True):
     """fine: dict of fine-grid physical signals keyed by column name (SI-ish display units).
-    Returns dict column -> noisy, quantised samples."""
+    Returns dict column -> noisy, quantised samples (rng None: noise-free; quantise False: the
+    instrument's reading before its display resolution)."""
     out = {}
     for col in columns:
         x = fine[col]
@@ -64,11 +65,13 @@ def measure(fine, dt, n_sub, columns, rng, noise, meter_tau=None):
             v = rms_detector(x, dt, n_sub, meter_tau)
         else:
             v = interval_stat(x, dt, n_sub, KIND[col])
-        v = v + rng.normal(0.0, noise[col], size=v.shape)
+        if rng is not None:
+            v = v + rng.normal(0.0, noise[col], size=v.shape)
         if KIND[col] == "rms":
             v = np.maximum(v, 0.0)
-        q = QUANT[col]
-        v = np.round(v / q) * q + 0.0
+        if quantise:
+            q = QUANT[col]
+            v = np.round(v / q) * q + 0.0
         out[col] = v
     return out
 

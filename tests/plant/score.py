@@ -1,7 +1,14 @@
 """Score `feeder diagnose` on a generated suite: run it on every recording, compare the named
 effects with truth.json, print the score table (markdown) and write score.json.
 
-    python -m plant.score SUITE_DIR [--feeder PATH] [--only rec_NN ...] [--jobs 1]
+    python -m plant.score SUITE_DIR [--feeder PATH] [--only rec_NN ...] [--jobs 1] [--reuse]
+
+`--reuse` tabulates the diagnoses already in SUITE_DIR/diagnosis/ without running feeder. Where
+SUITE_DIR/signal.json exists (`python -m plant signal SUITE_DIR`), each case also shows the
+smallest signal of its hidden effects (chi2 in noise units, noise-free recording with against
+without the effect) and the score is also given over the cases whose every hidden effect is
+above the oracle detection limit: what no method can name is separated from what this one
+misses.
 
 Rules (a case is one recording):
 - control (no hidden effect, nothing foreign): right if nothing is named;
@@ -70,6 +77,7 @@ def main(argv=None):
                                                      "release", "feeder"))
     ap.add_argument("--only", nargs="+")
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--reuse", action="store_true", help="tabulate the existing diagnosis/*.json")
     a = ap.parse_args(argv)
     with open(os.path.join(a.suite, "truth.json")) as f:
         truth = json.load(f)
@@ -82,9 +90,23 @@ def main(argv=None):
     out_dir = os.path.join(a.suite, "diagnosis")
     os.makedirs(out_dir, exist_ok=True)
 
+    signal = {}
+    sig_path = os.path.join(a.suite, "signal.json")
+    if os.path.exists(sig_path):
+        with open(sig_path) as f:
+            signal = {r["file"]: r["effects"] for r in json.load(f)["cases"]}
+
     def work(c):
         csv = os.path.join(a.suite, c["file"])
-        return c, run_one(a.feeder, csv, os.path.join(out_dir, c["file"][:-4] + ".json"))
+        out = os.path.join(out_dir, c["file"][:-4] + ".json")
+        if a.reuse:
+            if not os.path.exists(out):
+                return c, {"error": f"no diagnosis {out}", "wall_s": None}
+            with open(out) as f:
+                d = json.load(f)
+            d.setdefault("wall_s", None)
+            return c, d
+        return c, run_one(a.feeder, csv, out)
 
     rows = []
     with ThreadPoolExecutor(max_workers=a.jobs) as ex:
@@ -99,10 +121,14 @@ def main(argv=None):
                        unexplained=len(d.get("unexplained", [])), verdict=verdict,
                        rms_after_a=rms, noise_a=sigma, rms_over_sigma=rms / sigma,
                        wall_s=d.get("wall_s"), error=d.get("error"))
+            sig = signal.get(c["file"])
+            if sig and hidden:
+                row["signal_chi2"] = min(e["signal_chi2"] for e in sig.values())
+                row["detectable"] = all(e["oracle_detectable"] for e in sig.values())
             rows.append(row)
             print(f"{row['case']:<20} {verdict:<9} found={found} hidden={hidden} "
                   f"foreign={row['foreign']} rms/σ={row['rms_over_sigma']:.2f} "
-                  f"{row['wall_s']:.0f}s {row['error'] or ''}", flush=True)
+                  f"{row['wall_s'] or 0:.0f}s {row['error'] or ''}", flush=True)
     print(table(rows))
     with open(os.path.join(a.suite, "score.json"), "w") as f:
         json.dump({"rows": rows, "summary": summary(rows)}, f, indent=1)
@@ -132,12 +158,24 @@ def summary(rows):
         "explained_at_noise": len(at_noise),
         "explained_at_noise_fraction": len(at_noise) / max(1, len(right)),
         "wall_s_max": max((r["wall_s"] or 0) for r in rows) if rows else 0,
+        **_detectable_summary(cat),
     }
 
 
+def _detectable_summary(cat):
+    if not cat or any("detectable" not in r for r in cat):
+        return {}
+    det = [r for r in cat if r["detectable"]]
+    count = {v: sum(r["verdict"] == v for r in det) for v in ("right", "wrong", "partial", "ambiguous", "missed")}
+    return {"detectable_cases": len(det), "detectable": count,
+            "below_limit_named_wrong": sum(r["verdict"] == "wrong" for r in cat if not r["detectable"])}
+
+
 def table(rows):
-    lines = ["| case | mode | Hz | cols | hidden | named | verdict | RMS after / σ | s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    with_sig = any("signal_chi2" in r for r in rows)
+    lines = ["| case | mode | Hz | cols | hidden | named | verdict | RMS after / σ |"
+             + (" signal χ² |" if with_sig else "") + " s |",
+             "|---|---|---|---|---|---|---|---|" + ("---|" if with_sig else "") + "---|"]
     for r in rows:
         hidden = " + ".join(r["hidden"]) or (f"({r['foreign']})" if r["foreign"] else "—")
         named = " + ".join(r["found"]) or ("ambiguous: " + "; ".join(" / ".join(a) for a in r["ambiguous"])
@@ -145,7 +183,8 @@ def table(rows):
         if r["foreign"] and not r["found"]:
             named += f" (unexplained ×{r['unexplained']})"
         lines.append(f"| {r['case']} | {r['mode']} | {r['rate_hz']} | {r['columns']} | {hidden} | {named} | "
-                     f"{r['verdict']} | {r['rms_over_sigma']:.2f} | {r['wall_s'] or 0:.0f} |")
+                     f"{r['verdict']} | {r['rms_over_sigma']:.2f} |"
+                     + (f" {_sig(r)} |" if with_sig else "") + f" {r['wall_s'] or 0:.0f} |")
     s = summary(rows)
     lines.append("")
     lines.append(f"Catalogue cases: {s['right']}/{s['catalogue_cases']} right "
@@ -155,7 +194,21 @@ def table(rows):
                  f"{s['foreign_unexplained']}/{s['foreign']} reported unexplained, {s['foreign_wrong_name']} "
                  f"given a catalogue name; right cases at the noise (≤ 3σ): {s['explained_at_noise']}/"
                  f"{s['right']}; slowest diagnosis {s['wall_s_max']:.0f} s; errors {s['errors']}.")
+    if "detectable_cases" in s:
+        d = s["detectable"]
+        lines.append(f"Cases whose every hidden effect is above the oracle detection limit (signal χ² ≥ 18.3): "
+                     f"{d['right']}/{s['detectable_cases']} right, {d['wrong']} wrong, {d['partial']} partial, "
+                     f"{d['ambiguous']} ambiguous, {d['missed']} missed; below the limit: "
+                     f"{s['catalogue_cases'] - s['detectable_cases']} case(s), "
+                     f"{s['below_limit_named_wrong']} given a wrong name.")
     return "\n".join(lines)
+
+
+def _sig(r):
+    if "signal_chi2" not in r:
+        return ""
+    v = r["signal_chi2"]
+    return (f"{v:.3g}" if v < 1e4 else f"{v:.2e}") + ("" if r["detectable"] else " (below)")
 
 
 if __name__ == "__main__":

@@ -146,8 +146,11 @@ def coupling_max_drive_force(P):
     return t * D.GEAR_RATIO / (1 + P["gear_loss_frac"]) / D.R_PULLEY
 
 
-def build_case(idx):
-    """Plant parameters P, the truth record and the recording spec of case number idx."""
+def build_case(idx, without=None):
+    """Plant parameters P, the truth record and the recording spec of case number idx.
+
+    `without` names one hidden effect to leave out of P (every random draw stays the same), for
+    the effect's signal in `effect_signal`."""
     name, effects, foreign, mode, rate, columns = CASES[idx]
     nom = nominal_draws()[idx]
     strata = _strength_strata()
@@ -200,6 +203,7 @@ def build_case(idx):
     for eff in effects:
         e, _, variant = eff.partition(":")
         s = strat(e)
+        saved = (dict(P), k_b, zeta_b, meter_tau)
         if e == "supply_voltage_sag":
             zz = 0.05 + 0.07 * s
             xr2 = _u(rng, 1.5, 3.0)
@@ -255,6 +259,8 @@ def build_case(idx):
             hidden.append({"name": e, "params": {"lm_scale": sc}})
         else:
             raise ValueError(e)
+        if e == without:
+            P, k_b, zeta_b, meter_tau = saved
     fr = None
     if foreign == "gear_mesh_ripple":
         amp = _u(rng, 0.03, 0.08)
@@ -335,15 +341,13 @@ def case_plant(idx, cache_dir=None):
     return P, ds, spec, truth, fit
 
 
-def generate_case(idx, outdir):
-    t_start = time.time()
-    P, ds, spec, truth, fit = case_plant(idx, os.path.join(outdir, ".fitcache"))
+def _fine_signals(P, spec):
+    """Simulate the plant on the recorder's fine grid: (fine signals by column, t_sim, S, info)."""
     rate = spec["rate_hz"]
     dlt = 1.0 / rate
     n_sub = int(round(dlt / DT_FINE))
     n_samp = int(round(spec["duration_s"] * rate)) + 1
     j = np.arange(n_samp * n_sub + 1)
-    t_rec_fine = spec["t_first"] - dlt + j * DT_FINE
     tau = (j * DT_FINE) - (spec["switch_on_s"] - spec["t_first"] + dlt)
     post = tau >= 0.0
     t_eval = tau[post]
@@ -359,6 +363,46 @@ def generate_case(idx, outdir):
     fine["v_belt_mps"][post] = S["v_b"]
     fine["p_kw"][post] = S["p_abc"] / 1e3
     fine["f_shear_kn"][post] = S["fshear"] / 1e3
+    return fine, n_sub, n_samp, dlt, t_sim, S, info
+
+
+# Oracle detection limit used by `effect_signal`: a likelihood-ratio test of one known effect
+# shape against white noise, everything else known, has noncentrality lambda = signal chi2;
+# a 3 sigma one-sided test (alpha 0.13 %) detects it with 90 % power when
+# lambda >= (3 + 1.28)^2 = 18.3.
+ORACLE_LAMBDA = (3.0 + 1.2816) ** 2
+
+
+def effect_signal(idx, cache_dir=None):
+    """Each hidden effect's signal in the recording of case idx: the recorded channels simulated
+    noise-free with all effects and with that one left out, the squared difference summed over
+    samples in units of each channel's noise variance (the noncentrality of an oracle test)."""
+    P, ds, spec, truth = build_case(idx)
+    fit = M.fit_cached(ds, cache_dir)
+    zero = {c: 0.0 for c in spec["columns"]}
+
+    def clean(P, spec):
+        P = dict(P, motor=fit["params"])
+        fine, n_sub, _, _, _, _, _ = _fine_signals(P, spec)
+        return I.measure(fine, DT_FINE, n_sub, spec["columns"], None, zero, spec["meter_tau"],
+                         quantise=False)
+
+    full = clean(P, spec)
+    out = {}
+    for h in truth["hidden_effects"]:
+        P0, _, spec0, _ = build_case(idx, without=h["name"])
+        spec0 = dict(spec0, duration_s=spec["duration_s"])
+        base = clean(P0, spec0)
+        per = {c: float(np.sum(((full[c] - base[c]) / spec["noise"][c]) ** 2)) for c in spec["columns"]}
+        out[h["name"]] = {"signal_chi2": sum(per.values()), "per_column": per,
+                          "oracle_detectable": sum(per.values()) >= ORACLE_LAMBDA}
+    return {"file": spec["file"] + ".csv", "case": spec["name"], "effects": out}
+
+
+def generate_case(idx, outdir):
+    t_start = time.time()
+    P, ds, spec, truth, fit = case_plant(idx, os.path.join(outdir, ".fitcache"))
+    fine, n_sub, n_samp, dlt, t_sim, S, info = _fine_signals(P, spec)
     rng = np.random.default_rng(spec["seed"] + 500)
     data = I.measure(fine, DT_FINE, n_sub, spec["columns"], rng, spec["noise"], spec["meter_tau"])
     t_samp = spec["t_first"] + np.arange(n_samp) * dlt
@@ -492,4 +536,41 @@ def generate(outdir, only=None, jobs=2):
     with open(path, "w") as fh:
         json.dump({"generator": "tests/plant", "base_seed": BASE_SEED,
                    "cases": [truth[k] for k in sorted(truth)]}, fh, indent=1)
+    return results
+
+
+def _signal_worker(args):
+    idx, outdir = args
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    return effect_signal(idx, os.path.join(outdir, ".fitcache"))
+
+
+def signals(outdir, only=None, jobs=2):
+    """effect_signal for every case with a hidden effect; written to OUTDIR/signal.json."""
+    os.makedirs(outdir, exist_ok=True)
+    idxs = sorted({case_index(n) for n in only}) if only else \
+        [i for i, c in enumerate(CASES) if c[1]]
+    tasks = [(i, outdir) for i in idxs]
+    if jobs > 1 and len(tasks) > 1:
+        import multiprocessing as mp
+        with mp.get_context("fork").Pool(jobs) as pool:
+            results = list(pool.imap_unordered(_signal_worker, tasks))
+    else:
+        results = [_signal_worker(a) for a in tasks]
+    for r in sorted(results, key=lambda r: r["case"]):
+        for name, e in r["effects"].items():
+            print(f'{r["case"]:<18} {name:<22} signal chi2 {e["signal_chi2"]:10.1f}  '
+                  f'{"detectable" if e["oracle_detectable"] else "below the oracle limit"}', flush=True)
+    path = os.path.join(outdir, "signal.json")
+    old = {}
+    if os.path.exists(path):
+        with open(path) as fh:
+            old = {r["file"]: r for r in json.load(fh)["cases"]}
+    for r in results:
+        old[r["file"]] = r
+    tmp = path + ".part"
+    with open(tmp, "w") as fh:
+        json.dump({"base_seed": BASE_SEED, "oracle_lambda": ORACLE_LAMBDA,
+                   "cases": [old[k] for k in sorted(old)]}, fh, indent=1)
+    os.replace(tmp, path)
     return results
