@@ -14,5 +14,6 @@ pub mod plot;
 pub mod recording;
 pub mod report;
 pub mod scenario;
+pub mod ssp;
 pub mod startup;
 pub mod vtk;

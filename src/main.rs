@@ -378,7 +378,9 @@ fn run_bench(t: BenchTarget) -> Result<()> {
 #[derive(Subcommand)]
 enum FmuAction {
     /// Build every .fmu: `cargo build --release` of the FMU libraries, then zip them with the
-    /// generated modelDescription.xml and the model TOMLs (default folder: target/fmu).
+    /// generated modelDescription.xml and the model TOMLs (default folder: target/fmu), and
+    /// the coupled feeder as the SSP 1.0 package FeederStartup.ssp (drive + surrogate load,
+    /// one parameter set per scenario).
     /// FeederLoadDEM.fmu also ships the settled DEM fill, computed once (minutes) into the
     /// `feeder dem` cache out/dem-<scenario>/.
     Build {
@@ -414,6 +416,15 @@ fn run_fmu(action: FmuAction) -> Result<()> {
             let root = fmu::package::default_workspace_root();
             for p in fmu::package::build_all(&root, out.as_deref())? {
                 println!("{}", p.display());
+            }
+            // FeederStartup.ssp: the drive and the surrogate load, coupled
+            let dir = out
+                .clone()
+                .unwrap_or_else(|| fmu::package::target_dir(&root).join("fmu"));
+            let (ssp, skipped) = feeder::ssp::write(&dir, &dir)?;
+            println!("{}", ssp.display());
+            for s in skipped {
+                eprintln!("{}: no parameter set for {s}", feeder::ssp::SSP_NAME);
             }
             // FeederLoadDEM.fmu (ships the settled fill: computed once, then cached)
             println!(

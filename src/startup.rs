@@ -136,6 +136,9 @@ pub struct StartupOptions {
     pub empty_t_end_s: f64,
     /// Also run with half the macro step and report the change.
     pub check_step: bool,
+    /// Also run the full hopper with step rejection at force jumps above this [N] and
+    /// report the change against the fixed step ([`RejectionCheck`]).
+    pub check_rejection_n: Option<f64>,
     /// Show a progress bar (stderr, only on a terminal).
     pub progress: bool,
 }
@@ -155,6 +158,7 @@ impl Default for StartupOptions {
             },
             empty_t_end_s: 8.0,
             check_step: false,
+            check_rejection_n: None,
             progress: true,
         }
     }
@@ -248,6 +252,21 @@ pub struct StepCheck {
     pub empty_half: RunFigures,
 }
 
+/// The full hopper again with step rejection ([`MasterOptions::reject_force_jump_n`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct RejectionCheck {
+    /// Force jump that rejects a step [N].
+    pub force_jump_n: f64,
+    /// Figures of that run.
+    pub loaded: RunFigures,
+    /// Steps taken, steps rejected, shortest step [s].
+    pub sub_steps: usize,
+    /// See `sub_steps`.
+    pub rejected: usize,
+    /// See `sub_steps`.
+    pub smallest_step_s: f64,
+}
+
 /// Site-figure consistency checks (SPEC §4, §8).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Consistency {
@@ -293,6 +312,8 @@ pub struct StartupReport {
     pub fmu_vs_inprocess: Option<(f64, f64)>,
     /// Step-halving check.
     pub step_check: Option<StepCheck>,
+    /// With `check_rejection_n`: the full hopper with step rejection.
+    pub rejection_check: Option<RejectionCheck>,
     /// The full hopper on the site-level load curve (drive check): its file and figures.
     pub site_curve: Option<(String, RunFigures)>,
     /// Site-figure consistency.
@@ -303,6 +324,47 @@ pub struct StartupReport {
     pub wall_s: f64,
     /// Belt-load fidelity used.
     pub fidelity: Fidelity,
+}
+
+/// The drive configuration of a scenario's two runs.
+#[derive(Debug, Clone)]
+pub struct Setups {
+    /// Drive parameters of the scenario's drive file.
+    pub params: DriveParams,
+    /// Where they were read.
+    pub params_file: String,
+    /// Full hopper: the conveyor resistance of the scenario, the drive file's load mass.
+    pub loaded: DriveSetup,
+    /// Empty belt: the DIN 22101 empty-belt resistance, no material.
+    pub empty: DriveSetup,
+    /// Where the loaded resistance comes from.
+    pub resistance_source: String,
+}
+
+/// The drive setups `feeder startup` runs for scenario `sc` (also the values of the SSP
+/// parameter sets, [`crate::ssp`]).
+pub fn setups(sc: &Scenario) -> Result<Setups> {
+    let (params, params_file) = load_drive_params(sc)?;
+    let calc = crate::calc::conveyor_resistance(sc)?;
+    let resistance_source = match &calc.override_source {
+        Some(s) => format!("scenario [resistance] override: {s}"),
+        None => "scenario DIN 22101 resistances".into(),
+    };
+    Ok(Setups {
+        loaded: DriveSetup {
+            params: params.clone(),
+            resistance_n: calc.used_n,
+            load_mass_kg_m: params.conveyor.load_mass_kg_m,
+        },
+        empty: DriveSetup {
+            params: params.clone(),
+            resistance_n: calc.empty_belt_n,
+            load_mass_kg_m: 0.0,
+        },
+        params,
+        params_file,
+        resistance_source,
+    })
 }
 
 /// Where the .fmu files are looked for and built.
@@ -465,16 +527,16 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
             opts.master.t_end_s
         ))));
     }
-    let (params, params_file) = load_drive_params(sc)?;
+    let Setups {
+        params,
+        params_file,
+        loaded: loaded_setup,
+        empty: empty_setup,
+        resistance_source,
+    } = setups(sc)?;
     let i_n = params.motor.datasheet.rated_current_a;
     let v_nom = params.conveyor.nominal_speed_mps;
-    let calc = crate::calc::conveyor_resistance(sc)?;
-    let resistance_n = calc.used_n;
-    let resistance_source = match &calc.override_source {
-        Some(s) => format!("scenario [resistance] override: {s}"),
-        None => "scenario DIN 22101 resistances".into(),
-    };
-    let empty_resistance_n = calc.empty_belt_n;
+    let empty_resistance_n = empty_setup.resistance_n;
 
     // drive path
     let dir = fmu_dir(opts.fmu_dir.as_deref());
@@ -555,16 +617,6 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
             Box::new(SurrogateLoad::load(sp.as_deref(), fallback)?)
         })
     };
-    let loaded_setup = DriveSetup {
-        params: params.clone(),
-        resistance_n,
-        load_mass_kg_m: params.conveyor.load_mass_kg_m,
-    };
-    let empty_setup = DriveSetup {
-        params: params.clone(),
-        resistance_n: empty_resistance_n,
-        load_mass_kg_m: 0.0,
-    };
     let empty_master = MasterOptions {
         t_end_s: opts.empty_t_end_s,
         ..opts.master
@@ -576,6 +628,9 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
     let mut total = opts.master.t_end_s + opts.empty_t_end_s;
     if opts.check_step {
         total *= 2.0;
+    }
+    if opts.check_rejection_n.is_some() {
+        total += opts.master.t_end_s;
     }
     if drive_fmu.is_some() && opts.fidelity == Fidelity::Surrogate {
         total += opts.master.t_end_s;
@@ -689,6 +744,33 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
     } else {
         None
     };
+    let rejection_check = match opts.check_rejection_n {
+        Some(jump) => {
+            let mut load = make_load(&fmus)?;
+            let m = MasterOptions {
+                reject_force_jump_n: Some(jump),
+                ..opts.master
+            };
+            let r = run_one(
+                "full hopper, step rejection",
+                drive_fmu.as_deref(),
+                &loaded_setup,
+                load.as_mut(),
+                &m,
+                &mut bar,
+                i_n,
+                v_nom,
+            )?;
+            Some(RejectionCheck {
+                force_jump_n: jump,
+                loaded: figures(&r, i_n, v_nom),
+                sub_steps: r.sub_steps,
+                rejected: r.rejected,
+                smallest_step_s: r.smallest_step_s,
+            })
+        }
+        None => None,
+    };
     if let Some(b) = &bar.bar {
         b.finish_and_clear();
     }
@@ -697,7 +779,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         scenario_file: sc.file(),
         params_file,
         params,
-        resistance_n,
+        resistance_n: loaded_setup.resistance_n,
         resistance_source,
         empty_resistance_n,
         loaded,
@@ -706,6 +788,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
         empty_fig,
         fmu_vs_inprocess,
         step_check,
+        rejection_check,
         site_curve,
         consistency,
         warnings,
@@ -1047,6 +1130,40 @@ pub fn table(r: &StartupReport) -> Table {
             }
         ));
     }
+    if let Some(c) = &r.rejection_check {
+        let lr = &c.loaded;
+        let rows = [
+            (
+                "step rejection: change of inrush RMS peak",
+                pct(l.inrush_peak_rms_a, lr.inrush_peak_rms_a),
+            ),
+            (
+                "step rejection: change of breakaway time",
+                opt_pct(l.breakaway_s, lr.breakaway_s),
+            ),
+            (
+                "step rejection: change of time to full speed",
+                opt_pct(l.full_speed_s, lr.full_speed_s),
+            ),
+            (
+                "step rejection: change of loaded current",
+                pct(l.current_a, lr.current_a),
+            ),
+        ];
+        for (name, v) in rows {
+            s.push(Row::new(name, "%", v).decimals(3));
+        }
+        s.note(format!(
+            "a step across which the load force changes by > {:.0} N is undone (saved FMU states) \
+             and repeated at half the step: {} steps taken for {} macro steps, {} rejected, \
+             shortest {:.1} µs",
+            c.force_jump_n,
+            c.sub_steps,
+            r.loaded.steps,
+            c.rejected,
+            c.smallest_step_s * 1e6
+        ));
+    }
     t.push(s);
     let mut s = Section::new("Run");
     s.push(Row::new("wall time", "s", r.wall_s).decimals(2));
@@ -1373,6 +1490,12 @@ pub struct StartupArgs {
     /// speed and steady currents (< 1 % = converged).
     #[arg(long)]
     pub check_step: bool,
+    /// Also run the full hopper with step rejection — a macro step across which the load's
+    /// force changes by more than N newtons is undone through both sides' saved states and
+    /// repeated as half steps (down to 1/64 of it) — and report the change of the figures
+    /// against the fixed macro step.
+    #[arg(long, value_name = "N")]
+    pub check_rejection: Option<f64>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -1397,9 +1520,11 @@ pub fn cli(a: &StartupArgs) -> std::result::Result<(), Box<dyn std::error::Error
             scheme: a.scheme,
             extrapolation: a.extrapolation,
             keep_every: 1,
+            reject_force_jump_n: None,
         },
         empty_t_end_s: a.t_end_empty,
         check_step: a.check_step,
+        check_rejection_n: a.check_rejection,
         progress: !a.quiet,
     };
     let r = run(&sc, &opts)?;

@@ -92,3 +92,49 @@ fn a_missing_fmu_is_a_clear_error() {
         "{e}"
     );
 }
+
+#[test]
+fn step_rejection_through_fmu_states_equals_the_in_process_run() {
+    // the site-level table's breakaway drop (23 kN) makes the master undo and repeat steps:
+    // through fmi2GetFMUstate / fmi2SetFMUstate on both FMUs, by cloning in process. A state
+    // that did not restore exactly (a step applied twice, the acceleration filter not rolled
+    // back) would part the two traces.
+    let dir = fmu_dir();
+    let s = setup();
+    let site = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/load_surrogate_site.toml"
+    ));
+    let o = MasterOptions {
+        reject_force_jump_n: Some(500.0),
+        ..opts()
+    };
+    let mut d_fmu = FmuDrive::new(&dir.join("FeederDrive.fmu"), &s).unwrap();
+    let mut l_fmu = FmuSurrogateLoad::new(&dir.join("FeederLoadSurrogate.fmu")).unwrap();
+    // both FMUs (the surrogate FMU ships the DEM-calibrated table, whose force rises by up
+    // to 0.4 kN per 2 ms step: a 100 N threshold splits those steps)
+    let fine = MasterOptions {
+        reject_force_jump_n: Some(100.0),
+        ..opts()
+    };
+    let a = cosim::run(&mut d_fmu, &mut l_fmu, &fine, None).unwrap();
+    let mut d_in = InProcessDrive::new(&s).unwrap();
+    let mut l_in = SurrogateLoad::load(None, true).unwrap();
+    let b = cosim::run(&mut d_in, &mut l_in, &fine, None).unwrap();
+    assert!(a.rejected > 0);
+    assert_eq!(a.rejected, b.rejected);
+    assert_eq!(a.sub_steps, b.sub_steps);
+    assert!(max_rel_diff(&a, &b, |x| x.drive.i_rms_a) < 1e-6);
+    assert!(max_rel_diff(&a, &b, |x| x.f_load_n) < 1e-6);
+    // the FMU drive with the site table in process: rejections happen, traces still agree
+    let mut d_fmu = FmuDrive::new(&dir.join("FeederDrive.fmu"), &s).unwrap();
+    let mut d_in = InProcessDrive::new(&s).unwrap();
+    let mut l1 = SurrogateLoad::load(Some(site), false).unwrap();
+    let mut l2 = SurrogateLoad::load(Some(site), false).unwrap();
+    let c = cosim::run(&mut d_fmu, &mut l1, &o, None).unwrap();
+    let d = cosim::run(&mut d_in, &mut l2, &o, None).unwrap();
+    assert!(c.rejected > 0, "the breakaway drop is rejected");
+    assert_eq!(c.rejected, d.rejected);
+    assert!(max_rel_diff(&c, &d, |x| x.drive.i_rms_a) < 1e-6);
+    assert!(max_rel_diff(&c, &d, |x| x.drive.v_belt_mps) < 1e-6);
+}

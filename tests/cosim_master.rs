@@ -183,3 +183,96 @@ fn bad_master_options_are_errors_naming_the_option() {
     .unwrap_err();
     assert!(e.to_string().contains(">= 0"), "{e}");
 }
+
+#[test]
+fn step_rejection_splits_the_breakaway_and_keeps_the_grid() {
+    // the site-level table falls from 1.25 × 90.89 kN at standstill to 90.89 kN over the
+    // first 0.02 m/s: ≈ 23 kN within a few macro steps of the breakaway
+    let s = setup(1190.0, RESISTANCE_N);
+    let h = cosim::DEFAULT_MACRO_STEP_S;
+    let fixed = run(&mut surrogate(), &s, opts(h, 8.0));
+    let jump = 500.0;
+    let o = MasterOptions {
+        reject_force_jump_n: Some(jump),
+        ..opts(h, 8.0)
+    };
+    let r = run(&mut surrogate(), &s, o);
+    assert!(r.rejected > 0, "the breakaway jump is rejected");
+    assert!(r.sub_steps > r.steps && r.smallest_step_s < h);
+    assert!(r.smallest_step_s >= h / f64::from(1u32 << cosim::MAX_HALVINGS) * (1.0 - 1e-12));
+    // the samples stay on the macro grid and are as many as with the fixed step
+    assert_eq!(r.samples.len(), fixed.samples.len());
+    for (k, x) in r.samples.iter().enumerate() {
+        assert!(
+            (x.t_s - k as f64 * h).abs() < 1e-9,
+            "sample {k} at {}",
+            x.t_s
+        );
+    }
+    // the force seen at the grid moves by no more than the jump per accepted step: at most
+    // 2^MAX_HALVINGS of them per macro step
+    let worst = r
+        .samples
+        .windows(2)
+        .map(|w| (w[1].f_load_n - w[0].f_load_n).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst <= jump * f64::from(1u32 << cosim::MAX_HALVINGS),
+        "{worst}"
+    );
+    // the fixed 2 ms step is converged (< 1 % on halving), so rejection moves the figures by
+    // less than that; energy still balances across the interface
+    let (a, b) = (fig(&fixed), fig(&r));
+    assert!(rel(a.current_a, b.current_a) < 0.01);
+    assert!(rel(a.full_speed_s.unwrap(), b.full_speed_s.unwrap()) < 0.01);
+    assert!(rel(a.breakaway_s.unwrap(), b.breakaway_s.unwrap()) < 0.01);
+    assert!(r.interface_energy_error().unwrap().abs() < 0.01);
+    // a load without a jump above the threshold: nothing rejected, the fixed-step run to
+    // the bit
+    let o = MasterOptions {
+        reject_force_jump_n: Some(1.0),
+        ..opts(h, 3.0)
+    };
+    let c = run(&mut ConstantLoad { force_n: SHEAR_N }, &s, o);
+    let f = run(&mut ConstantLoad { force_n: SHEAR_N }, &s, opts(h, 3.0));
+    assert_eq!(c.rejected, 0);
+    assert!(
+        c.samples
+            .iter()
+            .zip(&f.samples)
+            .all(|(x, y)| x.drive.i_rms_a.to_bits() == y.drive.i_rms_a.to_bits())
+    );
+}
+
+#[test]
+fn step_rejection_needs_states_and_a_positive_jump() {
+    /// A load that cannot save its state.
+    struct NoState;
+    impl BeltLoad for NoState {
+        fn describe(&self) -> String {
+            "stateless test load".into()
+        }
+        fn initialize(&mut self, _: f64, _: f64) -> Result<f64, cosim::CoSimError> {
+            Ok(0.0)
+        }
+        fn step(&mut self, _: f64, _: f64, _: f64) -> Result<f64, cosim::CoSimError> {
+            Ok(0.0)
+        }
+    }
+    let s = setup(1190.0, RESISTANCE_N);
+    let mut d = InProcessDrive::new(&s).unwrap();
+    let o = MasterOptions {
+        reject_force_jump_n: Some(100.0),
+        ..opts(2e-3, 0.1)
+    };
+    let e = cosim::run(&mut d, &mut NoState, &o, None).unwrap_err();
+    assert!(e.to_string().contains("cannot save its state"), "{e}");
+    for bad in [0.0, -5.0, f64::NAN] {
+        let o = MasterOptions {
+            reject_force_jump_n: Some(bad),
+            ..opts(2e-3, 0.1)
+        };
+        let e = cosim::run(&mut d, &mut surrogate(), &o, None).unwrap_err();
+        assert!(e.to_string().contains("--check-rejection"), "{e}");
+    }
+}

@@ -14,6 +14,7 @@
 //!   feeder DEM), which also packages `FeederLoadDEM.fmu` ([`package::build_dem`]).
 //! - [`state`]: the FMU-state registry (get/set/free FMU state) both C layers share.
 //! - [`package`]: writes the `.fmu` zip archives.
+//! - [`ssp`]: SSP 1.0 packages of coupled archives (`FeederStartup.ssp`).
 //! - [`crosscheck`]: the FMI cross-check result set of each archive (`feeder fmu cross-check`).
 //! - [`doc`]: `documentation/index.html` and the icon of each archive.
 //! - [`units`]: the units' SI definitions and display units written to the XML.
@@ -28,6 +29,7 @@ pub mod instance;
 pub mod model;
 pub mod models;
 pub mod package;
+pub mod ssp;
 pub mod state;
 pub mod units;
 pub mod uri;

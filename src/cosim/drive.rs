@@ -112,6 +112,21 @@ pub trait DriveSide {
     fn step(&mut self, t_s: f64, h_s: f64) -> Result<(), CoSimError>;
     /// Signals at the current communication point.
     fn signals(&mut self) -> Result<DriveSignals, CoSimError>;
+    /// Saves the whole state in one slot (a later save overwrites it), for a master that
+    /// rejects and repeats a step ([`super::MasterOptions::reject_force_jump_n`]).
+    fn save_state(&mut self) -> Result<(), CoSimError> {
+        Err(CoSimError::Option(format!(
+            "{}: cannot save its state (step rejection needs it)",
+            self.describe()
+        )))
+    }
+    /// Restores the state of the last [`DriveSide::save_state`].
+    fn restore_state(&mut self) -> Result<(), CoSimError> {
+        Err(CoSimError::Option(format!(
+            "{}: cannot restore a state",
+            self.describe()
+        )))
+    }
 }
 
 /// How the drive is configured for one run (the same for both paths).
@@ -130,6 +145,7 @@ pub struct DriveSetup {
 pub struct InProcessDrive {
     drive: Drive,
     resistance_n: f64,
+    saved: Option<Box<Drive>>,
 }
 
 impl InProcessDrive {
@@ -141,6 +157,7 @@ impl InProcessDrive {
         Ok(InProcessDrive {
             drive: Drive::new(&p).map_err(CoSimError::Drive)?,
             resistance_n: setup.resistance_n,
+            saved: None,
         })
     }
 }
@@ -166,6 +183,21 @@ impl DriveSide for InProcessDrive {
     }
     fn signals(&mut self) -> Result<DriveSignals, CoSimError> {
         Ok(DriveSignals::from_outputs(&self.drive.outputs()))
+    }
+    fn save_state(&mut self) -> Result<(), CoSimError> {
+        match &mut self.saved {
+            Some(s) => (**s).clone_from(&self.drive),
+            None => self.saved = Some(Box::new(self.drive.clone())),
+        }
+        Ok(())
+    }
+    fn restore_state(&mut self) -> Result<(), CoSimError> {
+        let s = self
+            .saved
+            .as_ref()
+            .ok_or_else(|| CoSimError::Option("drive: no state saved".into()))?;
+        self.drive.clone_from(s);
+        Ok(())
     }
 }
 
@@ -285,5 +317,11 @@ impl DriveSide for FmuDrive {
             e_shear_j: o[23],
             e_balance_j: o[24],
         })
+    }
+    fn save_state(&mut self) -> Result<(), CoSimError> {
+        self.slave.save_state()
+    }
+    fn restore_state(&mut self) -> Result<(), CoSimError> {
+        self.slave.restore_state()
     }
 }

@@ -6,8 +6,8 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
-use fmi::traits::FmiImport;
+use fmi::fmi2::instance::{CoSimulation, Common, FmuState, InstanceCS};
+use fmi::traits::{FmiImport, FmiStatus};
 
 use super::CoSimError;
 
@@ -25,6 +25,7 @@ pub struct FmuSlave {
     pub guid: String,
     vrs: HashMap<String, u32>,
     time_s: f64,
+    saved: Option<(FmuState, f64)>,
 }
 
 impl std::fmt::Debug for FmuSlave {
@@ -62,6 +63,7 @@ impl FmuSlave {
             instance,
             _import: import,
             path: path.to_path_buf(),
+            saved: None,
             model_name,
             guid,
             vrs,
@@ -144,6 +146,42 @@ impl FmuSlave {
             .exit_initialization_mode()
             .map_err(|e| self.err("fmi2ExitInitializationMode", format!("{e:?}")))?;
         self.time_s = t0_s;
+        Ok(())
+    }
+
+    /// `fmi2GetFMUstate` into the one slot this slave keeps (the first save allocates it,
+    /// later saves overwrite it).
+    pub fn save_state(&mut self) -> Result<(), CoSimError> {
+        match &self.saved {
+            Some((s, _)) => {
+                let st = self.instance.update_fmu_state(s);
+                st.ok()
+                    .map_err(|e| self.err("fmi2GetFMUstate", format!("{e:?}")))?;
+            }
+            None => {
+                let s = self
+                    .instance
+                    .get_fmu_state()
+                    .map_err(|e| self.err("fmi2GetFMUstate", format!("{e:?}")))?;
+                self.saved = Some((s, self.time_s));
+            }
+        }
+        if let Some(x) = self.saved.as_mut() {
+            x.1 = self.time_s;
+        }
+        Ok(())
+    }
+
+    /// `fmi2SetFMUstate` of the last [`FmuSlave::save_state`].
+    pub fn restore_state(&mut self) -> Result<(), CoSimError> {
+        let Some((s, t)) = &self.saved else {
+            return Err(self.err("fmi2SetFMUstate", "no state saved"));
+        };
+        let t = *t;
+        let st = self.instance.set_fmu_state(s);
+        st.ok()
+            .map_err(|e| self.err("fmi2SetFMUstate", format!("{e:?}")))?;
+        self.time_s = t;
         Ok(())
     }
 

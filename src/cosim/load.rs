@@ -31,6 +31,21 @@ pub trait BeltLoad {
     /// Advance by `h_s` with the belt speed held at `v_belt_mps`; returns the shear force at
     /// the end of the step [N].
     fn step(&mut self, t_s: f64, h_s: f64, v_belt_mps: f64) -> Result<f64, CoSimError>;
+    /// Saves the whole state in one slot (a later save overwrites it), for a master that
+    /// rejects and repeats a step. Default: not supported.
+    fn save_state(&mut self) -> Result<(), CoSimError> {
+        Err(CoSimError::Option(format!(
+            "{}: cannot save its state (step rejection needs it)",
+            self.describe()
+        )))
+    }
+    /// Restores the state of the last [`BeltLoad::save_state`].
+    fn restore_state(&mut self) -> Result<(), CoSimError> {
+        Err(CoSimError::Option(format!(
+            "{}: cannot restore a state",
+            self.describe()
+        )))
+    }
 }
 
 /// A constant shear force (the empty belt: 0 N; or a prescribed figure).
@@ -56,6 +71,12 @@ impl BeltLoad for ConstantLoad {
     fn step(&mut self, _t_s: f64, _h_s: f64, _v: f64) -> Result<f64, CoSimError> {
         Ok(self.force_n)
     }
+    fn save_state(&mut self) -> Result<(), CoSimError> {
+        Ok(())
+    }
+    fn restore_state(&mut self) -> Result<(), CoSimError> {
+        Ok(())
+    }
 }
 
 /// The surrogate table in process: `F = scale · table(|v|, a)`, with the belt acceleration
@@ -71,6 +92,7 @@ pub struct SurrogateLoad {
     pub accel_filter_time_s: f64,
     accel_mps2: f64,
     prev: Option<(f64, f64)>,
+    saved: Option<(f64, Option<(f64, f64)>)>,
 }
 
 impl SurrogateLoad {
@@ -82,6 +104,7 @@ impl SurrogateLoad {
             accel_filter_time_s: 0.02,
             accel_mps2: 0.0,
             prev: None,
+            saved: None,
         }
     }
 
@@ -137,6 +160,18 @@ impl BeltLoad for SurrogateLoad {
         self.prev = Some((t_s, v));
         Ok(self.force(v))
     }
+    fn save_state(&mut self) -> Result<(), CoSimError> {
+        self.saved = Some((self.accel_mps2, self.prev));
+        Ok(())
+    }
+    fn restore_state(&mut self) -> Result<(), CoSimError> {
+        let (a, prev) = self
+            .saved
+            .ok_or_else(|| CoSimError::Load("surrogate: no state saved".into()))?;
+        self.accel_mps2 = a;
+        self.prev = prev;
+        Ok(())
+    }
 }
 
 /// A belt-load FMU through the Rust `fmi` crate: input `belt_speed_mps`, output
@@ -187,5 +222,11 @@ impl BeltLoad for FmuSurrogateLoad {
         self.slave.set_reals_vr(&[self.vr_v], &[v])?;
         self.slave.do_step(t_s, h_s)?;
         self.force()
+    }
+    fn save_state(&mut self) -> Result<(), CoSimError> {
+        self.slave.save_state()
+    }
+    fn restore_state(&mut self) -> Result<(), CoSimError> {
+        self.slave.restore_state()
     }
 }

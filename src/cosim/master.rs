@@ -65,7 +65,16 @@ pub struct MasterOptions {
     pub extrapolation: Extrapolation,
     /// Keep every n-th macro step in the samples (≥ 1; the first and last are always kept).
     pub keep_every: usize,
+    /// Step rejection: a step across which the load's force changes by more than this [N]
+    /// is undone (both sides' saved FMU states restored) and repeated as two half steps,
+    /// down to the macro step / 2^[`MAX_HALVINGS`]; after an accepted step the step doubles
+    /// back towards the macro step. The communication points of the samples stay on the
+    /// macro-step grid. `None`: fixed macro step.
+    pub reject_force_jump_n: Option<f64>,
 }
+
+/// Halvings of the macro step a rejected step may go down to (2 ms → 31 µs).
+pub const MAX_HALVINGS: u32 = 6;
 
 impl Default for MasterOptions {
     fn default() -> Self {
@@ -75,6 +84,7 @@ impl Default for MasterOptions {
             scheme: Scheme::GaussSeidel,
             extrapolation: Extrapolation::Hold,
             keep_every: 1,
+            reject_force_jump_n: None,
         }
     }
 }
@@ -91,6 +101,13 @@ impl MasterOptions {
             return Err(CoSimError::Option(format!(
                 "--t-end must be in (0, 3600] s, got {}",
                 self.t_end_s
+            )));
+        }
+        if let Some(j) = self.reject_force_jump_n
+            && !(j.is_finite() && j > 0.0)
+        {
+            return Err(CoSimError::Option(format!(
+                "step-rejection force jump (--check-rejection) must be > 0 N, got {j}"
             )));
         }
         let n = (self.t_end_s / h).round();
@@ -132,6 +149,12 @@ pub struct CoSimRun {
     pub load: String,
     /// Number of macro steps.
     pub steps: usize,
+    /// Steps actually taken (macro steps and the parts of split ones).
+    pub sub_steps: usize,
+    /// Steps undone and repeated shorter (step rejection).
+    pub rejected: usize,
+    /// Shortest step taken [s].
+    pub smallest_step_s: f64,
 }
 
 impl CoSimRun {
@@ -190,32 +213,59 @@ pub fn run(
         v_load_mps: v0,
         e_load_j: 0.0,
     });
+    let (mut sub_steps, mut rejected, mut smallest) = (0usize, 0usize, h);
+    let h_min = h / f64::from(1u32 << MAX_HALVINGS);
     for k in 0..n {
-        let f_hold = match opts.extrapolation {
-            Extrapolation::Hold => f_k,
-            Extrapolation::Linear => (f_k + 0.5 * (f_k - f_prev)).max(0.0),
-        };
-        let v_start = sig.v_belt_mps;
-        drive.set_shear(f_hold)?;
-        drive.step(t, h)?;
-        let sig_new = drive.signals()?;
-        let v_given = match opts.scheme {
-            Scheme::GaussSeidel => sig_new.v_belt_mps,
-            Scheme::Jacobi => v_start,
-        };
-        let f_new = check_force(load.step(t, h, v_given)?, t + h)?;
-        t += h;
-        let p_load = f_new * v_given;
-        e_load += 0.5 * (p_load_prev + p_load) * h;
-        p_load_prev = p_load;
-        f_prev = f_k;
-        f_k = f_new;
-        sig = sig_new;
+        // the macro step [t, t + h], split while the force jumps
+        let mut left = h;
+        let mut sub = h;
+        let (mut f_hold, mut v_given) = (f_k, sig.v_belt_mps);
+        while left > 0.0 {
+            sub = sub.min(left);
+            if opts.reject_force_jump_n.is_some() {
+                drive.save_state()?;
+                load.save_state()?;
+            }
+            f_hold = match opts.extrapolation {
+                Extrapolation::Hold => f_k,
+                Extrapolation::Linear => (f_k + 0.5 * (f_k - f_prev)).max(0.0),
+            };
+            let v_start = sig.v_belt_mps;
+            drive.set_shear(f_hold)?;
+            drive.step(t, sub)?;
+            let sig_new = drive.signals()?;
+            v_given = match opts.scheme {
+                Scheme::GaussSeidel => sig_new.v_belt_mps,
+                Scheme::Jacobi => v_start,
+            };
+            let f_new = check_force(load.step(t, sub, v_given)?, t + sub)?;
+            if let Some(jump) = opts.reject_force_jump_n
+                && (f_new - f_k).abs() > jump
+                && sub > h_min * 1.5
+            {
+                drive.restore_state()?;
+                load.restore_state()?;
+                rejected += 1;
+                sub *= 0.5;
+                continue;
+            }
+            t += sub;
+            left -= sub;
+            sub_steps += 1;
+            smallest = smallest.min(sub);
+            let p_load = f_new * v_given;
+            e_load += 0.5 * (p_load_prev + p_load) * sub;
+            p_load_prev = p_load;
+            f_prev = f_k;
+            f_k = f_new;
+            sig = sig_new;
+            sub = (2.0 * sub).min(h);
+        }
         if (k + 1) % keep == 0 || k + 1 == n {
             samples.push(CoSimSample {
                 t_s: t,
                 drive: sig,
-                f_load_n: f_new,
+                f_load_n: f_k,
                 f_applied_n: f_hold,
                 v_load_mps: v_given,
                 e_load_j: e_load,
@@ -231,5 +281,8 @@ pub fn run(
         drive: drive.describe(),
         load: load.describe(),
         steps: n,
+        sub_steps,
+        rejected,
+        smallest_step_s: smallest,
     })
 }

@@ -24,8 +24,8 @@ pub use drive::{DriveSetup, DriveSide, DriveSignals, FmuDrive, InProcessDrive};
 pub use fmu_slave::FmuSlave;
 pub use load::{BeltLoad, ConstantLoad, FmuSurrogateLoad, SurrogateLoad};
 pub use master::{
-    CoSimRun, CoSimSample, DEFAULT_MACRO_STEP_S, Extrapolation, MasterOptions, Progress, Scheme,
-    run,
+    CoSimRun, CoSimSample, DEFAULT_MACRO_STEP_S, Extrapolation, MAX_HALVINGS, MasterOptions,
+    Progress, Scheme, run,
 };
 
 /// Errors of the co-simulation.
