@@ -427,9 +427,16 @@ fn run_fmu(action: FmuAction) -> Result<()> {
                 eprintln!("{}: no parameter set for {s}", feeder::ssp::SSP_NAME);
             }
             // FeederLoadDEM.fmu (ships the settled fill: computed once, then cached)
+            let dem = fmu::package::build_dem(&root, out.as_deref(), dem_scenario.as_deref())?;
+            println!("{}", dem.display());
+            // FeederStartupDEM.ssp: the drive and the DEM of that scenario
+            let sc = match &dem_scenario {
+                Some(p) => feeder::scenario::Scenario::load(p)?,
+                None => feeder::scenario::Scenario::default_builtin()?,
+            };
             println!(
                 "{}",
-                fmu::package::build_dem(&root, out.as_deref(), dem_scenario.as_deref())?.display()
+                feeder::ssp::write_dem(&dir, &dem, &sc, &dir)?.display()
             );
             Ok(())
         }

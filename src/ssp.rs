@@ -11,6 +11,9 @@
 //! curve is the one table the surrogate FMU ships (the DEM-calibrated CV014 after-alteration
 //! curve), so the CV013 before-alteration set differs from CV014 only where its scenario
 //! does; CV404 has no feeder or drive in the case study and gets no set.
+//!
+//! `FeederStartupDEM.ssp` couples the same drive to `FeederLoadDEM.fmu`, the feeder DEM with
+//! its settled fill, with the full-hopper set of the scenario that archive ships.
 
 use std::path::{Path, PathBuf};
 
@@ -153,13 +156,31 @@ pub fn parameter_sets() -> Result<(Vec<ParameterSet>, Vec<String>), SspError> {
     Ok((sets, skipped))
 }
 
-/// The system with the archives of `fmu_dir`.
-pub fn system(fmu_dir: &Path) -> Result<(System, Vec<String>), SspError> {
-    let drive = Component::of::<DriveModel>(
+/// The drive component of `FeederDrive.fmu` in `fmu_dir`.
+fn drive_component(fmu_dir: &Path) -> Result<Component, SspError> {
+    Ok(Component::of::<DriveModel>(
         DRIVE,
         fmu_dir.join("FeederDrive.fmu"),
         &[&["belt_shear_force_n"][..], &DRIVE_OUTPUTS[..]].concat(),
-    )?;
+    )?)
+}
+
+/// Belt speed drive → load, shear force load → drive.
+fn connections() -> Vec<Connection> {
+    vec![
+        Connection {
+            from: (DRIVE, "belt_speed_mps"),
+            to: (LOAD, "belt_speed_mps"),
+        },
+        Connection {
+            from: (LOAD, "shear_force_n"),
+            to: (DRIVE, "belt_shear_force_n"),
+        },
+    ]
+}
+
+/// The system with the archives of `fmu_dir`.
+pub fn system(fmu_dir: &Path) -> Result<(System, Vec<String>), SspError> {
     let load = Component::of::<LoadSurrogate>(
         LOAD,
         fmu_dir.join("FeederLoadSurrogate.fmu"),
@@ -173,22 +194,64 @@ pub fn system(fmu_dir: &Path) -> Result<(System, Vec<String>), SspError> {
                           motor, fluid coupling, gearbox, pulley, belt) coupled to the \
                           DEM-calibrated belt load"
                 .into(),
-            components: vec![drive, load],
-            connections: vec![
-                Connection {
-                    from: (DRIVE, "belt_speed_mps"),
-                    to: (LOAD, "belt_speed_mps"),
-                },
-                Connection {
-                    from: (LOAD, "shear_force_n"),
-                    to: (DRIVE, "belt_shear_force_n"),
-                },
-            ],
+            components: vec![drive_component(fmu_dir)?, load],
+            connections: connections(),
             parameter_sets,
             stop_time_s: startup::StartupOptions::default().master.t_end_s,
         },
         skipped,
     ))
+}
+
+/// Package name of the drive coupled to the feeder DEM.
+pub const SSP_DEM_NAME: &str = "FeederStartupDEM";
+
+/// The drive coupled to the feeder DEM itself: `FeederDrive.fmu` of `fmu_dir` and the
+/// `FeederLoadDEM.fmu` archive `dem_fmu` (its variable table read from the archive), with
+/// one parameter set, the full hopper of `scenario` — the scenario the DEM archive ships.
+pub fn dem_system(fmu_dir: &Path, dem_fmu: &Path, scenario: &Scenario) -> Result<System, SspError> {
+    let load = Component::from_archive(
+        LOAD,
+        dem_fmu.to_path_buf(),
+        &["belt_speed_mps", "shear_force_n"],
+    )?;
+    let s = startup::setups(scenario)?;
+    let name = stem(scenario);
+    Ok(System {
+        name: SSP_DEM_NAME,
+        description: "Belt feeder start-up under a full hopper: 110 kW drive coupled to the \
+                      feeder DEM (the settled fill shipped in FeederLoadDEM.fmu)"
+            .into(),
+        components: vec![drive_component(fmu_dir)?, load],
+        connections: connections(),
+        parameter_sets: vec![ParameterSet {
+            name: format!("{name}_full_hopper"),
+            description: format!(
+                "{}: full-hopper start-up on the feeder DEM, as `feeder startup --fidelity dem \
+                 {}` runs it; drive {}, conveyor resistance {:.0} N ({})",
+                scenario.meta.name,
+                scenario.file(),
+                s.params_file,
+                s.loaded.resistance_n,
+                s.resistance_source
+            ),
+            parameters: drive_parameters(&s.loaded),
+        }],
+        stop_time_s: startup::StartupOptions::default().master.t_end_s,
+    })
+}
+
+/// Writes `<out_dir>/FeederStartupDEM.ssp` ([`dem_system`]). Returns its path.
+pub fn write_dem(
+    fmu_dir: &Path,
+    dem_fmu: &Path,
+    scenario: &Scenario,
+    out_dir: &Path,
+) -> Result<PathBuf, SspError> {
+    Ok(fmu::ssp::write_ssp(
+        &dem_system(fmu_dir, dem_fmu, scenario)?,
+        out_dir,
+    )?)
 }
 
 /// Writes `<out_dir>/FeederStartup.ssp` from the archives in `fmu_dir`. Returns its path and

@@ -33,13 +33,13 @@ const NS_SSV: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterValue
 #[derive(Debug, Clone, PartialEq)]
 pub struct VarInfo {
     /// Variable name.
-    pub name: &'static str,
+    pub name: String,
     /// Causality.
     pub causality: Causality,
     /// A real (`Real` / `Float64`): the only type the parameter sets carry.
     pub real: bool,
     /// Unit (empty: dimensionless or not a real).
-    pub unit: &'static str,
+    pub unit: String,
     /// Whether the variable has a start value (inputs settable before initialization).
     pub has_start: bool,
     /// Bounds of a real.
@@ -70,11 +70,11 @@ impl Kind {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Connector {
     /// Variable name.
-    pub name: &'static str,
+    pub name: String,
     /// Direction (the variable's causality).
     pub kind: Kind,
     /// Unit of the variable.
-    pub unit: &'static str,
+    pub unit: String,
 }
 
 /// One FMU in the system.
@@ -113,16 +113,27 @@ impl Component {
                     Access::Boolean { start, .. } => (false, "", start.is_some(), None, None),
                 };
                 VarInfo {
-                    name: v.name,
+                    name: v.name.to_string(),
                     causality: v.causality,
                     real,
-                    unit,
+                    unit: unit.to_string(),
                     has_start,
                     min,
                     max,
                 }
             })
             .collect();
+        Self::from_table(name, archive, variables, connectors)
+    }
+
+    /// Component `name` packed from the FMI 2.0 `archive`, its variable table read from the
+    /// archive's `modelDescription.xml` (for models whose table this crate cannot see).
+    pub fn from_archive(
+        name: &'static str,
+        archive: PathBuf,
+        connectors: &[&str],
+    ) -> Result<Self, Error> {
+        let variables = archive_variables(&archive)?;
         Self::from_table(name, archive, variables, connectors)
     }
 
@@ -150,9 +161,9 @@ impl Component {
                     }
                 };
                 Ok(Connector {
-                    name: v.name,
+                    name: v.name.clone(),
                     kind,
-                    unit: v.unit,
+                    unit: v.unit.clone(),
                 })
             })
             .collect::<Result<Vec<_>, Error>>()?;
@@ -172,6 +183,67 @@ impl Component {
             .to_string_lossy();
         format!("resources/{file}")
     }
+}
+
+/// The variable table of an FMI 2.0 archive (`ModelVariables` of its `modelDescription.xml`).
+pub fn archive_variables(archive: &Path) -> Result<Vec<VarInfo>, Error> {
+    let bad = |m: String| Error::Package(format!("{}: {m}", archive.display()));
+    let file = std::fs::File::open(archive).map_err(|e| Error::Io {
+        path: archive.to_path_buf(),
+        source: e,
+    })?;
+    let mut zip = zip::ZipArchive::new(file).map_err(|e| bad(e.to_string()))?;
+    let mut text = String::new();
+    std::io::Read::read_to_string(
+        &mut zip
+            .by_name("modelDescription.xml")
+            .map_err(|e| bad(format!("modelDescription.xml: {e}")))?,
+        &mut text,
+    )
+    .map_err(|e| bad(format!("modelDescription.xml: {e}")))?;
+    let doc = roxmltree::Document::parse(&text).map_err(|e| bad(e.to_string()))?;
+    let num = |n: roxmltree::Node, a: &str| -> Result<Option<f64>, Error> {
+        n.attribute(a)
+            .map(|v| {
+                v.trim()
+                    .parse::<f64>()
+                    .map_err(|e| bad(format!("{a}={v:?}: {e}")))
+            })
+            .transpose()
+    };
+    let mut out = Vec::new();
+    for v in doc
+        .descendants()
+        .filter(|n| n.has_tag_name("ScalarVariable"))
+    {
+        let name = v.attribute("name").unwrap_or_default().to_string();
+        let causality = match v.attribute("causality").unwrap_or("local") {
+            "parameter" => Causality::Parameter,
+            "calculatedParameter" => Causality::CalculatedParameter,
+            "input" => Causality::Input,
+            "output" => Causality::Output,
+            _ => Causality::Local,
+        };
+        let Some(ty) = v.children().find(|c| c.is_element()) else {
+            return Err(bad(format!("variable {name} has no type element")));
+        };
+        let real = ty.has_tag_name("Real");
+        let unit = if real {
+            ty.attribute("unit").unwrap_or_default().to_string()
+        } else {
+            String::new()
+        };
+        out.push(VarInfo {
+            name,
+            causality,
+            real,
+            unit,
+            has_start: ty.attribute("start").is_some(),
+            min: if real { num(ty, "min")? } else { None },
+            max: if real { num(ty, "max")? } else { None },
+        });
+    }
+    Ok(out)
 }
 
 /// A connection from an output connector to an input connector.
@@ -275,7 +347,7 @@ impl System {
                 let n = self
                     .connections
                     .iter()
-                    .filter(|c| c.to == (comp.name, con.name))
+                    .filter(|c| c.to.0 == comp.name && c.to.1 == con.name)
                     .count();
                 if n != 1 {
                     return Err(Error::Table(format!(
@@ -344,10 +416,10 @@ impl System {
         Ok(())
     }
 
-    fn units(&self) -> Vec<&'static str> {
+    fn units(&self) -> Vec<&str> {
         self.components
             .iter()
-            .flat_map(|c| c.connectors.iter().map(|k| k.unit))
+            .flat_map(|c| c.connectors.iter().map(|k| k.unit.as_str()))
             .collect()
     }
 }
@@ -384,10 +456,7 @@ fn base_unit_attrs(def: &units::UnitDef) -> Vec<(&'static str, String)> {
     a
 }
 
-fn unit_defs(
-    what: &str,
-    mut names: Vec<&'static str>,
-) -> Result<Vec<&'static units::UnitDef>, Error> {
+fn unit_defs(what: &str, mut names: Vec<&str>) -> Result<Vec<&'static units::UnitDef>, Error> {
     names.retain(|u| !u.is_empty());
     names.sort_unstable();
     names.dedup();
@@ -472,7 +541,7 @@ pub fn ssd_xml(sys: &System) -> Result<String, Error> {
                                             for k in &c.connectors {
                                                 w.create_element("ssd:Connector")
                                                     .with_attributes([
-                                                        ("name", k.name),
+                                                        ("name", k.name.as_str()),
                                                         ("kind", k.kind.label()),
                                                     ])
                                                     .write_inner_content(|w| {
@@ -480,8 +549,11 @@ pub fn ssd_xml(sys: &System) -> Result<String, Error> {
                                                         if k.unit.is_empty() {
                                                             real.write_empty()?;
                                                         } else {
-                                                            real.with_attribute(("unit", k.unit))
-                                                                .write_empty()?;
+                                                            real.with_attribute((
+                                                                "unit",
+                                                                k.unit.as_str(),
+                                                            ))
+                                                            .write_empty()?;
                                                         }
                                                         Ok(())
                                                     })?;
@@ -540,7 +612,7 @@ pub fn ssv_xml(sys: &System, set: &ParameterSet) -> Result<String, Error> {
             .variables
             .iter()
             .find(|v| v.name == p.variable)
-            .map_or("", |v| v.unit);
+            .map_or("", |v| v.unit.as_str());
         rows.push((
             format!("{}.{}", p.component, p.variable),
             real(p.value),
@@ -641,10 +713,10 @@ mod tests {
 
     fn var(name: &'static str, causality: Causality, unit: &'static str) -> VarInfo {
         VarInfo {
-            name,
+            name: name.into(),
             causality,
             real: true,
-            unit,
+            unit: unit.into(),
             has_start: causality != Causality::Output,
             min: Some(0.0),
             max: Some(1e6),
@@ -750,7 +822,7 @@ mod tests {
         sys.connections[0].from = ("drive", "force_n");
         assert!(err(&sys).contains("no output connector"), "{}", err(&sys));
         let mut sys = system();
-        sys.components[1].connectors[0].unit = "rpm";
+        sys.components[1].connectors[0].unit = "rpm".into();
         assert!(err(&sys).contains("units differ"), "{}", err(&sys));
         let mut sys = system();
         sys.connections.pop();
@@ -817,5 +889,36 @@ mod tests {
         );
         let left: Vec<_> = std::fs::read_dir(&out).unwrap().collect();
         assert_eq!(left.len(), 1, "only the package: {left:?}");
+    }
+
+    #[test]
+    fn an_archives_table_read_back_is_the_models_table() {
+        use crate::models::DriveModel;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("FeederDrive.fmu");
+        let mut z = zip::ZipWriter::new(std::fs::File::create(&p).unwrap());
+        z.start_file(
+            "modelDescription.xml",
+            zip::write::SimpleFileOptions::default(),
+        )
+        .unwrap();
+        z.write_all(crate::xml::model_description_fmi2::<DriveModel>().as_bytes())
+            .unwrap();
+        z.finish().unwrap();
+        let from_xml = archive_variables(&p).unwrap();
+        let from_table = Component::of::<DriveModel>("d", p.clone(), &[])
+            .unwrap()
+            .variables;
+        assert_eq!(from_xml.len(), from_table.len());
+        for (a, b) in from_xml.iter().zip(&from_table) {
+            assert_eq!(a, b);
+        }
+        let missing = dir.path().join("none.fmu");
+        assert!(
+            archive_variables(&missing)
+                .unwrap_err()
+                .to_string()
+                .contains("none.fmu")
+        );
     }
 }

@@ -154,3 +154,32 @@ def test_simulate_ssp_reproduces_feeder_startup(ssp, fmu_dir, tmp_path, name):
         assert abs(py[k] / rs[k] - 1) < 0.005, (name, k, py[k], rs[k])
     assert np.isfinite(rs["full_speed_s"]), rs
     assert abs(py["full_speed_s"] - rs["full_speed_s"]) <= 2 * H + 1e-9, (name, py, rs)
+
+
+SSP_DEM = "FeederStartupDEM.ssp"
+
+
+def test_dem_package_validates_and_runs_as_the_fmpy_master(fmu_dir):
+    """FeederStartupDEM.ssp (the drive coupled to FeederLoadDEM.fmu, the tests' soft-coal
+    scenario) validates, and `simulate_ssp` over the first 0.7 s — switch-on, breakaway, the
+    shear building up — gives the current of the Gauss-Seidel fmpy master of
+    test_load_dem_fmu.py within 0.5 % sample by sample, the shear within 2 % of its largest
+    value (fmpy's SSP master is Jacobi: the load sees the belt speed one 2 ms step later;
+    measured 1.0 %)."""
+    from test_load_dem_fmu import fmpy_master
+
+    ssp = fmu_or_skip(fmu_dir, SSP_DEM)
+    ssd = read_ssd(str(ssp), validate=True)
+    assert sorted(e.name for e in ssd.system.elements) == ["drive", "load"]
+    [name] = ssv_names(ssp)
+    ps = read_ssv(str(ssp), resource=name, validate=True)
+    r = simulate_ssp(str(ssp), stop_time=0.7, step_size=H, parameter_set=ps)
+    py, _ = fmpy_master(fmu_dir, t_end=0.7, h=H)
+    n = len(r)
+    assert n == len(py["t"]) - 1
+    i_ssp, i_ref = r["drive.motor_current_rms_a"], py["i_a"][1:]
+    di = np.abs(i_ssp - i_ref) / np.maximum(i_ref, 1.0)
+    assert di.max() < 0.005, (di.max(), di.argmax())
+    f_ssp, f_ref = r["load.shear_force_n"], py["f_n"][1:]
+    assert f_ref.max() > 5e3, "the belt broke away and the DEM shear built up"
+    assert np.abs(f_ssp - f_ref).max() < 0.02 * f_ref.max()

@@ -321,8 +321,14 @@ impl CoSimModel for FeederLoadDem {
                 <h2>Assumptions and validity</h2>\n<ul><li>Starts at switch-on: the end of the \
                 fill, belt at rest.</li><li>Steps shorter than one DEM step accumulate; steps \
                 longer than 1 s are refused (about 10 s of wall time per simulated second at \
-                the shipped scenario on two cores).</li><li>The fill checkpoint makes most of \
-                the archive; its size grows with the scenario's particle count.</li></ul>\n\
+                the shipped scenario on two cores).</li><li>Size: the settled fill makes most of \
+                the archive — every sphere's position, velocity, rotation and contact history \
+                in double precision for a bit-exact restart, about 370 bytes per sphere, 250 \
+                compressed. The default scenario's 38 k spheres give an 11.1 MB archive, above \
+                the 10 MB of the FMI cross-check rules: shipping the fill is what makes \
+                instantiation take milliseconds instead of the minutes the fill takes to \
+                compute and settle. A scenario with fewer spheres (the soft-coal test scenario, \
+                15.6 k) stays under 10 MB.</li></ul>\n\
                 <h2>Reference data</h2>\n<p>The coal–steel friction is calibrated to the site's \
                 belt shear of 90.89 kN (CV014 at the servo's target load); the capacities of \
                 CV014, CV404 and CV013 were fitted while the model was chosen (docs/validation.md \
