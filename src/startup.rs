@@ -1088,35 +1088,16 @@ pub fn table(r: &StartupReport) -> Table {
         );
     }
     if let Some(c) = &r.step_check {
-        let lh = &c.loaded_half;
-        let eh = &c.empty_half;
-        let rows = [
-            (
-                "h/2: change of inrush RMS peak",
-                pct(l.inrush_peak_rms_a, lh.inrush_peak_rms_a),
-            ),
-            (
-                "h/2: change of time to full speed",
-                opt_pct(l.full_speed_s, lh.full_speed_s),
-            ),
-            (
-                "h/2: change of breakaway time",
-                opt_pct(l.breakaway_s, lh.breakaway_s),
-            ),
-            (
-                "h/2: change of loaded current",
-                pct(l.current_a, lh.current_a),
-            ),
-            (
-                "h/2: change of empty current",
-                pct(e.current_a, eh.current_a),
-            ),
-        ];
+        let mut rows = figure_changes("h/2", l, &c.loaded_half);
+        rows.push((
+            "h/2: change of empty current".into(),
+            pct(e.current_a, c.empty_half.current_a),
+        ));
         let worst = rows.iter().map(|r| r.1.abs()).fold(0.0, |a: f64, b| {
             if b.is_nan() { f64::INFINITY } else { a.max(b) }
         });
         for (name, v) in rows {
-            s.push(Row::new(name, "%", v).decimals(3));
+            s.push(Row::new(&name, "%", v).decimals(3));
         }
         s.note(format!(
             "macro step {} ms vs {} ms: largest change {:.3} % — {}",
@@ -1131,27 +1112,9 @@ pub fn table(r: &StartupReport) -> Table {
         ));
     }
     if let Some(c) = &r.rejection_check {
-        let lr = &c.loaded;
-        let rows = [
-            (
-                "step rejection: change of inrush RMS peak",
-                pct(l.inrush_peak_rms_a, lr.inrush_peak_rms_a),
-            ),
-            (
-                "step rejection: change of breakaway time",
-                opt_pct(l.breakaway_s, lr.breakaway_s),
-            ),
-            (
-                "step rejection: change of time to full speed",
-                opt_pct(l.full_speed_s, lr.full_speed_s),
-            ),
-            (
-                "step rejection: change of loaded current",
-                pct(l.current_a, lr.current_a),
-            ),
-        ];
+        let rows = figure_changes("step rejection", l, &c.loaded);
         for (name, v) in rows {
-            s.push(Row::new(name, "%", v).decimals(3));
+            s.push(Row::new(&name, "%", v).decimals(3));
         }
         s.note(format!(
             "a step across which the load force changes by > {:.0} N is undone (saved FMU states) \
@@ -1173,6 +1136,28 @@ pub fn table(r: &StartupReport) -> Table {
     }
     t.push(s);
     t
+}
+
+/// The change [%] of the start-up figures of `other` against `base`, labelled `<what>: …`.
+fn figure_changes(what: &str, base: &RunFigures, other: &RunFigures) -> Vec<(String, f64)> {
+    vec![
+        (
+            format!("{what}: change of inrush RMS peak"),
+            pct(base.inrush_peak_rms_a, other.inrush_peak_rms_a),
+        ),
+        (
+            format!("{what}: change of time to full speed"),
+            opt_pct(base.full_speed_s, other.full_speed_s),
+        ),
+        (
+            format!("{what}: change of breakaway time"),
+            opt_pct(base.breakaway_s, other.breakaway_s),
+        ),
+        (
+            format!("{what}: change of loaded current"),
+            pct(base.current_a, other.current_a),
+        ),
+    ]
 }
 
 /// Writes `path` (SPEC §7 columns + internal states).

@@ -115,17 +115,11 @@ pub trait DriveSide {
     /// Saves the whole state in one slot (a later save overwrites it), for a master that
     /// rejects and repeats a step ([`super::MasterOptions::reject_force_jump_n`]).
     fn save_state(&mut self) -> Result<(), CoSimError> {
-        Err(CoSimError::Option(format!(
-            "{}: cannot save its state (step rejection needs it)",
-            self.describe()
-        )))
+        Err(CoSimError::no_state(&self.describe(), "save"))
     }
     /// Restores the state of the last [`DriveSide::save_state`].
     fn restore_state(&mut self) -> Result<(), CoSimError> {
-        Err(CoSimError::Option(format!(
-            "{}: cannot restore a state",
-            self.describe()
-        )))
+        Err(CoSimError::no_state(&self.describe(), "restore"))
     }
 }
 

@@ -49,3 +49,12 @@ pub enum CoSimError {
     #[error("{0}")]
     Option(String),
 }
+
+impl CoSimError {
+    /// `what` cannot `verb` (save / restore) its state, which step rejection needs.
+    pub fn no_state(what: &str, verb: &str) -> Self {
+        CoSimError::Option(format!(
+            "{what}: cannot {verb} its state (step rejection needs it)"
+        ))
+    }
+}

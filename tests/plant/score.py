@@ -104,7 +104,7 @@ def main(argv=None):
                 return c, {"error": f"no diagnosis {out}", "wall_s": None}
             with open(out) as f:
                 d = json.load(f)
-            d.setdefault("wall_s", None)
+            d.setdefault("wall_s", d.get("runtime_s"))
             return c, d
         return c, run_one(a.feeder, csv, out)
 

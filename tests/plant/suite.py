@@ -13,9 +13,9 @@ from . import instruments as I
 from . import model as D
 from . import motor as M
 
-# the scored suite's seed; 2026, 140013 and 241224 are development suites (the method was
+# the scored suite's seed; 2026, 140013, 241224, 20261224 and 20261225 are development suites (the method was
 # changed while their results were on screen: docs/validation.md)
-BASE_SEED = 20261225
+BASE_SEED = 20261226
 DT_FINE = 0.0005
 ALL = ("i_motor_a", "v_line_v", "n_motor_rpm", "v_belt_mps", "p_kw", "f_shear_kn")
 CUR = ("i_motor_a",)
@@ -495,6 +495,17 @@ def list_cases():
     return "\n".join(lines)
 
 
+def _map(worker, tasks, jobs):
+    """worker over tasks, in `jobs` forked processes (results as they finish) or in this one."""
+    if jobs > 1 and len(tasks) > 1:
+        import multiprocessing as mp
+        with mp.get_context("fork").Pool(jobs) as pool:
+            yield from pool.imap_unordered(worker, tasks)
+    else:
+        for a in tasks:
+            yield worker(a)
+
+
 def _worker(args):
     idx, outdir = args
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -508,17 +519,9 @@ def generate(outdir, only=None, jobs=2):
     # longest first, for a balanced pool
     tasks.sort(key=lambda a: -build_case(a[0])[2]["duration_s"])
     results = []
-    if jobs > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-        with mp.get_context("fork").Pool(jobs) as pool:
-            for r in pool.imap_unordered(_worker, tasks):
-                print(f'{r["file"]:>11}  {r["case"]:<18} {r["runtime_s"]:6.1f} s', flush=True)
-                results.append(r)
-    else:
-        for a in tasks:
-            r = _worker(a)
-            print(f'{r["file"]:>11}  {r["case"]:<18} {r["runtime_s"]:6.1f} s', flush=True)
-            results.append(r)
+    for r in _map(_worker, tasks, jobs):
+        print(f'{r["file"]:>11}  {r["case"]:<18} {r["runtime_s"]:6.1f} s', flush=True)
+        results.append(r)
     path = os.path.join(outdir, "truth.json")
     truth = {}
     if os.path.exists(path):
@@ -551,12 +554,7 @@ def signals(outdir, only=None, jobs=2):
     idxs = sorted({case_index(n) for n in only}) if only else \
         [i for i, c in enumerate(CASES) if c[1]]
     tasks = [(i, outdir) for i in idxs]
-    if jobs > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-        with mp.get_context("fork").Pool(jobs) as pool:
-            results = list(pool.imap_unordered(_signal_worker, tasks))
-    else:
-        results = [_signal_worker(a) for a in tasks]
+    results = list(_map(_signal_worker, tasks, jobs))
     for r in sorted(results, key=lambda r: r["case"]):
         for name, e in r["effects"].items():
             print(f'{r["case"]:<18} {name:<22} signal chi2 {e["signal_chi2"]:10.1f}  '
