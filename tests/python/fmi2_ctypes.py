@@ -5,7 +5,9 @@ out of order). Used in-process by test_fmi2_sequences.py and in a subprocess by 
 
 import ctypes as C
 import os
+import shutil
 import tempfile
+import weakref
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -35,6 +37,9 @@ class Fmu2:
     def __init__(self, fmu_path, unpack_dir=None):
         self.fmu_path = Path(fmu_path)
         self.dir = Path(unpack_dir or tempfile.mkdtemp(prefix="fmu2_"))
+        if unpack_dir is None:
+            # the unpacked archive goes with this object (the loaded library stays mapped)
+            weakref.finalize(self, shutil.rmtree, self.dir, ignore_errors=True)
         with zipfile.ZipFile(self.fmu_path) as z:
             z.extractall(self.dir)
         root = ET.parse(self.dir / "modelDescription.xml").getroot()

@@ -1,7 +1,9 @@
 """Raw FMI 3.0 Co-Simulation calls through ctypes (test_fmi3.py, fmi3_fuzz.py)."""
 
 import ctypes as C
+import shutil
 import tempfile
+import weakref
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -13,6 +15,8 @@ Log = C.CFUNCTYPE(None, C.c_void_p, C.c_int, C.c_char_p, C.c_char_p)
 class Fmu3:
     def __init__(self, path):
         d = Path(tempfile.mkdtemp(prefix="fmu3_"))
+        # the unpacked archive goes with this object (the loaded library stays mapped)
+        weakref.finalize(self, shutil.rmtree, d, ignore_errors=True)
         with zipfile.ZipFile(path) as z:
             z.extractall(d)
         root = ET.parse(d / "modelDescription.xml").getroot()
