@@ -329,9 +329,7 @@ pub struct StartupReport {
 /// The drive configuration of a scenario's two runs.
 #[derive(Debug, Clone)]
 pub struct Setups {
-    /// Drive parameters of the scenario's drive file.
-    pub params: DriveParams,
-    /// Where they were read.
+    /// Where the drive parameters (`loaded.params`, `empty.params`) were read.
     pub params_file: String,
     /// Full hopper: the conveyor resistance of the scenario, the drive file's load mass.
     pub loaded: DriveSetup,
@@ -357,11 +355,10 @@ pub fn setups(sc: &Scenario) -> Result<Setups> {
             load_mass_kg_m: params.conveyor.load_mass_kg_m,
         },
         empty: DriveSetup {
-            params: params.clone(),
+            params,
             resistance_n: calc.empty_belt_n,
             load_mass_kg_m: 0.0,
         },
-        params,
         params_file,
         resistance_source,
     })
@@ -527,13 +524,21 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
             opts.master.t_end_s
         ))));
     }
+    // the step-rejection run comes last: refuse a bad threshold before the others run
+    if let Some(jump) = opts.check_rejection_n {
+        MasterOptions {
+            reject_force_jump_n: Some(jump),
+            ..opts.master
+        }
+        .validate()?;
+    }
     let Setups {
-        params,
         params_file,
         loaded: loaded_setup,
         empty: empty_setup,
         resistance_source,
     } = setups(sc)?;
+    let params = loaded_setup.params.clone();
     let i_n = params.motor.datasheet.rated_current_a;
     let v_nom = params.conveyor.nominal_speed_mps;
     let empty_resistance_n = empty_setup.resistance_n;

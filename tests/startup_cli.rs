@@ -242,6 +242,8 @@ fn bad_options_are_errors_naming_the_option() {
         (vec!["--t-end", "1"], "--t-end"),
         (vec!["--scheme", "newton"], "scheme"),
         (vec!["--drive", "remote"], "drive"),
+        (vec!["--check-rejection", "0"], "--check-rejection"),
+        (vec!["--check-rejection=-5"], "--check-rejection"),
     ] {
         let out = feeder()
             .args(["startup", "--drive", "inprocess", "--quiet", "--out"])
@@ -253,6 +255,8 @@ fn bad_options_are_errors_naming_the_option() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{err}");
+        // refused before any run: nothing written
+        assert!(!dir.path().join("startup.csv").exists(), "{args:?}");
     }
     // a missing scenario file is named
     let out = feeder()

@@ -48,31 +48,13 @@ pub struct VarInfo {
     pub max: Option<f64>,
 }
 
-/// Direction of a connector.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    /// Set by the system.
-    Input,
-    /// Computed by the component.
-    Output,
-}
-
-impl Kind {
-    fn label(self) -> &'static str {
-        match self {
-            Kind::Input => "input",
-            Kind::Output => "output",
-        }
-    }
-}
-
 /// A connector of a component: one of its inputs or outputs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Connector {
     /// Variable name.
     pub name: String,
-    /// Direction (the variable's causality).
-    pub kind: Kind,
+    /// Direction: the variable's causality, `Input` or `Output`.
+    pub kind: Causality,
     /// Unit of the variable.
     pub unit: String,
 }
@@ -151,8 +133,7 @@ impl Component {
                     Error::Table(format!("SSP component {name}: no variable {c:?}"))
                 })?;
                 let kind = match v.causality {
-                    Causality::Input => Kind::Input,
-                    Causality::Output => Kind::Output,
+                    k @ (Causality::Input | Causality::Output) => k,
                     other => {
                         return Err(Error::Table(format!(
                             "SSP component {name}: {c} is a {} variable, not an input or output",
@@ -302,7 +283,7 @@ impl System {
             .ok_or_else(|| Error::Table(format!("SSP {}: no component {name:?}", self.name)))
     }
 
-    fn connector(&self, (el, con): (&str, &str), kind: Kind) -> Result<&Connector, Error> {
+    fn connector(&self, (el, con): (&str, &str), kind: Causality) -> Result<&Connector, Error> {
         self.component(el)?
             .connectors
             .iter()
@@ -311,7 +292,7 @@ impl System {
                 Error::Table(format!(
                     "SSP {}: {el} has no {} connector {con:?}",
                     self.name,
-                    kind.label()
+                    kind.as_str()
                 ))
             })
     }
@@ -331,8 +312,8 @@ impl System {
             }
         }
         for c in &self.connections {
-            let a = self.connector(c.from, Kind::Output)?;
-            let b = self.connector(c.to, Kind::Input)?;
+            let a = self.connector(c.from, Causality::Output)?;
+            let b = self.connector(c.to, Causality::Input)?;
             if a.unit != b.unit {
                 return Err(Error::Table(format!(
                     "SSP {}: {}.{} [{}] connected to {}.{} [{}]: units differ",
@@ -343,7 +324,11 @@ impl System {
         // every input connector is driven (an undriven one would be set to 0 by importers
         // that hold connector values)
         for comp in &self.components {
-            for con in comp.connectors.iter().filter(|c| c.kind == Kind::Input) {
+            for con in comp
+                .connectors
+                .iter()
+                .filter(|c| c.kind == Causality::Input)
+            {
                 let n = self
                     .connections
                     .iter()
@@ -386,7 +371,7 @@ impl System {
                 if comp
                     .connectors
                     .iter()
-                    .any(|c| c.name == p.variable && c.kind == Kind::Input)
+                    .any(|c| c.name == p.variable && c.kind == Causality::Input)
                 {
                     return Err(Error::Table(format!(
                         "SSP parameter set {}: {}.{} is a connected input, its value comes \
@@ -542,7 +527,7 @@ pub fn ssd_xml(sys: &System) -> Result<String, Error> {
                                                 w.create_element("ssd:Connector")
                                                     .with_attributes([
                                                         ("name", k.name.as_str()),
-                                                        ("kind", k.kind.label()),
+                                                        ("kind", k.kind.as_str()),
                                                     ])
                                                     .write_inner_content(|w| {
                                                         let real = w.create_element("ssc:Real");

@@ -90,7 +90,8 @@ impl Default for MasterOptions {
 }
 
 impl MasterOptions {
-    fn validate(&self) -> Result<usize, CoSimError> {
+    /// Checks the options (each error names its option); returns the number of macro steps.
+    pub fn validate(&self) -> Result<usize, CoSimError> {
         let h = self.macro_step_s;
         if !(h.is_finite() && h > 0.0 && h <= 0.1) {
             return Err(CoSimError::Option(format!(

@@ -503,8 +503,8 @@ impl StartModel for DriveModel {
                 // (effect parameter, machine parameter, side, the machine's own conflict
                 // names the effect). The magnetizing reactance is not specific: the
                 // calibrated X_m scale of another motor structure also moves beyond 3σ
-                // under a phase unbalance, belt slip or a meter lag (docs/diagnose.md,
-                // decision 12); the supply reactance, the fill law and the belt stiffness
+                // under a phase unbalance, belt slip or a meter lag (docs/diagnose.md, "Decisions
+                // made while looking at the development suites"); the supply reactance, the fill law and the belt stiffness
                 // did not on any recording without their effect.
                 let beyond: &[(&str, &str, Side, bool)] = match e {
                     Effect::SupplyVoltageSag { .. } => {
