@@ -392,11 +392,13 @@ enum FmuAction {
         #[arg(long)]
         dem_scenario: Option<PathBuf>,
     },
-    /// Write the FMI cross-check result set of every FeederDrive and FeederLoadSurrogate
-    /// archive (FMI 2.0 and 3.0): fmus/<version>/cs/<platform>/feeder/<version>/<Model>/ with
-    /// the archive, <Model>_in.csv, <Model>_ref.csv, <Model>_ref.opt and ReadMe.md.
+    /// Write the FMI cross-check result set of every archive (FMI 2.0 and 3.0):
+    /// fmus/<version>/cs/<platform>/feeder/<version>/<Model>/ with the archive,
+    /// <Model>_in.csv, <Model>_ref.csv, <Model>_ref.opt and ReadMe.md. FeederLoadDEM's set is
+    /// written when its archive is in the folder (its reference runs on the archive's fill).
     CrossCheck {
-        /// Folder of the built archives (default: build them into target/fmu first).
+        /// Folder of the built archives (default: build FeederDrive and FeederLoadSurrogate
+        /// into target/fmu first; FeederLoadDEM if `feeder fmu build` left it there).
         #[arg(long)]
         fmu_dir: Option<PathBuf>,
         /// Root of the result set (default: target/fmu-cross-check).
@@ -452,6 +454,30 @@ fn run_fmu(action: FmuAction) -> Result<()> {
             let out =
                 out.unwrap_or_else(|| fmu::package::target_dir(&root).join("fmu-cross-check"));
             for d in fmu::crosscheck::write_all(&fmu_dir, &root.join("models"), &out)? {
+                println!("{}", d.display());
+            }
+            // FeederLoadDEM: by its packager, on the archive's own fill (if built)
+            let dem = fmu::package::cross_check_dem(&root, &fmu_dir, &out)?;
+            if dem.is_empty() {
+                eprintln!(
+                    "no {} in {}: no DEM cross-check set (feeder fmu build writes it)",
+                    fmu::package::DEM_FMU,
+                    fmu_dir.display()
+                );
+            }
+            for d in dem {
+                // both folders hold the archive as `<model identifier>.fmu`
+                let size = std::fs::metadata(d.join(fmu::package::DEM_FMU)).map(|m| m.len());
+                if let Ok(n) = size
+                    && n as f64 > 10e6
+                {
+                    eprintln!(
+                        "warning: {} is {:.1} MB, above the 10 MB of the FMI cross-check \
+                         rules (a scenario with fewer spheres stays under; docs/fmu.md)",
+                        d.display(),
+                        n as f64 * 1e-6
+                    );
+                }
                 println!("{}", d.display());
             }
             Ok(())

@@ -294,6 +294,61 @@ pub fn write_case<M: CrossCheck>(
     Ok(dir)
 }
 
+/// Writes the cross-check folder of archive `t` with the reference run on the archive's own
+/// `resources/` (unpacked next to `root` and removed afterwards): for a model whose resources
+/// are made at build time, such as the DEM's settled fill, so that the reference is what
+/// ships. Returns the folder.
+pub fn write_case_from_archive<M: CrossCheck>(
+    t: &FmuTarget,
+    archive: &Path,
+    root: &Path,
+) -> Result<PathBuf, Error> {
+    let staging = root.join(format!(".resources-{}", M::INFO.model_identifier));
+    let _ = std::fs::remove_dir_all(&staging);
+    let result = unpack_resources(archive, &staging)
+        .and_then(|res| write_case::<M>(t, archive, Some(&res), root));
+    let _ = std::fs::remove_dir_all(&staging);
+    result
+}
+
+/// Unpacks the `resources/` entries of `archive` into `dir`; returns `dir/resources`.
+fn unpack_resources(archive: &Path, dir: &Path) -> Result<PathBuf, Error> {
+    let bad = |m: String| Error::Package(format!("{}: {m}", archive.display()));
+    let file = std::fs::File::open(archive).map_err(|e| Error::Io {
+        path: archive.to_path_buf(),
+        source: e,
+    })?;
+    let mut zip = zip::ZipArchive::new(file).map_err(|e| bad(e.to_string()))?;
+    let res = dir.join("resources");
+    std::fs::create_dir_all(&res).map_err(|e| Error::Io {
+        path: res.clone(),
+        source: e,
+    })?;
+    for i in 0..zip.len() {
+        let mut entry = zip.by_index(i).map_err(|e| bad(e.to_string()))?;
+        // `enclosed_name` refuses absolute paths and `..`
+        let Some(name) = entry.enclosed_name() else {
+            return Err(bad(format!("unsafe entry name {:?}", entry.name())));
+        };
+        if !name.starts_with("resources") || entry.is_dir() {
+            continue;
+        }
+        let path = dir.join(name);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| Error::Io {
+                path: parent.to_path_buf(),
+                source: e,
+            })?;
+        }
+        let mut out = std::fs::File::create(&path).map_err(|e| Error::Io {
+            path: path.clone(),
+            source: e,
+        })?;
+        std::io::copy(&mut entry, &mut out).map_err(|e| Error::Io { path, source: e })?;
+    }
+    Ok(res)
+}
+
 /// Writes the cross-check folders of every archive of [`crate::package::targets`] found in
 /// `fmu_dir`, below `root`, with the resources of `models_dir`.
 pub fn write_all(fmu_dir: &Path, models_dir: &Path, root: &Path) -> Result<Vec<PathBuf>, Error> {
@@ -328,6 +383,34 @@ mod tests {
         assert_eq!(s.at(-1.0), 0.0);
         assert!((s.at(1.5) - 0.35).abs() < 1e-12);
         assert_eq!(s.at(5.0), 0.7);
+    }
+
+    #[test]
+    fn only_the_archives_resources_are_unpacked() {
+        use std::io::Write as _;
+        let dir = tempfile::tempdir().unwrap();
+        let archive = dir.path().join("m.fmu");
+        let mut z = zip::ZipWriter::new(std::fs::File::create(&archive).unwrap());
+        let opt = zip::write::SimpleFileOptions::default();
+        for (name, text) in [
+            ("modelDescription.xml", "<x/>"),
+            ("resources/a.toml", "a = 1"),
+            ("resources/sub/b.bin", "b"),
+            ("binaries/linux64/m.so", "elf"),
+        ] {
+            z.start_file(name, opt).unwrap();
+            z.write_all(text.as_bytes()).unwrap();
+        }
+        z.finish().unwrap();
+        let out = dir.path().join("unpacked");
+        let res = unpack_resources(&archive, &out).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(res.join("a.toml")).unwrap(),
+            "a = 1"
+        );
+        assert_eq!(std::fs::read_to_string(res.join("sub/b.bin")).unwrap(), "b");
+        assert!(!out.join("modelDescription.xml").exists());
+        assert!(!out.join("binaries").exists());
     }
 
     #[test]

@@ -323,6 +323,44 @@ pub fn build_dem(
     package_dem(root, &out, scenario.as_deref())
 }
 
+/// Writes the FMI cross-check folders of the DEM archives in `fmu_dir` below `out` (built
+/// [`DEM_PACKAGER`], `--cross-check`). Returns the folders; none if `fmu_dir` holds no DEM
+/// archive.
+pub fn cross_check_dem(root: &Path, fmu_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, Error> {
+    if !fmu_dir.join(DEM_FMU).exists() && !fmu_dir.join(DEM_FMU3).exists() {
+        return Ok(Vec::new());
+    }
+    cargo_build_crates(root, &[DEM_CRATE])?;
+    let abs = |p: &Path| {
+        std::path::absolute(p).map_err(|e| Error::Io {
+            path: p.to_path_buf(),
+            source: e,
+        })
+    };
+    let exe = target_dir(root).join("release").join(DEM_PACKAGER);
+    let output = Command::new(&exe)
+        .current_dir(root)
+        .arg("--cross-check")
+        .arg(abs(out)?)
+        .arg("--fmu-dir")
+        .arg(abs(fmu_dir)?)
+        .stderr(std::process::Stdio::inherit())
+        .output()
+        .map_err(|e| Error::Package(format!("cannot run {}: {e}", exe.display())))?;
+    if !output.status.success() {
+        return Err(Error::Package(format!(
+            "{} --cross-check failed ({})",
+            exe.display(),
+            output.status
+        )));
+    }
+    Ok(String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .filter(|l| !l.is_empty())
+        .map(PathBuf::from)
+        .collect())
+}
+
 /// Runs the (already built) [`DEM_PACKAGER`].
 fn package_dem(root: &Path, out_dir: &Path, scenario: Option<&Path>) -> Result<PathBuf, Error> {
     let out_dir = std::path::absolute(out_dir).map_err(|e| Error::Io {

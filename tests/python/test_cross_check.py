@@ -34,8 +34,9 @@ def model_dirs(root):
 
 def test_every_archive_has_a_valid_cross_check_folder(cc_root):
     dirs = list(model_dirs(cc_root))
-    # FeederDrive and FeederLoadSurrogate, each in FMI 2.0 and 3.0
-    assert len(dirs) == 4, dirs
+    # FeederDrive, FeederLoadSurrogate and FeederLoadDEM, each in FMI 2.0 and 3.0
+    assert len(dirs) == 6, dirs
+    assert sum(os.path.basename(d) == "FeederLoadDEM" for d in dirs) == 2, dirs
     for d in dirs:
         problems = validate_test_fmu(d)
         assert problems == [], "\n".join(problems)
@@ -71,3 +72,27 @@ def test_fmpy_reproduces_the_reference(cc_root):
         open(os.path.join(rdir, "passed"), "w").close()
         problems = validate_cross_check_result(rdir)
         assert problems == [], "\n".join(problems)
+
+
+def test_the_dem_reference_does_not_depend_on_the_thread_count(cc_root):
+    """FeederLoadDEM's `_ref.csv` is computed with the scenario's worker threads (2); the DEM
+    sums its forces in a fixed order, so the archive run by fmpy on one thread gives the same
+    numbers to round-off — a much tighter check than the cross-check band."""
+    d = next(d for d in model_dirs(cc_root)
+             if os.path.basename(d) == "FeederLoadDEM" and os.sep + "2.0" + os.sep in d)
+    name = "FeederLoadDEM"
+    opt = read_ref_opt_file(os.path.join(d, f"{name}_ref.opt"))
+    ref = read_csv(os.path.join(d, f"{name}_ref.csv"))
+    inp = read_csv(os.path.join(d, f"{name}_in.csv"))
+    res = fmpy.simulate_fmu(os.path.join(d, f"{name}.fmu"), start_time=opt["StartTime"],
+                            stop_time=opt["StopTime"], step_size=opt["StepSize"],
+                            output_interval=opt["OutputInterval"], input=inp,
+                            start_values={"dem_threads": 1},
+                            output=list(ref.dtype.names[1:]))
+    assert len(res) == len(ref)
+    # the belt was driven: the case is not a fill at rest throughout
+    assert ref["shear_force_n"][-1] > 1e3 and ref["gate_mass_flow_tph"][-1] > 100
+    for n in ref.dtype.names[1:]:
+        scale = max(np.abs(ref[n]).max(), 1e-12)
+        dev = np.abs(res[n] - ref[n]).max() / scale
+        assert dev < 1e-9, f"{n}: {dev:.2e} of its range apart on one thread"

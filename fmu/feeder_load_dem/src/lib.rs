@@ -28,7 +28,9 @@ use std::sync::Arc;
 use feeder::feeder_dem::{self, DemSettings, FeederDem, FeederDemError, RobertsPressure};
 use feeder::scenario::Scenario;
 use fmu::Error;
+use fmu::crosscheck::{self, Case, CrossCheck, Signal};
 use fmu::model::{CoSimModel, ModelInfo};
+use fmu::package::{FmiVersion, FmuTarget};
 use fmu::variable::{Variable, int_output, int_param, real_input, real_output, real_param};
 use serde::{Deserialize, Serialize};
 
@@ -515,6 +517,53 @@ impl CoSimModel for FeederLoadDem {
         r.dem.advance(due).map_err(dem_err("DEM step"))?;
         self.sample()
     }
+}
+
+impl CrossCheck for FeederLoadDem {
+    fn case() -> Case {
+        Case {
+            stop_s: 0.4,
+            step_s: 2e-3,
+            // an output row per step: importers such as fmpy step at the output interval, and
+            // the DEM's response to a ramp held over 10 ms differs from 2 ms by ~30 %
+            output_interval_s: 2e-3,
+            inputs: vec![Signal {
+                name: "belt_speed_mps",
+                vr: vr::BELT_SPEED,
+                points: vec![(0.0, 0.0), (0.05, 0.0), (0.25, 0.5), (0.4, 0.5)],
+            }],
+            description: "From the settled fill at switch-on: the belt at rest for 50 ms, run \
+                          up to 0.5 m/s over 0.2 s, then running: the shear force from the \
+                          fill at rest through breakaway as the belt drags the material out, \
+                          the vertical belt load, the gate flow and the bed height. The DEM \
+                          runs with the scenario's worker threads (dem_threads at its start \
+                          value 0); its force sums are in a fixed order, so the result does not \
+                          depend on the thread count.",
+            excluded: &[],
+        }
+    }
+}
+
+/// Writes the FMI cross-check folders of the DEM archives found in `fmu_dir`
+/// ([`fmu::package::DEM_FMU`], [`fmu::package::DEM_FMU3`]) below `root`, each reference run
+/// on the archive's own resources. Returns the folders; an archive that is not there is
+/// skipped (`feeder fmu build` writes both).
+pub fn write_cross_check(fmu_dir: &Path, root: &Path) -> Result<Vec<PathBuf>, Error> {
+    let mut dirs = Vec::new();
+    for (file, version) in [
+        (fmu::package::DEM_FMU, FmiVersion::V2),
+        (fmu::package::DEM_FMU3, FmiVersion::V3),
+    ] {
+        let archive = fmu_dir.join(file);
+        if !archive.exists() {
+            continue;
+        }
+        let t = FmuTarget::new::<FeederLoadDem>(file, fmu::package::DEM_CRATE, version);
+        dirs.push(crosscheck::write_case_from_archive::<FeederLoadDem>(
+            &t, &archive, root,
+        )?);
+    }
+    Ok(dirs)
 }
 
 fmu::export_fmi2!(FeederLoadDem);

@@ -4,6 +4,10 @@
 //!
 //! `feeder-load-dem-package --describe` (`--describe3`): prints the FMI 2.0 (3.0)
 //! `modelDescription.xml` only (no fill, no archive; `feeder fmu describe FeederLoadDEM.fmu`).
+//!
+//! `feeder-load-dem-package --cross-check OUT --fmu-dir DIR`: writes the FMI cross-check
+//! folders of `DIR/FeederLoadDEM.fmu` and `DIR/FeederLoadDEM_fmi3.fmu` below `OUT` and prints
+//! them (`feeder fmu cross-check`).
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -22,6 +26,7 @@ fn main() -> ExitCode {
             print!("{}", feeder_load_dem::model_description_fmi3());
             return ExitCode::SUCCESS;
         }
+        Some(a) if a == "--cross-check" => return cross_check(),
         _ => {}
     }
     let mut args = std::env::args_os().skip(1);
@@ -73,6 +78,35 @@ fn main() -> ExitCode {
                 p.cache_dir.display(),
                 t0.elapsed().as_secs_f64()
             );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("feeder-load-dem-package: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// `--cross-check OUT --fmu-dir DIR`.
+fn cross_check() -> ExitCode {
+    let args: Vec<_> = std::env::args_os().skip(1).collect();
+    let (Some(out), Some(flag), Some(dir), None) =
+        (args.get(1), args.get(2), args.get(3), args.get(4))
+    else {
+        eprintln!("feeder-load-dem-package: usage: --cross-check OUT --fmu-dir DIR");
+        return ExitCode::from(2);
+    };
+    if flag != "--fmu-dir" {
+        eprintln!(
+            "feeder-load-dem-package: unknown argument {flag:?} (--cross-check OUT --fmu-dir DIR)"
+        );
+        return ExitCode::from(2);
+    }
+    match feeder_load_dem::write_cross_check(std::path::Path::new(dir), std::path::Path::new(out)) {
+        Ok(dirs) => {
+            for d in dirs {
+                println!("{}", d.display());
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {
