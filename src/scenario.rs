@@ -1276,9 +1276,9 @@ mod tests {
     }
 
     #[test]
-    fn every_scenario_file_under_models_loads() {
-        // the experiments are run from their files by hand; a key renamed or mistyped there
-        // must fail here, not an hour into a run
+    fn every_scenario_file_under_models_and_the_fixtures_loads() {
+        // the shipped scenarios and the tests' fixtures: a key renamed in the scenario format
+        // must fail here, not in a run
         fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
             for e in std::fs::read_dir(dir).unwrap() {
                 let p = e.unwrap().path();
@@ -1294,12 +1294,12 @@ mod tests {
                 }
             }
         }
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let mut files = vec![];
-        walk(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models"),
-            &mut files,
-        );
-        assert!(files.len() >= 30, "{} scenario files", files.len());
+        walk(&root.join("models"), &mut files);
+        // CV014, CV013 before, CV404 and the seed's soft-coal CV014
+        assert!(files.len() >= 4, "{} scenario files in models/", files.len());
+        walk(&root.join("tests/fixtures"), &mut files);
         for f in &files {
             let s = Scenario::load(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
             if s.dem.is_some() {

@@ -2998,11 +2998,11 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
 mod tests {
     use super::*;
 
-    /// models/experiments/coarse_layer_default/: the default scenario before the fine-layer default, with
+    /// tests/fixtures/coarse_layer_default/: the default scenario before the fine-layer default, with
     /// its calibration file, the stored single-path runs (fingerprint
     /// 29c1f91f004ec26e) that the re-fit and fingerprint-stability tests read.
     fn archived_default_dir() -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("models/experiments/coarse_layer_default")
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/coarse_layer_default")
     }
 
     fn archived_default() -> Scenario {
@@ -3040,7 +3040,7 @@ mod tests {
             t.contains("R 0.08 m above") && !t.contains("resupplied"),
             "{t}"
         );
-        // fine through the slice, resupplied (models/experiments/cv014_fine_resupply_stream_cal.toml)
+        // fine through the slice, resupplied (lab/experiments/cv014_fine_resupply_stream_cal.toml)
         st.fine_layer_m = 3.0;
         st.resupply = true;
         let t = particle_model_text(&st);
@@ -3063,7 +3063,7 @@ mod tests {
 
     #[test]
     fn stream_match_text_of_one_run() {
-        // the R 0.04 run of models/experiments/fine_r040: 873 kg/m³ at ρp 1692.9
+        // the R 0.04 run of lab/experiments/fine_r040: 873 kg/m³ at ρp 1692.9
         let m = StreamMatch {
             target_kg_m3: 860.0,
             packing_fraction: 873.0 / 1692.9,
@@ -3819,7 +3819,7 @@ mod tests {
 
     #[test]
     fn a_saturated_outlet_servo_is_flagged() {
-        // models/experiments/spread: gain at the bound 40, 31 % of Vf through the outlet
+        // lab/experiments/spread: gain at the bound 40, 31 % of Vf through the outlet
         let bad = Settle {
             lid_gain: 40.0,
             outlet_ratio: 0.31,
@@ -4400,7 +4400,7 @@ mod tests {
         // reaches CV013, whose geometry stays its own
         let text = std::fs::read_to_string(
             Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("models/experiments/cv014_fine_s1.8_resupply_stream_matched.toml"),
+                .join("tests/fixtures/cv014_fine_s1.8_resupply_stream_matched.toml"),
         )
         .unwrap();
         let exp = toml::from_str::<toml::Table>(&text).unwrap()["dem"].clone();
@@ -4706,7 +4706,7 @@ mod tests {
 
     #[test]
     fn target_load_runs_refit_at_the_target_load_as_by_hand() {
-        // the three coal–steel runs of models/experiments/overburden_width/dem_calibration.toml
+        // the three coal–steel runs of lab/experiments/overburden_width/dem_calibration.toml
         // (μcs = 0.35 s; shear ± SE, load through the outlet in the window, target Vf =
         // pvod·BF·Lh 123.39 kN): the weighted line by hand gives μcs* 0.462 ± 0.052
         // (docs/dem-experiments.md)
