@@ -17,7 +17,7 @@ use anyhow::{Context, Result, bail};
 use dem::World;
 
 /// The deck, shipped with the repository (a copy of the shared one).
-pub const BENCH_DECK: &str = include_str!("../dem/bench/bench_box.in");
+pub const BENCH_DECK: &str = include_str!("../crates/dem/bench/bench_box.in");
 
 /// Options of `feeder bench dem`.
 #[derive(Debug, Clone)]

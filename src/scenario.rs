@@ -1298,7 +1298,11 @@ mod tests {
         let mut files = vec![];
         walk(&root.join("models"), &mut files);
         // CV014, CV013 before, CV404 and the seed's soft-coal CV014
-        assert!(files.len() >= 4, "{} scenario files in models/", files.len());
+        assert!(
+            files.len() >= 4,
+            "{} scenario files in models/",
+            files.len()
+        );
         walk(&root.join("tests/fixtures"), &mut files);
         for f in &files {
             let s = Scenario::load(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));

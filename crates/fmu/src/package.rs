@@ -115,10 +115,11 @@ pub fn targets() -> Vec<FmuTarget> {
     ]
 }
 
-/// The workspace root this crate was built in (the parent of `fmu/`).
+/// The workspace root this crate was built in (two levels above `crates/fmu/`).
 pub fn default_workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
+        .ancestors()
+        .nth(2)
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."))
 }

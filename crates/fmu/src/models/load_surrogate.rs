@@ -16,7 +16,7 @@ use crate::variable::{
 pub const TABLE_FILE: &str = "load_surrogate.toml";
 
 /// The table shipped with the source (used when the importer gives no resources folder).
-pub const BUILTIN_TABLE: &str = include_str!("../../../models/load_surrogate.toml");
+pub const BUILTIN_TABLE: &str = include_str!("../../../../models/load_surrogate.toml");
 
 /// Value references of `FeederLoadSurrogate`.
 pub mod vr {
@@ -392,7 +392,10 @@ pub(crate) mod shipped {
 
     /// Reads the file from the source tree.
     pub fn raw() -> Raw {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/load_surrogate.toml");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../models/load_surrogate.toml"
+        );
         let text = std::fs::read_to_string(path).unwrap();
         let t: toml::Table = toml::from_str(&text).unwrap();
         let num = |v: &toml::Value| {
