@@ -51,7 +51,7 @@ pub fn belt_speed(t_s: f64, v_final: f64) -> f64 {
 /// Builds the example world: a 2.5 m × 1 m rubber belt (mesh, conveyor velocity along +x),
 /// steel skirt plates and back plate (meshes), a pour source of coal spheres and two-sphere
 /// clumps above the tail, and a discharge region below the open head end. Materials: the
-/// shipped library (SPEC Tables 13/15, optimised G 1e6), μs 0.5 and μr 0.3 (the shared
+/// shipped library (seed Tables 13/15, optimised G 1e6), μs 0.5 and μr 0.3 (the shared
 /// LIGGGHTS deck's values; the seed gives none).
 pub fn belt_heap_world() -> Result<(World, dem::WallId, dem::DischargeId)> {
     let (t, ids) = MaterialTable::seed_library(LibraryVariant::Optimised, 0.5, 0.3)?;

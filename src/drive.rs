@@ -1,7 +1,7 @@
 //! `feeder drive`: a direct-on-line start of the drive model (`drivetrain` crate) from
 //! standstill with a given belt load, the figures the site gives beside ours, CSV and PNG.
 //!
-//! Loads: full hopper = the scenario's conveyor resistance ([`crate::calc::conveyor_resistance`],
+//! Loads: full hopper = the scenario's conveyor resistance ([`feeder_model::calc::conveyor_resistance`],
 //! 45.82 kN for CV014) + the site shear 90.89 kN (or `--shear-kn`); empty belt = the seed's
 //! site back-calculated empty force 47.01 kN (or `--resistance-kn`), no shear.
 
@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use drivetrain::{DriveParams, LoadSpec, Outputs, ShearSpec, simulate_start, steady_running};
 
 use crate::plot;
-use crate::report::{Row, Section, Table};
-use crate::scenario::{Origin, Scenario, ScenarioError};
+use feeder_model::report::{Row, Section, Table};
+use feeder_model::scenario::{Origin, Scenario, ScenarioError};
 
 /// Embedded copies of the drive data sheets, used for built-in scenarios when the
 /// repository's `models/` is not reachable from the working directory.
@@ -35,7 +35,7 @@ pub enum DriveCmdError {
     Scenario(#[from] ScenarioError),
     /// Analytic calculation problem.
     #[error(transparent)]
-    Calc(#[from] crate::calc::CalcError),
+    Calc(#[from] feeder_model::calc::CalcError),
     /// Drive model problem (names the field).
     #[error("{file}: {source}")]
     Drive {
@@ -316,7 +316,7 @@ pub fn run(sc: &Scenario, opts: &DriveOptions) -> Result<DriveRun> {
     }
     let (params, params_file) = load_drive_params(sc)?;
     let calc = if sc.resistance.is_some() {
-        Some(crate::calc::conveyor_resistance(sc)?)
+        Some(feeder_model::calc::conveyor_resistance(sc)?)
     } else {
         None
     };
@@ -412,7 +412,7 @@ pub fn table(r: &DriveRun) -> Table {
             s.inrush_peak_a,
         )
         .decimals(0)
-        .note("DC offset at switch-on; SPEC locked rotor 7.0 x I_N"),
+        .note("DC offset at switch-on; data-sheet locked rotor 7.0 x I_N"),
     );
     st.push(Row::new("largest one-cycle RMS current", "A", s.inrush_rms_a).decimals(0));
     if let Some(v) = s.motor_runup_s {
@@ -516,7 +516,7 @@ pub fn table(r: &DriveRun) -> Table {
         phys.push(
             Row::new("DIN 22101 empty-belt resistance", "kN", d / 1e3)
                 .seed(Some(47.01))
-                .note("crate::calc, no material; seed: site back-calculation"),
+                .note("feeder_model::calc, no material; seed: site back-calculation"),
         );
     }
     if let Some(i) = r.din_empty_current_a {
@@ -529,7 +529,8 @@ pub fn table(r: &DriveRun) -> Table {
     phys.notes.push("the seed's constant cos phi = 0.85 overstates the light-load power: at 45 A this motor's current is mostly magnetizing".into());
     t.push(phys);
     if let Some(f) = &r.fit {
-        let mut fs = Section::new("Motor equivalent circuit vs data sheet (SPEC 8 estimates)");
+        let mut fs =
+            Section::new("Motor equivalent circuit vs data sheet (reference-data §8 estimates)");
         for x in &f.targets {
             let (unit, scale) = if x.name.ends_with("_a") {
                 ("A", 1.0)
@@ -552,13 +553,13 @@ pub fn table(r: &DriveRun) -> Table {
         t.push(fs);
     }
     t.header.push(format!(
-        "drive parameters: {}; motor circuit fitted to the data sheet (SPEC 8 estimates)",
+        "drive parameters: {}; motor circuit fitted to the data sheet (reference-data §8 estimates)",
         r.params_file
     ));
     t
 }
 
-/// CSV with SPEC §7 columns plus internal states.
+/// CSV with reference-data §7 columns plus internal states.
 pub fn write_csv(path: &Path, s: &[Outputs]) -> Result<()> {
     let file = path.display().to_string();
     let err = |source| DriveCmdError::Csv {
@@ -750,7 +751,7 @@ mod tests {
             },
         )
         .unwrap();
-        // 47 kN × 0.7 m/s ≈ 33 kW: far more than 45 A (SPEC §8)
+        // 47 kN × 0.7 m/s ≈ 33 kW: far more than 45 A (reference-data §8)
         assert!(e.summary.current_a > 55.0, "{}", e.summary.current_a);
         let dir = std::env::temp_dir().join(format!("feeder_drive_test_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

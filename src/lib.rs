@@ -1,19 +1,13 @@
-//! `feeder`: the application crate. It reads scenarios, runs the analytic feeder-load
-//! calculation, couples the DEM belt load to the drive model and diagnoses recordings.
-//! The physics lives in the `dem` and `drivetrain` crates; this crate does the I/O.
+//! `feeder`: the command line. One module per command beside the library crates it drives
+//! — `feeder_model` (scenarios, calc, recordings), `feeder_dem`, `feeder_cosim`,
+//! `feeder_diagnose` — and the outputs a person reads (plots, ParaView files, reports).
 #![warn(missing_docs)]
 
 pub mod bench;
-pub mod calc;
-pub mod cosim;
 pub mod dem_cli;
-pub mod diagnose;
+pub mod diagnose_cli;
 pub mod drive;
-pub mod feeder_dem;
 pub mod plot;
-pub mod recording;
-pub mod report;
-pub mod scenario;
 pub mod ssp;
 pub mod startup;
 pub mod vtk;

@@ -46,7 +46,7 @@ enum Command {
         /// Output sample interval [s].
         #[arg(long, default_value_t = 0.01)]
         dt: f64,
-        /// Write the samples as CSV (SPEC §7 columns + internal states).
+        /// Write the samples as CSV (reference-data §7 columns + internal states).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Write a PNG plot of current and belt speed.
@@ -90,7 +90,7 @@ enum Command {
         /// `overburden_at = "outlet"`). Default: the scenario's `[dem] calibration_match`
         /// (the shipped CV014: target-load), else plateau.
         #[arg(long = "match", value_name = "QUANTITY")]
-        matched: Option<feeder::feeder_dem::calibrate::Matched>,
+        matched: Option<feeder_dem::calibrate::Matched>,
         /// Shorthand for `--match peak`.
         #[arg(long, conflicts_with = "matched")]
         peak: bool,
@@ -125,7 +125,7 @@ enum Command {
         /// Steady running of each blind capacity prediction after its 4 s ramp [s]; the
         /// capacity is the gate flow from 4 s after the ramp (once the stream past the gate
         /// has densified) to the end.
-        #[arg(long, value_name = "S", default_value_t = feeder::feeder_dem::calibrate::PREDICTION_STEADY_S)]
+        #[arg(long, value_name = "S", default_value_t = feeder_dem::calibrate::PREDICTION_STEADY_S)]
         prediction_steady: f64,
     },
     /// DEM laboratory tests of the feeder's particles (poured bulk density, angle of
@@ -172,7 +172,7 @@ enum Command {
         threads: usize,
     },
     /// Compare a recording with the model and name the missing physics.
-    Diagnose(feeder::diagnose::cli::DiagnoseArgs),
+    Diagnose(feeder::diagnose_cli::DiagnoseArgs),
     /// Benchmarks against peer tools.
     Bench {
         #[command(subcommand)]
@@ -217,7 +217,7 @@ struct DemArgs {
     #[arg(long)]
     full_hopper: bool,
     /// --full-hopper: sphere radius [m] (CV014: 19 766 spheres at 0.16).
-    #[arg(long, default_value_t = feeder::feeder_dem::full_hopper::DEFAULT_RADIUS_M)]
+    #[arg(long, default_value_t = feeder_dem::full_hopper::DEFAULT_RADIUS_M)]
     full_hopper_radius: f64,
     /// --full-hopper: end walls "steel" (as the feeder slice) or "frictionless" (Roberts'
     /// plane flow has no end walls).
@@ -302,14 +302,14 @@ fn run_dem(a: DemArgs) -> Result<()> {
         }
         (Some(other), _) => bail!("unknown example {other:?}; available: belt-heap"),
         (None, scenario) if a.full_hopper => {
-            use feeder::feeder_dem::full_hopper as fh;
+            use feeder_dem::full_hopper as fh;
             let end_walls = fh::WallFriction::parse(&a.end_walls).ok_or_else(|| {
                 anyhow::anyhow!(
                     "--end-walls {:?}: must be \"steel\" or \"frictionless\"",
                     a.end_walls
                 )
             })?;
-            let s = feeder::feeder_dem::cli::load_scenario(scenario.as_deref())?;
+            let s = feeder_dem::cli::load_scenario(scenario.as_deref())?;
             let opts = fh::FullHopperOptions {
                 out_dir: a.scenario_out(),
                 radius_m: a.full_hopper_radius,
@@ -324,7 +324,7 @@ fn run_dem(a: DemArgs) -> Result<()> {
             Ok(())
         }
         (None, scenario) if a.zones => {
-            feeder::feeder_dem::cli::stream_zones_from_csv(
+            feeder_dem::cli::stream_zones_from_csv(
                 scenario.as_deref(),
                 a.scenario_out(),
                 &mut std::io::stdout(),
@@ -332,7 +332,7 @@ fn run_dem(a: DemArgs) -> Result<()> {
             Ok(())
         }
         (None, scenario) => {
-            feeder::feeder_dem::cli::dem(
+            feeder_dem::cli::dem(
                 scenario.as_deref(),
                 a.scenario_out(),
                 a.threads,
@@ -369,7 +369,7 @@ fn run_bench(t: BenchTarget) -> Result<()> {
             feeder::bench::run(&opts, &mut std::io::stdout())
         }
         BenchTarget::Diagnose { cases, recordings } => {
-            feeder::diagnose::cli::bench(&cases, &recordings, &mut std::io::stdout())
+            feeder::diagnose_cli::bench(&cases, &recordings, &mut std::io::stdout())
         }
     }
 }
@@ -433,8 +433,8 @@ fn run_fmu(action: FmuAction) -> Result<()> {
             println!("{}", dem.display());
             // FeederStartupDEM.ssp: the drive and the DEM of that scenario
             let sc = match &dem_scenario {
-                Some(p) => feeder::scenario::Scenario::load(p)?,
-                None => feeder::scenario::Scenario::default_builtin()?,
+                Some(p) => feeder_model::scenario::Scenario::load(p)?,
+                None => feeder_model::scenario::Scenario::default_builtin()?,
             };
             println!(
                 "{}",
@@ -536,15 +536,15 @@ fn main() -> Result<()> {
             replicates,
             match_stream_density,
             prediction_steady,
-        } => Ok(feeder::feeder_dem::calibrate::cli(
-            &feeder::feeder_dem::calibrate::CalibrateArgs {
+        } => Ok(feeder_dem::calibrate::cli(
+            &feeder_dem::calibrate::CalibrateArgs {
                 scenario,
                 out_dir: out,
                 max_runs,
                 skip_capacities: no_capacities,
                 write_surrogate,
                 matched: if peak {
-                    Some(feeder::feeder_dem::calibrate::Matched::Peak)
+                    Some(feeder_dem::calibrate::Matched::Peak)
                 } else {
                     matched
                 },
@@ -571,8 +571,8 @@ fn main() -> Result<()> {
             json,
             threads,
         } => {
-            feeder::feeder_dem::lab::cli::run(
-                &feeder::feeder_dem::lab::cli::LabArgs {
+            feeder_dem::lab::cli::run(
+                &feeder_dem::lab::cli::LabArgs {
                     scenario,
                     tests,
                     scale,
@@ -590,7 +590,7 @@ fn main() -> Result<()> {
             )?;
             Ok(())
         }
-        Command::Diagnose(args) => feeder::diagnose::cli::run(&args),
+        Command::Diagnose(args) => feeder::diagnose_cli::run(&args),
         Command::Bench { target } => run_bench(target),
     }
 }
@@ -598,8 +598,8 @@ fn main() -> Result<()> {
 /// `feeder calc`: load the scenario (built-in CV014 by default), run the analytic calculation,
 /// print the table or the JSON.
 fn run_calc(scenario: Option<PathBuf>, json: bool, seed_literal: bool) -> Result<()> {
-    use feeder::calc::{CalcOptions, Chain, run};
-    use feeder::scenario::Scenario;
+    use feeder_model::calc::{CalcOptions, Chain, run};
+    use feeder_model::scenario::Scenario;
     use std::io::Write;
     let sc = match &scenario {
         Some(p) => Scenario::load(p)?,
@@ -645,7 +645,7 @@ fn run_drive(
     out: Option<PathBuf>,
     plot: Option<PathBuf>,
 ) -> Result<()> {
-    use feeder::scenario::Scenario;
+    use feeder_model::scenario::Scenario;
     let sc = match &scenario {
         Some(p) => Scenario::load(p)?,
         None => Scenario::default_builtin()?,

@@ -22,9 +22,9 @@ use fmu::models::{DriveModel, LoadSurrogate};
 use fmu::ssp::{Component, Connection, Parameter, ParameterSet, System};
 use fmu::variable::{Access, Causality};
 
-use crate::cosim::DriveSetup;
-use crate::scenario::Scenario;
 use crate::startup;
+use feeder_cosim::DriveSetup;
+use feeder_model::scenario::Scenario;
 
 /// Package (and system) name.
 pub const SSP_NAME: &str = "FeederStartup";
@@ -57,7 +57,7 @@ pub enum SspError {
     Startup(#[from] startup::StartupError),
     /// A scenario did not load.
     #[error(transparent)]
-    Scenario(#[from] crate::scenario::ScenarioError),
+    Scenario(#[from] feeder_model::scenario::ScenarioError),
 }
 
 /// Every real parameter of the drive's variable table at `setup`'s drive parameters, with the

@@ -1,5 +1,5 @@
 //! `feeder startup`: the start-up current prediction — the drive coupled step by step to the
-//! belt load ([`crate::cosim`]), a full-hopper start and an empty-belt run, the figures the
+//! belt load ([`feeder_cosim`]), a full-hopper start and an empty-belt run, the figures the
 //! site gives beside ours with the difference, the physical inconsistencies of the site
 //! figures, `startup.csv` and `startup.png`.
 //!
@@ -14,18 +14,18 @@ use std::time::Instant;
 
 use drivetrain::{DriveParams, LoadSpec, steady_running};
 
-use crate::cosim::{
-    self, BeltLoad, CoSimError, CoSimRun, CoSimSample, ConstantLoad, DriveSetup, DriveSide,
-    Extrapolation, FmuDrive, FmuSurrogateLoad, InProcessDrive, MasterOptions, Scheme,
-    SurrogateLoad,
-};
 use crate::drive::{
     SITE_EMPTY_CURRENT_A, SITE_EMPTY_FORCE_N, SITE_LOADED_CURRENT_A, SITE_SHEAR_N,
     load_drive_params, resistance_for_current,
 };
 use crate::plot;
-use crate::report::{Row, Section, Table};
-use crate::scenario::{Origin, Scenario};
+use feeder_cosim::{
+    self as cosim, BeltLoad, CoSimError, CoSimRun, CoSimSample, ConstantLoad, DriveSetup,
+    DriveSide, Extrapolation, FmuDrive, FmuSurrogateLoad, InProcessDrive, MasterOptions, Scheme,
+    SurrogateLoad,
+};
+use feeder_model::report::{Row, Section, Table};
+use feeder_model::scenario::{Origin, Scenario};
 
 /// Site power factor assumed by the seed (9.4) for both readings.
 pub const SITE_POWER_FACTOR: f64 = 0.85;
@@ -47,7 +47,7 @@ pub enum StartupError {
     Drive(#[from] crate::drive::DriveCmdError),
     /// Analytic calculation problem.
     #[error(transparent)]
-    Calc(#[from] crate::calc::CalcError),
+    Calc(#[from] feeder_model::calc::CalcError),
     /// Co-simulation problem.
     #[error(transparent)]
     CoSim(#[from] CoSimError),
@@ -73,7 +73,7 @@ pub enum Fidelity {
     /// The DEM-calibrated load curve `models/load_surrogate.toml` (seconds).
     #[default]
     Surrogate,
-    /// The coupled feeder DEM (`crate::feeder_dem`, issue 5), filled hopper cached.
+    /// The coupled feeder DEM (`feeder_dem`, issue 5), filled hopper cached.
     Dem,
 }
 
@@ -267,7 +267,7 @@ pub struct RejectionCheck {
     pub smallest_step_s: f64,
 }
 
-/// Site-figure consistency checks (SPEC §4, §8).
+/// Site-figure consistency checks (reference-data §4, §8).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Consistency {
     /// Motor no-load (magnetizing) current of the fitted circuit [A].
@@ -343,7 +343,7 @@ pub struct Setups {
 /// parameter sets, [`crate::ssp`]).
 pub fn setups(sc: &Scenario) -> Result<Setups> {
     let (params, params_file) = load_drive_params(sc)?;
-    let calc = crate::calc::conveyor_resistance(sc)?;
+    let calc = feeder_model::calc::conveyor_resistance(sc)?;
     let resistance_source = match &calc.override_source {
         Some(s) => format!("scenario [resistance] override: {s}"),
         None => "scenario DIN 22101 resistances".into(),
@@ -580,7 +580,7 @@ pub fn run(sc: &Scenario, opts: &StartupOptions) -> Result<StartupReport> {
                 && d.exists()
                 && sp.as_deref() != Some(d.as_path())
         });
-    let dem_cache = crate::feeder_dem::cli::default_out_dir(match &sc.origin {
+    let dem_cache = feeder_dem::cli::default_out_dir(match &sc.origin {
         Origin::File(p) => Some(p.as_path()),
         Origin::Builtin(_) => None,
     });
@@ -852,7 +852,7 @@ pub fn table(r: &StartupReport) -> Table {
     t.header.push(format!("belt load: {}", r.loaded.load));
     t.header.push(format!(
         "master: {:?}, macro step {} ms, force {:?}; drive parameters {} (motor circuit fitted to \
-         the data sheet, SPEC 8 estimates)",
+         the data sheet, reference-data §8 estimates)",
         r.loaded.options.scheme,
         r.loaded.options.macro_step_s * 1e3,
         r.loaded.options.extrapolation,
@@ -999,7 +999,7 @@ pub fn table(r: &StartupReport) -> Table {
     t.push(s);
 
     let c = &r.consistency;
-    let mut s = Section::new("Physical consistency of the site figures (SPEC 4, 8)");
+    let mut s = Section::new("Physical consistency of the site figures (reference-data §4, 8)");
     s.push(
         Row::new(
             "model no-load (magnetizing) current",
@@ -1165,7 +1165,7 @@ fn figure_changes(what: &str, base: &RunFigures, other: &RunFigures) -> Vec<(Str
     ]
 }
 
-/// Writes `path` (SPEC §7 columns + internal states).
+/// Writes `path` (reference-data §7 columns + internal states).
 pub fn write_csv(path: &Path, run: &CoSimRun) -> Result<()> {
     let file = path.display().to_string();
     let err = |m: String| StartupError::Output {
@@ -1461,7 +1461,7 @@ pub struct StartupArgs {
     /// the drive check).
     #[arg(long)]
     pub no_site_curve: bool,
-    /// Macro (communication) step [s]; default 2 ms (see feeder::cosim::DEFAULT_MACRO_STEP_S).
+    /// Macro (communication) step [s]; default 2 ms (see feeder_cosim::DEFAULT_MACRO_STEP_S).
     #[arg(long, default_value_t = cosim::DEFAULT_MACRO_STEP_S)]
     pub macro_step: f64,
     /// Ordering: gauss-seidel or jacobi.

@@ -133,7 +133,7 @@ fn calc_table_names_the_built_in_scenario_and_the_seed_values() {
 fn calc_on_a_bad_file_fails_naming_key_and_file() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("neg.toml");
-    let text = feeder::scenario::BUILTINS[1]
+    let text = feeder_model::scenario::BUILTINS[1]
         .text
         .replace("length_m = 16.0 ", "length_m = -1.0 ");
     std::fs::write(&path, text).unwrap();

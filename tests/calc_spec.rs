@@ -1,9 +1,9 @@
-//! `feeder calc` figures against SPEC.md §3, §4 and §5. Expected values are either SPEC's
-//! printed numbers or recomputed here from the seed's formulas and the SPEC §2 inputs — never
+//! `feeder calc` figures against reference-data §3, §4 and §5. Expected values are either the reference data's
+//! printed numbers or recomputed here from the seed's formulas and the reference-data §2 inputs — never
 //! copied from the code's output.
 
-use feeder::calc::{self, CalcOptions, Chain, Variant};
-use feeder::scenario::Scenario;
+use feeder_model::calc::{self, CalcOptions, Chain, Variant};
+use feeder_model::scenario::Scenario;
 
 /// Relative closeness.
 fn close(what: &str, ours: f64, expected: f64, rel: f64) {
@@ -19,7 +19,7 @@ fn close(what: &str, ours: f64, expected: f64, rel: f64) {
 const TOL: f64 = 1e-3; // 0.1 %
 const TOL_CORRECTED: f64 = 5e-3; // 0.5 %
 
-// SPEC §2 inputs, written out here independently of the scenario file.
+// reference-data §2 inputs, written out here independently of the scenario file.
 const D: f64 = 10.2;
 const LH: f64 = 8.72;
 const HH: f64 = 8.10;
@@ -72,7 +72,12 @@ fn method1_bridgestone_with_the_hh_cap() {
     close("Hh used", m.height_used_m, 3.0 * BS, 1e-12);
     let expected = 1000.0 / 3.0 * 0.4 * BS * LH * (RHO_E / 1000.0) * (3.0 * BS) * G;
     close("Method 1 vs formula", m.shear_n, expected, 1e-9);
-    close("Method 1 vs SPEC 94.31 kN", m.shear_n / 1e3, 94.31, TOL);
+    close(
+        "Method 1 vs reference-data §94.31 kN",
+        m.shear_n / 1e3,
+        94.31,
+        TOL,
+    );
     let uncapped = 1000.0 / 3.0 * 0.4 * BS * LH * 0.9 * HH * G;
     close("Method 1 uncapped", m.shear_uncapped_n, uncapped, 1e-9);
 }
@@ -88,14 +93,14 @@ fn method2_seed_literal_intermediates_match_spec() {
     )
     .unwrap();
     let r = roberts(true);
-    // SPEC §3 printed intermediates.
+    // reference-data §3 printed intermediates.
     close("j", m.j, 1.2162, TOL);
     close("kFm", m.kfm, 1.0157, TOL);
     close("ps", m.surcharge_pressure_pa / 1e3, 4.33, TOL);
     close("pvod", m.pvod_pa / 1e3, 13.94, TOL);
     close("Vf", m.vertical_load_n / 1e3, 115.5, TOL);
     close("μE", m.mu_e, 0.7037, TOL);
-    close("Ff vs SPEC 81.26", m.shear_n / 1e3, 81.26, TOL);
+    close("Ff vs reference-data §81.26", m.shear_n / 1e3, 81.26, TOL);
     close("Ff vs seed 81.24", m.shear_n / 1e3, 81.24, TOL);
     // Every intermediate against the formulas written out above.
     let ours = [
@@ -131,13 +136,13 @@ fn method2_corrected_uses_gamma_hs() {
     )
     .unwrap();
     close(
-        "ps corrected vs SPEC 21.2 kPa",
+        "ps corrected vs reference-data §21.2 kPa",
         m.surcharge_pressure_pa / 1e3,
         21.2,
         TOL_CORRECTED,
     );
     close(
-        "Ff corrected vs SPEC 86.8 kN",
+        "Ff corrected vs reference-data §86.8 kN",
         m.shear_n / 1e3,
         86.8,
         TOL_CORRECTED,
@@ -223,13 +228,13 @@ fn site_back_calculation_matches_spec_section_4() {
         1e-12,
     );
     close(
-        "start-up power vs SPEC 102.03",
+        "start-up power vs reference-data §102.03",
         site.startup_power_w / 1e3,
         102.03,
         TOL,
     );
     close(
-        "empty power vs SPEC 34.78",
+        "empty power vs reference-data §34.78",
         site.empty_power_w / 1e3,
         34.78,
         TOL,
@@ -295,7 +300,7 @@ fn site_back_calculation_matches_spec_section_4() {
 
 #[test]
 fn plug_flow_capacity_of_the_three_site_cases() {
-    // SPEC §5: 3022 / 3786 / 4275 t/h against 2374 / 2995 / 3093 t/h measured.
+    // reference-data §5: 3022 / 3786 / 4275 t/h against 2374 / 2995 / 3093 t/h measured.
     let expected = [
         (
             "models/cv013_before.toml",
@@ -315,7 +320,7 @@ fn plug_flow_capacity_of_the_three_site_cases() {
         close(file, c.ratio.unwrap(), spec_tph / measured, TOL);
     }
     // The skirt channel under the side ledges full at belt speed: side height × Bs × v × ρ,
-    // from the SPEC §5 table; the three site cases lie within −4 … +3 % of it.
+    // from the reference-data §5 table; the three site cases lie within −4 … +3 % of it.
     for (file, channel_m3_s, measured) in [
         ("models/cv013_before.toml", 0.615 * 1.765 * 0.7, 2374.0),
         ("models/cv014.toml", 0.805 * 1.765 * 0.7, 2995.0),
@@ -330,7 +335,7 @@ fn plug_flow_capacity_of_the_three_site_cases() {
             "{file}: {r}"
         );
     }
-    // The report's capacity list holds all three, in SPEC order.
+    // The report's capacity list holds all three, in the order of reference-data §5.
     let r = calc::run(
         &Scenario::default_builtin().unwrap(),
         &CalcOptions::default(),
@@ -381,14 +386,14 @@ fn din22101_terms_follow_their_formulas() {
 
 #[test]
 fn without_override_the_din_estimate_is_used() {
-    let text = feeder::scenario::BUILTINS[1]
+    let text = feeder_model::scenario::BUILTINS[1]
         .text
         .replace("override_kn = 45.82", "")
         .replace(
             "override_source = \"seed 8.3 (ISO 5048 / DIN 22101, calculation not shown)\"",
             "",
         );
-    let s = Scenario::from_toml(&text, feeder::scenario::Origin::Builtin("test")).unwrap();
+    let s = Scenario::from_toml(&text, feeder_model::scenario::Origin::Builtin("test")).unwrap();
     let r = calc::run(
         &s,
         &CalcOptions {
@@ -421,7 +426,7 @@ fn cv404_has_only_the_capacity_case() {
 
 #[test]
 fn table16_site_figures_mix_the_design_and_site_efficiencies() {
-    // SPEC §4: Table 16 conveyor resistances site 46.53 kN, site total 137.42 kN.
+    // reference-data §4: Table 16 conveyor resistances site 46.53 kN, site total 137.42 kN.
     let r = calc::run(&cv014(), &CalcOptions::default()).unwrap();
     let (res, total) = r.table16.unwrap();
     close("Table 16 site resistance", res / 1e3, 46.53, TOL);

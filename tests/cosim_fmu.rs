@@ -7,8 +7,8 @@
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use feeder::cosim::{
-    self, CoSimRun, DriveSetup, FmuDrive, FmuSurrogateLoad, InProcessDrive, MasterOptions,
+use feeder_cosim::{
+    self as cosim, CoSimRun, DriveSetup, FmuDrive, FmuSurrogateLoad, InProcessDrive, MasterOptions,
     SurrogateLoad,
 };
 

@@ -1,17 +1,17 @@
-//! The co-simulation master (src/cosim) on the in-process drive: macro-step convergence,
+//! The co-simulation master (crates/feeder-cosim) on the in-process drive: macro-step convergence,
 //! energy balance across the interface, ordering and extrapolation variants.
 //! Tolerances: < 1 % on halving the step and across the interface (issue 7); work = force ×
 //! belt travel for a constant force (mechanics, computed here from the trace).
 
 use std::sync::OnceLock;
 
-use feeder::cosim::{
-    self, BeltLoad, CoSimRun, ConstantLoad, DriveSetup, Extrapolation, InProcessDrive,
+use feeder::startup::{RunFigures, figures};
+use feeder_cosim::{
+    self as cosim, BeltLoad, CoSimRun, ConstantLoad, DriveSetup, Extrapolation, InProcessDrive,
     MasterOptions, Scheme, SurrogateLoad,
 };
-use feeder::startup::{RunFigures, figures};
 
-/// Site shear force (SPEC §4) and the seed's conveyor resistance (SPEC §3), N.
+/// Site shear force (reference-data §4) and the seed's conveyor resistance (reference-data §3), N.
 const SHEAR_N: f64 = 90.89e3;
 const RESISTANCE_N: f64 = 45.82e3;
 

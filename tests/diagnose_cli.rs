@@ -3,7 +3,8 @@
 
 use std::process::Command;
 
-use feeder::diagnose::{cli, generate};
+use feeder::diagnose_cli as cli;
+use feeder_diagnose::generate;
 
 fn feeder() -> Command {
     Command::new(env!("CARGO_BIN_EXE_feeder"))
@@ -90,19 +91,19 @@ fn bad_recording_names_line_and_column() {
 #[test]
 fn seed_site_data_shows_the_light_load_power_factor() {
     let model = cli::load_model(None).unwrap();
-    let fig = feeder::diagnose::site::SiteFigures::read(std::path::Path::new(concat!(
+    let fig = feeder_diagnose::site::SiteFigures::read(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/models/recordings/seed_site.toml"
     )))
     .unwrap();
-    let c = feeder::diagnose::site::check(&model, &fig).unwrap();
-    // the seed's own formula, recomputed: √3·525·45·0.85 = 34.78 kW (SPEC §4)
+    let c = feeder_diagnose::site::check(&model, &fig).unwrap();
+    // the seed's own formula, recomputed: √3·525·45·0.85 = 34.78 kW (reference-data §4)
     assert!(
         (c.seed_formula_kw[1] - 34.78).abs() < 0.01,
         "{:?}",
         c.seed_formula_kw
     );
-    // no-load current of the data-sheet motor: 0.25–0.35 × 147 A (SPEC §8)
+    // no-load current of the data-sheet motor: 0.25–0.35 × 147 A (reference-data §8)
     assert!(c.no_load_current_a > 0.25 * 147.0 && c.no_load_current_a < 0.35 * 147.0 + 2.0);
     // at 45 A the power factor is far below 0.85 for every no-load current in that range
     for m in &c.magnetizing_range {
@@ -116,7 +117,7 @@ fn seed_site_data_shows_the_light_load_power_factor() {
     assert!(c.current_at_seed_empty_force_a > 50.0);
     // near rated load 0.85 is about right: within 0.05 of the model's power factor
     assert!((c.startup.power_factor - 0.85).abs() < 0.05);
-    let text = feeder::diagnose::site::report(&c);
+    let text = feeder_diagnose::site::report(&c);
     assert!(
         text.contains("magnetizing") && text.contains("power factor"),
         "{text}"

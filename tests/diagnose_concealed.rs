@@ -9,9 +9,10 @@
 
 use std::sync::OnceLock;
 
-use feeder::diagnose::drive::DriveModel;
-use feeder::diagnose::generate::{self, Case, Foreign};
-use feeder::diagnose::{Diagnosis, Options, cli, diagnose};
+use feeder::diagnose_cli as cli;
+use feeder_diagnose::drive::DriveModel;
+use feeder_diagnose::generate::{self, Case, Foreign};
+use feeder_diagnose::{Diagnosis, Options, diagnose};
 
 fn model() -> &'static DriveModel {
     static M: OnceLock<DriveModel> = OnceLock::new();
@@ -29,7 +30,7 @@ fn run(name: &str) -> (Case, Diagnosis) {
     let c = case(name);
     let rec = generate::generate(model(), &c).expect("generate");
     let d = diagnose(&rec, model(), &Options::default()).expect("diagnose");
-    println!("{}", feeder::diagnose::output::report(&d));
+    println!("{}", feeder_diagnose::output::report(&d));
     (c, d)
 }
 

@@ -1,11 +1,11 @@
 //! Feeder DEM geometry generated from the scenarios (issue 5): the meshes have the
-//! scenario's dimensions (SPEC §5 outlet, front height, skirt width, belt length), their
+//! scenario's dimensions (reference-data §5 outlet, front height, skirt width, belt length), their
 //! normals point into the material, and the STL/VTK exports read back.
 
 use dem::{TriMesh, Vec3};
-use feeder::feeder_dem::geometry::{Part, generate};
-use feeder::feeder_dem::{DemSettings, output, overburden_law};
-use feeder::scenario::{Origin, Scenario};
+use feeder_dem::geometry::{Part, generate};
+use feeder_dem::{DemSettings, output, overburden_law};
+use feeder_model::scenario::{Origin, Scenario};
 
 fn settings(file: &str) -> DemSettings {
     DemSettings::from_scenario(&Scenario::builtin(file).unwrap()).unwrap()
@@ -15,7 +15,7 @@ fn verts(m: &TriMesh) -> &[Vec3] {
     &m.vertices
 }
 
-/// SPEC §5 table: (file, front height, outlet width, side height, skirt width).
+/// reference-data §5 table: (file, front height, outlet width, side height, skirt width).
 const CASES: [(&str, f64, f64, f64, f64); 3] = [
     ("models/cv013_before.toml", 0.790, 0.890, 0.615, 1.765),
     ("models/cv014.toml", 0.990, 0.890, 0.805, 1.765),

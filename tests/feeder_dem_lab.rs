@@ -1,4 +1,4 @@
-//! The DEM laboratory tests of `feeder lab` (src/feeder_dem/lab/) against physics, not
+//! The DEM laboratory tests of `feeder lab` (crates/feeder-dem/src/lab/) against physics, not
 //! against their own output: random packings of spheres, the flat heap of frictionless
 //! spheres, and Coulomb sliding of a bed that cannot roll.
 //!
@@ -6,12 +6,12 @@
 //! softer coal (G 1e7 instead of the scenario's 1e8: Δt 3.2 × longer; the overlaps under
 //! the ≤ 1 m beds stay below 1 % of R, so the packing and friction physics are the same).
 
-use feeder::feeder_dem::Friction;
-use feeder::feeder_dem::lab::cli::{LabTest, parse_tests, resolve_material};
-use feeder::feeder_dem::lab::density::{self, DensityOptions};
-use feeder::feeder_dem::lab::repose::{self, ReposeOptions};
-use feeder::feeder_dem::lab::tilt::{self, TiltOptions};
-use feeder::feeder_dem::lab::{LabMaterial, line_fit};
+use feeder_dem::Friction;
+use feeder_dem::lab::cli::{LabTest, parse_tests, resolve_material};
+use feeder_dem::lab::density::{self, DensityOptions};
+use feeder_dem::lab::repose::{self, ReposeOptions};
+use feeder_dem::lab::tilt::{self, TiltOptions};
+use feeder_dem::lab::{LabMaterial, line_fit};
 
 fn material(cc: f64, cs: f64, cr: f64, mu_r: f64) -> LabMaterial {
     soft(cc, cs, cr, mu_r, 1e7)
@@ -21,7 +21,7 @@ fn soft(cc: f64, cs: f64, cr: f64, mu_r: f64, g_pa: f64) -> LabMaterial {
     LabMaterial {
         radius_m: 0.05,
         radius_spread: 0.1,
-        shape: feeder::feeder_dem::FineShape::Spheres,
+        shape: feeder_dem::FineShape::Spheres,
         coal_shear_modulus_pa: g_pa,
         time_step_fraction: 0.15,
         friction: Friction {
@@ -71,7 +71,7 @@ fn poured_density_spans_random_close_to_loose_packing() {
         );
         // the container was full: the bed stands above the rim
         assert!(r.bed_top_m > r.container_m + 0.1, "bed top {}", r.bed_top_m);
-        // bulk density = solid fraction × the coal's 1357 kg/m³ (SPEC §6 Table 12)
+        // bulk density = solid fraction × the coal's 1357 kg/m³ (reference-data §6 Table 12)
         assert!((r.bulk_density_kg_m3 / r.solid_fraction - 1357.0).abs() < 1e-6);
     }
 }
@@ -190,7 +190,7 @@ fn bad_inputs_are_named_errors() {
         parse_tests("wall,shear").unwrap(),
         vec![LabTest::Shear, LabTest::Wall]
     );
-    let s = feeder::scenario::Scenario::default_builtin().unwrap();
+    let s = feeder_model::scenario::Scenario::default_builtin().unwrap();
     let e = resolve_material(&s, Some(f64::NAN), false)
         .unwrap_err()
         .to_string();

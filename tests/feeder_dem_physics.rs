@@ -2,8 +2,8 @@
 //! and mass conservation with discharge. Small boxes so the tests run in seconds; the
 //! full-size runs are `feeder dem` / `feeder calibrate` (and the ignored test below).
 
-use feeder::feeder_dem::config::{DemSettings, Friction, Overburden};
-use feeder::feeder_dem::{FeederDem, FineShape, Part, RobertsPressure};
+use feeder_dem::config::{DemSettings, Friction, Overburden};
+use feeder_dem::{FeederDem, FineShape, Part, RobertsPressure};
 
 /// A 1 m × 0.6 m box-like hopper (outlet = skirt width, near-vertical walls, no ledges).
 fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
@@ -30,9 +30,9 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         overburden: Overburden::Roberts,
         overburden_factor: 1.0,
         overburden_at_outlet: false,
-        fine_shape: feeder::feeder_dem::FineShape::Spheres,
+        fine_shape: feeder_dem::FineShape::Spheres,
         time_step_fraction: 0.15,
-        coal_shear_modulus_pa: feeder::feeder_dem::COAL_G_OPTIMISED_PA,
+        coal_shear_modulus_pa: feeder_dem::COAL_G_OPTIMISED_PA,
         fill_time_s: 3.0,
         ramp_time_s: 0.5,
         steady_time_s: 1.0,
@@ -47,7 +47,7 @@ fn small(front_height_m: f64, mu_wall: f64) -> DemSettings {
         vtk_interval_s: 0.0,
         sample_interval_s: 0.01,
         threads: 1,
-        fill_seed: feeder::feeder_dem::config::DEFAULT_FILL_SEED,
+        fill_seed: feeder_dem::config::DEFAULT_FILL_SEED,
         resupply: false,
         particle_density_kg_m3: None,
         cohesion_energy_density_j_m3: 0.0,
@@ -319,11 +319,11 @@ fn clump_fine_layer_conserves_mass() {
     // 3-sphere clumps in the fine layer: the mass inserted equals the clump union masses, and
     // with the belt running every kilogram stays in the system, is discharged, or is lost
     let mut st = small(0.3, 0.4);
-    st.fine_shape = feeder::feeder_dem::FineShape::Clumps;
+    st.fine_shape = feeder_dem::FineShape::Clumps;
     st.fine_layer_m = 0.5;
     let mut m = FeederDem::new(&st, Some(constant(2000.0))).unwrap();
     assert!(m.world.body_count() > 10, "no clumps inserted");
-    let t = feeder::feeder_dem::model::coal_clump(1.0).unwrap();
+    let t = feeder_dem::model::coal_clump(1.0).unwrap();
     // union of three unit spheres on a triangle of circumradius 0.5 (they overlap pairwise
     // and all three near the centroid): midpoint-grid volume over the bounding box
     let c: Vec<[f64; 2]> = (0..3)
@@ -434,11 +434,11 @@ fn mass_is_conserved_with_discharge() {
 #[test]
 #[ignore = "heavy: full-size DEM start-up, run by tests/run --slow"]
 fn cv014_full_startup_runs() {
-    let s = feeder::scenario::Scenario::builtin("models/cv014.toml").unwrap();
+    let s = feeder_model::scenario::Scenario::builtin("models/cv014.toml").unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let r = feeder::feeder_dem::run::run_startup(
+    let r = feeder_dem::run::run_startup(
         &s,
-        &feeder::feeder_dem::run::RunOptions {
+        &feeder_dem::run::RunOptions {
             out_dir: dir.path().to_path_buf(),
             use_cache: false,
             progress: false,
@@ -477,8 +477,8 @@ fn fill_seed_gives_an_independent_reproducible_packing() {
         let m = FeederDem::new(&s, Some(constant(2000.0))).unwrap();
         m.world.positions().to_vec()
     };
-    let a = positions(feeder::feeder_dem::config::DEFAULT_FILL_SEED);
-    let a2 = positions(feeder::feeder_dem::config::DEFAULT_FILL_SEED);
+    let a = positions(feeder_dem::config::DEFAULT_FILL_SEED);
+    let a2 = positions(feeder_dem::config::DEFAULT_FILL_SEED);
     let b = positions(12345);
     assert!(!a.is_empty());
     assert_eq!(a, a2, "the same seed must give the same packing");
@@ -530,12 +530,12 @@ fn particle_density_scales_the_mass_inserted() {
 
 /// `[dem] particle_density_kg_m3` in a scenario: a bad value is an error naming the key and
 /// the file; a good one reaches the feeder DEM, the full-hopper DEM and `feeder lab`; absent,
-/// every one of them uses the data sheet's 1357 kg/m³ (SPEC Table 12).
+/// every one of them uses the data sheet's 1357 kg/m³ (seed Table 12).
 #[test]
 fn particle_density_key_is_checked_and_reaches_every_model() {
-    use feeder::feeder_dem::full_hopper::FullHopperSpec;
-    use feeder::feeder_dem::lab::LabMaterial;
-    use feeder::scenario::{Origin, Scenario};
+    use feeder_dem::full_hopper::FullHopperSpec;
+    use feeder_dem::lab::LabMaterial;
+    use feeder_model::scenario::{Origin, Scenario};
     // the shipped file states ρp (the calibration's 1662.5); without that line it is absent
     let shipped = include_str!("../models/cv014.toml");
     let base: String = shipped
@@ -580,7 +580,7 @@ fn particle_density_key_is_checked_and_reaches_every_model() {
             .unwrap();
     assert_eq!(fh0.coal_density_kg_m3(), 1357.0);
     assert_ne!(
-        feeder::feeder_dem::full_hopper::cache_key(&fh),
-        feeder::feeder_dem::full_hopper::cache_key(&fh0)
+        feeder_dem::full_hopper::cache_key(&fh),
+        feeder_dem::full_hopper::cache_key(&fh0)
     );
 }

@@ -1,11 +1,11 @@
-//! Jenike shear cell of the DEM particles (src/feeder_dem/lab/shear_cell.rs): physics checks
+//! Jenike shear cell of the DEM particles (crates/feeder-dem/src/lab/shear_cell.rs): physics checks
 //! with tolerances from the contact law and the literature, never from the code's output.
 
-use feeder::feeder_dem::DemSettings;
-use feeder::feeder_dem::config::Friction;
-use feeder::feeder_dem::lab::shear_cell::{self, CellKind, ShearCellOptions};
-use feeder::feeder_dem::lab::{LabMaterial, figure_table};
-use feeder::scenario::Scenario;
+use feeder_dem::DemSettings;
+use feeder_dem::config::Friction;
+use feeder_dem::lab::shear_cell::{self, CellKind, ShearCellOptions};
+use feeder_dem::lab::{LabMaterial, figure_table};
+use feeder_model::scenario::Scenario;
 
 /// The feeder's fine spheres (R 0.05 m, 10 % spread, time step 15 % of the Rayleigh time)
 /// at G 1e7 Pa — softer than the feeder's 1e8 so the tests run at a 3.2 × longer step;
@@ -15,7 +15,7 @@ fn spheres(friction: Friction) -> LabMaterial {
     LabMaterial {
         radius_m: 0.05,
         radius_spread: 0.1,
-        shape: feeder::feeder_dem::FineShape::Spheres,
+        shape: feeder_dem::FineShape::Spheres,
         coal_shear_modulus_pa: 1e7,
         time_step_fraction: 0.15,
         friction,
@@ -181,7 +181,7 @@ fn internal_friction_frictionless_and_frictional_spheres() {
 #[test]
 fn dense_preparation_packs_a_clump_bed_before_the_shear() {
     let m = LabMaterial {
-        shape: feeder::feeder_dem::FineShape::TetraClumps,
+        shape: feeder_dem::FineShape::TetraClumps,
         ..spheres(friction(0.5, 0.3, 0.1))
     };
     // 4 clump diameters (0.175 m) across the annulus, 3 between the vanes

@@ -1,8 +1,8 @@
 //! The DEM load-surrogate table (issue 5) is readable by the FMU's parser and reproduces
 //! the run it was tabulated from.
 
-use feeder::feeder_dem::output::Row;
-use feeder::feeder_dem::{Sample, surrogate};
+use feeder_dem::output::Row;
+use feeder_dem::{Sample, surrogate};
 use fmu::models::load_surrogate::ShearTable;
 
 /// A synthetic start-up: breakaway 120 kN below 0.004 m/s, then f = 60 + 20·v kN on the ramp

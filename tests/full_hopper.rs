@@ -2,8 +2,8 @@
 //! bins and hoppers, settled from a lattice fill. Tolerances from statics and Janssen's
 //! slice balance, not from the code's output.
 
-use feeder::feeder_dem::Friction;
-use feeder::feeder_dem::full_hopper::{FullHopper, FullHopperResult, FullHopperSpec, WallFriction};
+use feeder_dem::Friction;
+use feeder_dem::full_hopper::{FullHopper, FullHopperResult, FullHopperSpec, WallFriction};
 
 /// A small prismatic bin (α = 0, 1.2 m × 1.0 m, 2 m of R 0.06 m spheres, ≈ 1500). The
 /// coal G is 1e7 Pa (Δt ∝ 1/√G): statics does not depend on the stiffness.
@@ -189,9 +189,10 @@ fn bad_spec_names_the_field() {
     assert!(e.contains("half_angle_rad"), "{e}");
 }
 
-fn cv014() -> (feeder::scenario::Scenario, feeder::feeder_dem::DemSettings) {
-    let s = feeder::scenario::Scenario::load(std::path::Path::new("models/cv014.toml")).unwrap();
-    let st = feeder::feeder_dem::DemSettings::from_scenario(&s).unwrap();
+fn cv014() -> (feeder_model::scenario::Scenario, feeder_dem::DemSettings) {
+    let s =
+        feeder_model::scenario::Scenario::load(std::path::Path::new("models/cv014.toml")).unwrap();
+    let st = feeder_dem::DemSettings::from_scenario(&s).unwrap();
     (s, st)
 }
 
@@ -228,15 +229,13 @@ fn cv014_full_hopper_is_the_roberts_geometry() {
 #[test]
 #[ignore]
 fn full_hopper_overburden_targets_the_dem_outlet_load() {
-    use feeder::feeder_dem::full_hopper::{DEFAULT_RADIUS_M, default_dir, run_or_load};
+    use feeder_dem::full_hopper::{DEFAULT_RADIUS_M, default_dir, run_or_load};
     let (mut s, _) = cv014();
     let mut d = s.dem.clone().unwrap();
     d.overburden = Some("full-hopper".into());
     s.dem = Some(d);
-    let st = feeder::feeder_dem::DemSettings::from_scenario(&s).unwrap();
-    let (law, _) = feeder::feeder_dem::overburden_law(&s, &st)
-        .unwrap()
-        .unwrap();
+    let st = feeder_dem::DemSettings::from_scenario(&s).unwrap();
+    let (law, _) = feeder_dem::overburden_law(&s, &st).unwrap().unwrap();
     let spec = FullHopperSpec::from_scenario(&s, &st, DEFAULT_RADIUS_M).unwrap();
     let (_, r, _) = run_or_load(&spec, &default_dir(&s), true, false, None).unwrap();
     let target = law.pressure_pa(st.outlet_width_m) * st.outlet_width_m * st.hopper_length_m;

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use feeder::scenario::{BUILTINS, Origin, Scenario, ScenarioError};
+use feeder_model::scenario::{BUILTINS, Origin, Scenario, ScenarioError};
 
 /// The default scenario text with `from` replaced by `to` (each must occur exactly once).
 fn edited(from: &str, to: &str) -> String {

@@ -91,7 +91,7 @@ fn startup_writes_csv_png_and_prints_the_report() {
         .unwrap();
     let ours: f64 = row.split_whitespace().find_map(|w| w.parse().ok()).unwrap();
     assert!((ours / 132.0 - 1.0).abs() < 0.05, "{row}");
-    // CSV: SPEC §7 columns first, monotonic time, physical values
+    // CSV: reference-data §7 columns first, monotonic time, physical values
     let csv = std::fs::read_to_string(dir.path().join("startup.csv")).unwrap();
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
@@ -275,7 +275,7 @@ fn bad_options_are_errors_naming_the_option() {
 
 /// `--load-curve`: a constant 60 kN table is what the drive sees (the shear row reads 60 kN),
 /// and the running current lies between the no-shear current (resistance alone ≈ the seed's
-/// 47 kN empty force → ≈ 62 A, SPEC §8 consistency row) and the site's 132 A at 90.89 kN.
+/// 47 kN empty force → ≈ 62 A, reference-data §8 consistency row) and the site's 132 A at 90.89 kN.
 #[test]
 fn load_curve_option_replaces_the_table() {
     let dir = tempfile::tempdir().unwrap();

@@ -1,5 +1,5 @@
 """fmpy as the master of FeederDrive.fmu + FeederLoadSurrogate.fmu (tests/python/cosim.py,
-Gauss-Seidel) reproduces the Rust master of `feeder startup` (src/cosim) within 1 %: the
+Gauss-Seidel) reproduces the Rust master of `feeder startup` (crates/feeder-cosim) within 1 %: the
 current trace, the inrush peak, the breakaway, the time to full speed and the running
 current. Both runs use the same archives (`--fmu-dir`) and the same 2 ms macro step; the
 Rust run steps the surrogate table in process, fmpy through its FMU."""

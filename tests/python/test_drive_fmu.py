@@ -11,8 +11,8 @@ import fmpy
 
 from conftest import ROOT, fmu_or_skip
 
-SHEAR_KN = 90.89  # site horizontal shear (SPEC.md §4)
-RESISTANCE_KN = 45.82  # conveyor resistances (SPEC.md §3)
+SHEAR_KN = 90.89  # site horizontal shear (reference-data §4)
+RESISTANCE_KN = 45.82  # conveyor resistances (reference-data §3)
 T_END = 8.0
 
 
@@ -56,7 +56,7 @@ def test_fmpy_current_trace_matches_feeder_drive(fmu_dir, tmp_path):
     rel = np.abs(i_on_cli[mask] - i_cli[mask]) / np.maximum(np.abs(i_cli[mask]), 1.0)
     assert rel.max() <= 0.005, f"max deviation {rel.max():.4%} at t = {t_cli[mask][rel.argmax()]} s"
     # and the run is the physical start, not two equal zeros: an inrush of several times the
-    # rated current (≈ 147 A, SPEC §8) and a belt that reaches running speed
+    # rated current (≈ 147 A, reference-data §8) and a belt that reaches running speed
     assert i_cli.max() > 4 * 147.0
     assert np.interp(T_END, t, r["belt_speed_mps"]) > 0.6
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from conftest import ROOT, fmu_or_skip
 
-FULL_SPEED_MPS = 0.7  # CV014 belt speed (SPEC.md §1)
+FULL_SPEED_MPS = 0.7  # CV014 belt speed (reference-data §1)
 RAMP_ACCEL_MPS2 = 0.7  # the input ramps 0 → 0.7 m/s over 1 s
 
 

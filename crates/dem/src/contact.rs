@@ -1,7 +1,7 @@
 //! Contact laws, assembled from sub-models in the manner of LAMMPS `GRANULAR`: a normal
 //! model, a damping model, a tangential model, a rolling model and a cohesion model,
 //! composed per material pair ([`ContactModel`]). The Hertz–Mindlin (no-slip) law of
-//! SPEC.md §6 (the EDEM default) is `ContactModel::default()`.
+//! reference-data §6 (the EDEM default) is `ContactModel::default()`.
 //!
 //! Sub-models are enums rather than trait objects so that the hot pair kernel is one
 //! monomorphic function whose branches are predictable; the material algebra of each pair
@@ -21,7 +21,7 @@ type V3 = Vector3<f64>;
 /// Normal elastic model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum NormalModel {
-    /// Hertz: Fn = 4/3 · E* · √R* · δn^(3/2) (SPEC.md §6, the seed's typo corrected).
+    /// Hertz: Fn = 4/3 · E* · √R* · δn^(3/2) (reference-data §6, the seed's typo corrected).
     #[default]
     Hertz,
 }
@@ -53,7 +53,7 @@ pub enum TangentialModel {
 /// Which radius multiplies the rolling-friction torque.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum RollingRadius {
-    /// EDEM: τi = −μr·Fn·Ri·ω̂, each particle with its own radius (SPEC.md §6).
+    /// EDEM: τi = −μr·Fn·Ri·ω̂, each particle with its own radius (reference-data §6).
     #[default]
     Particle,
     /// LIGGGHTS `rolling_friction cdt`: both particles use R* = RiRj/(Ri+Rj) (walls: Ri),
@@ -152,7 +152,7 @@ impl PairConstants {
         self.damp * (self.c_sn * m_eff_kg).sqrt()
     }
 
-    /// Mixes two materials and their interaction (SPEC.md §6):
+    /// Mixes two materials and their interaction (reference-data §6):
     /// 1/E* = (1−ν1²)/E1 + (1−ν2²)/E2, 1/G* = 2(2−ν1)(1+ν1)/E1 + 2(2−ν2)(1+ν2)/E2.
     pub fn mix(a: &Material, b: &Material, inter: &Interaction) -> Self {
         let (e1, e2) = (a.youngs_modulus_pa(), b.youngs_modulus_pa());

@@ -2,7 +2,7 @@
 //!
 //! - Contact law: Hertz–Mindlin (no-slip) with viscous damping from the restitution,
 //!   tangential spring history truncated at Coulomb, constant-directional-torque rolling
-//!   friction and linear cohesion — SPEC.md §6, composed from sub-models per material pair
+//!   friction and linear cohesion — reference-data §6, composed from sub-models per material pair
 //!   ([`contact`]).
 //! - Particles: spheres with size distributions and rigid multi-sphere clumps ([`clump`]).
 //! - Walls: triangle meshes (STL), planes, cylinders; prescribed motion and a conveyor

@@ -1,5 +1,5 @@
 //! Materials (ν, G, ρ), pair interactions (e, μs, μr, cohesion) and the shipped library of
-//! SPEC.md Tables 12–15 (coal, steel, rubber; original and optimised shear moduli).
+//! seed Tables 12–15 (coal, steel, rubber; original and optimised shear moduli).
 
 use serde::{Deserialize, Serialize};
 
@@ -40,13 +40,13 @@ impl Material {
     }
 
     /// Rayleigh time T_R = π R √(ρ/G) / (0.1631 ν + 0.8766) \[s\] for a sphere of radius R
-    /// (SPEC.md §6). The usual DEM step is 10–20 % of it.
+    /// (reference-data §6). The usual DEM step is 10–20 % of it.
     pub fn rayleigh_time_s(&self, radius_m: f64) -> f64 {
         std::f64::consts::PI * radius_m * (self.density_kg_m3 / self.shear_modulus_pa).sqrt()
             / (0.1631 * self.poisson_ratio + 0.8766)
     }
 
-    /// Coal, SPEC.md Table 12 (original): ν 0.2, G 2e9 Pa, ρ 1357 kg/m³.
+    /// Coal, seed Table 12 (original): ν 0.2, G 2e9 Pa, ρ 1357 kg/m³.
     pub fn coal_original() -> Self {
         Self::new("coal", 0.2, 2e9, 1357.0)
     }
@@ -191,7 +191,7 @@ impl MaterialTable {
         Self::default()
     }
 
-    /// The shipped library: coal, steel and rubber of SPEC.md §6 (Tables 12–15).
+    /// The shipped library: coal, steel and rubber of reference-data §6 (Tables 12–15).
     ///
     /// Restitution coal–coal 0.25 (original) / 0.6 (optimised), coal–steel 0.22,
     /// coal–rubber 0.27. The seed does not give μs and μr (they were tuned to the site
@@ -326,7 +326,7 @@ mod tests {
 
     #[test]
     fn rayleigh_time_matches_spec_figures() {
-        // SPEC.md §6: R 0.04, rho 1357, nu 0.2: G 2e9 -> ~1.1e-4 s, G 1e6 -> ~5.1e-3 s.
+        // reference-data §6: R 0.04, rho 1357, nu 0.2: G 2e9 -> ~1.1e-4 s, G 1e6 -> ~5.1e-3 s.
         let t = Material::coal_original().rayleigh_time_s(0.04);
         assert!((t - 1.1e-4).abs() < 0.05e-4, "{t}");
         let t = Material::coal_optimised().rayleigh_time_s(0.04);

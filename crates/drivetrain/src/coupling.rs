@@ -216,7 +216,7 @@ mod tests {
         // stall (turbine held) at full fill: table end λ(1) = 1.92e-3
         let t_stall = c.torque_nm(wp, 0.0, 1.0);
         assert!((t_stall / (1.92e-3 * 870.0 * wp * wp * 0.487f64.powi(5)) - 1.0).abs() < 1e-9);
-        // start-up factor of the table within the TV range 1.4–1.8 (SPEC §8); with half the
+        // start-up factor of the table within the TV range 1.4–1.8 (reference-data §8); with half the
         // oil in the delay chamber the stall torque is f² = 1/4 of that
         let sf = c.startup_factor();
         assert!((1.4..=1.8).contains(&sf), "{sf}");

@@ -1647,7 +1647,7 @@ mod tests {
         // torque–speed slope (≈ 670 N·m·s, ≈ 3.3e7 N·s/m at the pulley) ties the motor to the
         // grid; both corner frequencies (c/m ≈ 120 and 220 rad/s) are far above the belt mode,
         // so the pulley is effectively held at constant speed and the belt + load swings on
-        // the spring alone: f = √(k/m_b)/2π (SPEC §8: ≈ 1.5 Hz with the load).
+        // the spring alone: f = √(k/m_b)/2π (reference-data §8: ≈ 1.5 Hz with the load).
         let m_b = 60.0 * 36.0 + 1190.0 * 16.0;
         let f_hand = (k / m_b).sqrt() / (2.0 * std::f64::consts::PI);
         // zero crossings of the relative speed after the belt reached full speed

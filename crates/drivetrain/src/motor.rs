@@ -27,7 +27,7 @@ use crate::error::{Error, Result, check_range};
 /// Complex number shorthand.
 pub type C64 = Complex<f64>;
 
-/// Data-sheet values of the motor (IEC, 4-pole IE3 110 kW class by default, SPEC.md §8).
+/// Data-sheet values of the motor (IEC, 4-pole IE3 110 kW class by default, reference-data §8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotorDatasheet {
@@ -39,7 +39,7 @@ pub struct MotorDatasheet {
     pub frequency_hz: f64,
     /// Number of poles (4).
     pub poles: u32,
-    /// Rated speed \[rpm\] (1490 rpm, SPEC.md §8: 705 N·m at 1490 rpm).
+    /// Rated speed \[rpm\] (1490 rpm, reference-data §8: 705 N·m at 1490 rpm).
     pub rated_speed_rpm: f64,
     /// Rated line current \[A\] (≈ 147 A at 525 V, range 142–152 A).
     pub rated_current_a: f64,

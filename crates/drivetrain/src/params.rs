@@ -1,4 +1,4 @@
-//! Parameters of the whole drive (serde, `deny_unknown_fields`), defaults = SPEC.md §8.
+//! Parameters of the whole drive (serde, `deny_unknown_fields`), defaults = reference-data §8.
 
 use serde::{Deserialize, Serialize};
 
@@ -11,7 +11,7 @@ use crate::motor::{FitReport, MotorCircuit, MotorDatasheet, fit_datasheet};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SupplyParams {
-    /// Line-line RMS voltage \[V\] (525 V, SPEC §1).
+    /// Line-line RMS voltage \[V\] (525 V, reference-data §1).
     pub line_voltage_v: f64,
     /// Frequency \[Hz\] (50 Hz).
     pub frequency_hz: f64,
@@ -46,7 +46,7 @@ pub struct MotorSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GearboxParams {
-    /// Ratio input/output speed \[-\] (91.57, SPEC §1).
+    /// Ratio input/output speed \[-\] (91.57, reference-data §1).
     pub ratio: f64,
     /// Efficiency in the direction power flows \[-\] (0.97).
     pub efficiency: f64,
@@ -84,7 +84,7 @@ pub struct ConveyorParams {
     pub load_mass_kg_m: f64,
     /// Loaded length \[m\] (16).
     pub load_length_m: f64,
-    /// Nominal belt speed \[m/s\] (0.70, SPEC §1), used by [`Effect::HopperDrawdown`] and to
+    /// Nominal belt speed \[m/s\] (0.70, reference-data §1), used by [`Effect::HopperDrawdown`] and to
     /// report time to full speed.
     pub nominal_speed_mps: f64,
 }
@@ -114,7 +114,7 @@ impl ConveyorParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ShearSpec {
-    /// Constant force \[N\] (90.89 kN site figure, SPEC §4).
+    /// Constant force \[N\] (90.89 kN site figure, reference-data §4).
     Constant {
         /// Force \[N\].
         force_n: f64,
@@ -135,7 +135,7 @@ pub enum ShearSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoadSpec {
-    /// Conveyor resistance without the hopper shear \[N\] (45.82 kN calc / 46.53 kN site, SPEC §4)
+    /// Conveyor resistance without the hopper shear \[N\] (45.82 kN calc / 46.53 kN site, reference-data §4)
     /// — at the nominal belt speed when part of it is speed-dependent.
     pub resistance_n: f64,
     /// Hopper shear.
@@ -158,7 +158,7 @@ impl Default for LoadSpec {
 }
 
 impl LoadSpec {
-    /// Full hopper: SPEC's calculated resistance 45.82 kN + site shear 90.89 kN.
+    /// Full hopper: the reference data's calculated resistance 45.82 kN + site shear 90.89 kN.
     pub fn full_hopper() -> Self {
         Self::default()
     }

@@ -9,7 +9,7 @@ use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common};
 use fmi::traits::FmiImport;
 
-/// Site horizontal shear force [N] (SPEC.md §4) and calculated resistance (SPEC.md §3).
+/// Site horizontal shear force [N] (reference-data §4) and calculated resistance (reference-data §3).
 const SHEAR_N: f64 = 90.89e3;
 const RESISTANCE_N: f64 = 45.82e3;
 
@@ -82,7 +82,7 @@ fn fmi_crate_imports_and_steps_feeder_drive() {
     let [i_a, v_mps, _] = out;
     // physics at the end of the run: the belt runs near its nominal 0.70 m/s (motor slip and
     // coupling slip keep it a few per cent below), the current is that of ≈ 0.9 × rated
-    // torque — the site read 132 A (SPEC.md §4, §8)
+    // torque — the site read 132 A (reference-data §4, §8)
     assert!((0.63..=0.71).contains(&v_mps), "belt speed {v_mps}");
     assert!((i_a - 132.0).abs() < 0.1 * 132.0, "current {i_a}");
     inst.terminate().unwrap();

@@ -1,5 +1,5 @@
 //! The `FeederLoadDEM` FMU (FMI 2.0 and 3.0 Co-Simulation, one library): the feeder DEM of the application crate
-//! (`feeder::feeder_dem`, the same model `feeder dem` and `feeder startup --fidelity dem`
+//! (`feeder_dem`, the same model `feeder dem` and `feeder startup --fidelity dem`
 //! run) as a belt load. Input: belt speed; outputs: horizontal shear force of the material
 //! on the belt, mass flows, bed height, particle count.
 //!
@@ -13,7 +13,7 @@
 //!
 //! Time: the DEM clock starts at the end of the fill (switch-on). `fmi2DoStep(t, h)` runs
 //! whole DEM steps up to DEM time `t_switch_on + (t + h − startTime)` (as
-//! `feeder::cosim::DemLoad` does for the Rust master); a communication step shorter than half
+//! `feeder_cosim::DemLoad` does for the Rust master); a communication step shorter than half
 //! a DEM step runs no DEM step and keeps the outputs — the time still accumulates, so a
 //! sequence of short steps advances the DEM when their sum reaches the next step.
 
@@ -25,8 +25,8 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use feeder::feeder_dem::{self, DemSettings, FeederDem, FeederDemError, RobertsPressure};
-use feeder::scenario::Scenario;
+use feeder_dem::{self, DemSettings, FeederDem, FeederDemError, RobertsPressure};
+use feeder_model::scenario::Scenario;
 use fmu::Error;
 use fmu::crosscheck::{self, Case, CrossCheck, Signal};
 use fmu::model::{CoSimModel, ModelInfo};
@@ -73,7 +73,7 @@ pub mod vr {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FillInfo {
-    /// Cache key of the fill (`feeder::feeder_dem::run::fill_key`), hexadecimal.
+    /// Cache key of the fill (`feeder_dem::run::fill_key`), hexadecimal.
     pub fill_key: String,
     /// Scenario the fill was made from (name and file at build time).
     pub scenario: String,
@@ -103,7 +103,7 @@ pub fn model_description_fmi3() -> String {
 
 /// The key as written to `fill.toml`.
 pub fn key_hex(settings: &DemSettings, law: Option<&RobertsPressure>) -> String {
-    format!("{:016x}", feeder_dem::run::fill_key(settings, law))
+    feeder_dem::run::fill_key_hex(settings, law)
 }
 
 /// The scenario, its resolved DEM settings and the fill, read once per instantiation and
@@ -303,7 +303,7 @@ impl FeederLoadDem {
 impl CoSimModel for FeederLoadDem {
     const INFO: ModelInfo = ModelInfo {
         model_identifier: "FeederLoadDEM",
-        description: "Belt feeder DEM (feeder::feeder_dem): horizontal shear force of the hopper \
+        description: "Belt feeder DEM (feeder_dem): horizontal shear force of the hopper \
                       material on the belt and the discharge, from the belt speed; starts from \
                       the settled fill in resources/fill.ckpt",
         guid: "{3e9d5a52-7c1b-4f0e-8d26-a4b7c9e01f35}",

@@ -9,15 +9,15 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use feeder::feeder_dem::{self, DemSettings};
-use feeder::scenario::Scenario;
+use feeder_dem::{self, DemSettings};
+use feeder_model::scenario::Scenario;
 use fmu::Error;
 use fmu::package::{FmiVersion, FmuTarget, write_fmu_with};
 
 use crate::{CHECKPOINT_FILE, FILL_INFO_FILE, FeederLoadDem, FillInfo, SCENARIO_FILE, key_hex};
 
 /// Default scenario of the FMU, relative to the workspace root.
-pub const DEFAULT_SCENARIO: &str = "models/cv014.toml";
+pub const DEFAULT_SCENARIO: &str = feeder_model::scenario::DEFAULT_BUILTIN;
 
 /// What [`package`] did.
 #[derive(Debug, Clone)]
@@ -42,7 +42,7 @@ fn dem(e: feeder_dem::FeederDemError) -> Error {
 
 /// The fill cache folder of `scenario` under `root` (the one `feeder dem` uses).
 pub fn cache_dir(root: &Path, scenario: &Path) -> PathBuf {
-    root.join(feeder_dem::cli::default_out_dir(Some(scenario)))
+    feeder_dem::cli::cache_dir(root, scenario)
 }
 
 /// Builds the archives `out_dir/FeederLoadDEM.fmu` and `FeederLoadDEM_fmi3.fmu` from the

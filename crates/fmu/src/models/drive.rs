@@ -291,7 +291,7 @@ fn scalar_params() -> Vec<P> {
             "rpm",
             1.0,
             1e5,
-            "Rated speed (ESTIMATE 1490 rpm, SPEC 8); must be below synchronous speed",
+            "Rated speed (ESTIMATE 1490 rpm, reference-data §8); must be below synchronous speed",
             |p| p.motor.datasheet.rated_speed_rpm,
             |p, x| p.motor.datasheet.rated_speed_rpm = x,
         ),
@@ -1186,7 +1186,7 @@ mod tests {
             Access::Real { start, .. } => start.unwrap(),
             _ => panic!("{n} not real"),
         };
-        // figures of the seed / SPEC.md §1, §8 as written in models/drive_110kw.toml
+        // figures of the seed / reference-data §1, §8 as written in models/drive_110kw.toml
         assert_eq!(start("motor.rated_power_w"), 110e3);
         assert_eq!(start("gearbox.ratio"), 91.57);
         assert_eq!(start("conveyor.pulley_diameter_m"), 0.820);

@@ -377,7 +377,7 @@ impl CoSimModel for LoadSurrogate {
 /// numbers.
 #[cfg(test)]
 pub(crate) mod shipped {
-    /// Full belt speed of CV014 [m/s] (SPEC.md §1: 0.7 m/s).
+    /// Full belt speed of CV014 [m/s] (reference-data §1: 0.7 m/s).
     pub const FULL_SPEED_MPS: f64 = 0.7;
 
     /// The raw table, forces in N.

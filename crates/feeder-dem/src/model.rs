@@ -1,0 +1,1338 @@
+//! The feeder DEM model: the world built from the generated geometry, the lattice fill with
+//! fine particles under coarse ones (seed 10.4), the overburden as servo-controlled lid
+//! segments at the Roberts / AS 3774 pressure, a conveyor belt whose speed is set from
+//! outside every macro step, and the per-part forces.
+
+use dem::{
+    DischargeId, Interaction, LibraryVariant, MaterialId, MaterialTable, MeshMotion, Vec3, WallId,
+    World, WorldConfig,
+};
+use serde::{Deserialize, Serialize};
+
+use super::FeederDemError;
+use super::config::{DemSettings, Friction, Overburden};
+use super::geometry::{FeederGeometry, Part, generate, lid_mesh};
+
+/// Roberts / AS 3774 plane-flow vertical pressure at any width of the converging hopper
+/// (seed 8.4.2): with h = B/(2 tan α) the distance from the virtual apex,
+/// `pv(B) = kFm·{γ·h/(j−1) + [ps − γ·hD/(j−1)]·(h/hD)^j}`, hD = D/(2 tan α).
+/// At B = BF (the seed's front width) this is the seed's pvod; the DEM's outlet servo takes
+/// it at its own outlet width wo ([`FeederDem::outlet_target_n`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobertsPressure {
+    /// kFm.
+    pub kfm: f64,
+    /// j.
+    pub j: f64,
+    /// Surcharge pressure ps \[Pa\].
+    pub ps_pa: f64,
+    /// γ \[N/m³\].
+    pub gamma_n_m3: f64,
+    /// D \[m\].
+    pub d_m: f64,
+    /// tan α.
+    pub tan_alpha: f64,
+}
+
+impl RobertsPressure {
+    /// From the Method 2 intermediates.
+    pub fn from_method2(
+        m: &feeder_model::calc::Method2,
+        hopper: &feeder_model::scenario::Hopper,
+        gamma: f64,
+    ) -> Self {
+        Self {
+            kfm: m.kfm,
+            j: m.j,
+            ps_pa: m.surcharge_pressure_pa,
+            gamma_n_m3: gamma,
+            d_m: hopper.diameter_m,
+            tan_alpha: hopper.half_angle_rad.tan(),
+        }
+    }
+
+    /// Vertical pressure where the hopper is `width_m` wide \[Pa\].
+    pub fn pressure_pa(&self, width_m: f64) -> f64 {
+        let h = width_m / (2.0 * self.tan_alpha);
+        let hd = self.d_m / (2.0 * self.tan_alpha);
+        let g = self.gamma_n_m3;
+        self.kfm
+            * (g * h / (self.j - 1.0)
+                + (self.ps_pa - g * hd / (self.j - 1.0)) * (h / hd).powf(self.j))
+    }
+}
+
+/// Ids of the walls and regions in the world.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Layout {
+    /// (part, wall) pairs.
+    pub parts: Vec<(Part, WallId)>,
+    /// Lid segments: (wall, x0, x1).
+    pub lids: Vec<(WallId, f64, f64)>,
+    /// Discharge region.
+    pub discharge: DischargeId,
+    /// Material ids (coal, steel, rubber).
+    pub coal: MaterialId,
+    /// Steel.
+    pub steel: MaterialId,
+    /// Rubber.
+    pub rubber: MaterialId,
+}
+
+/// One output sample (forces are averages over the steps since the previous sample).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Sample {
+    /// Simulated time \[s\].
+    pub t_s: f64,
+    /// Belt speed \[m/s\].
+    pub belt_speed_m_s: f64,
+    /// Horizontal shear force of the material on the belt, resisting the belt motion
+    /// (−Fx on the belt) \[N\].
+    pub shear_belt_n: f64,
+    /// Force along +x of the material on the skirt plates \[N\].
+    pub fx_skirts_n: f64,
+    /// Force along +x on the hopper liners \[N\].
+    pub fx_hopper_n: f64,
+    /// Force along +x on the front gate \[N\].
+    pub fx_gate_n: f64,
+    /// Vertical load of the material on the belt \[N\].
+    pub fz_belt_n: f64,
+    /// Belt power = shear × speed \[W\].
+    pub belt_power_w: f64,
+    /// Mean pressure applied by the lid segments \[Pa\].
+    pub lid_pressure_pa: f64,
+    /// Mean target pressure of the lid segments \[Pa\].
+    pub lid_target_pa: f64,
+    /// Lowest lid segment height \[m\].
+    pub lid_min_z_m: f64,
+    /// Mass discharged so far \[kg\].
+    pub discharged_kg: f64,
+    /// Bed height just downstream of the gate (90th percentile of particle tops) \[m\].
+    pub bed_height_m: f64,
+    /// Spheres in the world.
+    pub particles: usize,
+    /// Weight of the material downstream of the front gate (carried by the belt there) \[N\].
+    pub w_downstream_n: f64,
+    /// Weight of the material under the hopper below the outlet (ledge) plane z < h(x) \[N\].
+    pub w_below_outlet_n: f64,
+    /// Vertical force transmitted through the outlet plane onto the material below it:
+    /// `fz_belt − w_downstream − w_below_outlet` \[N\] (skirt and ledge friction neglected).
+    /// The analytic methods call this Vf = pvod·BF·Lh (the servo's target is pv(wo)·wo·Lh).
+    pub outlet_load_n: f64,
+    /// Overburden gain: lid pressure = gain × factor × Roberts pv(lid width) (1 for
+    /// `overburden_at = "lid"`; servoed to Vf through the outlet for `"outlet"`).
+    pub lid_gain: f64,
+    /// Mass resupplied from above so far (`[dem] resupply`) \[kg\].
+    pub resupplied_kg: f64,
+}
+
+/// Servo lid speed per unit relative force error \[m/s\] (see [`FeederDem::advance`]).
+pub const LID_SERVO_SPEED_M_S: f64 = 0.3;
+/// The top-up of `[dem] fill_top_up` in the first half of the fill: a round refills the
+/// space the settling left above the bed once the bed has come to rest after the last one
+/// ([`ke_ratio`] below `KE`, at least `MIN_S` after it; at the latest `MAX_S` after it),
+/// until a round adds less than `DONE` of the mass in the slice or `MAX_ROUNDS` were made.
+/// A lattice of the largest diameter holds ≈ 52 % × E[s³] solids (28 % for radii 0.6–1.0 R)
+/// and settles to ≈ 58 %, so each round's layer sinks to about half its height.
+pub mod top_up {
+    /// Kinetic energy ratio below which the bed counts as at rest.
+    pub const KE: f64 = 0.05;
+    /// Least time between rounds \[s\] (the new layer must have started to fall).
+    pub const MIN_S: f64 = 0.2;
+    /// Most time between rounds \[s\].
+    pub const MAX_S: f64 = 1.0;
+    /// A round adding less than this share of the mass in the slice ends the top-up.
+    pub const DONE: f64 = 0.005;
+    /// Most rounds.
+    pub const MAX_ROUNDS: usize = 20;
+}
+
+/// Progress of the fill's top-up (`[dem] fill_top_up`).
+#[derive(Debug, Clone, Copy, Default)]
+struct TopUp {
+    rounds: usize,
+    last_t_s: f64,
+    steps: u64,
+    done: bool,
+}
+
+/// Lid segment length target \[m\] (8 segments on an 8.72 m hopper): the drawdown is not
+/// uniform along the hopper, so each segment keeps its own pressure.
+pub const LID_SEGMENT_M: f64 = 1.1;
+/// Simulated time between updates of the overburden gain (`overburden_at = "outlet"`) \[s\]:
+/// a time, not a step count, so the servo's time constant does not shrink with the time
+/// step of a stiffer coal (G 1e8 has a 10 × shorter Δt than the seed's 1e6).
+pub const GAIN_UPDATE_S: f64 = 0.03;
+/// Exponent of the multiplicative gain update: gain ×= (target / measured)^κ per update
+/// (κ = 0.3 every 0.03 s, each update limited to −25 … +18 %: time constant ≈ 0.1 s, well
+/// below the fill time and the 4 s ramp). At rest the high-friction slice locks into an
+/// arch and needs a large gain; when the belt starts the arch releases and the gain must
+/// come down within a fraction of a second, or the outlet sees a spurious load peak (a G 1e8
+/// run with 0.09 s updates and a −15 % limit overshot Vf by 70 % during the ramp).
+pub const GAIN_EXPONENT: f64 = 0.3;
+/// Bounds of the overburden gain (a lid pressure outside them is reported, not applied).
+/// The upper bound is wide: with the calibrated wall friction the 1.3 m slice carries most
+/// of the lid force on its converging walls (Janssen), so the lid needs many times the
+/// Roberts pv at its width for the outlet to see Vf (the old cap of 6 left only
+/// 42–62 % of Vf at the outlet of the G 1e8 fills).
+pub const GAIN_BOUNDS: (f64, f64) = (0.2, 40.0);
+
+/// Counts one step of `dt_s` on `steps` and says whether [`GAIN_UPDATE_S`] of simulated time
+/// has passed since the last update, resetting the count when it has (the top-up's and the
+/// resupply's checks; the gain update keeps its own count, which also averages the outlet load).
+fn update_due(steps: &mut u64, dt_s: f64) -> bool {
+    *steps += 1;
+    let due = *steps as f64 * dt_s >= GAIN_UPDATE_S;
+    if due {
+        *steps = 0;
+    }
+    due
+}
+
+/// Whether the outlet servo ran out of authority: its gain at the upper bound of
+/// [`GAIN_BOUNDS`] with the outlet carrying less than 90 % of Vf (`outlet_ratio` = outlet
+/// load / Vf), i.e. the overburden is not applied.
+pub fn outlet_servo_saturated(lid_gain: f64, outlet_ratio: f64) -> bool {
+    lid_gain >= GAIN_BOUNDS.1 * (1.0 - 1e-9) && outlet_ratio < 0.9
+}
+
+/// The warning text for a saturated outlet servo ([`outlet_servo_saturated`]), `vf_n` the
+/// outlet target Vf where the caller knows it; `None` when the servo is in authority.
+pub fn outlet_servo_warning(lid_gain: f64, outlet_ratio: f64, vf_n: Option<f64>) -> Option<String> {
+    outlet_servo_saturated(lid_gain, outlet_ratio).then(|| {
+        let vf = vf_n.map_or(String::new(), |v| format!(" = {:.1} kN", v / 1e3));
+        format!(
+            "the outlet servo is at its gain bound {} and the outlet carries {:.0} % of Vf{vf}: \
+             the overburden is not applied, so the shear is low",
+            GAIN_BOUNDS.1,
+            100.0 * outlet_ratio
+        )
+    })
+}
+
+/// Whether the outlet servo may apply a gain update of factor `ratio`, the lid segments
+/// together carrying `carry` × their target force. At rest (before the belt first moves) only
+/// while they carry their target within 10 %: a lid still travelling onto the fill does not
+/// pass a higher pressure on, and raising the gain then only winds it up. Once the belt has
+/// moved (`flowing`) the lids chase a draining bed, and the proportional lid servo (speed
+/// [`LID_SERVO_SPEED_M_S`] × relative error) lags its target by ≈ drawdown speed / 0.3 m/s
+/// (a resupplied fine run: 2740 t/h draw down the lids at ≈ 0.05 m/s, and they
+/// carried 68–87 % of their target through the steady running). With the rest rule every
+/// update was then skipped: the gain froze at 6.3 from 13.8 s and the outlet load climbed to
+/// 1.9 × Vf. So in flow a decrease is always applied (it cannot wind up), and an increase
+/// while the lids carry at least half their target (in contact and pressing; the gain then
+/// makes up the lag). The rule at rest is the old one, so fills and checkpoints are unchanged.
+pub fn gain_update_allowed(carry: f64, ratio: f64, flowing: bool) -> bool {
+    if flowing {
+        ratio < 1.0 || carry >= 0.5
+    } else {
+        (carry - 1.0).abs() <= 0.1
+    }
+}
+
+/// The feeder DEM model.
+#[derive(Debug)]
+pub struct FeederDem {
+    /// The DEM world.
+    pub world: World,
+    /// The geometry it was built from.
+    pub geometry: FeederGeometry,
+    /// Settings.
+    pub settings: DemSettings,
+    /// Wall ids.
+    pub layout: Layout,
+    /// Overburden pressure law (`None`: no lid).
+    pub overburden: Option<RobertsPressure>,
+    /// Mass inserted \[kg\].
+    pub inserted_kg: f64,
+    /// Particles inserted.
+    pub inserted_count: usize,
+    /// Mass inserted by the resupply from above during the belt run \[kg\] (part of
+    /// `inserted_kg`).
+    pub resupplied_kg: f64,
+    /// Lid segment heights when the belt first moved (the resupply's reference) \[m\].
+    lid_home_z: Option<Vec<f64>>,
+    /// Mass inserted by the top-up in the fill (`[dem] fill_top_up`) \[kg\] (part of
+    /// `inserted_kg`).
+    pub topped_up_kg: f64,
+    top_up: TopUp,
+    belt_speed_m_s: f64,
+    lid_gain: f64,
+    acc: Acc,
+    gain_acc: (u64, f64),
+    resupply_steps: u64,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Acc {
+    n: u64,
+    f: [Vec3; 4],
+    lid_f: f64,
+}
+
+/// Translational kinetic energy over N·m̄·g·r̄ (N spheres, m̄ and r̄ their means): ≈ 0 for a
+/// bed at rest, ≈ 1 for spheres moving at √(2·g·r̄).
+pub fn ke_ratio(w: &World) -> f64 {
+    let n = w.sphere_count();
+    if n == 0 {
+        return 0.0;
+    }
+    let mut ke = 0.0;
+    let mut m_sum = 0.0;
+    for (i, v) in w.velocities().iter().enumerate() {
+        let m = w.mass_of(i);
+        ke += 0.5 * m * v.norm_squared();
+        m_sum += m;
+    }
+    let r_mean = w.radii().iter().sum::<f64>() / n as f64;
+    ke / (m_sum * 9.81 * r_mean)
+}
+
+/// Mass of each sphere's share of its particle \[kg\]: a free sphere's mass, or the clump
+/// mass divided by its member count (so sums over spheres count every clump once).
+pub fn sphere_mass_shares(w: &World) -> Vec<f64> {
+    let n = w.sphere_count();
+    let mut out: Vec<f64> = (0..n).map(|i| w.mass_of(i)).collect();
+    if w.body_count() == 0 {
+        return out;
+    }
+    let mut count: std::collections::HashMap<u64, u32> = std::collections::HashMap::new();
+    let bodies: Vec<Option<u64>> = (0..n).map(|i| w.body_of(i).map(|b| b.0)).collect();
+    for b in bodies.iter().flatten() {
+        *count.entry(*b).or_default() += 1;
+    }
+    for (i, b) in bodies.iter().enumerate() {
+        if let Some(b) = b {
+            out[i] /= f64::from(count[b]);
+        }
+    }
+    out
+}
+
+/// The material table: coal, steel, rubber of reference-data §6 Tables 14–15 (the seed's optimised
+/// G 1e6 for rubber; coal at `coal_shear_modulus_pa`, the seed's 1e6 by default;
+/// e 0.6 / 0.22 / 0.27) with the given friction coefficients; the coal's particle density
+/// is `coal_density_kg_m3` (the data sheet's [`super::COAL_PARTICLE_DENSITY_KG_M3`] unless
+/// `[dem] particle_density_kg_m3` states another); `cohesion_j_m3` is the linear cohesion
+/// k of the coal–coal pairs (`[dem] cohesion_energy_density_j_m3`, 0 = none; the walls none).
+pub fn materials(
+    fr: &Friction,
+    coal_shear_modulus_pa: f64,
+    coal_density_kg_m3: f64,
+    cohesion_j_m3: f64,
+) -> Result<(MaterialTable, [MaterialId; 3]), dem::Error> {
+    let (lib, _) =
+        MaterialTable::seed_library(LibraryVariant::Optimised, fr.mu_s_coal_coal, fr.mu_r)?;
+    // the seed's library, with the coal at the scenario's stiffness and particle density
+    let m = lib.materials();
+    let mut coal = m[0].clone();
+    coal.shear_modulus_pa = coal_shear_modulus_pa;
+    coal.density_kg_m3 = coal_density_kg_m3;
+    let mut t = MaterialTable::new();
+    let ids = dem::LibraryIds {
+        coal: t.add_material(coal)?,
+        steel: t.add_material(m[1].clone())?,
+        rubber: t.add_material(m[2].clone())?,
+    };
+    let i = |e| Interaction::new(e, fr.mu_s_coal_coal, fr.mu_r);
+    t.set_interaction(ids.steel, ids.steel, i(0.5))?;
+    t.set_interaction(ids.steel, ids.rubber, i(0.5))?;
+    t.set_interaction(ids.rubber, ids.rubber, i(0.5))?;
+    t.set_interaction(
+        ids.coal,
+        ids.coal,
+        Interaction::new(0.6, fr.mu_s_coal_coal, fr.mu_r).with_cohesion(cohesion_j_m3),
+    )?;
+    t.set_interaction(
+        ids.coal,
+        ids.steel,
+        Interaction::new(0.22, fr.mu_s_coal_steel, fr.mu_r),
+    )?;
+    t.set_interaction(
+        ids.coal,
+        ids.rubber,
+        Interaction::new(0.27, fr.mu_s_coal_rubber, fr.mu_r),
+    )?;
+    Ok((t, [ids.coal, ids.steel, ids.rubber]))
+}
+
+impl FeederDem {
+    /// Builds the world (walls, discharge region, lid segments) and fills it. `overburden`
+    /// is the pressure law for the lid (ignored when the settings say "none").
+    pub fn new(
+        settings: &DemSettings,
+        overburden: Option<RobertsPressure>,
+    ) -> Result<Self, FeederDemError> {
+        let geometry = generate(settings)?;
+        let (table, [coal, steel, rubber]) = materials(
+            &settings.friction,
+            settings.coal_shear_modulus_pa,
+            settings.coal_density_kg_m3(),
+            settings.cohesion_energy_density_j_m3,
+        )?;
+        let r_min = settings.fine_radius_m * (1.0 - settings.radius_spread);
+        let tr = table.material(coal)?.rayleigh_time_s(r_min);
+        let dt = settings.time_step_fraction * tr;
+        let g = &geometry;
+        let ymax = g.belt_half_width_m + 0.5;
+        let cfg = WorldConfig::new(
+            Vec3::new(-0.5, -ymax, -1.0),
+            Vec3::new(g.x_discharge_m + 1.0, ymax, g.z_wall_top_m + 0.5),
+            dt,
+        );
+        let mut world = World::new(cfg, table)?;
+        world.set_num_threads(settings.threads)?;
+        let mut parts = vec![];
+        for (p, m) in &g.meshes {
+            let mat = if *p == Part::Belt { rubber } else { steel };
+            parts.push((*p, world.add_mesh(m.clone(), mat)?));
+        }
+        let discharge = world.add_discharge_region(
+            Vec3::new(g.x_discharge_m, -ymax - 1.0, -2.0),
+            Vec3::new(g.x_discharge_m + 3.0, ymax + 1.0, g.z_wall_top_m + 2.0),
+        );
+        let overburden = match settings.overburden {
+            Overburden::None => None,
+            _ => overburden,
+        };
+        let mut lids = vec![];
+        if overburden.is_some() {
+            let n = (g.hopper_length_m() / LID_SEGMENT_M).round().max(1.0) as usize;
+            let l = g.hopper_length_m() / n as f64;
+            for k in 0..n {
+                let (xa, xb) = (g.x_back_m + k as f64 * l, g.x_back_m + (k + 1) as f64 * l);
+                let m = lid_mesh(g, xa + 0.005, xb - 0.005, g.z_wall_top_m + 0.01)?;
+                lids.push((world.add_mesh(m, steel)?, xa, xb));
+            }
+        }
+        let mut s = Self {
+            world,
+            geometry,
+            settings: settings.clone(),
+            layout: Layout {
+                parts,
+                lids,
+                discharge,
+                coal,
+                steel,
+                rubber,
+            },
+            overburden,
+            inserted_kg: 0.0,
+            inserted_count: 0,
+            resupplied_kg: 0.0,
+            lid_home_z: None,
+            topped_up_kg: 0.0,
+            top_up: TopUp {
+                done: !settings.fill_top_up,
+                ..TopUp::default()
+            },
+            belt_speed_m_s: 0.0,
+            lid_gain: 1.0,
+            acc: Acc::default(),
+            gain_acc: (0, 0.0),
+            resupply_steps: 0,
+        };
+        s.lattice_fill(0)?;
+        Ok(s)
+    }
+
+    /// Fills the hopper slice on a jittered cubic lattice (≈ 52 % solids, settles to ≈ 58 %):
+    /// fine particles up to `fine_layer_m` above the highest side edge, coarse above. With
+    /// a clump `fine_shape` the fine layer is made of rigid clumps ([`FineShape`]) in
+    /// random orientations on a lattice of their bounding diameter. `round` 0 fills the empty
+    /// slice; a later round (`[dem] fill_top_up`) tops up: the same lattice, each point only
+    /// if its particle clears the highest particle top of its lattice column and the eight
+    /// around it by 3 % of R (so the new particles go into the space the settling left above
+    /// the bed), with its own jitter and radii. Returns the mass added \[kg\].
+    fn lattice_fill(&mut self, round: u64) -> Result<f64, FeederDemError> {
+        let g = self.geometry.clone();
+        let s = self.settings.clone();
+        let z_fine = g.h0_m.max(g.h1_m) + s.fine_layer_m;
+        let kg0 = self.inserted_kg;
+        let mut rng = Lcg(s.fill_seed ^ round.wrapping_mul(0x2545_f491_4f6c_dd1d));
+        let template = if s.fine_shape.is_clump() {
+            let t = s.fine_shape.template(1.0)?;
+            Some((self.world.add_clump_template(t.clone()), t))
+        } else {
+            None
+        };
+        let layers = [
+            (s.fine_radius_m, 0.0, z_fine, true),
+            (s.coarse_radius_m, z_fine, g.z_wall_top_m, false),
+        ];
+        for (r_nom, z_lo, z_hi, fine) in layers {
+            let clump = if fine { template.as_ref() } else { None };
+            // bounding radius of one particle at the nominal size
+            let rb = clump
+                .map(|(_, t)| t.bounding_radius_m() * r_nom)
+                .unwrap_or(r_nom);
+            let d = 2.0 * rb * 1.03;
+            let nx = ((g.hopper_length_m()) / d).floor() as i64;
+            let ny = ((2.0
+                * g.hopper_half_width_m(g.z_wall_top_m)
+                    .max(g.skirt_half_width_m))
+                / d)
+                .floor() as i64;
+            let nz = ((z_hi - z_lo) / d).floor() as i64;
+            let y0 = -0.5 * ny as f64 * d;
+            // highest particle top per lattice column (round 0: an empty slice)
+            let (cols_x, cols_y) = (nx.max(1) as usize, (ny + 1).max(1) as usize);
+            let mut top = vec![f64::NEG_INFINITY; cols_x * cols_y];
+            if round > 0 {
+                for (p, ri) in self.world.positions().iter().zip(self.world.radii()) {
+                    let i = ((p.x - g.x_back_m) / d)
+                        .floor()
+                        .clamp(0.0, (cols_x - 1) as f64);
+                    let j = ((p.y - y0) / d).round().clamp(0.0, (cols_y - 1) as f64);
+                    let t = &mut top[j as usize * cols_x + i as usize];
+                    *t = t.max(p.z + ri);
+                }
+            }
+            let below = |i: usize, j: usize| {
+                let mut b = f64::NEG_INFINITY;
+                for jj in j.saturating_sub(1)..=(j + 1).min(cols_y - 1) {
+                    for ii in i.saturating_sub(1)..=(i + 1).min(cols_x - 1) {
+                        b = b.max(top[jj * cols_x + ii]);
+                    }
+                }
+                b
+            };
+            for k in 0..nz.max(0) {
+                for j in 0..=ny {
+                    for i in 0..nx.max(0) {
+                        let p = Vec3::new(
+                            g.x_back_m + (i as f64 + 0.5) * d + rng.jitter(0.01 * r_nom),
+                            y0 + j as f64 * d + rng.jitter(0.01 * r_nom),
+                            z_lo + (k as f64 + 0.5) * d,
+                        );
+                        if !g.inside_hopper(p, rb + 0.005)
+                            || p.z - rb < below(i as usize, j as usize) + 0.03 * r_nom
+                        {
+                            continue;
+                        }
+                        let scale = 1.0 - s.radius_spread * rng.unit();
+                        let r = r_nom * scale;
+                        if let Some((ti, t)) = clump {
+                            let q = rng.rotation();
+                            self.world.add_clump(
+                                *ti,
+                                r,
+                                p,
+                                q,
+                                Vec3::zeros(),
+                                Vec3::zeros(),
+                                self.layout.coal,
+                            )?;
+                            let rho = self
+                                .world
+                                .materials()
+                                .material(self.layout.coal)?
+                                .density_kg_m3;
+                            self.inserted_kg += t.mass_kg(rho) * r.powi(3);
+                            self.inserted_count += t.radii_m.len();
+                        } else {
+                            let id = self.world.add_sphere(
+                                p,
+                                Vec3::zeros(),
+                                Vec3::zeros(),
+                                r,
+                                self.layout.coal,
+                            )?;
+                            let idx = self.world.index_of(id)?;
+                            self.inserted_kg += self.world.mass_of(idx);
+                            self.inserted_count += 1;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(self.inserted_kg - kg0)
+    }
+
+    /// The fill's top-up, called every step while it is not done (see [`top_up`]): checks
+    /// every [`GAIN_UPDATE_S`] whether a round is due and makes it; ends the top-up after half
+    /// the fill, once the belt has moved, or when a round adds little.
+    fn top_up_step(&mut self) -> Result<(), FeederDemError> {
+        let t = self.world.time_s();
+        if self.lid_home_z.is_some() || t >= 0.5 * self.settings.fill_time_s {
+            self.top_up.done = true;
+            return Ok(());
+        }
+        if !update_due(&mut self.top_up.steps, self.world.time_step_s()) {
+            return Ok(());
+        }
+        let since = t - self.top_up.last_t_s;
+        let due = since >= top_up::MAX_S
+            || (since >= top_up::MIN_S && ke_ratio(&self.world) < top_up::KE);
+        if !due {
+            return Ok(());
+        }
+        self.top_up.rounds += 1;
+        self.top_up.last_t_s = t;
+        let before = self.world.total_mass_kg();
+        let added = self.lattice_fill(self.top_up.rounds as u64)?;
+        self.topped_up_kg += added;
+        if added < top_up::DONE * before || self.top_up.rounds >= top_up::MAX_ROUNDS {
+            self.top_up.done = true;
+        }
+        Ok(())
+    }
+
+    /// Wall id of a part.
+    pub fn wall(&self, part: Part) -> WallId {
+        self.layout
+            .parts
+            .iter()
+            .find(|(p, _)| *p == part)
+            .map(|(_, w)| *w)
+            .expect("every part has a wall")
+    }
+
+    /// Sets the belt (conveyor surface) speed \[m/s\]; takes effect at the next step. The
+    /// co-simulation calls this every macro step with the drive's belt speed.
+    pub fn set_belt_speed(&mut self, v_m_s: f64) -> Result<(), FeederDemError> {
+        self.world
+            .set_conveyor_velocity(self.wall(Part::Belt), Vec3::new(v_m_s, 0.0, 0.0))?;
+        self.belt_speed_m_s = v_m_s;
+        if v_m_s != 0.0 && self.lid_home_z.is_none() && !self.layout.lids.is_empty() {
+            self.lid_home_z = Some(self.lid_heights_m());
+        }
+        Ok(())
+    }
+
+    /// Current belt speed \[m/s\].
+    pub fn belt_speed_m_s(&self) -> f64 {
+        self.belt_speed_m_s
+    }
+
+    /// DEM time step \[s\].
+    pub fn time_step_s(&self) -> f64 {
+        self.world.time_step_s()
+    }
+
+    /// Simulated time \[s\].
+    pub fn time_s(&self) -> f64 {
+        self.world.time_s()
+    }
+
+    /// Lid segment heights \[m\].
+    pub fn lid_heights_m(&self) -> Vec<f64> {
+        self.layout
+            .lids
+            .iter()
+            .map(|(w, _, _)| match self.world.wall_shape(*w) {
+                Ok(dem::WallShape::Mesh(m)) => {
+                    m.vertices.iter().map(|v| v.z).sum::<f64>() / m.vertices.len() as f64
+                }
+                _ => f64::NAN,
+            })
+            .collect()
+    }
+
+    /// Target force of each lid segment at its current height \[N\] (pressure × hopper
+    /// cross-section under the segment).
+    fn lid_targets_n(&self, z: &[f64]) -> Vec<(f64, f64)> {
+        let g = &self.geometry;
+        let f = self.settings.overburden_factor;
+        self.layout
+            .lids
+            .iter()
+            .zip(z)
+            .map(|((_, xa, xb), &z)| {
+                let w = 2.0 * g.hopper_half_width_m(z);
+                let p = self
+                    .overburden
+                    .map(|o| o.pressure_pa(w) * f * self.lid_gain)
+                    .unwrap_or(0.0);
+                (p, p * (xb - xa) * w)
+            })
+            .collect()
+    }
+
+    /// Servo: each lid segment moves down while the material pushes it with less than its
+    /// target force and up while more, at `LID_SERVO_SPEED_M_S × relative error` (clamped).
+    fn servo_lids(&mut self) -> Result<(), FeederDemError> {
+        if self.layout.lids.is_empty() {
+            return Ok(());
+        }
+        let z = self.lid_heights_m();
+        let targets = self.lid_targets_n(&z);
+        // during the top-up rounds the lids stay at the top of the slice, above the space
+        // the rounds fill
+        let hold = !self.top_up.done;
+        for (k, (w, _, _)) in self.layout.lids.clone().iter().enumerate() {
+            let f = self.world.wall_force(*w)?.z;
+            let tgt = targets[k].1.max(1.0);
+            let e = ((tgt - f) / tgt).clamp(-1.0, 1.0);
+            let mut vz = if hold { 0.0 } else { -LID_SERVO_SPEED_M_S * e };
+            // never push the lid below the hopper outlet
+            if z[k] < self.geometry.h0_m.max(self.geometry.h1_m) + 2.0 * self.settings.fine_radius_m
+                && vz < 0.0
+            {
+                vz = 0.0;
+            }
+            self.world.set_wall_motion(
+                *w,
+                MeshMotion {
+                    velocity_m_s: Vec3::new(0.0, 0.0, vz),
+                    ..Default::default()
+                },
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Runs whole steps covering `dt_s` (at least one), servoing the lids every step, and
+    /// accumulating the wall forces for [`FeederDem::take_sample`].
+    pub fn advance(&mut self, dt_s: f64) -> Result<(), FeederDemError> {
+        let n = ((dt_s / self.world.time_step_s()).round() as u64).max(1);
+        let walls: Vec<WallId> = Part::ALL.iter().map(|p| self.wall(*p)).collect();
+        for _ in 0..n {
+            self.servo_lids()?;
+            self.world.step();
+            for (k, w) in walls.iter().enumerate() {
+                self.acc.f[k] += self.world.wall_force(*w)?;
+            }
+            let mut lf = 0.0;
+            for (w, _, _) in &self.layout.lids {
+                lf += self.world.wall_force(*w)?.z;
+            }
+            self.acc.lid_f += lf;
+            self.acc.n += 1;
+            if self.settings.overburden_at_outlet && self.overburden.is_some() {
+                self.gain_acc.0 += 1;
+                self.gain_acc.1 += -self.world.wall_force(walls[0])?.z;
+                if self.gain_acc.0 as f64 * self.world.time_step_s() >= GAIN_UPDATE_S {
+                    self.update_gain()?;
+                }
+            }
+            if self.settings.resupply
+                && update_due(&mut self.resupply_steps, self.world.time_step_s())
+            {
+                self.resupply()?;
+            }
+            if !self.top_up.done {
+                self.top_up_step()?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Resupply from above (`[dem] resupply`): every lid segment that has descended one
+    /// lattice layer d = 2.06·R below its height at belt start gets a layer of spheres of the
+    /// fill's size there (coarse above the fine layer, fine within it; radii as in the fill)
+    /// on a jittered square lattice of pitch d between
+    /// its height and one layer higher (lattice points outside the hopper, or closer to an
+    /// existing sphere than the sum of the radii, are skipped; if the material has run away
+    /// from under the lid the layer falls onto it); the segment is replaced by one a layer
+    /// higher, so the servo carries on pressing the new layer. Checked every
+    /// [`GAIN_UPDATE_S`], so a lid that has drained several layers catches up in a few checks. Mass inserted
+    /// counts in `inserted_kg` (mass conservation) and `resupplied_kg`.
+    fn resupply(&mut self) -> Result<(), FeederDemError> {
+        let Some(home) = self.lid_home_z.clone() else {
+            return Ok(());
+        };
+        let z = self.lid_heights_m();
+        let g = self.geometry.clone();
+        // the fill's particle size at the top of the slice: coarse above the fine layer
+        let z_fine = g.h0_m.max(g.h1_m) + self.settings.fine_layer_m;
+        let mut rng = Lcg(self.settings.fill_seed ^ self.world.steps().wrapping_mul(0x9e37_79b9));
+        for k in 0..self.layout.lids.len() {
+            let (wall, xa, xb) = self.layout.lids[k];
+            let rc = if home[k] > z_fine {
+                self.settings.coarse_radius_m
+            } else {
+                self.settings.fine_radius_m
+            };
+            let d = 2.0 * rc * 1.03;
+            if z[k] > home[k] - d {
+                continue;
+            }
+            let zc = z[k] + 0.5 * d;
+            let near: Vec<(Vec3, f64)> = self
+                .world
+                .positions()
+                .iter()
+                .zip(self.world.radii())
+                .filter(|(p, _)| {
+                    p.x > xa - 2.0 * rc && p.x < xb + 2.0 * rc && p.z > z[k] - 3.0 * rc
+                })
+                .map(|(p, r)| (*p, *r))
+                .collect();
+            let nx = ((xb - xa) / d).floor().max(1.0) as i64;
+            let half = g.hopper_half_width_m(zc);
+            let ny = (2.0 * half / d).floor() as i64;
+            let x0 = 0.5 * (xa + xb) - 0.5 * (nx - 1) as f64 * d;
+            let y0 = -0.5 * ny as f64 * d;
+            for j in 0..=ny {
+                for i in 0..nx {
+                    let p = Vec3::new(
+                        x0 + i as f64 * d + rng.jitter(0.01 * rc),
+                        y0 + j as f64 * d + rng.jitter(0.01 * rc),
+                        zc,
+                    );
+                    let r = rc * (1.0 - self.settings.radius_spread * rng.unit());
+                    if !g.inside_hopper(p, r + 0.005)
+                        || near.iter().any(|(q, rq)| (p - q).norm() < r + rq)
+                    {
+                        continue;
+                    }
+                    let id = self.world.add_sphere(
+                        p,
+                        Vec3::zeros(),
+                        Vec3::zeros(),
+                        r,
+                        self.layout.coal,
+                    )?;
+                    let m = self.world.mass_of(self.world.index_of(id)?);
+                    self.inserted_kg += m;
+                    self.resupplied_kg += m;
+                    self.inserted_count += 1;
+                }
+            }
+            let mesh = lid_mesh(&g, xa + 0.005, xb - 0.005, z[k] + d + 0.005)?;
+            let new = self.world.add_mesh(mesh, self.layout.steel)?;
+            self.world.set_wall_enabled(wall, false)?;
+            self.layout.lids[k].0 = new;
+        }
+        Ok(())
+    }
+
+    /// Target of the outlet servo: Roberts pv(b)·b·Lh × `overburden_factor` \[N\] at the
+    /// load width b ([`DemSettings::load_width_m`]: `[dem] overburden_width_m`, else the DEM's
+    /// outlet width wo, `outlet.outlet_width_m`, the site's width inside the liners).
+    /// Method 2 itself takes pvod and Vf = pvod·BF·Lh at the hopper's front width BF (seed
+    /// 8.2): for CV013/CV014, BF 0.95 m against wo 0.89 m, 12 % more load (123.4 against
+    /// 110.2 kN); `overburden_width_m = 0.95` (or `overburden_factor` 1.1192 at wo) applies
+    /// Method 2's load. `None` without an overburden.
+    pub fn outlet_target_n(&self) -> Option<f64> {
+        let b = self.settings.load_width_m();
+        self.overburden.map(|o| {
+            o.pressure_pa(b) * self.settings.overburden_factor * b * self.geometry.hopper_length_m()
+        })
+    }
+
+    /// Overburden gain (lid pressure = gain × factor × pv(lid width)).
+    pub fn lid_gain(&self) -> f64 {
+        self.lid_gain
+    }
+
+    /// Outlet servo (`overburden_at = "outlet"`): when [`gain_update_allowed`], scales the
+    /// lid pressure so that the force through the outlet plane (belt load − weight below the
+    /// outlet − weight downstream) is [`Self::outlet_target_n`], at rest and in flow: the
+    /// Roberts load the overburden puts on the feeder (pvod is the flow pressure), whatever
+    /// the 1.3 m slice arches onto its walls.
+    fn update_gain(&mut self) -> Result<(), FeederDemError> {
+        let (n, sum) = self.gain_acc;
+        self.gain_acc = (0, 0.0);
+        if n == 0 {
+            return Ok(());
+        }
+        let Some(target) = self.outlet_target_n() else {
+            return Ok(());
+        };
+        let z = self.lid_heights_m();
+        let tg: f64 = self.lid_targets_n(&z).iter().map(|t| t.1).sum();
+        let mut f = 0.0;
+        for (w, _, _) in &self.layout.lids {
+            f += self.world.wall_force(*w)?.z;
+        }
+        let carry = f / tg.abs().max(1.0);
+        let (w_down, w_below) = self.weight_split_n();
+        let fz = sum / n as f64;
+        let load = (fz - w_down - w_below).max(0.05 * target);
+        let ratio = (target / load).powf(GAIN_EXPONENT).clamp(0.75, 1.18);
+        if !gain_update_allowed(carry, ratio, self.lid_home_z.is_some()) {
+            return Ok(());
+        }
+        self.lid_gain = (self.lid_gain * ratio).clamp(GAIN_BOUNDS.0, GAIN_BOUNDS.1);
+        Ok(())
+    }
+
+    /// Weight of the material downstream of the gate and below the outlet plane under the
+    /// hopper \[N\].
+    pub fn weight_split_n(&self) -> (f64, f64) {
+        let g = &self.geometry;
+        let m = sphere_mass_shares(&self.world);
+        let (mut down, mut below) = (0.0, 0.0);
+        for (p, mi) in self.world.positions().iter().zip(&m) {
+            if p.x > g.x_front_m {
+                down += mi;
+            } else if p.x >= g.x_back_m && p.z < g.side_height_at(p.x) {
+                below += mi;
+            }
+        }
+        (down * 9.81, below * 9.81)
+    }
+
+    /// The sample averaged since the last call (or the instantaneous one if no step ran).
+    pub fn take_sample(&mut self) -> Result<Sample, FeederDemError> {
+        let n = self.acc.n.max(1) as f64;
+        let mut f = [Vec3::zeros(); 4];
+        if self.acc.n == 0 {
+            for (k, p) in Part::ALL.iter().enumerate() {
+                f[k] = self.world.wall_force(self.wall(*p))?;
+            }
+        } else {
+            for (k, item) in f.iter_mut().enumerate() {
+                *item = self.acc.f[k] / n;
+            }
+        }
+        let z = self.lid_heights_m();
+        let targets = self.lid_targets_n(&z);
+        let area: f64 = self
+            .layout
+            .lids
+            .iter()
+            .zip(&z)
+            .map(|((_, xa, xb), &z)| (xb - xa) * 2.0 * self.geometry.hopper_half_width_m(z))
+            .sum();
+        let lid_f = if self.acc.n == 0 {
+            // instantaneous (e.g. right after a checkpoint restored the contact forces)
+            let mut lf = 0.0;
+            for (w, _, _) in &self.layout.lids {
+                lf += self.world.wall_force(*w)?.z;
+            }
+            lf
+        } else {
+            self.acc.lid_f / n
+        };
+        let target_f: f64 = targets.iter().map(|t| t.1).sum();
+        self.acc = Acc::default();
+        let shear = -f[0].x;
+        let (w_down, w_below) = self.weight_split_n();
+        Ok(Sample {
+            t_s: self.world.time_s(),
+            belt_speed_m_s: self.belt_speed_m_s,
+            shear_belt_n: shear,
+            fx_skirts_n: f[1].x,
+            fx_hopper_n: f[2].x,
+            fx_gate_n: f[3].x,
+            fz_belt_n: -f[0].z,
+            belt_power_w: shear * self.belt_speed_m_s,
+            lid_pressure_pa: if area > 0.0 { lid_f / area } else { 0.0 },
+            lid_target_pa: if area > 0.0 { target_f / area } else { 0.0 },
+            lid_min_z_m: z.iter().copied().fold(f64::NAN, f64::min),
+            discharged_kg: self.world.discharged(self.layout.discharge)?.mass_kg,
+            bed_height_m: self.bed_height_m(),
+            particles: self.world.sphere_count(),
+            w_downstream_n: w_down,
+            w_below_outlet_n: w_below,
+            outlet_load_n: -f[0].z - w_down - w_below,
+            lid_gain: self.lid_gain,
+            resupplied_kg: self.resupplied_kg,
+        })
+    }
+
+    /// 90th percentile of particle tops (z + r) in the 0.5 m of belt starting 0.3 m past the
+    /// gate \[m\] (0 when empty).
+    pub fn bed_height_m(&self) -> f64 {
+        let xa = self.geometry.x_front_m + 0.3;
+        let mut tops: Vec<f64> = self
+            .world
+            .positions()
+            .iter()
+            .zip(self.world.radii())
+            .filter(|(p, _)| p.x > xa && p.x < xa + 0.5)
+            .map(|(p, r)| p.z + r)
+            .collect();
+        if tops.is_empty() {
+            return 0.0;
+        }
+        tops.sort_by(|a, b| a.total_cmp(b));
+        tops[((tops.len() - 1) as f64 * 0.9) as usize]
+    }
+
+    /// Mass in the world, discharged and lost (left the domain) \[kg\].
+    pub fn mass_balance_kg(&self) -> Result<(f64, f64, f64), FeederDemError> {
+        Ok((
+            self.world.total_mass_kg(),
+            self.world.discharged(self.layout.discharge)?.mass_kg,
+            self.world.contact_stats().lost_mass_kg,
+        ))
+    }
+
+    /// Replaces the friction coefficients (calibration: same fill, other μ).
+    pub fn set_friction(&mut self, fr: &Friction) -> Result<(), FeederDemError> {
+        let (t, _) = materials(
+            fr,
+            self.settings.coal_shear_modulus_pa,
+            self.settings.coal_density_kg_m3(),
+            self.settings.cohesion_energy_density_j_m3,
+        )?;
+        self.world.set_materials(t)?;
+        self.settings.friction = *fr;
+        Ok(())
+    }
+
+    /// Serialises the world and the model state (checkpoint for the cached fill).
+    pub fn save(&self) -> Result<Vec<u8>, FeederDemError> {
+        let meta = serde_json::to_vec(&CkptMeta {
+            layout: self.layout.clone(),
+            inserted_kg: self.inserted_kg,
+            inserted_count: self.inserted_count,
+            belt_speed_m_s: self.belt_speed_m_s,
+            lid_gain: self.lid_gain,
+            resupplied_kg: self.resupplied_kg,
+            lid_home_z: self.lid_home_z.clone(),
+            topped_up_kg: self.topped_up_kg,
+        })
+        .map_err(|e| FeederDemError::Checkpoint(e.to_string()))?;
+        let mut out = (meta.len() as u64).to_le_bytes().to_vec();
+        out.extend_from_slice(&meta);
+        out.extend_from_slice(&self.world.save_checkpoint()?);
+        Ok(out)
+    }
+
+    /// Restores a model saved by [`FeederDem::save`] for the same settings.
+    pub fn load(
+        bytes: &[u8],
+        settings: &DemSettings,
+        overburden: Option<RobertsPressure>,
+    ) -> Result<Self, FeederDemError> {
+        let bad = |m: &str| FeederDemError::Checkpoint(m.to_string());
+        if bytes.len() < 8 {
+            return Err(bad("truncated checkpoint"));
+        }
+        let n = u64::from_le_bytes(bytes[..8].try_into().map_err(|_| bad("truncated"))?) as usize;
+        if bytes.len() < 8 + n {
+            return Err(bad("truncated checkpoint"));
+        }
+        let meta: CkptMeta =
+            serde_json::from_slice(&bytes[8..8 + n]).map_err(|e| bad(&e.to_string()))?;
+        let mut world = World::load_checkpoint(&bytes[8 + n..])?;
+        world.set_num_threads(settings.threads)?;
+        let overburden = match settings.overburden {
+            Overburden::None => None,
+            _ => overburden,
+        };
+        Ok(Self {
+            world,
+            geometry: generate(settings)?,
+            settings: settings.clone(),
+            layout: meta.layout,
+            overburden,
+            inserted_kg: meta.inserted_kg,
+            inserted_count: meta.inserted_count,
+            belt_speed_m_s: meta.belt_speed_m_s,
+            lid_gain: meta.lid_gain,
+            resupplied_kg: meta.resupplied_kg,
+            lid_home_z: meta.lid_home_z,
+            topped_up_kg: meta.topped_up_kg,
+            // a checkpoint is a finished fill
+            top_up: TopUp {
+                done: true,
+                ..TopUp::default()
+            },
+            acc: Acc::default(),
+            gain_acc: (0, 0.0),
+            resupply_steps: 0,
+        })
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct CkptMeta {
+    layout: Layout,
+    inserted_kg: f64,
+    inserted_count: usize,
+    belt_speed_m_s: f64,
+    #[serde(default = "one")]
+    lid_gain: f64,
+    #[serde(default)]
+    resupplied_kg: f64,
+    #[serde(default)]
+    lid_home_z: Option<Vec<f64>>,
+    #[serde(default)]
+    topped_up_kg: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Small deterministic generator for the lattice jitter (no dependency on rand's API).
+pub(crate) struct Lcg(pub(crate) u64);
+
+impl Lcg {
+    /// Uniform in [0, 1).
+    pub(crate) fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn jitter(&mut self, a: f64) -> f64 {
+        a * (2.0 * self.unit() - 1.0)
+    }
+    /// Uniformly random rotation (Shoemake's method).
+    pub(crate) fn rotation(&mut self) -> nalgebra::UnitQuaternion<f64> {
+        shoemake_rotation(self.unit(), self.unit(), self.unit())
+    }
+}
+
+/// The rotation of Shoemake's method for three uniform numbers in [0, 1): uniformly random
+/// over SO(3) when they are.
+pub(crate) fn shoemake_rotation(u1: f64, u2: f64, u3: f64) -> nalgebra::UnitQuaternion<f64> {
+    let tau = std::f64::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        b * (tau * u3).cos(),
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+    ))
+}
+
+/// The coal clump of the fine layer at sphere radius `r_m`: three overlapping spheres of
+/// radius r with centres on an equilateral triangle of circumradius 0.5·r (bounding radius
+/// 1.5·r, aspect 3 : 2.87 : 2). An assumed shape: the seed (Fig 30) recommends composite
+/// particles for coal without giving one.
+pub fn coal_clump(r_m: f64) -> Result<dem::ClumpTemplate, dem::Error> {
+    FineShape::Clumps.template(r_m)
+}
+
+/// The shape of the fine (shear-zone) particles, `[dem] fine_particles`. Every clump is
+/// rigid, made of equal spheres of the fine radius R, and an assumed shape: the seed (Fig 30)
+/// recommends composite particles for coal without giving one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FineShape {
+    /// Single spheres (default).
+    #[default]
+    Spheres,
+    /// `"clumps"`: three spheres on an equilateral triangle of circumradius 0.5·R (bounding
+    /// radius 1.5·R, aspect 3 : 2.87 : 2; nearly convex).
+    Clumps,
+    /// `"tetra-clumps"`: four spheres on the vertices of a regular tetrahedron of circumradius
+    /// 0.75·R (centres 1.22·R apart, bounding radius 1.75·R): a blocky grain with dimples
+    /// between the lobes, for interlocking.
+    TetraClumps,
+    /// `"rod-clumps"`: three spheres in a line, centres R apart (length 4·R, aspect 2,
+    /// bounding radius 2·R): an elongated grain.
+    RodClumps,
+}
+
+impl FineShape {
+    /// Every shape, in the order of [`Self::key`]'s list.
+    pub const ALL: [FineShape; 4] = [
+        FineShape::Spheres,
+        FineShape::Clumps,
+        FineShape::TetraClumps,
+        FineShape::RodClumps,
+    ];
+
+    /// The `[dem] fine_particles` value.
+    pub fn key(self) -> &'static str {
+        // the scenario checks `[dem] fine_particles` against the same list
+        let [spheres, clumps, tetra, rod] = feeder_model::dem_table::FINE_PARTICLE_KEYS;
+        match self {
+            FineShape::Spheres => spheres,
+            FineShape::Clumps => clumps,
+            FineShape::TetraClumps => tetra,
+            FineShape::RodClumps => rod,
+        }
+    }
+
+    /// The keys, quoted and comma-separated, for error messages.
+    pub fn key_list() -> String {
+        Self::ALL.map(|s| format!("{:?}", s.key())).join(", ")
+    }
+
+    /// The value of the old boolean setting `fine_clumps` this shape had before the other
+    /// shapes existed (`None` for those): the fingerprint and the fill key write it, so the
+    /// runs recorded and the fills cached before keep their identity.
+    pub fn legacy_fine_clumps(self) -> Option<bool> {
+        match self {
+            FineShape::Spheres => Some(false),
+            FineShape::Clumps => Some(true),
+            _ => None,
+        }
+    }
+
+    /// The shape of a `[dem] fine_particles` value (`None` for an unknown one).
+    pub fn from_key(k: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.key() == k)
+    }
+
+    /// The shape in words, for reports.
+    pub fn text(self) -> &'static str {
+        match self {
+            FineShape::Spheres => "spheres",
+            FineShape::Clumps => "3-sphere clumps",
+            FineShape::TetraClumps => "4-sphere tetrahedral clumps",
+            FineShape::RodClumps => "3-sphere rods",
+        }
+    }
+
+    /// Whether the particles are clumps.
+    pub fn is_clump(self) -> bool {
+        self != FineShape::Spheres
+    }
+
+    /// Spheres per particle.
+    pub fn spheres(self) -> usize {
+        self.centres(1.0).len()
+    }
+
+    /// Bounding radius of one particle over the sphere radius.
+    pub fn bounding_factor(self) -> f64 {
+        match self {
+            FineShape::Spheres => 1.0,
+            FineShape::Clumps => 1.5,
+            FineShape::TetraClumps => 1.75,
+            FineShape::RodClumps => 2.0,
+        }
+    }
+
+    /// Sphere centres at sphere radius `r_m` (any frame).
+    fn centres(self, r_m: f64) -> Vec<Vec3> {
+        match self {
+            FineShape::Spheres => vec![Vec3::zeros()],
+            FineShape::Clumps => {
+                let c = 0.5 * r_m;
+                (0..3)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * k as f64 / 3.0;
+                        Vec3::new(c * a.cos(), c * a.sin(), 0.0)
+                    })
+                    .collect()
+            }
+            FineShape::TetraClumps => {
+                // vertices (±1, ±1, ±1) with an even number of minus signs: circumradius √3
+                let c = 0.75 * r_m / 3f64.sqrt();
+                [
+                    (1.0, 1.0, 1.0),
+                    (1.0, -1.0, -1.0),
+                    (-1.0, 1.0, -1.0),
+                    (-1.0, -1.0, 1.0),
+                ]
+                .into_iter()
+                .map(|(x, y, z)| Vec3::new(c * x, c * y, c * z))
+                .collect()
+            }
+            FineShape::RodClumps => (-1..=1)
+                .map(|k| Vec3::new(k as f64 * r_m, 0.0, 0.0))
+                .collect(),
+        }
+    }
+
+    /// The clump template at sphere radius `r_m` (for spheres: one sphere).
+    pub fn template(self, r_m: f64) -> Result<dem::ClumpTemplate, dem::Error> {
+        let c = self.centres(r_m);
+        dem::ClumpTemplate::new(&c, &vec![r_m; c.len()])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fine_shapes_have_the_stated_size_volume_and_symmetry() {
+        let r = 0.05;
+        for shape in FineShape::ALL {
+            assert_eq!(FineShape::from_key(shape.key()), Some(shape));
+            let t = shape.template(r).unwrap();
+            assert_eq!(t.radii_m.len(), shape.spheres());
+            // about the voxel-integrated centre of mass: within 0.1 % of R of the exact one
+            assert!(
+                (t.bounding_radius_m() - shape.bounding_factor() * r).abs() < 1e-3 * r,
+                "{shape:?}: bounding radius {} vs {} R",
+                t.bounding_radius_m() / r,
+                shape.bounding_factor()
+            );
+        }
+        assert_eq!(FineShape::from_key("clump"), None);
+        let unit = |v: f64| v / r.powi(3);
+        // rod: three unit spheres 1 apart; neighbours overlap in a lens of
+        // π(4 + d)(2 − d)²/12 = 5π/12, the end spheres touch: V = 4π − 10π/12
+        let rod = FineShape::RodClumps.template(r).unwrap();
+        let v_rod = 4.0 * std::f64::consts::PI - 10.0 * std::f64::consts::PI / 12.0;
+        assert!(
+            (unit(rod.volume_m3) / v_rod - 1.0).abs() < 5e-3,
+            "{}",
+            unit(rod.volume_m3)
+        );
+        // the tetrahedral clump is isotropic (cubic symmetry): three equal principal moments
+        let tet = FineShape::TetraClumps.template(r).unwrap();
+        let i = tet.inertia_per_density_m5;
+        assert!((i.max() / i.min() - 1.0) < 1e-2, "{i:?}");
+        // and its union lies between one sphere and four (centres 1.22 R apart overlap)
+        let v = unit(tet.volume_m3) / (4.0 / 3.0 * std::f64::consts::PI);
+        assert!(v > 1.5 && v < 4.0, "{v}");
+        // the rod's long axis carries the least inertia: ≈ 0.4 m R² against ≈ 1.07 m R² across
+        let i = rod.inertia_per_density_m5;
+        assert!(i.min() < 0.5 * i.max(), "{i:?}");
+    }
+
+    #[test]
+    fn gain_decreases_in_flow_whatever_the_lids_carry_increases_only_in_contact() {
+        // at rest: the old rule, both directions only with the lids within 10 % of target
+        for carry in [0.91, 1.0, 1.09] {
+            assert!(gain_update_allowed(carry, 1.1, false));
+            assert!(gain_update_allowed(carry, 0.9, false));
+        }
+        for carry in [0.0, 0.75, 1.2] {
+            assert!(!gain_update_allowed(carry, 1.1, false));
+            assert!(!gain_update_allowed(carry, 0.9, false));
+        }
+        // in flow: a decrease always; an increase while the lids press with half their
+        // target or more (a lid lagging a draining bed), never with the lids out of contact
+        for carry in [0.0, 0.3, 0.75, 1.0, 1.5] {
+            assert!(gain_update_allowed(carry, 0.8, true));
+        }
+        assert!(gain_update_allowed(0.75, 1.1, true));
+        assert!(!gain_update_allowed(0.3, 1.1, true));
+        assert!(!gain_update_allowed(0.0, 1.1, true));
+    }
+
+    /// `[dem] coal_shear_modulus_pa` reaches the coal of the material table: the Rayleigh
+    /// time T_R = πR√(ρ/G)/(0.1631ν + 0.8766) falls as 1/√G (reference-data §6), steel and rubber
+    /// keep the seed's values.
+    #[test]
+    fn coal_stiffness_sets_the_rayleigh_time() {
+        let fr = Friction {
+            mu_s_coal_coal: 0.5,
+            mu_s_coal_steel: 0.4,
+            mu_s_coal_rubber: 0.6,
+            mu_r: 0.1,
+        };
+        let (soft, [c1, s1, r1]) = materials(&fr, 1e6, 1357.0, 0.0).unwrap();
+        let (stiff, [c2, s2, r2]) = materials(&fr, 1e8, 1357.0, 0.0).unwrap();
+        let r = 0.045;
+        let t_soft = soft.material(c1).unwrap().rayleigh_time_s(r);
+        let t_stiff = stiff.material(c2).unwrap().rayleigh_time_s(r);
+        // reference-data §6 worked value at G 1e6, R 0.04: ≈ 5.1e-3 s; here R 0.045
+        let expect = std::f64::consts::PI * r * (1357.0_f64 / 1e6).sqrt() / (0.1631 * 0.2 + 0.8766);
+        assert!((t_soft / expect - 1.0).abs() < 1e-3, "{t_soft} vs {expect}");
+        assert!((t_soft / t_stiff - 10.0).abs() < 1e-9);
+        for (a, b) in [(s1, s2), (r1, r2)] {
+            assert_eq!(
+                soft.material(a).unwrap().shear_modulus_pa,
+                stiff.material(b).unwrap().shear_modulus_pa
+            );
+        }
+        assert!(stiff.check_complete().is_ok());
+    }
+
+    /// `[dem] cohesion_energy_density_j_m3` is the coal–coal pairs' linear cohesion k; the
+    /// coal–wall pairs stay cohesionless, and k = 0 is the cohesionless table of before.
+    #[test]
+    fn cohesion_reaches_the_coal_pairs_only() {
+        let fr = Friction::default();
+        let (t, [c, s, r]) = materials(&fr, 1e8, 1357.0, 2.5e6).unwrap();
+        let k = |a, b| t.interaction(a, b).unwrap().cohesion_energy_density_j_m3;
+        assert_eq!(k(c, c), 2.5e6);
+        assert_eq!(k(c, s), 0.0);
+        assert_eq!(k(c, r), 0.0);
+        let (t0, [c0, ..]) = materials(&fr, 1e8, 1357.0, 0.0).unwrap();
+        assert_eq!(
+            t0.interaction(c0, c0).unwrap().cohesion_energy_density_j_m3,
+            0.0
+        );
+        assert!(materials(&fr, 1e8, 1357.0, -1.0).is_err());
+    }
+}
