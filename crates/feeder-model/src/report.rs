@@ -5,7 +5,7 @@
 //! print it with `{}`.
 //!
 //! ```
-//! use feeder::report::{Row, Section, Table};
+//! use feeder_model::report::{Row, Section, Table};
 //! let mut t = Table::new("Feeder loads");
 //! let mut s = Section::new("Method 1");
 //! s.push(Row::new("shear", "kN", 94.311).seed(Some(94.31)).note("Hh capped at 3·Bs"));
