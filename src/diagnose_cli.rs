@@ -11,11 +11,6 @@ use feeder_diagnose::drive::DriveModel;
 use feeder_diagnose::method::{Options, diagnose};
 use feeder_diagnose::{generate, output, site};
 
-/// The drive data sheet compiled in (same file `feeder drive` uses by default).
-const DRIVE_TOML: &str = include_str!("../models/drive_110kw.toml");
-/// The coupling file it names.
-const COUPLING_TOML: &str = include_str!("../models/coupling_voith_487tss.toml");
-
 /// Options of `feeder diagnose`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct DiagnoseArgs {
@@ -62,8 +57,11 @@ pub struct DiagnoseArgs {
 /// Load the drive model: the scenario's `drive_file`, or the built-in data sheet.
 pub fn load_model(scenario: Option<&Path>) -> Result<DriveModel> {
     let params = match scenario {
-        None => DriveParams::from_toml(DRIVE_TOML, Some(COUPLING_TOML))
-            .context("built-in models/drive_110kw.toml")?,
+        None => DriveParams::from_toml(
+            drivetrain::params::BUILTIN_DRIVE_TOML,
+            Some(drivetrain::params::BUILTIN_COUPLING_TOML),
+        )
+        .context("built-in models/drive_110kw.toml")?,
         Some(p) => {
             let sc = feeder_model::scenario::Scenario::load(p)
                 .with_context(|| format!("scenario {}", p.display()))?;

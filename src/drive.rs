@@ -13,11 +13,6 @@ use crate::plot;
 use feeder_model::report::{Row, Section, Table};
 use feeder_model::scenario::{Origin, Scenario, ScenarioError};
 
-/// Embedded copies of the drive data sheets, used for built-in scenarios when the
-/// repository's `models/` is not reachable from the working directory.
-const DRIVE_TOML: &str = include_str!("../models/drive_110kw.toml");
-const COUPLING_TOML: &str = include_str!("../models/coupling_voith_487tss.toml");
-
 /// Site shear force, N (seed 9.4).
 pub const SITE_SHEAR_N: f64 = 90.89e3;
 /// Site empty-running force, N (seed 9.4: 34.98 kW · 0.941 / 0.7 m/s).
@@ -102,8 +97,8 @@ pub fn load_drive_params(sc: &Scenario) -> Result<(DriveParams, String)> {
         }
         Err(e) => match sc.origin {
             Origin::Builtin(_) => (
-                DRIVE_TOML.to_string(),
-                Some(COUPLING_TOML.to_string()),
+                drivetrain::params::BUILTIN_DRIVE_TOML.to_string(),
+                Some(drivetrain::params::BUILTIN_COUPLING_TOML.to_string()),
                 "built-in models/drive_110kw.toml".to_string(),
             ),
             Origin::File(_) => {

@@ -183,7 +183,7 @@ enum Command {
 /// `feeder dem` options.
 #[derive(clap::Args)]
 struct DemArgs {
-    /// Scenario TOML (the feeder-scale DEM, issue 5).
+    /// Scenario TOML (the feeder-scale DEM).
     scenario: Option<PathBuf>,
     /// Run a built-in engine example instead: `belt-heap` (a heap poured onto a belt that
     /// then starts; VTK frames for ParaView).

@@ -73,7 +73,7 @@ pub enum Fidelity {
     /// The DEM-calibrated load curve `models/load_surrogate.toml` (seconds).
     #[default]
     Surrogate,
-    /// The coupled feeder DEM (`feeder_dem`, issue 5), filled hopper cached.
+    /// The coupled feeder DEM (`feeder_dem`), filled hopper cached.
     Dem,
 }
 

@@ -1,6 +1,6 @@
 //! The co-simulation master (crates/feeder-cosim) on the in-process drive: macro-step convergence,
 //! energy balance across the interface, ordering and extrapolation variants.
-//! Tolerances: < 1 % on halving the step and across the interface (issue 7); work = force ×
+//! Tolerances: < 1 % on halving the step and across the interface; work = force ×
 //! belt travel for a constant force (mechanics, computed here from the trace).
 
 use std::sync::OnceLock;

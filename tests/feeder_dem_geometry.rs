@@ -1,4 +1,4 @@
-//! Feeder DEM geometry generated from the scenarios (issue 5): the meshes have the
+//! Feeder DEM geometry generated from the scenarios: the meshes have the
 //! scenario's dimensions (reference-data §5 outlet, front height, skirt width, belt length), their
 //! normals point into the material, and the STL/VTK exports read back.
 

@@ -1,4 +1,4 @@
-//! Feeder DEM physics on small cases (issue 5): the overburden lid's pressure balance at rest
+//! Feeder DEM physics on small cases: the overburden lid's pressure balance at rest
 //! and mass conservation with discharge. Small boxes so the tests run in seconds; the
 //! full-size runs are `feeder dem` / `feeder calibrate` (and the ignored test below).
 

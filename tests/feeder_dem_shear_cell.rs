@@ -321,8 +321,8 @@ fn cv014() -> LabMaterial {
     LabMaterial::from_settings(&DemSettings::from_scenario(&s).unwrap())
 }
 
-/// Prints the report of both tests at the default options (exploration and the lead's
-/// figures). Slow: run with `--ignored --nocapture`.
+/// Prints the report of both tests at the default options (the measured figures of
+/// docs/lab.md). Slow: run with `--ignored --nocapture`.
 #[test]
 #[ignore = "slow (≈ 3 min per friction): the measured δ / φw tables"]
 fn measure_calibrated_and_base_friction() {

@@ -1,4 +1,4 @@
-//! The DEM load-surrogate table (issue 5) is readable by the FMU's parser and reproduces
+//! The DEM load-surrogate table is readable by the FMU's parser and reproduces
 //! the run it was tabulated from.
 
 use feeder_dem::output::Row;

@@ -1,4 +1,4 @@
-//! The coarse full-hopper DEM (issue 5 overburden option): static force balance of small
+//! The coarse full-hopper DEM (the `full-hopper` overburden option): static force balance of small
 //! bins and hoppers, settled from a lattice fill. Tolerances from statics and Janssen's
 //! slice balance, not from the code's output.
 

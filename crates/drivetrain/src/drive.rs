@@ -1245,8 +1245,10 @@ mod tests {
 
     #[test]
     fn toml_files_parse_to_the_defaults() {
-        let d = include_str!("../../../models/drive_110kw.toml");
-        let c = include_str!("../../../models/coupling_voith_487tss.toml");
+        let (d, c) = (
+            crate::params::BUILTIN_DRIVE_TOML,
+            crate::params::BUILTIN_COUPLING_TOML,
+        );
         let p = DriveParams::from_toml(d, Some(c)).unwrap();
         assert_eq!(p, DriveParams::default());
         let e = DriveParams::from_toml(d, None).unwrap_err().to_string();

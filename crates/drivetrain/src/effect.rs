@@ -1,5 +1,5 @@
 //! Optional physical effects. One enum is both the model's option list and the diagnosis
-//! catalogue (issue 8): each value carries its parameters, their physical bounds, and can be
+//! catalogue: each value carries its parameters, their physical bounds, and can be
 //! read/written as a parameter vector for least-squares fitting.
 
 use serde::{Deserialize, Serialize};

@@ -7,6 +7,12 @@ use crate::effect::{ActiveEffects, Effect};
 use crate::error::{Error, Result, check_range};
 use crate::motor::{FitReport, MotorCircuit, MotorDatasheet, fit_datasheet};
 
+/// The shipped drive data sheet, `models/drive_110kw.toml`, compiled in: the drive of the
+/// built-in scenarios, of `FeederDrive.fmu` and of `feeder diagnose` without a scenario.
+pub const BUILTIN_DRIVE_TOML: &str = include_str!("../../../models/drive_110kw.toml");
+/// The coupling file it names, `models/coupling_voith_487tss.toml`, compiled in.
+pub const BUILTIN_COUPLING_TOML: &str = include_str!("../../../models/coupling_voith_487tss.toml");
+
 /// Supply at the motor contactor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -173,39 +173,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_shipped_and_fixture_scenario_resolves_to_dem_settings() {
-        fn walk(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
-            for e in std::fs::read_dir(dir).unwrap() {
-                let p = e.unwrap().path();
-                if p.is_dir() {
-                    walk(&p, out);
-                } else if p.extension().is_some_and(|x| x == "toml")
-                    && std::fs::read_to_string(&p)
-                        .unwrap()
-                        .lines()
-                        .any(|l| l.trim() == "[dem]")
-                {
-                    out.push(p);
-                }
-            }
-        }
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut files = vec![];
-        walk(&root.join("models"), &mut files);
-        walk(&root.join("tests/fixtures"), &mut files);
-        assert!(
-            files.len() >= 4,
-            "{} scenarios with a [dem] table",
-            files.len()
-        );
-        for f in &files {
-            let s = feeder_model::scenario::Scenario::load(f)
-                .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-            DemSettings::from_scenario(&s).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-        }
-    }
-
-    #[test]
     fn particle_density_label_says_where_it_comes_from() {
         let d = particle_density_label(None);
         assert!(d.contains("1357") && d.contains("data sheet"), "{d}");

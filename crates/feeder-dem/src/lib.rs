@@ -6,7 +6,7 @@
 //! [`geometry::generate`] → [`FeederDem`] (a `dem::World`) → [`run::run_startup`] (CSV, PNG,
 //! VTK) / [`calibrate`].
 //!
-//! For the co-simulation (issue 7) the model is stepped from outside:
+//! For the co-simulation the model is stepped from outside:
 //! [`FeederDem::set_belt_speed`] with the drive's belt speed, [`FeederDem::advance`] for one
 //! macro step, [`FeederDem::take_sample`] for the averaged shear force.
 #![warn(missing_docs)]

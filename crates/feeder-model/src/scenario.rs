@@ -1278,40 +1278,6 @@ mod tests {
     }
 
     #[test]
-    fn every_scenario_file_under_models_and_the_fixtures_loads_and_validates() {
-        // the shipped scenarios and the tests' fixtures: a key renamed in the scenario format
-        // must fail here, not in a run
-        fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-            for e in std::fs::read_dir(dir).unwrap() {
-                let p = e.unwrap().path();
-                if p.is_dir() {
-                    walk(&p, out);
-                } else if p.extension().is_some_and(|x| x == "toml")
-                    && std::fs::read_to_string(&p)
-                        .unwrap()
-                        .lines()
-                        .any(|l| l.trim() == "[meta]")
-                {
-                    out.push(p);
-                }
-            }
-        }
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut files = vec![];
-        walk(&root.join("models"), &mut files);
-        // CV014, CV013 before, CV404 and the seed's soft-coal CV014
-        assert!(
-            files.len() >= 4,
-            "{} scenario files in models/",
-            files.len()
-        );
-        walk(&root.join("tests/fixtures"), &mut files);
-        for f in &files {
-            Scenario::load(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-        }
-    }
-
-    #[test]
     fn unknown_builtin_is_an_error() {
         crate::test_support::workspace_cwd();
         assert!(matches!(

@@ -1,5 +1,5 @@
 //! The Rust `fmi` crate (0.8) imports `FeederDrive.fmu` and steps it — the way the project's
-//! co-simulation master (issue 7) loads the drive. The archive is written from the library
+//! co-simulation master loads the drive. The archive is written from the library
 //! cargo just built for this test (same packager as `feeder fmu build`), and the FMU's
 //! trace must equal the drivetrain stepped in process with the same inputs.
 

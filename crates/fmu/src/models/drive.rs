@@ -30,8 +30,9 @@ use crate::variable::{
 pub const DRIVE_FILE: &str = "drive_110kw.toml";
 /// Coupling parameter file referred to by [`DRIVE_FILE`].
 pub const COUPLING_FILE: &str = "coupling_voith_487tss.toml";
-const BUILTIN_DRIVE: &str = include_str!("../../../../models/drive_110kw.toml");
-const BUILTIN_COUPLING: &str = include_str!("../../../../models/coupling_voith_487tss.toml");
+use drivetrain::params::{
+    BUILTIN_COUPLING_TOML as BUILTIN_COUPLING, BUILTIN_DRIVE_TOML as BUILTIN_DRIVE,
+};
 
 /// Value references of the inputs and outputs of `FeederDrive` (parameters are numbered
 /// from [`vr::FIRST_PARAMETER`] in table order; look them up by name).
