@@ -18,7 +18,7 @@
 use std::path::{Path, PathBuf};
 
 use fmu::CoSimModel;
-use fmu::models::{DriveModel, LoadSurrogate};
+use fmu::models::{DriveModel, LoadSurrogate, belt_load};
 use fmu::ssp::{Component, Connection, Parameter, ParameterSet, System};
 use fmu::variable::{Access, Causality};
 
@@ -170,10 +170,10 @@ fn connections() -> Vec<Connection> {
     vec![
         Connection {
             from: (DRIVE, "belt_speed_mps"),
-            to: (LOAD, "belt_speed_mps"),
+            to: (LOAD, belt_load::BELT_SPEED),
         },
         Connection {
-            from: (LOAD, "shear_force_n"),
+            from: (LOAD, belt_load::SHEAR_FORCE),
             to: (DRIVE, "belt_shear_force_n"),
         },
     ]
@@ -184,7 +184,7 @@ pub fn system(fmu_dir: &Path) -> Result<(System, Vec<String>), SspError> {
     let load = Component::of::<LoadSurrogate>(
         LOAD,
         fmu_dir.join("FeederLoadSurrogate.fmu"),
-        &["belt_speed_mps", "shear_force_n"],
+        &belt_load::CONNECTORS,
     )?;
     let (parameter_sets, skipped) = parameter_sets()?;
     Ok((
@@ -210,11 +210,7 @@ pub const SSP_DEM_NAME: &str = "FeederStartupDEM";
 /// `FeederLoadDEM.fmu` archive `dem_fmu` (its variable table read from the archive), with
 /// one parameter set, the full hopper of `scenario` — the scenario the DEM archive ships.
 pub fn dem_system(fmu_dir: &Path, dem_fmu: &Path, scenario: &Scenario) -> Result<System, SspError> {
-    let load = Component::from_archive(
-        LOAD,
-        dem_fmu.to_path_buf(),
-        &["belt_speed_mps", "shear_force_n"],
-    )?;
+    let load = Component::from_archive(LOAD, dem_fmu.to_path_buf(), &belt_load::CONNECTORS)?;
     let s = startup::setups(scenario)?;
     let name = stem(scenario);
     Ok(System {

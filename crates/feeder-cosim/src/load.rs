@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use fmu::models::belt_load;
 use fmu::models::load_surrogate::ShearTable;
 
 use super::CoSimError;
@@ -185,8 +186,8 @@ impl FmuSurrogateLoad {
     pub fn new(path: &Path) -> Result<Self, CoSimError> {
         let slave = FmuSlave::open(path, "load")?;
         Ok(FmuSurrogateLoad {
-            vr_v: slave.vr("belt_speed_mps")?,
-            vr_f: slave.vr("shear_force_n")?,
+            vr_v: slave.vr(belt_load::BELT_SPEED)?,
+            vr_f: slave.vr(belt_load::SHEAR_FORCE)?,
             slave,
             path: path.to_path_buf(),
         })

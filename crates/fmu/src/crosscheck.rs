@@ -104,7 +104,7 @@ impl CrossCheck for LoadSurrogate {
             step_s: 1e-3,
             output_interval_s: 1e-2,
             inputs: vec![Signal {
-                name: "belt_speed_mps",
+                name: crate::models::belt_load::BELT_SPEED,
                 vr: load_surrogate::vr::BELT_SPEED,
                 points: vec![(0.0, 0.0), (1.0, 0.0), (2.0, 0.7), (4.0, 0.7)],
             }],

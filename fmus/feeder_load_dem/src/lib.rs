@@ -43,14 +43,14 @@ pub const FILL_INFO_FILE: &str = "fill.toml";
 
 /// Value references of `FeederLoadDEM`.
 pub mod vr {
-    /// Input: belt speed [m/s].
-    pub const BELT_SPEED: u32 = 1;
+    /// Input: belt speed [m/s] (the belt-load interface, `fmu::models::belt_load`).
+    pub const BELT_SPEED: u32 = fmu::models::belt_load::BELT_SPEED_VR;
     /// Parameter: DEM worker threads (0 = the scenario's `dem.threads`).
     pub const DEM_THREADS: u32 = 2;
     /// Parameter: window of the discharge mass flow [s].
     pub const DISCHARGE_WINDOW: u32 = 3;
     /// Output: shear force, clamped at 0 [N].
-    pub const SHEAR_FORCE: u32 = 10;
+    pub const SHEAR_FORCE: u32 = fmu::models::belt_load::SHEAR_FORCE_VR;
     /// Output: shear force as the DEM averages it (may dip below 0 at rest) [N].
     pub const SHEAR_FORCE_MEAN: u32 = 11;
     /// Output: mass flow through the plane past the gate [t/h].
@@ -341,7 +341,7 @@ impl CoSimModel for FeederLoadDem {
     fn variables() -> Vec<Variable<Self>> {
         vec![
             real_input(
-                "belt_speed_mps",
+                fmu::models::belt_load::BELT_SPEED,
                 vr::BELT_SPEED,
                 "m/s",
                 0.0,
@@ -384,7 +384,7 @@ impl CoSimModel for FeederLoadDem {
                 },
             ),
             real_output(
-                "shear_force_n",
+                fmu::models::belt_load::SHEAR_FORCE,
                 vr::SHEAR_FORCE,
                 "N",
                 "Horizontal shear force of the material on the belt, resisting the belt motion, \
@@ -528,7 +528,7 @@ impl CrossCheck for FeederLoadDem {
             // the DEM's response to a ramp held over 10 ms differs from 2 ms by ~30 %
             output_interval_s: 2e-3,
             inputs: vec![Signal {
-                name: "belt_speed_mps",
+                name: fmu::models::belt_load::BELT_SPEED,
                 vr: vr::BELT_SPEED,
                 points: vec![(0.0, 0.0), (0.05, 0.0), (0.25, 0.5), (0.4, 0.5)],
             }],
@@ -585,6 +585,32 @@ mod tests {
         assert!(x.contains("<CoSimulation modelIdentifier=\"FeederLoadDEM\""));
         for v in FeederLoadDem::variables() {
             assert!(x.contains(&format!("name=\"{}\"", v.name)), "{}", v.name);
+        }
+    }
+
+    #[test]
+    fn both_load_fmus_export_the_belt_load_interface() {
+        use fmu::models::{LoadSurrogate, belt_load};
+        use fmu::variable::Causality;
+        fn port<M: CoSimModel>(name: &str) -> (u32, Causality) {
+            let v = M::variables();
+            let v = v.iter().find(|v| v.name == name).expect(name);
+            (v.vr, v.causality)
+        }
+        for (name, vr, c) in [
+            (
+                belt_load::BELT_SPEED,
+                belt_load::BELT_SPEED_VR,
+                Causality::Input,
+            ),
+            (
+                belt_load::SHEAR_FORCE,
+                belt_load::SHEAR_FORCE_VR,
+                Causality::Output,
+            ),
+        ] {
+            assert_eq!(port::<FeederLoadDem>(name), (vr, c), "{name}");
+            assert_eq!(port::<LoadSurrogate>(name), (vr, c), "{name}");
         }
     }
 

@@ -20,16 +20,16 @@ pub const BUILTIN_TABLE: &str = include_str!("../../../../models/load_surrogate.
 
 /// Value references of `FeederLoadSurrogate`.
 pub mod vr {
-    /// Input: belt speed [m/s].
-    pub const BELT_SPEED: u32 = 1;
+    /// Input: belt speed [m/s] ([`super::super::belt_load`]).
+    pub const BELT_SPEED: u32 = super::super::belt_load::BELT_SPEED_VR;
     /// Parameter (tunable): multiplier on the table force [1].
     pub const SCALE: u32 = 2;
     /// Parameter: time constant of the acceleration filter [s].
     pub const ACCEL_FILTER_TIME: u32 = 3;
     /// Parameter: look up the acceleration column (else acceleration 0).
     pub const USE_ACCELERATION: u32 = 4;
-    /// Output: shear force [N].
-    pub const SHEAR_FORCE: u32 = 10;
+    /// Output: shear force [N] ([`super::super::belt_load`]).
+    pub const SHEAR_FORCE: u32 = super::super::belt_load::SHEAR_FORCE_VR;
     /// Output: belt acceleration estimated from the speed history [m/s²].
     pub const BELT_ACCEL: u32 = 11;
 }
@@ -252,7 +252,7 @@ impl CoSimModel for LoadSurrogate {
     fn variables() -> Vec<Variable<Self>> {
         vec![
             real_input(
-                "belt_speed_mps",
+                super::belt_load::BELT_SPEED,
                 vr::BELT_SPEED,
                 "m/s",
                 0.0,
@@ -311,7 +311,7 @@ impl CoSimModel for LoadSurrogate {
                 },
             ),
             real_output(
-                "shear_force_n",
+                super::belt_load::SHEAR_FORCE,
                 vr::SHEAR_FORCE,
                 "N",
                 "Horizontal shear force of the hopper load on the belt, a magnitude resisting \

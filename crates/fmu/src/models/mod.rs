@@ -1,5 +1,6 @@
 //! The models exported as FMUs.
 
+pub mod belt_load;
 pub mod drive;
 pub mod load_surrogate;
 
