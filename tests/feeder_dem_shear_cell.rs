@@ -1,4 +1,4 @@
-//! Jenike shear cell of the DEM particles (crates/feeder-dem/src/lab/shear_cell.rs): physics checks
+//! Jenike shear cell of the DEM particles (crates/feeder-dem/src/lab/shear_cell/): physics checks
 //! with tolerances from the contact law and the literature, never from the code's output.
 
 use feeder_dem::DemSettings;
