@@ -382,7 +382,8 @@ enum FmuAction {
     /// the coupled feeder as the SSP 1.0 package FeederStartup.ssp (drive + surrogate load,
     /// one parameter set per scenario).
     /// FeederLoadDEM.fmu also ships the settled DEM fill, computed once (minutes) into the
-    /// `feeder dem` cache out/dem-<scenario>/.
+    /// `feeder dem` cache out/dem-<scenario>/. Last, the FMI cross-check result sets of every
+    /// archive into the sibling folder <out>-cross-check (target/fmu-cross-check).
     Build {
         /// Output folder.
         #[arg(long)]
@@ -410,6 +411,50 @@ enum FmuAction {
         /// Archive name as listed by `feeder fmu build`.
         name: String,
     },
+}
+
+/// The FMI cross-check result sets of the archives in `fmu_dir`, below `out`: FeederDrive and
+/// FeederLoadSurrogate from the library, FeederLoadDEM by its packager on the archive's own
+/// fill (when it is there).
+fn write_cross_check(
+    root: &std::path::Path,
+    fmu_dir: &std::path::Path,
+    out: &std::path::Path,
+) -> Result<Vec<PathBuf>> {
+    let mut dirs = fmu::crosscheck::write_all(fmu_dir, &root.join("models"), out)?;
+    let dem = fmu::package::cross_check_dem(root, fmu_dir, out)?;
+    if dem.is_empty() {
+        eprintln!(
+            "no {} in {}: no DEM cross-check set (feeder fmu build writes it)",
+            fmu::package::DEM_FMU,
+            fmu_dir.display()
+        );
+    }
+    for d in &dem {
+        // both folders hold the archive as `<model identifier>.fmu`
+        if let Ok(m) = std::fs::metadata(d.join(fmu::package::DEM_FMU))
+            && m.len() as f64 > 10e6
+        {
+            eprintln!(
+                "warning: {} is {:.1} MB, above the 10 MB of the FMI cross-check rules (a \
+                 scenario with fewer spheres stays under; docs/fmu.md)",
+                d.display(),
+                m.len() as f64 * 1e-6
+            );
+        }
+    }
+    dirs.extend(dem);
+    Ok(dirs)
+}
+
+/// Where `feeder fmu build` writes the cross-check sets of the archives in `dir`: the sibling
+/// `<dir>-cross-check` (`target/fmu-cross-check` for the default `target/fmu`).
+fn cross_check_dir(dir: &std::path::Path) -> PathBuf {
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_else(|| "fmu".into());
+    dir.with_file_name(format!("{name}-cross-check"))
 }
 
 fn run_fmu(action: FmuAction) -> Result<()> {
@@ -440,6 +485,11 @@ fn run_fmu(action: FmuAction) -> Result<()> {
                 "{}",
                 feeder::ssp::write_dem(&dir, &dem, &sc, &dir)?.display()
             );
+            // the FMI cross-check result sets of every archive, beside the archive folder
+            let cc = cross_check_dir(&dir);
+            for d in write_cross_check(&root, &dir, &cc)? {
+                println!("{}", d.display());
+            }
             Ok(())
         }
         FmuAction::CrossCheck { fmu_dir, out } => {
@@ -453,31 +503,7 @@ fn run_fmu(action: FmuAction) -> Result<()> {
             };
             let out =
                 out.unwrap_or_else(|| fmu::package::target_dir(&root).join("fmu-cross-check"));
-            for d in fmu::crosscheck::write_all(&fmu_dir, &root.join("models"), &out)? {
-                println!("{}", d.display());
-            }
-            // FeederLoadDEM: by its packager, on the archive's own fill (if built)
-            let dem = fmu::package::cross_check_dem(&root, &fmu_dir, &out)?;
-            if dem.is_empty() {
-                eprintln!(
-                    "no {} in {}: no DEM cross-check set (feeder fmu build writes it)",
-                    fmu::package::DEM_FMU,
-                    fmu_dir.display()
-                );
-            }
-            for d in dem {
-                // both folders hold the archive as `<model identifier>.fmu`
-                let size = std::fs::metadata(d.join(fmu::package::DEM_FMU)).map(|m| m.len());
-                if let Ok(n) = size
-                    && n as f64 > 10e6
-                {
-                    eprintln!(
-                        "warning: {} is {:.1} MB, above the 10 MB of the FMI cross-check \
-                         rules (a scenario with fewer spheres stays under; docs/fmu.md)",
-                        d.display(),
-                        n as f64 * 1e-6
-                    );
-                }
+            for d in write_cross_check(&root, &fmu_dir, &out)? {
                 println!("{}", d.display());
             }
             Ok(())

@@ -96,3 +96,17 @@ def test_the_dem_reference_does_not_depend_on_the_thread_count(cc_root):
         scale = max(np.abs(ref[n]).max(), 1e-12)
         dev = np.abs(res[n] - ref[n]).max() / scale
         assert dev < 1e-9, f"{n}: {dev:.2e} of its range apart on one thread"
+
+
+def test_the_packaging_command_writes_the_sets_beside_the_archives(fmu_dir):
+    """`feeder fmu build` ends with the cross-check sets of every archive it wrote, in the
+    sibling folder `<out>-cross-check`, each accepted by fmpy's validator."""
+    if os.environ.get("FEEDER_FMU_DIR"):
+        pytest.skip("prebuilt archives: not written by this session's `feeder fmu build`")
+    from pathlib import Path
+    cc = Path(str(fmu_dir) + "-cross-check")
+    dirs = sorted(model_dirs(cc))
+    names = sorted(os.path.basename(d) for d in dirs)
+    assert names == sorted(["FeederDrive", "FeederLoadSurrogate", "FeederLoadDEM"] * 2), names
+    for d in dirs:
+        assert validate_test_fmu(d) == [], d
