@@ -14,8 +14,6 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::material::{Interaction, Material};
-
 type V3 = Vector3<f64>;
 
 /// Normal elastic model.
@@ -150,41 +148,6 @@ impl PairConstants {
     #[inline]
     pub fn gamma_coef(&self, m_eff_kg: f64) -> f64 {
         self.damp * (self.c_sn * m_eff_kg).sqrt()
-    }
-
-    /// Mixes two materials and their interaction (reference-data §6):
-    /// 1/E* = (1−ν1²)/E1 + (1−ν2²)/E2, 1/G* = 2(2−ν1)(1+ν1)/E1 + 2(2−ν2)(1+ν2)/E2.
-    pub fn mix(a: &Material, b: &Material, inter: &Interaction) -> Self {
-        let (e1, e2) = (a.youngs_modulus_pa(), b.youngs_modulus_pa());
-        let (n1, n2) = (a.poisson_ratio, b.poisson_ratio);
-        let e_star = 1.0 / ((1.0 - n1 * n1) / e1 + (1.0 - n2 * n2) / e2);
-        let g_star =
-            1.0 / (2.0 * (2.0 - n1) * (1.0 + n1) / e1 + 2.0 * (2.0 - n2) * (1.0 + n2) / e2);
-        let m = inter.model;
-        let beta = if m.damping == DampingModel::None || inter.restitution >= 1.0 {
-            0.0
-        } else {
-            let l = inter.restitution.ln();
-            l / (l * l + std::f64::consts::PI.powi(2)).sqrt()
-        };
-        Self {
-            c_fn: 4.0 / 3.0 * e_star,
-            c_sn: 2.0 * e_star,
-            c_st: 8.0 * g_star,
-            damp: 2.0 * (5.0f64 / 6.0).sqrt() * beta.abs(),
-            tn_ratio: (4.0 * g_star / e_star).sqrt(),
-            mu_s: inter.friction_static,
-            mu_r: if m.rolling == RollingModel::None {
-                0.0
-            } else {
-                inter.friction_rolling
-            },
-            coh_pi_k: std::f64::consts::PI * inter.cohesion_energy_density_j_m3,
-            tangential: m.tangential == TangentialModel::MindlinHistory,
-            rolling_effective: m.rolling_radius == RollingRadius::Effective,
-            rolling_limited: m.rolling != RollingModel::ConstantTorqueUnlimited,
-            e_star,
-        }
     }
 }
 

@@ -58,7 +58,7 @@ pub struct DemSettings {
     /// Overburden servoed to give pv(wo)·wo·Lh × factor through the outlet plane.
     pub overburden_at_outlet: bool,
     /// Shape of the fine layer's particles (spheres or one of the clumps).
-    pub fine_shape: super::model::FineShape,
+    pub fine_shape: super::fine_shape::FineShape,
     /// Δt / T_R.
     pub time_step_fraction: f64,
     /// Coal shear modulus \[Pa\].

@@ -14,6 +14,7 @@
 pub mod calibrate;
 pub mod cli;
 pub mod config;
+pub mod fine_shape;
 pub mod full_hopper;
 pub mod geometry;
 pub mod lab;

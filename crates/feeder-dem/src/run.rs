@@ -205,8 +205,7 @@ pub fn fill_key_hex(settings: &DemSettings, law: Option<&RobertsPressure>) -> St
     format!("{:016x}", fill_key(settings, law))
 }
 
-/// Length of the measuring slab past the gate \[m\] (x ∈ [x_gate + 0.3, x_gate + 0.8]).
-pub const GATE_SLAB_M: f64 = 0.5;
+pub use super::section::GATE_SLAB_M;
 
 /// The stream just past the gate, split so that Q = ρ̄·Bs·h·v̄ exactly: where a capacity
 /// differs from the site, this says whether the bed is too low, too loose or too slow.

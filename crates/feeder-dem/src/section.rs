@@ -16,6 +16,9 @@
 
 use std::path::Path;
 
+/// Length of the measuring slab past the gate \[m\] (x ∈ [x_gate + 0.3, x_gate + 0.8]).
+pub const GATE_SLAB_M: f64 = 0.5;
+
 use serde::Serialize;
 
 use super::{FeederDem, FeederDemError, FeederGeometry, io_err};
@@ -178,7 +181,7 @@ impl GateSection {
         let b = g.skirt_half_width_m;
         Self {
             opening: PlaneMap::new((-b, b), (0.0, hmax), CELL_M, OPENING_SLAB_M),
-            past: PlaneMap::new((-b, b), (0.0, hmax), CELL_M, super::run::GATE_SLAB_M),
+            past: PlaneMap::new((-b, b), (0.0, hmax), CELL_M, GATE_SLAB_M),
             side: PlaneMap::new(
                 (g.x_front_m - 3.0, g.x_front_m + 1.5),
                 (0.0, g.z_wall_top_m),
@@ -204,7 +207,7 @@ impl GateSection {
         for ((p, v), &mi) in w.positions().iter().zip(w.velocities()).zip(&mass) {
             if p.x >= xg - OPENING_SLAB_M && p.x < xg {
                 self.opening.add(p.y, p.z, mi, v.x);
-            } else if p.x >= xg + 0.3 && p.x < xg + 0.3 + super::run::GATE_SLAB_M {
+            } else if p.x >= xg + 0.3 && p.x < xg + 0.3 + GATE_SLAB_M {
                 self.past.add(p.y, p.z, mi, v.x);
             }
             if p.y.abs() < SIDE_BAND_HALF_M {
@@ -653,7 +656,7 @@ mod tests {
         // one particle per strip of the slab (177 × 81 strips over Bs × side) at 860 kg/m³
         let (ny, nz) = (177, 81);
         let (dy, dz) = (bs / ny as f64, side / nz as f64);
-        let m = rho * dy * dz * super::super::run::GATE_SLAB_M;
+        let m = rho * dy * dz * super::GATE_SLAB_M;
         for _ in 0..2 {
             for i in 0..ny {
                 let y: f64 = -bs / 2.0 + (i as f64 + 0.5) * dy;
@@ -708,7 +711,7 @@ mod tests {
         let g = cv014_geometry();
         let mut sec = GateSection::new(&g);
         // a stream at belt speed 0.5 m deep over the core, 0.3 m deep at the sides
-        let m = 860.0 * 0.01 * 0.01 * super::super::run::GATE_SLAB_M;
+        let m = 860.0 * 0.01 * 0.01 * super::GATE_SLAB_M;
         for i in 0..176 {
             let y = -0.88 + 0.01 * (i as f64 + 0.5);
             let top = if y.abs() < 0.445 { 0.5 } else { 0.3 };

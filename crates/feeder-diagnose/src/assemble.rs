@@ -8,11 +8,11 @@ use std::time::Instant;
 use feeder_model::recording::{Averaging, Channel, Recording};
 
 use super::ctx::{Ctx, Fitted};
-use super::explain::{self, Candidate, Decision};
-use super::method::{
+use super::diagnosis::{
     Ambiguity, CalibratedParam, CandidateReport, DiagnoseError, Diagnosis, Finding, Options, Phase,
     ResidualWindow, Traces, Unexplained, phases_of,
 };
+use super::explain::{self, Candidate, Decision};
 use super::model::StartModel;
 use super::signal::{self, Window};
 

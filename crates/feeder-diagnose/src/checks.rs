@@ -5,7 +5,7 @@
 use feeder_model::recording::{Channel, Recording};
 
 use super::ctx::{ChannelData, Ctx, Fitted};
-use super::method::DiagnoseError;
+use super::diagnosis::DiagnoseError;
 use super::model::StartModel;
 use super::signal;
 

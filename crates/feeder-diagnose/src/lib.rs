@@ -29,6 +29,7 @@
 pub mod assemble;
 pub mod checks;
 pub mod ctx;
+pub mod diagnosis;
 pub mod drive;
 pub mod evidence;
 pub mod explain;
