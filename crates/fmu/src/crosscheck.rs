@@ -314,11 +314,7 @@ pub fn write_case_from_archive<M: CrossCheck>(
 /// Unpacks the `resources/` entries of `archive` into `dir`; returns `dir/resources`.
 fn unpack_resources(archive: &Path, dir: &Path) -> Result<PathBuf, Error> {
     let bad = |m: String| Error::Package(format!("{}: {m}", archive.display()));
-    let file = std::fs::File::open(archive).map_err(|e| Error::Io {
-        path: archive.to_path_buf(),
-        source: e,
-    })?;
-    let mut zip = zip::ZipArchive::new(file).map_err(|e| bad(e.to_string()))?;
+    let mut zip = crate::package::open_archive(archive)?;
     let res = dir.join("resources");
     std::fs::create_dir_all(&res).map_err(|e| Error::Io {
         path: res.clone(),

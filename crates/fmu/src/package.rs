@@ -115,6 +115,15 @@ pub fn targets() -> Vec<FmuTarget> {
     ]
 }
 
+/// Opens an FMU or SSP archive (a zip file); errors name the file.
+pub fn open_archive(archive: &Path) -> Result<zip::ZipArchive<std::fs::File>, Error> {
+    let file = std::fs::File::open(archive).map_err(|e| Error::Io {
+        path: archive.to_path_buf(),
+        source: e,
+    })?;
+    zip::ZipArchive::new(file).map_err(|e| Error::Package(format!("{}: {e}", archive.display())))
+}
+
 /// The workspace root this crate was built in (two levels above `crates/fmu/`).
 pub fn default_workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -169,11 +169,7 @@ impl Component {
 /// The variable table of an FMI 2.0 archive (`ModelVariables` of its `modelDescription.xml`).
 pub fn archive_variables(archive: &Path) -> Result<Vec<VarInfo>, Error> {
     let bad = |m: String| Error::Package(format!("{}: {m}", archive.display()));
-    let file = std::fs::File::open(archive).map_err(|e| Error::Io {
-        path: archive.to_path_buf(),
-        source: e,
-    })?;
-    let mut zip = zip::ZipArchive::new(file).map_err(|e| bad(e.to_string()))?;
+    let mut zip = crate::package::open_archive(archive)?;
     let mut text = String::new();
     std::io::Read::read_to_string(
         &mut zip
