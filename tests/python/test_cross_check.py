@@ -32,6 +32,20 @@ def model_dirs(root):
             yield dirpath
 
 
+def run_case(d, **start_values):
+    """fmpy runs the archive of folder `d` on its `_in.csv` as `_ref.opt` says; returns
+    (options, reference, result)."""
+    name = os.path.basename(d)
+    opt = read_ref_opt_file(os.path.join(d, f"{name}_ref.opt"))
+    ref = read_csv(os.path.join(d, f"{name}_ref.csv"))
+    inp = read_csv(os.path.join(d, f"{name}_in.csv"))
+    res = fmpy.simulate_fmu(os.path.join(d, f"{name}.fmu"), start_time=opt["StartTime"],
+                            stop_time=opt["StopTime"], step_size=opt["StepSize"],
+                            output_interval=opt["OutputInterval"], input=inp,
+                            start_values=start_values, output=list(ref.dtype.names[1:]))
+    return opt, ref, res
+
+
 def test_every_archive_has_a_valid_cross_check_folder(cc_root):
     dirs = list(model_dirs(cc_root))
     # FeederDrive, FeederLoadSurrogate and FeederLoadDEM, each in FMI 2.0 and 3.0
@@ -48,13 +62,7 @@ def test_fmpy_reproduces_the_reference(cc_root):
 
     for d in model_dirs(cc_root):
         name = os.path.basename(d)
-        opt = read_ref_opt_file(os.path.join(d, f"{name}_ref.opt"))
-        ref = read_csv(os.path.join(d, f"{name}_ref.csv"))
-        inp = read_csv(os.path.join(d, f"{name}_in.csv"))
-        res = fmpy.simulate_fmu(os.path.join(d, f"{name}.fmu"), start_time=opt["StartTime"],
-                                stop_time=opt["StopTime"], step_size=opt["StepSize"],
-                                output_interval=opt["OutputInterval"], input=inp,
-                                output=list(ref.dtype.names[1:]))
+        opt, ref, res = run_case(d)
         # the importer's result folder, as the cross-check repository lays it out
         parts = d.split(os.sep)
         fmi_version, fmi_type, platform, tool, tool_version = parts[-6:-1]
@@ -80,15 +88,7 @@ def test_the_dem_reference_does_not_depend_on_the_thread_count(cc_root):
     numbers to round-off — a much tighter check than the cross-check band."""
     d = next(d for d in model_dirs(cc_root)
              if os.path.basename(d) == "FeederLoadDEM" and os.sep + "2.0" + os.sep in d)
-    name = "FeederLoadDEM"
-    opt = read_ref_opt_file(os.path.join(d, f"{name}_ref.opt"))
-    ref = read_csv(os.path.join(d, f"{name}_ref.csv"))
-    inp = read_csv(os.path.join(d, f"{name}_in.csv"))
-    res = fmpy.simulate_fmu(os.path.join(d, f"{name}.fmu"), start_time=opt["StartTime"],
-                            stop_time=opt["StopTime"], step_size=opt["StepSize"],
-                            output_interval=opt["OutputInterval"], input=inp,
-                            start_values={"dem_threads": 1},
-                            output=list(ref.dtype.names[1:]))
+    _, ref, res = run_case(d, dem_threads=1)
     assert len(res) == len(ref)
     # the belt was driven: the case is not a fill at rest throughout
     assert ref["shear_force_n"][-1] > 1e3 and ref["gate_mass_flow_tph"][-1] > 100

@@ -101,11 +101,6 @@ pub fn model_description_fmi3() -> String {
     fmu::xml::model_description_fmi3::<FeederLoadDem>()
 }
 
-/// The key as written to `fill.toml`.
-pub fn key_hex(settings: &DemSettings, law: Option<&RobertsPressure>) -> String {
-    feeder_dem::run::fill_key_hex(settings, law)
-}
-
 /// The scenario, its resolved DEM settings and the fill, read once per instantiation and
 /// shared (read-only) by the copies of the model.
 #[derive(Debug)]
@@ -147,7 +142,7 @@ impl Resources {
             file: info_path.display().to_string(),
             msg: e.to_string(),
         })?;
-        let key = key_hex(&settings, law.as_ref());
+        let key = feeder_dem::run::fill_key_hex(&settings, law.as_ref());
         if key != info.fill_key {
             return Err(Error::Model(format!(
                 "{}: the fill was computed for settings with key {}, but {} and its \

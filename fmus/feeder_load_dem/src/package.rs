@@ -14,7 +14,7 @@ use feeder_model::scenario::Scenario;
 use fmu::Error;
 use fmu::package::{FmiVersion, FmuTarget, write_fmu_with};
 
-use crate::{CHECKPOINT_FILE, FILL_INFO_FILE, FeederLoadDem, FillInfo, SCENARIO_FILE, key_hex};
+use crate::{CHECKPOINT_FILE, FILL_INFO_FILE, FeederLoadDem, FillInfo, SCENARIO_FILE};
 
 /// Default scenario of the FMU, relative to the workspace root.
 pub const DEFAULT_SCENARIO: &str = feeder_model::scenario::DEFAULT_BUILTIN;
@@ -40,11 +40,6 @@ fn dem(e: feeder_dem::FeederDemError) -> Error {
     Error::Model(e.to_string())
 }
 
-/// The fill cache folder of `scenario` under `root` (the one `feeder dem` uses).
-pub fn cache_dir(root: &Path, scenario: &Path) -> PathBuf {
-    feeder_dem::cli::cache_dir(root, scenario)
-}
-
 /// Builds the archives `out_dir/FeederLoadDEM.fmu` and `FeederLoadDEM_fmi3.fmu` from the
 /// compiled library `lib` and the
 /// scenario file `scenario` (its calibration file next to it). `progress`: show the DEM's
@@ -64,9 +59,9 @@ pub fn package(
     let law = feeder_dem::overburden_law(&sc, &settings)
         .map_err(dem)?
         .map(|l| l.0);
-    let cache = cache_dir(root, scenario);
-    let key = feeder_dem::run::fill_key(&settings, law.as_ref());
-    let ckpt = cache.join(format!("fill-{key:016x}.ckpt"));
+    let cache = feeder_dem::cli::cache_dir(root, scenario);
+    let key = feeder_dem::run::fill_key_hex(&settings, law.as_ref());
+    let ckpt = cache.join(format!("fill-{key}.ckpt"));
     let t0 = Instant::now();
     if !ckpt.exists() {
         eprintln!(
@@ -90,7 +85,7 @@ pub fn package(
     }
     let fr = settings.friction;
     let info = FillInfo {
-        fill_key: key_hex(&settings, law.as_ref()),
+        fill_key: key,
         scenario: format!("{} ({})", sc.meta.name, scenario.display()),
         friction_source: settings.friction_source.clone(),
         friction: [
