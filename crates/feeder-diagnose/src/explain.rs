@@ -482,6 +482,21 @@ pub fn on_its_side(readings: &[(String, f64, bool)]) -> bool {
     readings.is_empty() || readings.iter().any(|r| r.2)
 }
 
+/// The documented 95 % range of a machine parameter's prior, in prior σ: what the data
+/// sheet and the catalogue allow the installed machine.
+pub const PRIOR_RANGE_Z: f64 = 1.96;
+
+/// An effect that stands for machine parameters ([`EffectInfo::beyond`]) is a fault only
+/// when it puts one of them outside the documented 95 % range of its prior, on the effect's
+/// side ([`PRIOR_RANGE_Z`]): a supply reactance, a drain time, a magnetizing reactance or a
+/// strand stiffness that the data sheet allows is the machine as installed, however much
+/// evidence its refit gains — a second motor's X_m within its tolerance fitted beside a
+/// right first effect is a better calibration, not a second effect. Effects that stand for
+/// no machine parameter (or whose estimate sits at the effect's own bound) pass.
+pub fn outside_its_prior(readings: &[(String, f64, bool)]) -> bool {
+    readings.is_empty() || readings.iter().any(|r| r.2 && r.1.abs() >= PRIOR_RANGE_Z)
+}
+
 /// An effect that stands for no machine parameter is absent when its strength — its first
 /// parameter, whose lower bound is no effect (no drag, no drawdown, no lag, a static
 /// friction equal to the dynamic) — sits at that bound. Whatever such a fit gains over the
@@ -513,7 +528,8 @@ pub fn versus(cands: &[Candidate], c: usize, r: usize) -> (f64, f64) {
 /// place: it is not fitted at its absence ([`absent`]), and the set beats each set without
 /// one of its effects (where that was fitted; the calibrated machine for a single) by
 /// `evidence`, removes at least `min_share` of what that set leaves above the noise
-/// ([`share`]) and reads its machine parameters on its own side ([`on_its_side`]) — or, for
+/// ([`share`]) and reads a machine parameter it stands for outside its prior's 95 % range
+/// on its own side ([`outside_its_prior`]) — or, for
 /// an effect that stands for a
 /// machine parameter, shows a prior–data conflict beyond [`CONFLICT_Z`] — and predicts the
 /// held-out blocks better. A single is accepted when it earns its place and is admissible
@@ -564,7 +580,7 @@ pub fn decide(
             && ((bf >= th.evidence
                 && share(cands, i, r) >= th.min_share
                 && cv > 0.0
-                && on_its_side(&readings))
+                && outside_its_prior(&readings))
                 || (beyond && cv > -CV_TOLERANCE)
                 || machine_reads)
     };
@@ -922,7 +938,36 @@ mod tests {
             decide(&cands, Thresholds::default(), &cat, &machine()).chosen
         };
         assert_eq!(decide_here(1.05), None);
-        assert_eq!(decide_here(0.95), Some(1));
+        // 0.75: −2.9 prior σ, outside the 95 % range but short of a conflict — named by
+        // its evidence
+        assert_eq!(decide_here(0.75), Some(1));
+    }
+
+    #[test]
+    fn an_effect_within_its_priors_range_is_the_machine_as_installed() {
+        // strong evidence, a large share, read on the effect's side — but X_m at 0.90
+        // (−1.05 prior σ) is a value the data sheet allows: a calibration, not a fault
+        let decide_here = |xm: f64| {
+            let cands = vec![
+                cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
+                cand(&[0], &[xm], 0.01, 1.0, 800.0, 400.0),
+            ];
+            decide_on(&cands).chosen
+        };
+        assert_eq!(decide_here(0.90), None);
+        assert_eq!(decide_here(1.10), None);
+        // just outside the 95 % range (ln 0.81 = −2.1 σ) it is one
+        assert_eq!(decide_here(0.81), Some(1));
+        // the same as a second effect beside a right first one: not added
+        let cands = vec![
+            cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
+            cand(&[2], &[0.5], 0.01, 1.0, 800.0, 400.0),
+            cand(&[0], &[0.90], 0.01, 1.0, 990.0, 495.0),
+            cand(&[2, 0], &[0.5, 0.90], 0.01, 1.0, 700.0, 350.0),
+        ];
+        let d = decide_on(&cands);
+        assert!(!d.accepted[3], "{d:?}");
+        assert_eq!(d.chosen, Some(1));
     }
 
     #[test]

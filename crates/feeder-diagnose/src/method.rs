@@ -821,9 +821,12 @@ pub fn diagnose<M: StartModel + ?Sized>(
     let block_s = opts.block_s.max(5.0 * interval);
     let (cands, noise) = candidates(&ctx, &cal, &neutral, &al, opts, block_s);
     let decision = explain::decide(&cands, opts.thresholds, &ctx.catalogue, &ctx.machine);
-    // a machine that needs parameters far beyond their priors even with the best
-    // explanation is another machine
-    checks::machine(&ctx, &cands[explain::final_index(&decision, &cands)].fitted)?;
+    // a machine that needs parameters far beyond their priors even with the explanation
+    // that fits best — named or not — is another machine
+    let best = (0..cands.len())
+        .min_by(|&a, &b| cands[a].m2lnz().total_cmp(&cands[b].m2lnz()))
+        .unwrap_or(0);
+    checks::machine(&ctx, &cands[best].fitted)?;
     super::assemble::assemble(super::assemble::Parts {
         rec,
         ctx: &ctx,
