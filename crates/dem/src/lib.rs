@@ -7,6 +7,10 @@
 //! - Particles: spheres with size distributions and rigid multi-sphere clumps ([`clump`]).
 //! - Walls: triangle meshes (STL), planes, cylinders; prescribed motion and a conveyor
 //!   surface velocity; per-wall force and torque every step ([`geometry`]).
+//! - Wall force time average over every step, also inside [`World::run`]
+//!   ([`World::start_wall_force_average`], [`World::wall_force_average`]).
+//! - Wall names kept in checkpoints, so a restarted run finds its walls
+//!   ([`World::set_wall_name`], [`World::wall_id`]).
 //! - Engine: linked-cell grid + Verlet skin list, cell-ordered storage, rayon parallel with
 //!   results bit-identical for any thread count, checkpoint/restart ([`World`]).
 //!
@@ -39,7 +43,7 @@ pub use insert::{FillReport, FillSpec, ParticleSpec, Region, Shape, SizeDistribu
 pub use material::{Interaction, LibraryIds, LibraryVariant, Material, MaterialId, MaterialTable};
 pub use world::{
     BodyId, ContactStats, DischargeId, Discharged, Energy, PartStats, PhaseTiming, SourceId,
-    TimeStepWarning, Timings, WallId, WallShape, World, WorldConfig,
+    TimeStepWarning, Timings, WallForceAverage, WallId, WallShape, World, WorldConfig,
 };
 
 /// Re-exported vector type (nalgebra).
@@ -67,6 +71,9 @@ pub enum Error {
     /// A wall id not in the world.
     #[error("unknown wall id {0}")]
     UnknownWall(u32),
+    /// No wall has this name ([`World::set_wall_name`]).
+    #[error("no wall named '{0}'")]
+    UnknownWallName(String),
     /// A clump template id not in the world.
     #[error("unknown clump template {0}")]
     UnknownTemplate(usize),

@@ -143,6 +143,49 @@ pub(crate) struct Wall {
     pub torque_ref: V3,
     pub disp_since_rebuild: f64,
     pub enabled: bool,
+    /// User name (checkpointed in the extension block, [`CheckpointExt`]).
+    #[serde(skip)]
+    pub name: Option<String>,
+    /// Running sums of the time average, when enabled (checkpointed like `name`).
+    #[serde(skip)]
+    pub avg: Option<ForceAccum>,
+}
+
+/// Running sums of a wall's time-averaged force ([`World::start_wall_force_average`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub(crate) struct ForceAccum {
+    /// Σ F·Δt over the steps \[N s\].
+    pub impulse: V3,
+    /// Σ τ·Δt \[N m s\].
+    pub angular_impulse: V3,
+    /// Σ Δt \[s\].
+    pub duration_s: f64,
+    pub steps: u64,
+}
+
+/// Time average of the force and torque the particles exert on a wall
+/// ([`World::wall_force_average`]): impulse over duration, every step counted.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WallForceAverage {
+    /// Steps averaged.
+    pub steps: u64,
+    /// Simulated time averaged \[s\].
+    pub duration_s: f64,
+    /// Σ F·Δt over those steps \[N s\].
+    pub impulse_n_s: V3,
+    /// Mean force impulse/duration \[N\] (zero before the first step).
+    pub force_n: V3,
+    /// Mean torque about the wall's torque reference point \[N m\] (zero before the first
+    /// step).
+    pub torque_n_m: V3,
+}
+
+/// State kept outside the main checkpoint block so that checkpoints of earlier versions
+/// still load: wall names, wall force averages.
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct CheckpointExt {
+    wall_names: Vec<Option<String>>,
+    wall_averages: Vec<Option<ForceAccum>>,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -575,9 +618,10 @@ pub struct World {
 
 /// Checkpoint magic. Version 2 has the same layout as 1 but leaves the (now unused) per-pair
 /// output buffer empty, which version-1 readers cannot run with; version 3 also leaves the
-/// per-pair constants empty (recomputed by the kernel), which older readers reject. All three
-/// are read.
-const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT3";
+/// per-pair constants empty (recomputed by the kernel), which older readers reject; version 4
+/// is version 3 followed by an extension block ([`CheckpointExt`]). All four are read.
+const CHECKPOINT_MAGIC: &[u8; 8] = b"DEMCKPT4";
+const CHECKPOINT_MAGIC_V3: &[u8; 8] = b"DEMCKPT3";
 const CHECKPOINT_MAGIC_V2: &[u8; 8] = b"DEMCKPT2";
 const CHECKPOINT_MAGIC_V1: &[u8; 8] = b"DEMCKPT1";
 
@@ -813,6 +857,8 @@ impl World {
             torque_ref: V3::zeros(),
             disp_since_rebuild: 0.0,
             enabled: true,
+            name: None,
+            avg: None,
         });
         self.need_rebuild = true;
         self.forces_valid = false;
@@ -979,6 +1025,96 @@ impl World {
     /// Number of walls.
     pub fn wall_count(&self) -> usize {
         self.walls.len()
+    }
+
+    /// Names a wall (unique, non-empty; renaming replaces the old name). Names are kept in
+    /// checkpoints, so after [`World::load_checkpoint`] [`World::wall_id`] finds the same
+    /// walls (a LIGGGHTS mesh ID across a restart).
+    pub fn set_wall_name(&mut self, id: WallId, name: &str) -> Result<(), Error> {
+        self.wall(id)?;
+        if name.is_empty() {
+            return Err(Error::InvalidParameter {
+                field: format!("wall {}.name", id.0),
+                value: 0.0,
+                reason: "must not be empty".into(),
+            });
+        }
+        if let Ok(other) = self.wall_id(name) {
+            if other != id {
+                return Err(Error::InvalidParameter {
+                    field: format!("wall {}.name '{name}'", id.0),
+                    value: other.0 as f64,
+                    reason: "already names another wall (value: its id)".into(),
+                });
+            }
+        }
+        self.wall_mut(id)?.name = Some(name.to_string());
+        Ok(())
+    }
+
+    /// The wall of a name given by [`World::set_wall_name`].
+    pub fn wall_id(&self, name: &str) -> Result<WallId, Error> {
+        self.walls
+            .iter()
+            .position(|w| w.name.as_deref() == Some(name))
+            .map(|k| WallId(k as u32))
+            .ok_or_else(|| Error::UnknownWallName(name.to_string()))
+    }
+
+    /// The name of a wall (`None` if unnamed).
+    pub fn wall_name(&self, id: WallId) -> Result<Option<&str>, Error> {
+        Ok(self.wall(id)?.name.as_deref())
+    }
+
+    /// Starts (or restarts from zero) the time average of the force and torque on a wall:
+    /// from the next step on, every step adds its force × Δt, also inside [`World::run`].
+    /// A wall without an average costs nothing.
+    pub fn start_wall_force_average(&mut self, id: WallId) -> Result<(), Error> {
+        self.wall_mut(id)?.avg = Some(ForceAccum::default());
+        Ok(())
+    }
+
+    /// Ends the time average of a wall (its sums are dropped).
+    pub fn stop_wall_force_average(&mut self, id: WallId) -> Result<(), Error> {
+        self.wall_mut(id)?.avg = None;
+        Ok(())
+    }
+
+    /// The time-averaged force and torque on a wall since [`World::start_wall_force_average`]
+    /// (an error if it was not started).
+    pub fn wall_force_average(&self, id: WallId) -> Result<WallForceAverage, Error> {
+        let a = self.wall(id)?.avg.ok_or_else(|| Error::InvalidParameter {
+            field: format!("wall {}.force_average", id.0),
+            value: 0.0,
+            reason: "not started (World::start_wall_force_average)".into(),
+        })?;
+        let mean = |s: V3| {
+            if a.duration_s > 0.0 {
+                s / a.duration_s
+            } else {
+                V3::zeros()
+            }
+        };
+        Ok(WallForceAverage {
+            steps: a.steps,
+            duration_s: a.duration_s,
+            impulse_n_s: a.impulse,
+            force_n: mean(a.impulse),
+            torque_n_m: mean(a.angular_impulse),
+        })
+    }
+
+    /// Adds the last step's wall forces to the running averages.
+    fn accumulate_wall_averages(&mut self) {
+        let dt = self.cfg.time_step_s;
+        for w in self.walls.iter_mut() {
+            if let Some(a) = &mut w.avg {
+                a.impulse += w.force * dt;
+                a.angular_impulse += w.torque * dt;
+                a.duration_s += dt;
+                a.steps += 1;
+            }
+        }
     }
 
     // ----------------------------------------------------------------- discharge
@@ -1210,6 +1346,7 @@ impl World {
         let s_rebuild = par::take_part_stats();
         // forces, and the closing half kick fused into their gather
         self.compute_forces(Some(0.5 * dt), more);
+        self.accumulate_wall_averages();
         let tm = &mut self.timings;
         tm.steps += 1;
         tm.threads = par::threads();
@@ -1524,8 +1661,13 @@ impl World {
     /// lists, sources with their RNG state) so that a restarted run continues bit for bit.
     pub fn save_checkpoint(&self) -> Result<Vec<u8>, Error> {
         let mut out = CHECKPOINT_MAGIC.to_vec();
-        let body = bincode::serialize(self).map_err(|e| Error::Checkpoint(e.to_string()))?;
-        out.extend_from_slice(&body);
+        let err = |e: bincode::Error| Error::Checkpoint(e.to_string());
+        bincode::serialize_into(&mut out, self).map_err(err)?;
+        let ext = CheckpointExt {
+            wall_names: self.walls.iter().map(|w| w.name.clone()).collect(),
+            wall_averages: self.walls.iter().map(|w| w.avg).collect(),
+        };
+        bincode::serialize_into(&mut out, &ext).map_err(err)?;
         Ok(out)
     }
 
@@ -1533,16 +1675,38 @@ impl World {
     /// [`World::set_num_threads`] is called).
     pub fn load_checkpoint(bytes: &[u8]) -> Result<Self, Error> {
         if bytes.len() < 8
-            || ![CHECKPOINT_MAGIC, CHECKPOINT_MAGIC_V2, CHECKPOINT_MAGIC_V1]
-                .iter()
-                .any(|m| &bytes[..8] == *m)
+            || ![
+                CHECKPOINT_MAGIC,
+                CHECKPOINT_MAGIC_V3,
+                CHECKPOINT_MAGIC_V2,
+                CHECKPOINT_MAGIC_V1,
+            ]
+            .iter()
+            .any(|m| &bytes[..8] == *m)
         {
             return Err(Error::Checkpoint(
                 "not a dem checkpoint (bad magic or version)".into(),
             ));
         }
-        let w: World =
-            bincode::deserialize(&bytes[8..]).map_err(|e| Error::Checkpoint(e.to_string()))?;
+        let err = |e: bincode::Error| Error::Checkpoint(e.to_string());
+        let mut rest = &bytes[8..];
+        let mut w: World = bincode::deserialize_from(&mut rest).map_err(err)?;
+        if &bytes[..8] == CHECKPOINT_MAGIC {
+            let ext: CheckpointExt = bincode::deserialize_from(&mut rest).map_err(err)?;
+            let nw = w.walls.len();
+            if ext.wall_names.len() != nw || ext.wall_averages.len() != nw {
+                return Err(Error::Checkpoint("inconsistent wall extension".into()));
+            }
+            for ((wall, name), avg) in w
+                .walls
+                .iter_mut()
+                .zip(ext.wall_names)
+                .zip(ext.wall_averages)
+            {
+                wall.name = name;
+                wall.avg = avg;
+            }
+        }
         let nl = &w.nl;
         let npairs = nl.j.len();
         let lists_ok = nl.inc.len() == npairs

@@ -1,0 +1,282 @@
+//! Facilities a LIGGGHTS user sets a feeder up with: time-averaged wall forces, wall names
+//! across a checkpoint restart. Every expected value comes from theory or from an independent
+//! count of the particles, never from the engine's own figures.
+
+use dem::{
+    Interaction, Material, MaterialId, MaterialTable, ParticleSpec, Region, Shape,
+    SizeDistribution, TriMesh, Vec3, WallId, World, WorldConfig,
+};
+
+const RHO: f64 = 1357.0;
+const G_Z: f64 = -9.81;
+
+struct Mats {
+    coal: MaterialId,
+    steel: MaterialId,
+    /// Frictionless wall material (no tangential or rolling force).
+    glass: MaterialId,
+}
+
+fn coal() -> Material {
+    Material::new("coal", 0.2, 1e6, RHO)
+}
+
+/// Coal spheres, steel walls (e 0.25, μ 0.5, μr 0.3) and frictionless "glass" walls.
+fn world(lo: Vec3, hi: Vec3) -> (World, Mats) {
+    let mut t = MaterialTable::new();
+    let coal_id = t.add_material(coal()).unwrap();
+    let steel = t.add_material(Material::steel()).unwrap();
+    let glass = t
+        .add_material(Material::new("glass", 0.3, 7.7e10, 2500.0))
+        .unwrap();
+    let ids = [coal_id, steel, glass];
+    for a in ids {
+        for b in ids {
+            let frictionless = a == glass || b == glass;
+            let i = if frictionless {
+                Interaction::new(0.25, 0.0, 0.0)
+            } else {
+                Interaction::new(0.25, 0.5, 0.3)
+            };
+            t.set_interaction(a, b, i).unwrap();
+        }
+    }
+    let dt = 0.15 * coal().rayleigh_time_s(0.03);
+    let w = World::new(WorldConfig::new(lo, hi, dt), t).unwrap();
+    (
+        w,
+        Mats {
+            coal: coal_id,
+            steel,
+            glass,
+        },
+    )
+}
+
+fn spheres(d: SizeDistribution, material: MaterialId) -> ParticleSpec {
+    ParticleSpec {
+        shape: Shape::Sphere(d),
+        material,
+    }
+}
+
+fn fill(w: &mut World, min: Vec3, max: Vec3, p: ParticleSpec, count: usize, seed: u64) {
+    let r = w
+        .fill(&dem::FillSpec {
+            region: Region::Box { min, max },
+            particle: p,
+            count,
+            velocity_m_s: Vec3::zeros(),
+            seed,
+            attempts_per_particle: 500,
+        })
+        .unwrap();
+    assert_eq!(r.inserted, count, "test set-up: fill incomplete");
+}
+
+/// z-momentum Σ m v_z of the free spheres \[kg m/s\].
+fn momentum_z(w: &World) -> f64 {
+    (0..w.sphere_count())
+        .map(|i| w.mass_of(i) * w.velocities()[i].z)
+        .sum()
+}
+
+/// z contact force on all spheres Σ F_z (gravity excluded; pair forces cancel) \[N\].
+fn contact_force_z(w: &World) -> f64 {
+    w.forces().iter().map(|f| f.z).sum()
+}
+
+/// Floor (steel, z = 0) and four frictionless side walls at ±`half` (x, y).
+fn bin(w: &mut World, m: &Mats, half: f64) -> (WallId, Vec<WallId>) {
+    let floor = w
+        .add_plane(Vec3::zeros(), Vec3::new(0.0, 0.0, 1.0), m.steel)
+        .unwrap();
+    let mut sides = vec![];
+    for k in 0..2 {
+        for s in [-1.0, 1.0] {
+            let mut p = Vec3::zeros();
+            p[k] = s * half;
+            sides.push(w.add_plane(p, -p, m.glass).unwrap());
+        }
+    }
+    (floor, sides)
+}
+
+#[test]
+fn wall_force_average_over_run_obeys_the_momentum_balance_and_a_resting_bed_weighs_its_mass() {
+    let (mut w, m) = world(Vec3::new(-0.5, -0.5, -0.1), Vec3::new(0.5, 0.5, 1.5));
+    let (floor, sides) = bin(&mut w, &m, 0.3);
+    fill(
+        &mut w,
+        Vec3::new(-0.28, -0.28, 0.05),
+        Vec3::new(0.28, 0.28, 0.9),
+        spheres(
+            SizeDistribution::Uniform {
+                min: 0.03,
+                max: 0.04,
+            },
+            m.coal,
+        ),
+        150,
+        11,
+    );
+    let walls: Vec<WallId> = std::iter::once(floor).chain(sides.clone()).collect();
+    assert!(w.wall_force_average(floor).is_err(), "not started yet");
+    w.step(); // forces of a step exist: the balance below starts from them
+    let mass = w.total_mass_kg();
+    let dt = w.time_step_s();
+
+    // 1. while the bed falls (large momentum changes), over one `run`
+    for &id in &walls {
+        w.start_wall_force_average(id).unwrap();
+    }
+    let ck = w.save_checkpoint().unwrap();
+    let (p0, f0) = (momentum_z(&w), contact_force_z(&w));
+    let n = 400u64;
+    w.run(n);
+    let (p1, f1) = (momentum_z(&w), contact_force_z(&w));
+    // velocity Verlet: P_N − P_0 = Σ_k Δt (F_{k−1} + F_k)/2 + N Δt M g, so the wall impulse
+    // Σ_k Δt W_k (W = −F) = N Δt M g − (P_N − P_0) − Δt (F_N − F_0)/2: exact up to rounding
+    // of ~N × spheres terms (1e-16 each), hence 1e-9 of the weight impulse
+    let expected = n as f64 * dt * mass * G_Z - (p1 - p0) - dt * (f1 - f0) / 2.0;
+    let impulse: f64 = walls
+        .iter()
+        .map(|&id| w.wall_force_average(id).unwrap().impulse_n_s.z)
+        .sum();
+    let scale = n as f64 * dt * mass * G_Z.abs();
+    assert!(
+        (impulse - expected).abs() < 1e-9 * scale,
+        "wall impulse {impulse} N s, momentum balance {expected} N s"
+    );
+    assert!(
+        (p1 - p0).abs() > 0.1 * scale,
+        "set-up: the bed must still be falling (a test of the balance, not of rest)"
+    );
+    let a = w.wall_force_average(floor).unwrap();
+    assert_eq!(a.steps, n);
+    assert!((a.duration_s - n as f64 * dt).abs() < 1e-12 * a.duration_s);
+    // `run(n)` averages exactly what n single steps average
+    let mut b = World::load_checkpoint(&ck).unwrap();
+    for _ in 0..n {
+        b.step();
+    }
+    assert_eq!(b.wall_force_average(floor).unwrap(), a);
+
+    // 2. the bed at rest: its mean force on the floor is its weight; the only difference
+    // allowed is the discretisation term of the balance above, |ΔP|/(NΔt) + |ΔF|/(2N)
+    let n = 2000u64;
+    w.run(8000);
+    for &id in &walls {
+        w.start_wall_force_average(id).unwrap();
+    }
+    let (p0, f0) = (momentum_z(&w), contact_force_z(&w));
+    w.run(n);
+    let (p1, f1) = (momentum_z(&w), contact_force_z(&w));
+    let weight = mass * G_Z;
+    let allowed = (p1 - p0).abs() / (n as f64 * dt) + (f1 - f0).abs() / (2.0 * n as f64);
+    assert!(
+        allowed < 0.01 * weight.abs(),
+        "bed not at rest: {allowed} N"
+    );
+    let fz = w.wall_force_average(floor).unwrap().force_n.z;
+    assert!(
+        (fz - weight).abs() <= allowed + 1e-9 * weight.abs(),
+        "mean floor force {fz} N, weight {weight} N, allowed {allowed} N"
+    );
+    // frictionless side walls carry no weight (normal forces are horizontal)
+    for &s in &sides {
+        assert!(w.wall_force_average(s).unwrap().force_n.z.abs() < 1e-12 * weight.abs());
+    }
+    w.stop_wall_force_average(floor).unwrap();
+    assert!(w.wall_force_average(floor).is_err());
+    assert!(w.start_wall_force_average(WallId(99)).is_err());
+}
+
+fn fingerprint(w: &World) -> Vec<u64> {
+    let mut v = vec![];
+    for i in 0..w.sphere_count() {
+        v.push(w.ids()[i]);
+        for k in 0..3 {
+            v.push(w.positions()[i][k].to_bits());
+            v.push(w.velocities()[i][k].to_bits());
+            v.push(w.angular_velocities()[i][k].to_bits());
+        }
+    }
+    v
+}
+
+#[test]
+fn wall_names_and_averages_survive_a_checkpoint_restart() {
+    let (mut a, m) = world(Vec3::new(-0.5, -0.5, -0.1), Vec3::new(0.5, 0.5, 1.5));
+    let (floor, sides) = bin(&mut a, &m, 0.3);
+    let belt = a
+        .add_mesh(
+            TriMesh::rectangle_z(-0.3, 0.3, -0.3, 0.3, 0.002).unwrap(),
+            m.steel,
+        )
+        .unwrap();
+    a.set_conveyor_velocity(belt, Vec3::new(0.2, 0.0, 0.0))
+        .unwrap();
+    a.set_wall_name(floor, "floor").unwrap();
+    a.set_wall_name(belt, "belt").unwrap();
+    a.set_wall_name(sides[2], "front").unwrap();
+    fill(
+        &mut a,
+        Vec3::new(-0.28, -0.28, 0.05),
+        Vec3::new(0.28, 0.28, 0.8),
+        spheres(
+            SizeDistribution::Uniform {
+                min: 0.03,
+                max: 0.04,
+            },
+            m.coal,
+        ),
+        150,
+        3,
+    );
+    a.run(300);
+    a.start_wall_force_average(belt).unwrap();
+    a.run(200);
+    let ck = a.save_checkpoint().unwrap();
+    a.run(700);
+    // a fresh process knows the walls by name only
+    let mut b = World::load_checkpoint(&ck).unwrap();
+    let (bf, bb, bs) = (
+        b.wall_id("floor").unwrap(),
+        b.wall_id("belt").unwrap(),
+        b.wall_id("front").unwrap(),
+    );
+    assert_eq!((bf, bb, bs), (floor, belt, sides[2]));
+    assert_eq!(b.wall_shape(bb).unwrap(), a.wall_shape(belt).unwrap());
+    assert_eq!(b.wall_name(sides[0]).unwrap(), None);
+    assert_eq!(b.wall_name(bb).unwrap(), Some("belt"));
+    b.run(700);
+    assert_eq!(fingerprint(&a), fingerprint(&b));
+    assert_eq!(
+        a.wall_force_average(belt).unwrap(),
+        b.wall_force_average(bb).unwrap()
+    );
+    assert_eq!(a.wall_force_average(belt).unwrap().steps, 900);
+    for (x, y) in [(floor, bf), (belt, bb)] {
+        let (fa, fb) = (a.wall_force(x).unwrap(), b.wall_force(y).unwrap());
+        assert_eq!(fa.map(f64::to_bits), fb.map(f64::to_bits));
+    }
+    // a version-3 checkpoint (the same main block, no extension) still loads, unnamed
+    let mut v3 = ck.clone();
+    v3[..8].copy_from_slice(b"DEMCKPT3");
+    let c = World::load_checkpoint(&v3).unwrap();
+    assert!(c.wall_id("floor").is_err());
+    assert_eq!(c.wall_count(), a.wall_count());
+    // names: unique, non-empty, of existing walls; lookups of unknown names fail
+    assert!(matches!(
+        b.wall_id("chute"),
+        Err(dem::Error::UnknownWallName(_))
+    ));
+    assert!(b.set_wall_name(bs, "floor").is_err());
+    assert!(b.set_wall_name(bs, "").is_err());
+    assert!(b.set_wall_name(WallId(42), "x").is_err());
+    b.set_wall_name(bf, "floor").unwrap(); // the same name again is fine
+    b.set_wall_name(bf, "base").unwrap();
+    assert_eq!(b.wall_id("base").unwrap(), floor);
+    assert!(b.wall_id("floor").is_err());
+}
