@@ -11,6 +11,8 @@
 //!   ([`World::start_wall_force_average`], [`World::wall_force_average`]).
 //! - Wall names kept in checkpoints, so a restarted run finds its walls
 //!   ([`World::set_wall_name`], [`World::wall_id`]).
+//! - Wall contact history reset on request: the next tangential springs start from zero
+//!   ([`World::reset_wall_contact_history`]).
 //! - Engine: linked-cell grid + Verlet skin list, cell-ordered storage, rayon parallel with
 //!   results bit-identical for any thread count, checkpoint/restart ([`World`]).
 //!

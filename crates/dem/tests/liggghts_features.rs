@@ -1,6 +1,8 @@
-//! Facilities a LIGGGHTS user sets a feeder up with: time-averaged wall forces, wall names
-//! across a checkpoint restart. Every expected value comes from theory or from an independent
+//! Facilities a LIGGGHTS user sets a feeder up with: time-averaged wall forces, resetting
+//! wall contact history, wall names across a checkpoint restart. Every expected value comes from theory or from an independent
 //! count of the particles, never from the engine's own figures.
+
+use std::f64::consts::PI;
 
 use dem::{
     Interaction, Material, MaterialId, MaterialTable, ParticleSpec, Region, Shape,
@@ -190,6 +192,88 @@ fn wall_force_average_over_run_obeys_the_momentum_balance_and_a_resting_bed_weig
     w.stop_wall_force_average(floor).unwrap();
     assert!(w.wall_force_average(floor).is_err());
     assert!(w.start_wall_force_average(WallId(99)).is_err());
+}
+
+#[test]
+fn reset_wall_history_restarts_the_tangential_spring_from_zero() {
+    let (mut w, m) = world(Vec3::new(-1.0, -1.0, -0.5), Vec3::new(1.0, 1.0, 1.0));
+    let floor = w
+        .add_plane(Vec3::zeros(), Vec3::new(0.0, 0.0, 1.0), m.steel)
+        .unwrap();
+    let r = 0.04;
+    let id = w
+        .add_sphere(
+            Vec3::new(0.0, 0.0, r),
+            Vec3::zeros(),
+            Vec3::zeros(),
+            r,
+            m.coal,
+        )
+        .unwrap();
+    w.run(2000); // settled on the floor
+    // slide it: the floor's tangential spring loads
+    w.set_velocity(id, Vec3::new(0.1, 0.0, 0.0), Vec3::zeros())
+        .unwrap();
+    w.step();
+    w.step();
+    assert!(w.energy().elastic_tangential_j > 0.0);
+    let mut unreset = World::load_checkpoint(&w.save_checkpoint().unwrap()).unwrap();
+    w.reset_wall_contact_history(floor).unwrap();
+    assert_eq!(w.energy().elastic_tangential_j, 0.0);
+    // the next step, from the textbook velocity Verlet and Mindlin spring: half kick with
+    // the stored forces, drift, then a spring of one step's tangential slip ξ = v_t Δt at
+    // the contact point, energy ½ St |ξ|² with St = 8 G* √(R δ)
+    let (x, v, om) = (
+        w.positions()[0],
+        w.velocities()[0],
+        w.angular_velocities()[0],
+    );
+    let (f, t) = (w.forces()[0], w.torques()[0]);
+    let mass = RHO * sphere_volume(r);
+    let inertia = 0.4 * mass * r * r;
+    let dt = w.time_step_s();
+    let h = 0.5 * dt;
+    let vh = v + (f / mass + Vec3::new(0.0, 0.0, G_Z)) * h;
+    let wh = om + t / inertia * h;
+    let z1 = x.z + vh.z * dt;
+    let delta = r - z1;
+    let n = Vec3::new(0.0, 0.0, 1.0);
+    let vt = vh - n * n.dot(&vh) - (wh * r).cross(&n);
+    let xi = vt * dt;
+    let (c, s) = (coal(), Material::steel());
+    let g_star = 1.0
+        / ((2.0 - c.poisson_ratio) / c.shear_modulus_pa
+            + (2.0 - s.poisson_ratio) / s.shear_modulus_pa);
+    let st = 8.0 * g_star * (r * delta).sqrt();
+    let e_theory = 0.5 * st * xi.norm_squared();
+    // the spring is below the Coulomb limit μ Fn (Fn ≈ Hertz 4/3 E* √R δ^1.5), so untruncated
+    let e_star = 1.0
+        / ((1.0 - c.poisson_ratio.powi(2)) / c.youngs_modulus_pa()
+            + (1.0 - s.poisson_ratio.powi(2)) / s.youngs_modulus_pa());
+    let fn_hertz = 4.0 / 3.0 * e_star * r.sqrt() * delta.powf(1.5);
+    assert!(
+        st * xi.norm() < 0.8 * 0.5 * fn_hertz,
+        "set-up: spring would slide"
+    );
+    w.step();
+    unreset.step();
+    // same arithmetic up to the order of a few roundings (relative 1e-16 each; δ is a
+    // difference of two ~R values, 1e-14): 1e-9
+    let e = w.energy().elastic_tangential_j;
+    assert!(
+        (e - e_theory).abs() < 1e-9 * e_theory,
+        "spring energy {e} J, one fresh step {e_theory} J"
+    );
+    // without the reset the old spring goes on: clearly not one step's
+    let e_old = unreset.energy().elastic_tangential_j;
+    assert!(e_old > 1.5 * e_theory, "{e_old} vs {e_theory}");
+    assert!(w.reset_wall_contact_history(WallId(7)).is_err());
+    w.reset_all_wall_contact_histories();
+    assert_eq!(w.energy().elastic_tangential_j, 0.0);
+}
+
+fn sphere_volume(r: f64) -> f64 {
+    4.0 / 3.0 * PI * r.powi(3)
 }
 
 fn fingerprint(w: &World) -> Vec<u64> {

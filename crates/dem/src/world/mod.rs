@@ -1117,6 +1117,24 @@ impl World {
         }
     }
 
+    /// Forgets the tangential contact history (spring) of every particle with a wall:
+    /// the next step's tangential springs against it start from zero, as for new contacts
+    /// (e.g. after the geometry was replaced or moved by hand).
+    pub fn reset_wall_contact_history(&mut self, id: WallId) -> Result<(), Error> {
+        self.wall(id)?;
+        for (h, &w) in self.wc.hist.iter_mut().zip(&self.wc.wall) {
+            if w == id.0 {
+                *h = V3::zeros();
+            }
+        }
+        Ok(())
+    }
+
+    /// [`World::reset_wall_contact_history`] for all walls.
+    pub fn reset_all_wall_contact_histories(&mut self) {
+        self.wc.hist.iter_mut().for_each(|h| *h = V3::zeros());
+    }
+
     // ----------------------------------------------------------------- discharge
 
     /// Adds a discharge region: particles (clumps: their centre of mass) entering the box
