@@ -13,6 +13,8 @@
 //!   ([`World::set_wall_name`], [`World::wall_id`]).
 //! - Wall contact history reset on request: the next tangential springs start from zero
 //!   ([`World::reset_wall_contact_history`]).
+//! - Mass-flow counters through a plane or a mesh, forward and backward (LIGGGHTS
+//!   `massflow/mesh`; [`World::add_flow_counter`], [`FlowCount`]).
 //! - Engine: linked-cell grid + Verlet skin list, cell-ordered storage, rayon parallel with
 //!   results bit-identical for any thread count, checkpoint/restart ([`World`]).
 //!
@@ -44,8 +46,9 @@ pub use geometry::{Cylinder, MeshMotion, Plane, TriMesh};
 pub use insert::{FillReport, FillSpec, ParticleSpec, Region, Shape, SizeDistribution, Source};
 pub use material::{Interaction, LibraryIds, LibraryVariant, Material, MaterialId, MaterialTable};
 pub use world::{
-    BodyId, ContactStats, DischargeId, Discharged, Energy, PartStats, PhaseTiming, SourceId,
-    TimeStepWarning, Timings, WallForceAverage, WallId, WallShape, World, WorldConfig,
+    BodyId, ContactStats, DischargeId, Discharged, Energy, FlowCount, FlowCounterId, FlowSurface,
+    PartStats, PhaseTiming, SourceId, TimeStepWarning, Timings, WallForceAverage, WallId,
+    WallShape, World, WorldConfig,
 };
 
 /// Re-exported vector type (nalgebra).

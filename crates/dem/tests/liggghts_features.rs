@@ -1,12 +1,12 @@
-//! Facilities a LIGGGHTS user sets a feeder up with: time-averaged wall forces, resetting
-//! wall contact history, wall names across a checkpoint restart. Every expected value comes from theory or from an independent
+//! Facilities a LIGGGHTS user sets a feeder up with: time-averaged wall forces, mass-flow
+//! counters, resetting wall contact history, wall names across a checkpoint restart. Every expected value comes from theory or from an independent
 //! count of the particles, never from the engine's own figures.
 
 use std::f64::consts::PI;
 
 use dem::{
-    Interaction, Material, MaterialId, MaterialTable, ParticleSpec, Region, Shape,
-    SizeDistribution, TriMesh, Vec3, WallId, World, WorldConfig,
+    FlowSurface, Interaction, Material, MaterialId, MaterialTable, ParticleSpec, Plane, Region,
+    Shape, SizeDistribution, TriMesh, Vec3, WallId, World, WorldConfig,
 };
 
 const RHO: f64 = 1357.0;
@@ -195,6 +195,100 @@ fn wall_force_average_over_run_obeys_the_momentum_balance_and_a_resting_bed_weig
 }
 
 #[test]
+fn flow_counters_count_the_mass_that_left_the_region_above_them() {
+    let (mut w, m) = world(Vec3::new(-0.5, -0.5, -0.1), Vec3::new(0.5, 0.5, 2.0));
+    bin(&mut w, &m, 0.3);
+    fill(
+        &mut w,
+        Vec3::new(-0.29, -0.29, 0.6),
+        Vec3::new(0.29, 0.29, 1.6),
+        spheres(
+            SizeDistribution::Uniform {
+                min: 0.025,
+                max: 0.035,
+            },
+            m.coal,
+        ),
+        300,
+        5,
+    );
+    // a plane below the fill but within the settled bed (~0.15 m deep): some particles end
+    // above it
+    let z0 = 0.12;
+    let plane = w
+        .add_flow_counter(FlowSurface::Plane(Plane {
+            point_m: Vec3::new(0.0, 0.0, z0),
+            normal: nalgebra::Unit::new_normalize(Vec3::new(0.0, 0.0, -1.0)),
+        }))
+        .unwrap();
+    // the same cross-section as one mesh (normal +z: downward is backward) and as two halves
+    let full = w
+        .add_flow_counter(FlowSurface::Mesh(
+            TriMesh::rectangle_z(-0.3, 0.3, -0.3, 0.3, z0).unwrap(),
+        ))
+        .unwrap();
+    let halves = [(-0.3, 0.0), (0.0, 0.3)].map(|(x0, x1)| {
+        w.add_flow_counter(FlowSurface::Mesh(
+            TriMesh::rectangle_z(x0, x1, -0.3, 0.3, z0).unwrap(),
+        ))
+        .unwrap()
+    });
+    let above = |w: &World| -> (i64, f64) {
+        let idx: Vec<usize> = (0..w.sphere_count())
+            .filter(|&i| w.positions()[i].z > z0)
+            .collect();
+        (idx.len() as i64, idx.iter().map(|&i| w.mass_of(i)).sum())
+    };
+    let (n0, m0) = above(&w);
+    w.run(5000);
+    let (n1, m1) = above(&w);
+    let c = w.flow_count(plane).unwrap();
+    // every centre path is a chain of straight steps; each change of side is one crossing,
+    // so the net count is exact and the net mass equals the mass that left the half-space
+    // above to rounding of a few hundred additions (1e-12 relative)
+    assert!(
+        n1 > 0 && n1 < n0,
+        "set-up: the bed must end across the plane ({n1})"
+    );
+    assert_eq!(c.net_count(), n0 - n1);
+    assert!(
+        (c.net_mass_kg() - (m0 - m1)).abs() < 1e-12 * m0,
+        "{} kg counted, {} kg left",
+        c.net_mass_kg(),
+        m0 - m1
+    );
+    // the walls keep every centre inside the rectangle: the mesh counts what the plane does
+    let f = w.flow_count(full).unwrap();
+    assert_eq!(
+        (f.backward_count, f.forward_count),
+        (c.forward_count, c.backward_count)
+    );
+    // two halves partition the cross-section (a path exactly through x = 0 has measure zero)
+    let h: Vec<_> = halves.iter().map(|&id| w.flow_count(id).unwrap()).collect();
+    assert_eq!(h[0].backward_count + h[1].backward_count, c.forward_count);
+    assert_eq!(h[0].forward_count + h[1].forward_count, c.backward_count);
+    assert!(h[0].backward_count > 0 && h[1].backward_count > 0);
+    assert!(
+        ((h[0].net_mass_kg() + h[1].net_mass_kg()) + c.net_mass_kg()).abs() < 1e-12 * m0,
+        "halves and plane disagree in mass"
+    );
+    w.reset_flow_count(plane).unwrap();
+    assert_eq!(w.flow_count(plane).unwrap(), dem::FlowCount::default());
+    assert!(w.flow_count(dem::FlowCounterId(9)).is_err());
+    assert!(
+        w.add_flow_counter(FlowSurface::Mesh(TriMesh {
+            vertices: vec![],
+            triangles: vec![]
+        }))
+        .is_err()
+    );
+}
+
+fn sphere_volume(r: f64) -> f64 {
+    4.0 / 3.0 * PI * r.powi(3)
+}
+
+#[test]
 fn reset_wall_history_restarts_the_tangential_spring_from_zero() {
     let (mut w, m) = world(Vec3::new(-1.0, -1.0, -0.5), Vec3::new(1.0, 1.0, 1.0));
     let floor = w
@@ -272,10 +366,6 @@ fn reset_wall_history_restarts_the_tangential_spring_from_zero() {
     assert_eq!(w.energy().elastic_tangential_j, 0.0);
 }
 
-fn sphere_volume(r: f64) -> f64 {
-    4.0 / 3.0 * PI * r.powi(3)
-}
-
 fn fingerprint(w: &World) -> Vec<u64> {
     let mut v = vec![];
     for i in 0..w.sphere_count() {
@@ -290,7 +380,7 @@ fn fingerprint(w: &World) -> Vec<u64> {
 }
 
 #[test]
-fn wall_names_and_averages_survive_a_checkpoint_restart() {
+fn wall_names_averages_and_counters_survive_a_checkpoint_restart() {
     let (mut a, m) = world(Vec3::new(-0.5, -0.5, -0.1), Vec3::new(0.5, 0.5, 1.5));
     let (floor, sides) = bin(&mut a, &m, 0.3);
     let belt = a
@@ -318,6 +408,12 @@ fn wall_names_and_averages_survive_a_checkpoint_restart() {
         150,
         3,
     );
+    let counter = a
+        .add_flow_counter(FlowSurface::Plane(Plane {
+            point_m: Vec3::new(0.0, 0.0, 0.2),
+            normal: nalgebra::Unit::new_normalize(Vec3::new(0.0, 0.0, -1.0)),
+        }))
+        .unwrap();
     a.run(300);
     a.start_wall_force_average(belt).unwrap();
     a.run(200);
@@ -336,6 +432,11 @@ fn wall_names_and_averages_survive_a_checkpoint_restart() {
     assert_eq!(b.wall_name(bb).unwrap(), Some("belt"));
     b.run(700);
     assert_eq!(fingerprint(&a), fingerprint(&b));
+    assert!(a.flow_count(counter).unwrap().forward_count > 0);
+    assert_eq!(
+        a.flow_count(counter).unwrap(),
+        b.flow_count(counter).unwrap()
+    );
     assert_eq!(
         a.wall_force_average(belt).unwrap(),
         b.wall_force_average(bb).unwrap()

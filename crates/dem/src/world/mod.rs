@@ -1,6 +1,8 @@
 //! The simulation world: particles (structure of arrays), clumps, walls, neighbour lists,
 //! the time loop, insertion/removal, energy and statistics, checkpoints.
 
+mod flow;
+pub use flow::{FlowCount, FlowCounterId, FlowSurface};
 mod forces;
 mod kernel;
 mod par;
@@ -181,11 +183,12 @@ pub struct WallForceAverage {
 }
 
 /// State kept outside the main checkpoint block so that checkpoints of earlier versions
-/// still load: wall names, wall force averages.
+/// still load: wall names, wall force averages, flow counters.
 #[derive(Debug, Default, Serialize, Deserialize)]
 struct CheckpointExt {
     wall_names: Vec<Option<String>>,
     wall_averages: Vec<Option<ForceAccum>>,
+    flows: Vec<flow::FlowCounter>,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -614,6 +617,9 @@ pub struct World {
     /// Cached assumptions of the pair kernel (cleared at each rebuild and material change).
     #[serde(skip)]
     pub(crate) hints: Option<forces::KernelHints>,
+    /// Flow counters (checkpointed in the extension block, [`CheckpointExt`]).
+    #[serde(skip)]
+    pub(crate) flows: Vec<flow::FlowCounter>,
 }
 
 /// Checkpoint magic. Version 2 has the same layout as 1 but leaves the (now unused) per-pair
@@ -670,6 +676,7 @@ impl World {
             bal: Default::default(),
             touch: vec![],
             hints: None,
+            flows: vec![],
         };
         w.set_materials(materials)?;
         Ok(w)
@@ -1684,6 +1691,7 @@ impl World {
         let ext = CheckpointExt {
             wall_names: self.walls.iter().map(|w| w.name.clone()).collect(),
             wall_averages: self.walls.iter().map(|w| w.avg).collect(),
+            flows: self.flows.clone(),
         };
         bincode::serialize_into(&mut out, &ext).map_err(err)?;
         Ok(out)
@@ -1724,6 +1732,7 @@ impl World {
                 wall.name = name;
                 wall.avg = avg;
             }
+            w.flows = ext.flows;
         }
         let nl = &w.nl;
         let npairs = nl.j.len();

@@ -455,6 +455,7 @@ impl World {
     /// runs due sources.
     pub(crate) fn apply_removals_and_sources(&mut self, after_drift: bool) {
         if after_drift {
+            self.count_flows();
             self.check_exits();
         }
         if self.sources.is_empty() {
