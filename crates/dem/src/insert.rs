@@ -159,6 +159,22 @@ pub enum Region {
 }
 
 impl Region {
+    /// Volume of the region \[m³\].
+    pub fn volume_m3(&self) -> f64 {
+        match self {
+            Region::Box { min, max } => (max - min).product(),
+            Region::Mesh(m) => m.volume_m3(),
+        }
+    }
+
+    /// Whether a point is in the region (box: faces included).
+    pub fn contains(&self, x: V3) -> bool {
+        match self {
+            Region::Box { min, max } => (0..3).all(|k| x[k] >= min[k] && x[k] <= max[k]),
+            Region::Mesh(m) => m.contains(x),
+        }
+    }
+
     pub(crate) fn bounds(&self) -> (V3, V3) {
         match self {
             Region::Box { min, max } => (*min, *max),
@@ -202,6 +218,42 @@ pub struct FillReport {
     pub inserted: usize,
     /// Mass inserted \[kg\].
     pub mass_kg: f64,
+}
+
+/// A fill to a target solid volume fraction of a region (LIGGGHTS `insert/pack` with
+/// `volumefraction_region`): random non-overlapping placements until the solid volume in the
+/// region is as close to the target as one more particle could bring it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PackSpec {
+    /// Region to fill; particles already in it (centre inside) count towards the target.
+    pub region: Region,
+    /// Particle type.
+    pub particle: ParticleSpec,
+    /// Target solid volume fraction of the region, 0 < φ < 1. Random placement jams near
+    /// φ ≈ 0.38 for equal spheres (less next to the region's faces): higher targets end
+    /// with [`PackReport::target_reached`] false.
+    pub volume_fraction: f64,
+    /// Initial velocity \[m/s\].
+    pub velocity_m_s: V3,
+    /// RNG seed (same seed → same particles).
+    pub seed: u64,
+    /// Placement attempts (failed ones) in total before giving up; 0: 1000 per particle the
+    /// target needs at the smallest size, plus 100 000.
+    pub max_attempts: u64,
+}
+
+/// What a pack fill achieved.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PackReport {
+    /// Particles (bodies) inserted.
+    pub inserted: usize,
+    /// Mass inserted \[kg\].
+    pub mass_kg: f64,
+    /// Solid volume fraction of the region after the fill (existing particles included).
+    pub volume_fraction: f64,
+    /// Whether the fill stopped at the target (within half the largest particle's volume
+    /// over the region's), not at `max_attempts`.
+    pub target_reached: bool,
 }
 
 /// A pour source: inserts particles into a box at a mass rate until a total mass.

@@ -15,6 +15,8 @@
 //!   ([`World::reset_wall_contact_history`]).
 //! - Mass-flow counters through a plane or a mesh, forward and backward (LIGGGHTS
 //!   `massflow/mesh`; [`World::add_flow_counter`], [`FlowCount`]).
+//! - Insertion: fills by count, fills to a target solid volume fraction (LIGGGHTS
+//!   `insert/pack`; [`World::fill_pack`]), pour sources, discharge regions ([`insert`]).
 //! - Engine: linked-cell grid + Verlet skin list, cell-ordered storage, rayon parallel with
 //!   results bit-identical for any thread count, checkpoint/restart ([`World`]).
 //!
@@ -43,7 +45,10 @@ pub use contact::{
     RollingRadius, TangentialModel, hertz_contact_time_s,
 };
 pub use geometry::{Cylinder, MeshMotion, Plane, TriMesh};
-pub use insert::{FillReport, FillSpec, ParticleSpec, Region, Shape, SizeDistribution, Source};
+pub use insert::{
+    FillReport, FillSpec, PackReport, PackSpec, ParticleSpec, Region, Shape, SizeDistribution,
+    Source,
+};
 pub use material::{Interaction, LibraryIds, LibraryVariant, Material, MaterialId, MaterialTable};
 pub use world::{
     BodyId, ContactStats, DischargeId, Discharged, Energy, FlowCount, FlowCounterId, FlowSurface,

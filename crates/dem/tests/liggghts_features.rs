@@ -1,12 +1,13 @@
 //! Facilities a LIGGGHTS user sets a feeder up with: time-averaged wall forces, mass-flow
-//! counters, resetting wall contact history, wall names across a checkpoint restart. Every expected value comes from theory or from an independent
+//! counters, a fill to a target volume fraction, resetting wall contact history, wall names
+//! across a checkpoint restart. Every expected value comes from theory or from an independent
 //! count of the particles, never from the engine's own figures.
 
 use std::f64::consts::PI;
 
 use dem::{
-    FlowSurface, Interaction, Material, MaterialId, MaterialTable, ParticleSpec, Plane, Region,
-    Shape, SizeDistribution, TriMesh, Vec3, WallId, World, WorldConfig,
+    FlowSurface, Interaction, Material, MaterialId, MaterialTable, PackSpec, ParticleSpec, Plane,
+    Region, Shape, SizeDistribution, TriMesh, Vec3, WallId, World, WorldConfig,
 };
 
 const RHO: f64 = 1357.0;
@@ -286,6 +287,86 @@ fn flow_counters_count_the_mass_that_left_the_region_above_them() {
 
 fn sphere_volume(r: f64) -> f64 {
     4.0 / 3.0 * PI * r.powi(3)
+}
+
+/// Solid fraction of a box counted from the spheres whose centre is in it.
+fn solid_fraction(w: &World, lo: Vec3, hi: Vec3) -> f64 {
+    let v: f64 = (0..w.sphere_count())
+        .filter(|&i| (0..3).all(|k| w.positions()[i][k] >= lo[k] && w.positions()[i][k] <= hi[k]))
+        .map(|i| sphere_volume(w.radii()[i]))
+        .sum();
+    v / (hi - lo).product()
+}
+
+#[test]
+fn pack_fill_reaches_the_target_volume_fraction() {
+    let (mut w, m) = world(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(1.0, 1.0, 1.0));
+    let (lo, hi) = (Vec3::new(-0.2, -0.2, 0.0), Vec3::new(0.2, 0.2, 0.4));
+    let vol = (hi - lo).product();
+    let spec = |phi: f64, d: SizeDistribution, seed: u64| PackSpec {
+        region: Region::Box { min: lo, max: hi },
+        particle: spheres(d, m.coal),
+        volume_fraction: phi,
+        velocity_m_s: Vec3::zeros(),
+        seed,
+        max_attempts: 0,
+    };
+    // the fill stops when one more particle would overshoot by more than it would leave
+    // missing: |φ − target| ≤ (largest particle volume / 2) / region volume
+    let r1 = w
+        .fill_pack(&spec(0.25, SizeDistribution::Constant(0.02), 1))
+        .unwrap();
+    let phi1 = solid_fraction(&w, lo, hi);
+    assert!(r1.target_reached);
+    assert!(
+        (phi1 - 0.25).abs() <= 0.5 * sphere_volume(0.02) / vol,
+        "φ = {phi1}"
+    );
+    assert!((r1.volume_fraction - phi1).abs() < 1e-12);
+    assert_eq!(r1.inserted, w.sphere_count());
+    // a second fill counts the particles already there (polydisperse: the largest size)
+    let r2 = w
+        .fill_pack(&spec(
+            0.3,
+            SizeDistribution::Uniform {
+                min: 0.015,
+                max: 0.025,
+            },
+            2,
+        ))
+        .unwrap();
+    let phi2 = solid_fraction(&w, lo, hi);
+    assert!(r2.target_reached, "{r2:?}");
+    assert!(
+        (phi2 - 0.3).abs() <= 0.5 * sphere_volume(0.025) / vol,
+        "φ = {phi2}"
+    );
+    assert!(r2.inserted > 0 && r2.inserted < r1.inserted, "{r2:?}");
+    // whole particles inside the region, no overlaps
+    let (x, r) = (w.positions(), w.radii());
+    for i in 0..x.len() {
+        for k in 0..3 {
+            assert!(x[i][k] - r[i] >= lo[k] - 1e-12 && x[i][k] + r[i] <= hi[k] + 1e-12);
+        }
+        for j in i + 1..x.len() {
+            assert!(
+                (x[i] - x[j]).norm() >= r[i] + r[j] - 1e-12,
+                "overlap {i} {j}"
+            );
+        }
+    }
+    // beyond random close packing: ends at the attempt budget, reports it, no panic
+    let mut s = spec(0.6, SizeDistribution::Constant(0.02), 3);
+    s.max_attempts = 20_000;
+    let r3 = w.fill_pack(&s).unwrap();
+    assert!(!r3.target_reached);
+    assert!(r3.volume_fraction < 0.6 && r3.volume_fraction >= phi2);
+    for bad in [0.0, 1.0, -0.1, f64::NAN] {
+        assert!(
+            w.fill_pack(&spec(bad, SizeDistribution::Constant(0.02), 4))
+                .is_err()
+        );
+    }
 }
 
 #[test]

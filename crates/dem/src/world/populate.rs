@@ -11,7 +11,9 @@ use rayon::prelude::*;
 use super::{Body, NO_BODY, SourceId, SourceState, World};
 use crate::Error;
 use crate::clump::ClumpTemplate;
-use crate::insert::{FillReport, FillSpec, ParticleSpec, Region, Shape, Source};
+use crate::insert::{
+    FillReport, FillSpec, PackReport, PackSpec, ParticleSpec, Region, Shape, Source,
+};
 use crate::material::MaterialId;
 use crate::world::BodyId;
 
@@ -67,6 +69,16 @@ impl InsertGrid {
         }
         true
     }
+}
+
+/// When [`World::insert_until`] stops (besides its count and mass limits).
+#[derive(Debug, Clone, Copy)]
+enum Stop {
+    /// After this many failed placements in a row.
+    Misses(usize),
+    /// When the inserted volume is as close to `deficit_m3` as one more particle could bring
+    /// it, or after `max_attempts` failed placements.
+    Volume { deficit_m3: f64, max_attempts: u64 },
 }
 
 impl World {
@@ -262,7 +274,8 @@ impl World {
     }
 
     /// Inserts up to `count` particles (and at most `mass_limit` kg) into `region` without
-    /// overlaps; returns (inserted, mass, failed attempts).
+    /// overlaps, until `attempts_per_particle` placements in a row fail; returns (inserted,
+    /// mass, failed attempts).
     #[allow(clippy::too_many_arguments)]
     fn insert_batch(
         &mut self,
@@ -274,6 +287,25 @@ impl World {
         rng: &mut ChaCha8Rng,
         attempts_per_particle: usize,
     ) -> (usize, f64, u64) {
+        let stop = Stop::Misses(attempts_per_particle.max(1));
+        let (n, m, failed, _) =
+            self.insert_until(region, spec, count, mass_limit, velocity, rng, stop);
+        (n, m, failed)
+    }
+
+    /// [`World::insert_batch`] with its stop rule; the last value: whether a
+    /// [`Stop::Volume`] target was reached.
+    #[allow(clippy::too_many_arguments)]
+    fn insert_until(
+        &mut self,
+        region: &Region,
+        spec: &ParticleSpec,
+        count: usize,
+        mass_limit: f64,
+        velocity: V3,
+        rng: &mut ChaCha8Rng,
+        stop: Stop,
+    ) -> (usize, f64, u64, bool) {
         let (lo, hi) = region.bounds();
         let rb = self.spec_max_radius(spec);
         let r_exist = self.p.r.iter().copied().fold(0.0, f64::max);
@@ -303,9 +335,12 @@ impl World {
         let rho = self.density(spec.material);
         let (mut n, mut mass, mut failed) = (0usize, 0.0f64, 0u64);
         let mut misses = 0usize;
+        let mut reached = false;
         while n < count && mass < mass_limit {
-            if misses >= attempts_per_particle.max(1) {
-                break;
+            match stop {
+                Stop::Misses(k) if misses >= k => break,
+                Stop::Volume { max_attempts, .. } if failed >= max_attempts => break,
+                _ => {}
             }
             // sample size / orientation first, then position
             let (spheres, m_new, kind): (
@@ -334,6 +369,14 @@ impl World {
                     (sp, t.mass_kg(rho) * s.powi(3), Some((*template, s, q)))
                 }
             };
+            if let Stop::Volume { deficit_m3, .. } = stop {
+                // stop when this particle would overshoot the target by more than it would
+                // leave missing: |φ − target| ends below half a particle volume / region volume
+                if mass / rho + 0.5 * m_new / rho >= deficit_m3 {
+                    reached = true;
+                    break;
+                }
+            }
             let ext: f64 = spheres
                 .iter()
                 .map(|(o, r)| o.norm() + r)
@@ -376,12 +419,88 @@ impl World {
             n += 1;
             mass += m_new;
         }
-        (n, mass, failed)
+        (n, mass, failed, reached)
+    }
+
+    /// Solid volume of the particles whose centre (clumps: centre of mass) is in a region \[m³\].
+    fn solid_volume_in(&self, region: &Region) -> f64 {
+        let ms = self.materials.materials();
+        let rho = |mat: u16| ms[mat as usize].density_kg_m3;
+        let free: f64 = (0..self.p.len())
+            .filter(|&i| self.p.body[i] == NO_BODY && region.contains(self.p.x[i]))
+            .map(|i| self.p.m[i] / rho(self.p.mat[i]))
+            .sum();
+        let bodies: f64 = self
+            .bodies
+            .iter()
+            .filter(|b| region.contains(b.x))
+            .map(|b| b.mass / rho(self.p.mat[b.members[0] as usize]))
+            .sum();
+        free + bodies
+    }
+
+    /// Fills a region to a target solid volume fraction (seeded; the same spec gives the
+    /// same particles): inserts until one more particle would overshoot the target by more
+    /// than it would leave missing, so the fraction ends within half the largest particle's
+    /// volume over the region volume of the target, or stops after `max_attempts` failed
+    /// placements (then `target_reached` is false).
+    pub fn fill_pack(&mut self, spec: &PackSpec) -> Result<PackReport, Error> {
+        spec.region.validate()?;
+        self.validate_spec(&spec.particle)?;
+        let phi = spec.volume_fraction;
+        if !(phi > 0.0 && phi < 1.0) {
+            return Err(Error::InvalidParameter {
+                field: "pack.volume_fraction".into(),
+                value: phi,
+                reason: "must be in (0, 1)".into(),
+            });
+        }
+        let vol = spec.region.volume_m3();
+        if !(vol.is_finite() && vol > 0.0) {
+            return Err(Error::InvalidParameter {
+                field: "pack.region".into(),
+                value: vol,
+                reason: "needs a positive volume (a closed, outward-oriented mesh)".into(),
+            });
+        }
+        let existing = self.solid_volume_in(&spec.region);
+        let deficit_m3 = phi * vol - existing;
+        let max_attempts = if spec.max_attempts > 0 {
+            spec.max_attempts
+        } else {
+            let v_min = match &spec.particle.shape {
+                Shape::Sphere(d) => 4.0 / 3.0 * std::f64::consts::PI * d.min().powi(3),
+                Shape::Clump { template, scale } => {
+                    self.templates[*template].volume_m3 * scale.min().powi(3)
+                }
+            };
+            let needed = (deficit_m3.max(0.0) / v_min).ceil();
+            (1000.0 * needed).min(1e15) as u64 + 100_000
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+        let (n, m, _, reached) = self.insert_until(
+            &spec.region,
+            &spec.particle,
+            usize::MAX,
+            f64::INFINITY,
+            spec.velocity_m_s,
+            &mut rng,
+            Stop::Volume {
+                deficit_m3,
+                max_attempts,
+            },
+        );
+        Ok(PackReport {
+            inserted: n,
+            mass_kg: m,
+            volume_fraction: self.solid_volume_in(&spec.region) / vol,
+            target_reached: reached,
+        })
     }
 
     /// Fills a region with up to `spec.count` non-overlapping particles (seeded; the same
     /// spec gives the same particles). Stops early when `attempts_per_particle` random
-    /// placements in a row fail.
+    /// placements in a row fail. To fill to a solid volume fraction: [`World::fill_pack`].
     pub fn fill(&mut self, spec: &FillSpec) -> Result<FillReport, Error> {
         spec.region.validate()?;
         self.validate_spec(&spec.particle)?;
