@@ -252,7 +252,7 @@ pub struct PackReport {
     /// Solid volume fraction of the region after the fill (existing particles included).
     pub volume_fraction: f64,
     /// Whether the fill stopped at the target (within half the largest particle's volume
-    /// over the region's), not at `max_attempts`.
+    /// over the region's, or the region already held more), not at `max_attempts`.
     pub target_reached: bool,
 }
 

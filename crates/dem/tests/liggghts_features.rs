@@ -355,6 +355,12 @@ fn pack_fill_reaches_the_target_volume_fraction() {
             );
         }
     }
+    // a region already above the target gets nothing
+    let r0 = w
+        .fill_pack(&spec(0.1, SizeDistribution::Constant(0.02), 5))
+        .unwrap();
+    assert_eq!(r0.inserted, 0);
+    assert!(r0.target_reached && (r0.volume_fraction - phi2).abs() < 1e-12);
     // beyond random close packing: ends at the attempt budget, reports it, no panic
     let mut s = spec(0.6, SizeDistribution::Constant(0.02), 3);
     s.max_attempts = 20_000;

@@ -120,7 +120,9 @@ fn side_change(da: f64, db: f64) -> i8 {
 
 impl World {
     /// Adds a mass-flow counter through a plane or a mesh (LIGGGHTS `massflow/mesh`); it
-    /// counts from the next step on, also inside [`World::run`].
+    /// counts from the next step on, also inside [`World::run`]. Unlike LIGGGHTS' default
+    /// `count once`, a particle that crosses back is counted backward, and again forward if
+    /// it returns: [`FlowCount::net_mass_kg`] is the mass that went through.
     pub fn add_flow_counter(&mut self, surface: FlowSurface) -> Result<FlowCounterId, Error> {
         let (lo, hi) = match &surface {
             FlowSurface::Plane(p) => {
