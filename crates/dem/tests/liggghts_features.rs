@@ -3,6 +3,8 @@
 //! across a checkpoint restart. Every expected value comes from theory or from an independent
 //! count of the particles, never from the engine's own figures.
 
+mod common;
+use common::fingerprint;
 use std::f64::consts::PI;
 
 use dem::{
@@ -78,6 +80,26 @@ fn fill(w: &mut World, min: Vec3, max: Vec3, p: ParticleSpec, count: usize, seed
 }
 
 /// z-momentum Σ m v_z of the free spheres \[kg m/s\].
+/// 150 coal spheres of radius 0.03–0.04 m filled into the bin's inner 0.56 m square from
+/// 0.05 m up to `top_m`.
+fn bed(w: &mut World, m: &Mats, top_m: f64, seed: u64) {
+    let p = spheres(
+        SizeDistribution::Uniform {
+            min: 0.03,
+            max: 0.04,
+        },
+        m.coal,
+    );
+    fill(
+        w,
+        Vec3::new(-0.28, -0.28, 0.05),
+        Vec3::new(0.28, 0.28, top_m),
+        p,
+        150,
+        seed,
+    );
+}
+
 fn momentum_z(w: &World) -> f64 {
     (0..w.sphere_count())
         .map(|i| w.mass_of(i) * w.velocities()[i].z)
@@ -109,20 +131,7 @@ fn bin(w: &mut World, m: &Mats, half: f64) -> (WallId, Vec<WallId>) {
 fn wall_force_average_over_run_obeys_the_momentum_balance_and_a_resting_bed_weighs_its_mass() {
     let (mut w, m) = world(Vec3::new(-0.5, -0.5, -0.1), Vec3::new(0.5, 0.5, 1.5));
     let (floor, sides) = bin(&mut w, &m, 0.3);
-    fill(
-        &mut w,
-        Vec3::new(-0.28, -0.28, 0.05),
-        Vec3::new(0.28, 0.28, 0.9),
-        spheres(
-            SizeDistribution::Uniform {
-                min: 0.03,
-                max: 0.04,
-            },
-            m.coal,
-        ),
-        150,
-        11,
-    );
+    bed(&mut w, &m, 0.9, 11);
     let walls: Vec<WallId> = std::iter::once(floor).chain(sides.clone()).collect();
     assert!(w.wall_force_average(floor).is_err(), "not started yet");
     w.step(); // forces of a step exist: the balance below starts from them
@@ -453,19 +462,6 @@ fn reset_wall_history_restarts_the_tangential_spring_from_zero() {
     assert_eq!(w.energy().elastic_tangential_j, 0.0);
 }
 
-fn fingerprint(w: &World) -> Vec<u64> {
-    let mut v = vec![];
-    for i in 0..w.sphere_count() {
-        v.push(w.ids()[i]);
-        for k in 0..3 {
-            v.push(w.positions()[i][k].to_bits());
-            v.push(w.velocities()[i][k].to_bits());
-            v.push(w.angular_velocities()[i][k].to_bits());
-        }
-    }
-    v
-}
-
 #[test]
 fn wall_names_averages_and_counters_survive_a_checkpoint_restart() {
     let (mut a, m) = world(Vec3::new(-0.5, -0.5, -0.1), Vec3::new(0.5, 0.5, 1.5));
@@ -481,20 +477,7 @@ fn wall_names_averages_and_counters_survive_a_checkpoint_restart() {
     a.set_wall_name(floor, "floor").unwrap();
     a.set_wall_name(belt, "belt").unwrap();
     a.set_wall_name(sides[2], "front").unwrap();
-    fill(
-        &mut a,
-        Vec3::new(-0.28, -0.28, 0.05),
-        Vec3::new(0.28, 0.28, 0.8),
-        spheres(
-            SizeDistribution::Uniform {
-                min: 0.03,
-                max: 0.04,
-            },
-            m.coal,
-        ),
-        150,
-        3,
-    );
+    bed(&mut a, &m, 0.8, 3);
     let counter = a
         .add_flow_counter(FlowSurface::Plane(Plane {
             point_m: Vec3::new(0.0, 0.0, 0.2),

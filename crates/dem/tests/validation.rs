@@ -1,6 +1,8 @@
 //! Physics validation of the DEM engine against closed-form results.
 //! Every expected value is computed here from theory, never copied from the engine.
 
+mod common;
+use common::fingerprint;
 use dem::{
     ClumpTemplate, ContactModel, Interaction, Material, MaterialId, MaterialTable, TriMesh, Vec3,
     World, WorldConfig, hertz_contact_time_s,
@@ -674,19 +676,6 @@ fn bed_world(threads: usize) -> World {
     })
     .unwrap();
     s.world
-}
-
-fn fingerprint(w: &World) -> Vec<u64> {
-    let mut v = vec![];
-    for i in 0..w.sphere_count() {
-        v.push(w.ids()[i]);
-        for k in 0..3 {
-            v.push(w.positions()[i][k].to_bits());
-            v.push(w.velocities()[i][k].to_bits());
-            v.push(w.angular_velocities()[i][k].to_bits());
-        }
-    }
-    v
 }
 
 #[test]
