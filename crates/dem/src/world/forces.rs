@@ -9,11 +9,11 @@ use std::sync::atomic::Ordering::Relaxed;
 
 use rayon::prelude::*;
 
+use super::integrate::{drift_one, half_kick};
 use super::kernel::{Block, Inputs, KConst, pair_chunk};
 use super::par::{self, split_at_offsets};
 use super::simd;
 use super::{NO_BODY, WallShape, World};
-use super::{drift_one, half_kick};
 use crate::contact::{contact_core, rolling_torque};
 use crate::geometry::{Feature, closest_on_triangle};
 
