@@ -10,7 +10,7 @@ use crate::Error;
 /// State kept outside the main checkpoint block so that checkpoints of earlier versions
 /// still load: wall names, wall force averages, flow counters.
 #[derive(Debug, Default, Serialize, Deserialize)]
-struct CheckpointExt {
+pub(super) struct CheckpointExt {
     wall_names: Vec<Option<String>>,
     wall_averages: Vec<Option<ForceAccum>>,
     flows: Vec<flow::FlowCounter>,

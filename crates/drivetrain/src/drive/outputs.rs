@@ -71,7 +71,7 @@ impl EnergyAccount {
 }
 
 /// Everything the model reports at one instant (also the sample type of
-/// [`simulate_start`]).
+/// [`simulate_start`](super::simulate_start)).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Outputs {
     /// Time since t = 0 \[s\].
