@@ -1268,7 +1268,7 @@ mod tests {
     }
 
     #[test]
-    fn full_hopper_start_reaches_speed_and_site_current() {
+    fn full_hopper_start_reaches_speed_in_torque_and_current_balance() {
         // shear 90.89 kN (site) + resistance 45.82 kN (seed's calculated ISO 5048 figure)
         let s = simulate_start(&params(), &LoadSpec::full_hopper(), 20.0, 0.01).unwrap();
         let last = s.last().unwrap();
@@ -1278,10 +1278,56 @@ mod tests {
         assert!(v_ss > 0.70 * (1.0 - 0.05) && v_ss < 0.70, "v_ss = {v_ss}");
         let t95 = time_to(&s, 0.95 * 0.70).expect("never reached 95 % of 0.70 m/s");
         assert!((3.0..=6.0).contains(&t95), "t(0.665 m/s) = {t95}");
-        // site: 132 A with the belt running full
+        // Torque balance at steady running: the electromagnetic torque less friction and
+        // windage is the coupling's, and the coupling torque × ratio × gearbox efficiency /
+        // pulley radius is the belt's resistance + shear (136.71 kN). Tolerance 0.2 %: the
+        // inertia torque of what is still accelerating at 20 s (belt speed change over the
+        // last second, times the reflected inertia) and the dq torque's mains-cycle ripple.
+        let p = params();
+        let m = Motor::new(&p.motor.datasheet, p.motor.circuit.unwrap());
+        let w_m = last.n_motor_rpm * std::f64::consts::PI / 30.0;
+        let t_shaft = last.torque_em_nm - m.friction_torque_nm(w_m);
         assert!(
-            (last.i_rms_a / 132.0 - 1.0).abs() < 0.05,
-            "I = {}",
+            (t_shaft / last.torque_coupling_nm - 1.0).abs() < 2e-3,
+            "motor shaft {t_shaft} vs coupling {} N·m",
+            last.torque_coupling_nm
+        );
+        let (g, r) = (&p.gearbox, p.conveyor.pulley_diameter_m / 2.0);
+        let f_pulley = last.torque_coupling_nm * g.ratio * g.efficiency / r;
+        assert!(
+            (f_pulley / 136.71e3 - 1.0).abs() < 2e-3,
+            "pulley force {f_pulley} N vs the load 136.71 kN"
+        );
+        // The current at this load from the motor's own data sheet, not from the circuit:
+        // I = P_out / (η·√3·V·pf) with η and pf interpolated linearly in load between the
+        // 75 % and 100 % points (reference-data §8). Tolerance: the circuit fit's largest
+        // residual at those points (rated current, η, pf: 1.1 % on the rated current) plus 0.7 % for the
+        // linear interpolation of pf, which the 50/75/100 % points bend by that much at 90 %
+        // load (a parabola through them gives 0.854 where the line gives 0.848).
+        let ds = &p.motor.datasheet;
+        let p_out = t_shaft * w_m;
+        let x = p_out / ds.rated_power_w;
+        assert!((0.75..=1.0).contains(&x), "load {x}");
+        let k = (x - 0.75) / 0.25;
+        let eta = ds.efficiency[1] + k * (ds.efficiency[0] - ds.efficiency[1]);
+        let pf = ds.power_factor[1] + k * (ds.power_factor[0] - ds.power_factor[1]);
+        let i_sheet = p_out / (eta * 3f64.sqrt() * ds.line_voltage_v * pf);
+        let fit = crate::motor::evaluate_circuit(ds, p.motor.circuit.unwrap()).unwrap();
+        let fit_err = fit
+            .targets
+            .iter()
+            .filter(|t| {
+                t.name == "rated_current_a" || t.name.ends_with("_100") || t.name.ends_with("_75")
+            })
+            .map(|t| t.relative_error.abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "I {} A, data sheet {i_sheet} A at load {x}, fit residual {fit_err}, shaft {t_shaft} N·m, coupling {} N·m, pulley force {f_pulley} N",
+            last.i_rms_a, last.torque_coupling_nm
+        );
+        assert!(
+            (last.i_rms_a / i_sheet - 1.0).abs() < 0.007 + fit_err,
+            "I = {} A vs {i_sheet} A from the data sheet at load {x}",
             last.i_rms_a
         );
         // the belt is held until the coupling torque exceeds the load (Coulomb hold)
@@ -1289,6 +1335,24 @@ mod tests {
         let first_move = s.iter().find(|o| o.v_belt_mps > 0.0).unwrap();
         assert!((first_move.torque_coupling_nm / f_hold - 1.0).abs() < 0.05);
         assert!(s.iter().all(|o| o.v_belt_mps >= 0.0));
+    }
+
+    /// The site's 132 A (a loaded running reading, reference-data §4) against the drive at
+    /// the seed's analytical hopper loads rather than at the 90.89 kN that the seed
+    /// back-calculated from that same reading: with the design resistance 45.82 kN, the
+    /// shear of Method 2 seed-literal (81.24 kN) and of Method 1 (94.31 kN) bracket the load
+    /// (reference-data §3). The model's currents at the two ends must bracket 132 A,
+    /// widened by the reading's last printed digit (± 0.5 A).
+    #[test]
+    fn site_current_within_the_drive_at_the_seed_analytical_loads() {
+        let p = params();
+        let i_lo = steady_running(&p, 81.24e3).unwrap().motor.current_a;
+        let i_hi = steady_running(&p, 94.31e3).unwrap().motor.current_a;
+        eprintln!("I at 81.24 kN {i_lo} A, at 94.31 kN {i_hi} A");
+        assert!(
+            i_lo - 0.5 <= 132.0 && 132.0 <= i_hi + 0.5,
+            "132 A outside the drive's {i_lo:.1}–{i_hi:.1} A at 81.24–94.31 kN of shear"
+        );
     }
 
     #[test]
