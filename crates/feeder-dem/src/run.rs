@@ -463,6 +463,11 @@ pub fn flow_blocks(rows: &[Row], a: f64, b: f64) -> FlowBlocks {
             (!q.is_empty()).then(|| (lo + 0.5, q.iter().sum::<f64>() / q.len() as f64))
         })
         .collect();
+    block_statistics(&blocks)
+}
+
+/// Mean ± SE and least-squares trend ± SE of block means `(t, q)` (see [`flow_blocks`]).
+pub fn block_statistics(blocks: &[(f64, f64)]) -> FlowBlocks {
     let m = blocks.len() as f64;
     let mean = blocks.iter().map(|x| x.1).sum::<f64>() / m;
     let var = blocks.iter().map(|x| (x.1 - mean).powi(2)).sum::<f64>() / (m - 1.0);
@@ -511,8 +516,20 @@ pub struct FlowBlocks {
 }
 
 impl FlowBlocks {
-    /// Whether the window is steady: the trend is within its two-sided 95 % confidence bound,
-    /// t(0.975, blocks − 2) × its SE (true with too few blocks to tell).
+    /// Whether the window is steady: the two-sided t test of the least-squares trend against
+    /// zero at the 5 % significance level, |trend| ≤ t(0.975, blocks − 2) × its SE (true with
+    /// too few blocks to tell).
+    ///
+    /// Why this rule: for a steady flow whose 1-s block means scatter independently and
+    /// normally about a constant, trend / SE follows Student's t with blocks − 2 degrees of
+    /// freedom, so the quantile holds the false alarm rate ("NOT steady" for a steady flow)
+    /// at 5 % for any number of blocks. A fixed multiple of the SE does not: 2 SE flags 18 %
+    /// of steady windows of 4 blocks and 30 % of 3. The level is the conventional 5 %, the
+    /// same for every scenario and window; it is not set from any run's trend. What the rule
+    /// cannot do with few blocks: with 4 blocks only a trend beyond 4.3 SE is flagged, so
+    /// "steady" means no trend detectable at 5 %, not a shown absence of one; more steady
+    /// time gives more blocks and a sharper test. Block means that are positively correlated
+    /// (a flow that wanders slower than 1 s) raise the false alarm rate above 5 %.
     pub fn steady(&self) -> bool {
         let (t, se) = (self.trend_tph_per_s, self.trend_se_tph_per_s);
         t.is_nan() || se.is_nan() || t.abs() <= student_t975(self.blocks.saturating_sub(2)) * se
@@ -847,13 +864,63 @@ mod tests {
         let r = flow_blocks(&rising, 15.0, 19.0);
         assert!((r.trend_tph_per_s - 30.0).abs() < 3.0, "{r:?}");
         assert!(!r.steady(), "{r:?}");
-        // 4 blocks: 2 degrees of freedom, so a trend of 3.6 SE is still within the 95 % bound
+        // the tabulated quantiles: t(0.975, 1) 12.706, t(0.975, 2) 4.303, t(0.975, 10) 2.228
+        assert!((student_t975(1) - 12.706).abs() < 1e-9);
         assert!((student_t975(2) - 4.303).abs() < 1e-9);
+        assert!((student_t975(10) - 2.228).abs() < 1e-9);
         // the large-ν form against the table: t(0.975, 20) 2.086, t(0.975, 60) 2.000
         assert!((student_t975(20) - 2.086).abs() < 0.01 && (student_t975(60) - 2.000).abs() < 0.01);
         // one block: a mean, no error, no trend to tell
         let one = flow_blocks(&steady, 18.0, 19.0);
         assert_eq!(one.blocks, 1);
         assert!(one.se_tph.is_nan() && one.steady());
+    }
+
+    /// The steadiness rule is a test at the stated 5 % level: on steady flows (block means
+    /// scattering independently and normally about a constant) it calls "NOT steady" in 5 %
+    /// of windows, whatever the number of blocks. 20 000 windows per block count: the
+    /// binomial SD of the rate is 0.15 %, the bound is 4 SD plus 0.25 % for the large-ν form
+    /// of the quantile (1.96 + 2.4/ν is within 1.1 % of the table, which moves the level by
+    /// at most 0.25 %, at ν 11). The same windows with a trend of one block SD per block are
+    /// caught more often the more blocks there are, and nearly always with 20.
+    #[test]
+    fn the_steadiness_rule_calls_5_percent_of_steady_windows_unsteady() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2025);
+        let mut normal = move || {
+            // Box–Muller
+            let (u1, u2): (f64, f64) = (rng.random(), rng.random());
+            (-2.0 * (1.0 - u1).ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        };
+        let windows = 20_000;
+        let mut caught_before = 0.0;
+        for n in [3usize, 4, 5, 8, 12, 20] {
+            let (mut false_alarms, mut caught) = (0usize, 0usize);
+            for _ in 0..windows {
+                let noise: Vec<f64> = (0..n).map(|_| normal()).collect();
+                let steady: Vec<(f64, f64)> = (0..n)
+                    .map(|k| (k as f64 + 0.5, 2900.0 + 20.0 * noise[k]))
+                    .collect();
+                if !block_statistics(&steady).steady() {
+                    false_alarms += 1;
+                }
+                let rising: Vec<(f64, f64)> =
+                    steady.iter().map(|&(t, q)| (t, q + 20.0 * t)).collect();
+                if !block_statistics(&rising).steady() {
+                    caught += 1;
+                }
+            }
+            let rate = false_alarms as f64 / windows as f64;
+            let sd = (0.05 * 0.95 / windows as f64).sqrt();
+            assert!(
+                (rate - 0.05).abs() < 4.0 * sd + 0.0025,
+                "{n} blocks: {rate} of steady windows called unsteady"
+            );
+            let power = caught as f64 / windows as f64;
+            eprintln!("{n} blocks: false alarm rate {rate}, power {power}");
+            assert!(power >= caught_before, "{n} blocks: power {power}");
+            caught_before = power;
+        }
+        assert!(caught_before > 0.99, "20 blocks: power {caught_before}");
     }
 }
