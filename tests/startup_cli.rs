@@ -2,9 +2,9 @@
 //! inconsistency statement), `startup.csv` with the recording columns
 //! ([docs/site-data.md](../docs/site-data.md)), `startup.png`; the DEM fidelity runs the
 //! coupled feeder DEM (slow, ignored by default); bad options are errors naming the option.
-//! The physics asserted: the loaded running current against the site's 132 A, the steady
-//! running power balance from the motor's terminals to the belt with the data sheets'
-//! efficiencies, and the drive-train kinematics of the recorded speeds.
+//! The physics asserted: the loaded running current against the motor's data sheet at its
+//! shaft load, the steady running power balance from the motor's terminals to the belt with
+//! the data sheets' efficiencies and the drive-train kinematics of the recorded speeds.
 
 use std::process::Command;
 
@@ -82,15 +82,6 @@ fn startup_writes_csv_png_and_prints_the_report() {
         rows_checked >= 10,
         "{rows_checked} rows with a seed figure in\n{text}"
     );
-    // the loaded running current against the site's clamp-meter reading, 132 A
-    // (docs/site-data.md), within the ± 5 % the drive model is held to without tuning: the
-    // clamp meter's class and the reading's unknown averaging are a few per cent
-    let row = text
-        .lines()
-        .find(|l| l.contains("loaded running current"))
-        .unwrap();
-    let ours: f64 = row.split_whitespace().find_map(|w| w.parse().ok()).unwrap();
-    assert!((ours / 132.0 - 1.0).abs() < 0.05, "{row}");
     // CSV: reference-data §7 columns first, monotonic time, physical values
     let csv = std::fs::read_to_string(dir.path().join("startup.csv")).unwrap();
     let mut lines = csv.lines();
@@ -142,6 +133,24 @@ fn startup_writes_csv_png_and_prints_the_report() {
             "electrical {p_el_w} W through the chain {p_chain} W vs belt {p_belt_w} W"
         );
     }
+    // The running current against the motor's own data sheet at the shaft load it drives
+    // (not against the site's 132 A, from which the calibrated shear was back-calculated):
+    // I = P_out / (η·√3·V·pf), η 95.6 / 95.5 % and pf 0.83 / 0.86 at 75 / 100 % load
+    // (reference-data §8) linear in between. Tolerance: 0.7 % for that interpolation (a
+    // parabola through the 50/75/100 % points bends pf by that much at 90 % load) plus 1.2 %,
+    // the fitted circuit's largest residual at those points (rated current, 1.1 %).
+    let w_m = n_motor * std::f64::consts::PI / 30.0;
+    let p_out = last[col("torque_coupling_nm")] * w_m;
+    let x = p_out / 110e3;
+    assert!((0.75..=1.0).contains(&x), "shaft load {x} of rated");
+    let k = (x - 0.75) / 0.25;
+    let (eta, pf) = (0.956 - 0.001 * k, 0.83 + 0.03 * k);
+    let i_sheet = p_out / (eta * 3f64.sqrt() * last[col("v_line_v")] * pf);
+    assert!(
+        (last[col("i_motor_a")] / i_sheet - 1.0).abs() < 0.007 + 0.012,
+        "running current {} A vs {i_sheet:.1} A from the data sheet at {x:.3} of rated load",
+        last[col("i_motor_a")]
+    );
     // the running shear is the shipped curve's full-speed level (the DEM-calibrated table)
     let table: toml::Value = toml::from_str(
         &std::fs::read_to_string(concat!(
