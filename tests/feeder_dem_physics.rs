@@ -429,8 +429,11 @@ fn mass_is_conserved_with_discharge() {
     let _ = Part::Belt;
 }
 
-/// Full default start-up of CV014 (≈ 10 min on 2 cores: fill 10 s, ramp 4 s, steady 2 s): the shear force must be
-/// positive and the flow must develop. Run with `tests/run --slow`.
+/// Full default start-up of CV014 (fill 10 s, ramp 4 s, steady 4 s: ≈ 12 min alone on 2 cores), its
+/// steady window (15–18 s) the one of the calibration runs in docs/calibrate.md. Asserted:
+/// the shear against the seed's analytical methods, the shear zone against Method 2 and the
+/// belt's friction, the stream past the gate carried at belt speed, and mass conservation.
+/// Run with `tests/run --slow`.
 #[test]
 #[ignore = "heavy: full-size DEM start-up, run by tests/run --slow"]
 fn cv014_full_startup_runs() {
@@ -443,11 +446,30 @@ fn cv014_full_startup_runs() {
             use_cache: false,
             progress: false,
             write_vtk: false,
-            steady_time_s: Some(2.0),
+            steady_time_s: Some(4.0),
         },
     )
     .unwrap();
-    assert!(r.shear_steady_kn > 0.0 && r.capacity_tph > 0.0);
+    eprintln!(
+        "CV014: shear {:.2} kN, liners {:.2} kN, capacity {:.0} t/h, stream {:?}, window {:?}",
+        r.shear_steady_kn,
+        r.liners_steady_kn,
+        r.capacity_tph,
+        r.gate_stream_steady,
+        r.steady_window_s
+    );
+    // The steady shear within the seed's own analytical band, Method 2 seed-literal 81.24 kN
+    // to Method 1 94.31 kN (reference-data §3), widened by twice the fill-to-fill scatter of
+    // one run's steady mean: SD 1.87 kN of the three replicate fills at one friction
+    // (88.66, 85.29, 88.39 kN over 15–18 s, docs/calibrate.md). Neither bound comes from
+    // this model's output.
+    let sd_fill_kn = 1.87;
+    let (lo, hi) = (81.24 - 2.0 * sd_fill_kn, 94.31 + 2.0 * sd_fill_kn);
+    assert!(
+        (lo..=hi).contains(&r.shear_steady_kn),
+        "steady shear {:.2} kN outside the analytical band {lo:.2}–{hi:.2} kN",
+        r.shear_steady_kn
+    );
     // the shear zone beside Method 2: Vf = pvod·BF·Lh at the seed's BF 0.95 m (pvod 14.894
     // kPa, corrected surcharge); the servo's target is the same load, `overburden_width_m` 0.95
     let z = r
@@ -462,6 +484,24 @@ fn cv014_full_startup_runs() {
     // the belt cannot drag the coal harder than its friction on the coal it carries
     let mu_belt = r.friction.mu_s_coal_rubber * r.belt_load_steady_kn / z.outlet_load_steady_kn;
     assert!(z.dem_mu_e > 0.0 && z.dem_mu_e < mu_belt, "{z:?}");
+    // Capacity = belt speed × stream cross-section × bulk density: past the gate the coal
+    // rides on the belt (coal–rubber μ 1.26 holds it against the skirts' drag), so the
+    // stream's mass-weighted speed is the belt's. Only the particles touching the skirts slip:
+    // two layers of one diameter (0.1 m) of the 1.765 m channel, 11 % of the section, so even
+    // at three quarters of the belt speed they lower the mean by less than 3 %; the mean
+    // cannot exceed the belt speed beyond the slab's sampling of particles in flight (0.5 %).
+    // The window means of h and ρ̄ (ρ̄ = slab mass / (L·Bs·h) per sample) multiply to the
+    // mean slab mass within their covariance, a few tenths of a per cent for a bed height
+    // that scatters by ± 5 %.
+    let g = r.gate_stream_steady;
+    let v_belt = s.outlet.belt_speed_m_s;
+    let plug = g.bulk_density_kg_m3 * s.outlet.skirt_width_m * g.bed_height_m * v_belt * 3.6;
+    assert!(
+        r.capacity_tph > 0.97 * plug && r.capacity_tph < 1.005 * plug,
+        "capacity {:.0} t/h vs ρ̄·Bs·h·v_belt {plug:.0} t/h ({g:?})",
+        r.capacity_tph
+    );
+    // mass conservation: every inserted kilogram is in the system, discharged or lost
     let (a, b, c) = r.mass_balance_kg;
     assert!((a + b + c - r.inserted_t * 1e3).abs() < 1e-6 * r.inserted_t * 1e3);
 }
