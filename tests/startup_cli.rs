@@ -4,7 +4,8 @@
 //! coupled feeder DEM (slow, ignored by default); bad options are errors naming the option.
 //! The physics asserted: the loaded running current against the motor's data sheet at its
 //! shaft load, the steady running power balance from the motor's terminals to the belt with
-//! the data sheets' efficiencies and the drive-train kinematics of the recorded speeds.
+//! the data sheets' efficiencies, the drive-train kinematics of the recorded speeds, and (DEM
+//! fidelity) the coupled DEM's running shear within the seed's analytical band.
 
 use std::process::Command;
 
@@ -173,12 +174,13 @@ fn startup_writes_csv_png_and_prints_the_report() {
     assert!(png.len() > 20_000, "{} bytes", png.len());
 }
 
-/// The coupled feeder DEM (minutes: fill and settle, then the start-up). Slow: run by
-/// `tests/run --slow`.
+/// The coupled feeder DEM (fill and settle unless cached in out/dem-<scenario>, then a 9 s
+/// start-up: 28 min measured on 2 shared cores with the fill). Slow: run by `tests/run --slow`.
 #[test]
 #[ignore = "DEM fidelity: minutes of wall time (tests/run --slow)"]
 fn dem_fidelity_couples_the_feeder_dem() {
     let dir = tempfile::tempdir().unwrap();
+    let t_end = 9.0;
     let out = feeder()
         .args([
             "startup",
@@ -188,7 +190,7 @@ fn dem_fidelity_couples_the_feeder_dem() {
             "inprocess",
             "--quiet",
         ])
-        .args(["--t-end", "8", "--out"])
+        .args(["--t-end", &t_end.to_string(), "--out"])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -199,17 +201,37 @@ fn dem_fidelity_couples_the_feeder_dem() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(text.contains("feeder DEM in process"), "{text}");
-    // the belt moved against a DEM shear of the right order (tens of kN), energy consistent
     let csv = std::fs::read_to_string(dir.path().join("startup.csv")).unwrap();
-    let last: Vec<f64> = csv
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .map(|x| x.parse().unwrap())
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let (t, v, f) = (col("t_s"), col("v_belt_mps"), col("f_shear_kn"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
-    assert!(last[4] > 0.3, "belt speed {}", last[4]);
-    assert!(last[6] > 10.0 && last[6] < 300.0, "shear {} kN", last[6]);
+    // the window: the last 2 s, with the belt at running speed throughout (≥ 95 % of the
+    // zero-slip 0.70 m/s; the drive's slips keep it ≈ 3 % below)
+    let win: Vec<&Vec<f64>> = rows.iter().filter(|r| r[t] >= t_end - 2.0).collect();
+    assert!(win.len() > 100, "{} rows in the last 2 s", win.len());
+    let v_min = win.iter().map(|r| r[v]).fold(f64::INFINITY, f64::min);
+    assert!(v_min > 0.95 * 0.70, "belt at {v_min} m/s in the last 2 s");
+    // The DEM shear at steady running within the seed's analytical band, Method 2
+    // seed-literal 81.24 kN to Method 1 94.31 kN (reference-data §3), widened by twice the
+    // scatter of one run's 2-s mean: the calibration runs' 15–18 s means have a block SE of
+    // 3.15 kN on average (six runs, docs/calibrate.md), a 1-s block SD of 3.15·√3 = 5.45 kN,
+    // so 3.85 kN for 2 s; the fill-to-fill SD (1.87 kN) is inside it.
+    let shear = win.iter().map(|r| r[f]).sum::<f64>() / win.len() as f64;
+    let widen = 2.0 * 3.15 * 3f64.sqrt() / 2f64.sqrt();
+    let (lo, hi) = (81.24 - widen, 94.31 + widen);
+    eprintln!("DEM shear over the last 2 s: {shear:.2} kN (band {lo:.2}–{hi:.2} kN)");
+    assert!(
+        (lo..=hi).contains(&shear),
+        "DEM shear {shear:.2} kN over the last 2 s outside {lo:.2}–{hi:.2} kN"
+    );
 }
 
 /// `--fidelity dem --load-fmu`: the same coupled DEM start-up through FeederLoadDEM.fmu (the
