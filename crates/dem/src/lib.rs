@@ -7,6 +7,16 @@
 //! - Particles: spheres with size distributions and rigid multi-sphere clumps ([`clump`]).
 //! - Walls: triangle meshes (STL), planes, cylinders; prescribed motion and a conveyor
 //!   surface velocity; per-wall force and torque every step ([`geometry`]).
+//! - Wall force time average over every step, also inside [`World::run`]
+//!   ([`World::start_wall_force_average`], [`World::wall_force_average`]).
+//! - Wall names kept in checkpoints, so a restarted run finds its walls
+//!   ([`World::set_wall_name`], [`World::wall_id`]).
+//! - Wall contact history reset on request: the next tangential springs start from zero
+//!   ([`World::reset_wall_contact_history`]).
+//! - Mass-flow counters through a plane or a mesh, forward and backward (LIGGGHTS
+//!   `massflow/mesh`; [`World::add_flow_counter`], [`FlowCount`]).
+//! - Insertion: fills by count, fills to a target solid volume fraction (LIGGGHTS
+//!   `insert/pack`; [`World::fill_pack`]), pour sources, discharge regions ([`insert`]).
 //! - Engine: linked-cell grid + Verlet skin list, cell-ordered storage, rayon parallel with
 //!   results bit-identical for any thread count, checkpoint/restart ([`World`]).
 //!
@@ -35,11 +45,15 @@ pub use contact::{
     RollingRadius, TangentialModel, hertz_contact_time_s,
 };
 pub use geometry::{Cylinder, MeshMotion, Plane, TriMesh};
-pub use insert::{FillReport, FillSpec, ParticleSpec, Region, Shape, SizeDistribution, Source};
+pub use insert::{
+    FillReport, FillSpec, PackReport, PackSpec, ParticleSpec, Region, Shape, SizeDistribution,
+    Source,
+};
 pub use material::{Interaction, LibraryIds, LibraryVariant, Material, MaterialId, MaterialTable};
 pub use world::{
-    BodyId, ContactStats, DischargeId, Discharged, Energy, PartStats, PhaseTiming, SourceId,
-    TimeStepWarning, Timings, WallId, WallShape, World, WorldConfig,
+    BodyId, ContactStats, DischargeId, Discharged, Energy, FlowCount, FlowCounterId, FlowSurface,
+    PartStats, PhaseTiming, SourceId, TimeStepWarning, Timings, WallForceAverage, WallId,
+    WallShape, World, WorldConfig,
 };
 
 /// Re-exported vector type (nalgebra).
@@ -67,6 +81,9 @@ pub enum Error {
     /// A wall id not in the world.
     #[error("unknown wall id {0}")]
     UnknownWall(u32),
+    /// No wall has this name ([`World::set_wall_name`]).
+    #[error("no wall named '{0}'")]
+    UnknownWallName(String),
     /// A clump template id not in the world.
     #[error("unknown clump template {0}")]
     UnknownTemplate(usize),
