@@ -2,9 +2,10 @@
 //! inconsistency statement), `startup.csv` with the recording columns
 //! ([docs/site-data.md](../docs/site-data.md)), `startup.png`; the DEM fidelity runs the
 //! coupled feeder DEM (slow, ignored by default); bad options are errors naming the option.
-//! The physics asserted: the loaded running current against the site's 132 A, the steady
-//! running power balance from the motor's terminals to the belt with the data sheets'
-//! efficiencies, and the drive-train kinematics of the recorded speeds.
+//! The physics asserted: the loaded running current against the motor's data sheet at its
+//! shaft load, the steady running power balance from the motor's terminals to the belt with
+//! the data sheets' efficiencies, the drive-train kinematics of the recorded speeds, and (DEM
+//! fidelity) the coupled DEM's running shear within the seed's analytical band.
 
 use std::process::Command;
 
@@ -82,15 +83,6 @@ fn startup_writes_csv_png_and_prints_the_report() {
         rows_checked >= 10,
         "{rows_checked} rows with a seed figure in\n{text}"
     );
-    // the loaded running current against the site's clamp-meter reading, 132 A
-    // (docs/site-data.md), within the ± 5 % the drive model is held to without tuning: the
-    // clamp meter's class and the reading's unknown averaging are a few per cent
-    let row = text
-        .lines()
-        .find(|l| l.contains("loaded running current"))
-        .unwrap();
-    let ours: f64 = row.split_whitespace().find_map(|w| w.parse().ok()).unwrap();
-    assert!((ours / 132.0 - 1.0).abs() < 0.05, "{row}");
     // CSV: reference-data §7 columns first, monotonic time, physical values
     let csv = std::fs::read_to_string(dir.path().join("startup.csv")).unwrap();
     let mut lines = csv.lines();
@@ -142,6 +134,24 @@ fn startup_writes_csv_png_and_prints_the_report() {
             "electrical {p_el_w} W through the chain {p_chain} W vs belt {p_belt_w} W"
         );
     }
+    // The running current against the motor's own data sheet at the shaft load it drives
+    // (not against the site's 132 A, from which the calibrated shear was back-calculated):
+    // I = P_out / (η·√3·V·pf), η 95.6 / 95.5 % and pf 0.83 / 0.86 at 75 / 100 % load
+    // (reference-data §8) linear in between. Tolerance: 0.7 % for that interpolation (a
+    // parabola through the 50/75/100 % points bends pf by that much at 90 % load) plus 1.2 %,
+    // the fitted circuit's largest residual at those points (rated current, 1.1 %).
+    let w_m = n_motor * std::f64::consts::PI / 30.0;
+    let p_out = last[col("torque_coupling_nm")] * w_m;
+    let x = p_out / 110e3;
+    assert!((0.75..=1.0).contains(&x), "shaft load {x} of rated");
+    let k = (x - 0.75) / 0.25;
+    let (eta, pf) = (0.956 - 0.001 * k, 0.83 + 0.03 * k);
+    let i_sheet = p_out / (eta * 3f64.sqrt() * last[col("v_line_v")] * pf);
+    assert!(
+        (last[col("i_motor_a")] / i_sheet - 1.0).abs() < 0.007 + 0.012,
+        "running current {} A vs {i_sheet:.1} A from the data sheet at {x:.3} of rated load",
+        last[col("i_motor_a")]
+    );
     // the running shear is the shipped curve's full-speed level (the DEM-calibrated table)
     let table: toml::Value = toml::from_str(
         &std::fs::read_to_string(concat!(
@@ -164,12 +174,13 @@ fn startup_writes_csv_png_and_prints_the_report() {
     assert!(png.len() > 20_000, "{} bytes", png.len());
 }
 
-/// The coupled feeder DEM (minutes: fill and settle, then the start-up). Slow: run by
-/// `tests/run --slow`.
+/// The coupled feeder DEM (fill and settle unless cached in out/dem-<scenario>, then a 9 s
+/// start-up: 28 min measured on 2 shared cores with the fill). Slow: run by `tests/run --slow`.
 #[test]
 #[ignore = "DEM fidelity: minutes of wall time (tests/run --slow)"]
 fn dem_fidelity_couples_the_feeder_dem() {
     let dir = tempfile::tempdir().unwrap();
+    let t_end = 9.0;
     let out = feeder()
         .args([
             "startup",
@@ -179,7 +190,7 @@ fn dem_fidelity_couples_the_feeder_dem() {
             "inprocess",
             "--quiet",
         ])
-        .args(["--t-end", "8", "--out"])
+        .args(["--t-end", &t_end.to_string(), "--out"])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -190,17 +201,37 @@ fn dem_fidelity_couples_the_feeder_dem() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(text.contains("feeder DEM in process"), "{text}");
-    // the belt moved against a DEM shear of the right order (tens of kN), energy consistent
     let csv = std::fs::read_to_string(dir.path().join("startup.csv")).unwrap();
-    let last: Vec<f64> = csv
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .map(|x| x.parse().unwrap())
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let (t, v, f) = (col("t_s"), col("v_belt_mps"), col("f_shear_kn"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
-    assert!(last[4] > 0.3, "belt speed {}", last[4]);
-    assert!(last[6] > 10.0 && last[6] < 300.0, "shear {} kN", last[6]);
+    // the window: the last 2 s, with the belt at running speed throughout (≥ 95 % of the
+    // zero-slip 0.70 m/s; the drive's slips keep it ≈ 3 % below)
+    let win: Vec<&Vec<f64>> = rows.iter().filter(|r| r[t] >= t_end - 2.0).collect();
+    assert!(win.len() > 100, "{} rows in the last 2 s", win.len());
+    let v_min = win.iter().map(|r| r[v]).fold(f64::INFINITY, f64::min);
+    assert!(v_min > 0.95 * 0.70, "belt at {v_min} m/s in the last 2 s");
+    // The DEM shear at steady running within the seed's analytical band, Method 2
+    // seed-literal 81.24 kN to Method 1 94.31 kN (reference-data §3), widened by twice the
+    // scatter of one run's 2-s mean: the calibration runs' 15–18 s means have a block SE of
+    // 3.15 kN on average (six runs, docs/calibrate.md), a 1-s block SD of 3.15·√3 = 5.45 kN,
+    // so 3.85 kN for 2 s; the fill-to-fill SD (1.87 kN) is inside it.
+    let shear = win.iter().map(|r| r[f]).sum::<f64>() / win.len() as f64;
+    let widen = 2.0 * 3.15 * 3f64.sqrt() / 2f64.sqrt();
+    let (lo, hi) = (81.24 - widen, 94.31 + widen);
+    eprintln!("DEM shear over the last 2 s: {shear:.2} kN (band {lo:.2}–{hi:.2} kN)");
+    assert!(
+        (lo..=hi).contains(&shear),
+        "DEM shear {shear:.2} kN over the last 2 s outside {lo:.2}–{hi:.2} kN"
+    );
 }
 
 /// `--fidelity dem --load-fmu`: the same coupled DEM start-up through FeederLoadDEM.fmu (the
