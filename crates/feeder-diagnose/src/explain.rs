@@ -472,29 +472,24 @@ pub fn machine_conflict(m: &Candidate, e: usize, cat: &[EffectInfo]) -> Option<(
         .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
 }
 
-/// An effect that stands for machine parameters ([`EffectInfo::beyond`]) reads at least one
-/// of them on its own side of the prior's centre: a "soft belt" whose strand comes out
-/// stiffer than the data sheet's, or a "fill delay" with a faster drain and more oil at
-/// rest, is that machine parameter re-estimated — a better calibration, not missing
-/// physics. Effects that stand for no machine parameter (or whose estimate sits at the
-/// effect's own bound, which reads nothing) pass. `readings`: the effect's [`conflicts`].
-pub fn on_its_side(readings: &[(String, f64, bool)]) -> bool {
-    readings.is_empty() || readings.iter().any(|r| r.2)
-}
-
 /// The documented 95 % range of a machine parameter's prior, in prior σ: what the data
 /// sheet and the catalogue allow the installed machine.
 pub const PRIOR_RANGE_Z: f64 = 1.96;
 
-/// An effect that stands for machine parameters ([`EffectInfo::beyond`]) is a fault only
-/// when it puts one of them outside the documented 95 % range of its prior, on the effect's
-/// side ([`PRIOR_RANGE_Z`]): a supply reactance, a drain time, a magnetizing reactance or a
-/// strand stiffness that the data sheet allows is the machine as installed, however much
-/// evidence its refit gains — a second motor's X_m within its tolerance fitted beside a
-/// right first effect is a better calibration, not a second effect. Effects that stand for
-/// no machine parameter (or whose estimate sits at the effect's own bound) pass.
-pub fn outside_its_prior(readings: &[(String, f64, bool)]) -> bool {
-    readings.is_empty() || readings.iter().any(|r| r.2 && r.1.abs() >= PRIOR_RANGE_Z)
+/// An effect that stands for machine parameters ([`EffectInfo::beyond`]) reads at least one
+/// of them on its own side of the prior's centre, at least `z_min` prior σ from it.
+/// `readings`: the effect's [`conflicts`]. Effects that stand for no machine parameter (or
+/// whose estimate sits at the effect's own bound, which reads nothing) pass.
+///
+/// With `z_min` 0 this is the side rule: a "soft belt" whose strand comes out stiffer than
+/// the data sheet's, or a "fill delay" with a faster drain and more oil at rest, is that
+/// machine parameter re-estimated — a better calibration, not missing physics. With
+/// [`PRIOR_RANGE_Z`] it is the prior-range rule: a supply reactance, a drain time, a
+/// magnetizing reactance or a strand stiffness that the data sheet allows is the machine as
+/// installed, however much evidence its refit gains — a second motor's X_m within its
+/// tolerance fitted beside a right first effect is a better calibration, not a second effect.
+pub fn reads_on_its_side(readings: &[(String, f64, bool)], z_min: f64) -> bool {
+    readings.is_empty() || readings.iter().any(|r| r.2 && r.1.abs() >= z_min)
 }
 
 /// An effect that stands for no machine parameter is absent when its strength — its first
@@ -529,7 +524,7 @@ pub fn versus(cands: &[Candidate], c: usize, r: usize) -> (f64, f64) {
 /// one of its effects (where that was fitted; the calibrated machine for a single) by
 /// `evidence`, removes at least `min_share` of what that set leaves above the noise
 /// ([`share`]) and reads a machine parameter it stands for outside its prior's 95 % range
-/// on its own side ([`outside_its_prior`]) — or, for
+/// on its own side ([`reads_on_its_side`] with [`PRIOR_RANGE_Z`]) — or, for
 /// an effect that stands for a
 /// machine parameter, shows a prior–data conflict beyond [`CONFLICT_Z`] — and predicts the
 /// held-out blocks better. A single is accepted when it earns its place and is admissible
@@ -575,12 +570,12 @@ pub fn decide(
         // beyond the prior
         let machine_reads = rest.is_empty()
             && machine_conflict(&cands[0], s[j], cat).is_some()
-            && on_its_side(&readings);
+            && reads_on_its_side(&readings, 0.0);
         !absent(&cands[i], j, cat)
             && ((bf >= th.evidence
                 && share(cands, i, r) >= th.min_share
                 && cv > 0.0
-                && outside_its_prior(&readings))
+                && reads_on_its_side(&readings, PRIOR_RANGE_Z))
                 || (beyond && cv > -CV_TOLERANCE)
                 || machine_reads)
     };
