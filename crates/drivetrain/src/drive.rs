@@ -222,15 +222,7 @@ impl Drive {
         let m_b = cv.belt_and_load_kg();
         let j2 = cp.secondary_inertia_kgm2 + g.input_inertia_kgm2;
         let (k_belt, c_belt) = match fx.elastic {
-            Some((k, zeta)) => {
-                let m_drive = m_p + g.efficiency * g.ratio * g.ratio * j2 / (r * r);
-                let m_red = if m_b > 0.0 {
-                    m_drive * m_b / (m_drive + m_b)
-                } else {
-                    m_drive
-                };
-                (k, 2.0 * zeta * (k * m_red).sqrt())
-            }
+            Some((k, zeta)) => (k, 2.0 * zeta * (k * params.belt_mode_mass_kg()).sqrt()),
             None => (0.0, 0.0),
         };
         if fx.elastic.is_some() && m_b <= 0.0 {

@@ -377,6 +377,40 @@ impl DriveParams {
         Ok(())
     }
 
+    /// Mass of the belt mode reduced to one degree of freedom \[kg\]: the drive side (pulley
+    /// and the coupling secondary + gearbox input reflected to the belt line through the
+    /// ratio and efficiency) in series with belt + load. While the fluid coupling slips it
+    /// decouples the motor, so the motor's inertia is not in the mode.
+    pub fn belt_mode_mass_kg(&self) -> f64 {
+        let (cv, g) = (&self.conveyor, &self.gearbox);
+        let r = cv.pulley_diameter_m / 2.0;
+        let j2 = self.coupling.secondary_inertia_kgm2 + g.input_inertia_kgm2;
+        let m_drive =
+            cv.pulley_inertia_kgm2 / (r * r) + g.efficiency * g.ratio * g.ratio * j2 / (r * r);
+        let m_b = cv.belt_and_load_kg();
+        if m_b > 0.0 {
+            m_drive * m_b / (m_drive + m_b)
+        } else {
+            m_drive
+        }
+    }
+
+    /// Undamped frequency of the belt mode \[Hz\] that an [`Effect::BeltElasticity`] in
+    /// [`DriveParams::effects`] adds, the lower of its two limits: belt + load swinging on
+    /// the spring against a held pulley, `√(k/m_b)/2π` — at running slip the coupling's
+    /// ∂T/∂ω ties the pulley to the motor and the motor to the grid — while a freely
+    /// swinging drive side raises it to `√(k/m)/2π` with m from
+    /// [`DriveParams::belt_mode_mass_kg`]. `None` without the effect or without belt mass.
+    pub fn belt_mode_hz(&self) -> Option<f64> {
+        let m_b = self.conveyor.belt_and_load_kg();
+        self.effects.iter().find_map(|e| match *e {
+            Effect::BeltElasticity { stiffness_n_m, .. } if m_b > 0.0 => {
+                Some((stiffness_n_m / m_b).sqrt() / (2.0 * std::f64::consts::PI))
+            }
+            _ => None,
+        })
+    }
+
     /// Validate and fit the motor circuit if it is missing. Returns the fit report when a
     /// fit was made.
     pub fn resolve(&mut self) -> Result<Option<FitReport>> {

@@ -10,7 +10,7 @@ use feeder_model::recording::{Averaging, Channel, Recording};
 use super::ctx::{Ctx, Fitted};
 use super::diagnosis::{
     Ambiguity, CalibratedParam, CandidateReport, DiagnoseError, Diagnosis, Finding, Options, Phase,
-    ResidualWindow, Traces, Unexplained, phases_of,
+    ResidualWindow, Traces, Unexplained, Unresolvable, phases_of,
 };
 use super::explain::{self, Candidate, Decision};
 use super::model::StartModel;
@@ -349,9 +349,29 @@ pub fn assemble<M: StartModel + ?Sized>(p: Parts<'_, '_, M>) -> Result<Diagnosis
                     })
                     .unwrap_or_default(),
                 accepted: p.decision.accepted[i],
+                unresolved_mode_hz: c.unresolved_hz,
             }
         })
         .collect();
+    let nyquist_hz = explain::nyquist_hz(p.interval);
+    let mut not_resolved: Vec<Unresolvable> = Vec::new();
+    for c in p.cands.iter().filter(|c| c.set.len() == 1) {
+        let (Some(hz), name) = (c.unresolved_hz, &ctx.catalogue[c.set[0]].name) else {
+            continue;
+        };
+        if not_resolved.iter().any(|u| &u.effect == name) {
+            continue;
+        }
+        not_resolved.push(Unresolvable {
+            effect: name.clone(),
+            mode_hz: hz,
+            nyquist_hz,
+            needs: format!(
+                "samples at ≥ {:.0} Hz (its mode at {hz:.2} Hz needs two samples per period)",
+                (2.0 * hz).ceil()
+            ),
+        });
+    }
     candidates.sort_by(|a, b| b.evidence_2lnb.total_cmp(&a.evidence_2lnb));
     let rms_after_a = signal::rms(&r_imp);
     let residual_sigma = residual_by_stretch(ctx, &fin.fitted);
@@ -412,6 +432,7 @@ pub fn assemble<M: StartModel + ?Sized>(p: Parts<'_, '_, M>) -> Result<Diagnosis
         findings,
         ambiguous,
         unexplained,
+        not_resolved,
         candidates,
         simulations: ctx.simulations(),
         runtime_s: p.started.elapsed().as_secs_f64(),

@@ -169,6 +169,20 @@ pub struct Unexplained {
     pub explained: f64,
 }
 
+/// An effect the recording's sampling cannot show: the mode it adds lies above the
+/// samples' Nyquist frequency ([`super::explain::resolves`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Unresolvable {
+    /// Effect name.
+    pub effect: String,
+    /// Frequency of its mode with the fitted values, Hz.
+    pub mode_hz: f64,
+    /// Highest frequency the samples resolve, Hz.
+    pub nyquist_hz: f64,
+    /// What recording would test it.
+    pub needs: String,
+}
+
 /// One candidate explanation that was fitted.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CandidateReport {
@@ -191,6 +205,8 @@ pub struct CandidateReport {
     pub noise_chi2: BTreeMap<String, (f64, usize)>,
     /// Whether it passed the tests.
     pub accepted: bool,
+    /// The frequency of a mode it adds that the sampling cannot resolve, Hz.
+    pub unresolved_mode_hz: Option<f64>,
 }
 
 /// Traces for the plot, on the recording's samples.
@@ -266,6 +282,8 @@ pub struct Diagnosis {
     pub ambiguous: Vec<Ambiguity>,
     /// Residual nothing in the catalogue explains.
     pub unexplained: Vec<Unexplained>,
+    /// Effects this recording's sampling cannot show, so not named whatever they fit.
+    pub not_resolved: Vec<Unresolvable>,
     /// Every candidate tried, best first.
     pub candidates: Vec<CandidateReport>,
     /// Model simulations run.

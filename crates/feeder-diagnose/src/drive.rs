@@ -637,6 +637,21 @@ impl StartModel for DriveModel {
         }
     }
 
+    fn effect_mode_hz(
+        &self,
+        mode: LoadMode,
+        machine: &[f64],
+        effect: &ActiveEffect,
+    ) -> Option<f64> {
+        let entry = self.catalogue.get(effect.index)?;
+        if !matches!(entry.effect, Effect::BeltElasticity { .. }) {
+            return None;
+        }
+        self.configure(mode, machine, std::slice::from_ref(effect))
+            .ok()?
+            .belt_mode_hz()
+    }
+
     fn name(&self) -> String {
         "drivetrain: dq induction motor fitted to the data sheet, Voith 487 TSS coupling, \
          91.57:1 gearbox, 820 mm pulley, elastic belt strand (reference-data §8 typical values, \
@@ -670,4 +685,43 @@ fn describe(e: &Effect) -> String {
         }
     }
     .into()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_belt_mode_is_the_reference_datas_and_only_the_strand_adds_one() {
+        let m = DriveModel::default_drive().unwrap();
+        let k = m.index_of("belt_elasticity").unwrap();
+        let hz = |mode: LoadMode, stiffness: f64| {
+            let machine: Vec<f64> = m.machine(mode).iter().map(|p| p.start).collect();
+            let e = ActiveEffect {
+                index: k,
+                params: vec![stiffness, 0.04],
+            };
+            m.effect_mode_hz(mode, &machine, &e).unwrap()
+        };
+        // reference-data §8: EA/L ≈ 1.9e6 N/m with belt and load swings at ≈ 1.5 Hz
+        let loaded = hz(LoadMode::Loaded, 1.9e6);
+        assert!((1.3..1.7).contains(&loaded), "{loaded} Hz");
+        // f ∝ √k
+        let soft = hz(LoadMode::Loaded, 1.9e6 / 4.0);
+        assert!((soft / loaded - 0.5).abs() < 1e-9, "{soft} vs {loaded}");
+        // the empty belt alone is lighter: a higher mode
+        assert!(hz(LoadMode::Empty, 1.9e6) > 2.0 * loaded);
+        // an effect that adds no mode
+        let lag = m.index_of("meter_lag").unwrap();
+        let machine: Vec<f64> = m
+            .machine(LoadMode::Loaded)
+            .iter()
+            .map(|p| p.start)
+            .collect();
+        let e = ActiveEffect {
+            index: lag,
+            params: vec![0.5],
+        };
+        assert_eq!(m.effect_mode_hz(LoadMode::Loaded, &machine, &e), None);
+    }
 }

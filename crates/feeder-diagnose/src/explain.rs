@@ -49,6 +49,9 @@ pub struct Candidate {
     pub fitted: Fitted,
     /// Its score under the common noise model.
     pub score: Option<Score>,
+    /// The frequency of a mechanical mode one of its effects adds that the recording's
+    /// sampling does not resolve ([`resolves`]), Hz; `None` if it adds none or all resolve.
+    pub unresolved_hz: Option<f64>,
 }
 
 impl Candidate {
@@ -341,7 +344,39 @@ pub fn score_all<M: StartModel + ?Sized>(
         sc.noise_chi2 = misfit.unwrap_or_default();
         c.score = Some(sc);
     }
+    mark_unresolved(ctx, cands);
     noise
+}
+
+/// The highest frequency that samples of `interval_s` resolve, Hz: the Nyquist frequency
+/// `1/(2T)`. A recorded interval mean (or interval RMS) also attenuates a mode at that
+/// frequency to `sinc(½) = 2/π` of its amplitude; above it the mode aliases and averages
+/// away — 1 s SCADA means cannot show a belt swinging at 1–3 Hz.
+pub fn nyquist_hz(interval_s: f64) -> f64 {
+    0.5 / interval_s.max(1e-9)
+}
+
+/// A mode of `mode_hz` leaves a trace in samples of `interval_s`: it lies below their
+/// Nyquist frequency ([`nyquist_hz`]). An effect whose signature is a mode above it is not
+/// named however well it fits: what it gains comes from the rest of its model (a soft
+/// strand's stretch, its damping), not from the mode the data cannot hold.
+pub fn resolves(mode_hz: f64, interval_s: f64) -> bool {
+    mode_hz < nyquist_hz(interval_s)
+}
+
+/// Set [`Candidate::unresolved_hz`] of every candidate for the recording's mean sample
+/// interval.
+pub fn mark_unresolved<M: StartModel + ?Sized>(ctx: &Ctx<'_, M>, cands: &mut [Candidate]) {
+    let t = ctx.t;
+    let interval_s = (t[t.len() - 1] - t[0]) / (t.len().max(2) - 1) as f64;
+    for c in cands.iter_mut() {
+        let f = &c.fitted;
+        c.unresolved_hz = f
+            .effects
+            .iter()
+            .filter_map(|a| ctx.model.effect_mode_hz(ctx.mode, &f.machine, a))
+            .find(|&hz| !resolves(hz, interval_s));
+    }
 }
 
 /// An unresolved choice between explanations.
@@ -417,7 +452,7 @@ pub fn conflicts(
             let v = f.fit.params[off + k];
             // an estimate at the effect's own physical bound says the data want more than
             // the effect can be: no reading of the machine parameter
-            if info.params[k].bound_margin(v) < 0.005 {
+            if info.params[k].bound_margin(v) < AT_BOUND {
                 return None;
             }
             let s_phys = score.sigma_phys(&f.params, &f.fit.params, off + k);
@@ -492,23 +527,30 @@ pub fn reads_on_its_side(readings: &[(String, f64, bool)], z_min: f64) -> bool {
     readings.is_empty() || readings.iter().any(|r| r.2 && r.1.abs() >= z_min)
 }
 
-/// An effect that stands for no machine parameter is absent when its strength — its first
-/// parameter, whose lower bound is no effect (no drag, no drawdown, no lag, a static
-/// friction equal to the dynamic) — sits at that bound. Whatever such a fit gains over the
-/// calibrated machine comes from the machine's parameters refitted from another start,
-/// not from the effect.
-pub fn absent(c: &Candidate, j: usize, cat: &[EffectInfo]) -> bool {
+/// How close to the end of its physical range a fitted parameter sits to count as at it:
+/// 0.5 % of the range in its fit coordinate.
+pub const AT_BOUND: f64 = 0.005;
+
+/// The first parameter of effect `j` of candidate `c` fitted at an end of its physical
+/// range ([`AT_BOUND`]), if any. Such an effect is not named:
+/// - at the lower end of the strength of an effect that stands for no machine parameter
+///   (no drag, no drawdown, no lag, a static friction equal to the dynamic) it is absent,
+///   and whatever the fit gains comes from the machine refitted from another start;
+/// - at any other end the recording asks for a value the effect cannot take — a warm-up
+///   slower than any cold oil has (a constant drag), a belt mode damped past ζ 0.5, a
+///   magnetizing reactance below 0.6 of the data sheet's — so the gain is that of a
+///   misshapen substitute for the machine's own parameters or for physics the catalogue
+///   lacks, not a reading of the effect.
+pub fn at_bound(c: &Candidate, j: usize, cat: &[EffectInfo]) -> Option<String> {
     let f = &c.fitted;
-    let Some(&e) = f.layout.effects.get(j) else {
-        return false;
-    };
-    let info = &cat[e];
-    let Some(q) = info.params.first().filter(|_| info.beyond.is_empty()) else {
-        return false;
-    };
-    let v = f.fit.params[f.effect_offset(cat, j)];
-    let (a, b) = q.g_bounds();
-    (q.g(v) - a) / (b - a) < 0.005
+    let &e = f.layout.effects.get(j)?;
+    let off = f.effect_offset(cat, j);
+    cat[e]
+        .params
+        .iter()
+        .zip(&f.fit.params[off..])
+        .find(|(q, v)| q.bound_margin(**v) < AT_BOUND)
+        .map(|(q, _)| q.name.clone())
 }
 
 /// 2 ln B of candidate `c` over candidate `r`, and its held-out gain.
@@ -520,17 +562,17 @@ pub fn versus(cands: &[Candidate], c: usize, r: usize) -> (f64, f64) {
 }
 
 /// Decide: candidate 0 is the calibrated machine. Every effect of a set must earn its
-/// place: it is not fitted at its absence ([`absent`]), and the set beats each set without
-/// one of its effects (where that was fitted; the calibrated machine for a single) by
-/// `evidence`, removes at least `min_share` of what that set leaves above the noise
-/// ([`share`]) and reads a machine parameter it stands for outside its prior's 95 % range
-/// on its own side ([`reads_on_its_side`] with [`PRIOR_RANGE_Z`]) — or, for
-/// an effect that stands for a
-/// machine parameter, shows a prior–data conflict beyond [`CONFLICT_Z`] — and predicts the
-/// held-out blocks better. A single is accepted when it earns its place and is admissible
-/// ([`Candidate::admissible`]); a pair when it earns both places, is admissible and its
-/// first effect is accepted — or strong alone but inadmissible, the machine standing in
-/// for the effect the pair adds.
+/// place: none of its parameters is fitted at an end of its range ([`at_bound`]), and the
+/// set beats each set without one of its effects (where that was fitted; the calibrated
+/// machine for a single) by `evidence`, removes at least `min_share` of what that set
+/// leaves above the noise ([`share`]) and reads a machine parameter it stands for outside
+/// its prior's 95 % range on its own side ([`reads_on_its_side`] with [`PRIOR_RANGE_Z`])
+/// — or, for an effect that stands for a machine parameter, shows a prior–data conflict
+/// beyond [`CONFLICT_Z`] — and predicts the held-out blocks better. A set that adds a mode
+/// the samples cannot resolve ([`Candidate::unresolved_hz`]) earns nothing. A single is
+/// accepted when it earns its place and is admissible ([`Candidate::admissible`]); a pair
+/// when it earns both places, is admissible and its first effect is accepted — or strong
+/// alone but inadmissible, the machine standing in for the effect the pair adds.
 /// Ties (closer than `ambiguity`) among the accepted sets of the chosen size are reported.
 pub fn decide(
     cands: &[Candidate],
@@ -571,7 +613,7 @@ pub fn decide(
         let machine_reads = rest.is_empty()
             && machine_conflict(&cands[0], s[j], cat).is_some()
             && reads_on_its_side(&readings, 0.0);
-        !absent(&cands[i], j, cat)
+        at_bound(&cands[i], j, cat).is_none()
             && ((bf >= th.evidence
                 && share(cands, i, r) >= th.min_share
                 && cv > 0.0
@@ -594,6 +636,7 @@ pub fn decide(
                 continue;
             }
         }
+        let all_earn = all_earn && cands[i].unresolved_hz.is_none();
         accepted[i] = all_earn && cands[i].admissible();
         strong[i] = all_earn && !cands[i].admissible();
     }
@@ -834,6 +877,7 @@ mod tests {
                 cov_g: cov,
                 noise_chi2: vec![(m2lnz, 100)],
             }),
+            unresolved_hz: None,
         }
     }
 
@@ -966,18 +1010,49 @@ mod tests {
     }
 
     #[test]
-    fn an_effect_at_its_absence_is_not_named() {
+    fn an_effect_whose_mode_the_sampling_cannot_resolve_is_not_named() {
+        // a 1 Hz mode: beyond the 0.5 Hz Nyquist frequency of 1 s means, within that of
+        // 0.1 s samples (and at the Nyquist frequency itself it aliases)
+        assert!(!resolves(1.0, 1.0));
+        assert!(!resolves(0.5, 1.0));
+        assert!(resolves(1.0, 0.1));
+        // an effect that earns its place by evidence and share is not named when the mode
+        // it adds lies beyond what the samples resolve
+        let cands = |hz: Option<f64>| {
+            let mut c = vec![
+                cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
+                cand(&[0], &[0.75], 0.01, 1.0, 800.0, 400.0),
+            ];
+            c[1].unresolved_hz = hz;
+            c
+        };
+        assert_eq!(decide_on(&cands(None)).chosen, Some(1));
+        let d = decide_on(&cands(Some(0.9)));
+        assert_eq!(d.chosen, None, "{d:?}");
+        assert!(!d.strong[1]);
+    }
+
+    #[test]
+    fn an_effect_at_an_end_of_its_range_is_not_named() {
         // breakaway friction (strength 0..1 in the test catalogue) fitted at 0: its gain is
-        // the machine refitted, not the effect
-        let cands = vec![
-            cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
-            cand(&[1], &[0.0], 0.01, 1.0, 800.0, 400.0),
-        ];
-        assert!(absent(&cands[1], 0, &catalogue()));
-        assert_eq!(decide_on(&cands).chosen, None);
-        let mut cands = cands;
-        cands[1] = cand(&[1], &[0.3], 0.01, 1.0, 800.0, 400.0);
-        assert_eq!(decide_on(&cands).chosen, Some(1));
+        // the machine refitted, not the effect; at 1 the data want more than it can be
+        let at = |e: usize, v: f64| {
+            let cands = vec![
+                cand(&[], &[], 0.0, 1.0, 1000.0, 500.0),
+                cand(&[e], &[v], 0.01, 1.0, 800.0, 400.0),
+            ];
+            (
+                at_bound(&cands[1], 0, &catalogue()),
+                decide_on(&cands).chosen,
+            )
+        };
+        assert_eq!(at(1, 0.0), (Some("a".to_string()), None));
+        assert_eq!(at(1, 1.0), (Some("a".to_string()), None));
+        assert_eq!(at(1, 0.3), (None, Some(1)));
+        // the magnetizing scale at the catalogue's 0.6 floor: a strong reading of a value
+        // no motor of the data sheet has is not one
+        assert_eq!(at(0, 0.6), (Some("scale".to_string()), None));
+        assert_eq!(at(0, 0.7), (None, Some(1)));
     }
 
     #[test]

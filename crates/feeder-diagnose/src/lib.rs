@@ -19,7 +19,9 @@
 //!    parameter (fill law, supply impedance, X_m, belt strand) takes that parameter beyond
 //!    its prior, so it has to be needed beyond what the prior allows: by the evidence, or
 //!    by a prior–data conflict of |z| ≥ 3 ([`explain::conflict`]). Pairs are fitted for
-//!    what one effect leaves, and every effect of a pair has to be needed.
+//!    what one effect leaves, and every effect of a pair has to be needed. An effect whose
+//!    signature is a mode above the samples' Nyquist frequency (a belt swinging at 1 Hz in
+//!    1 s means) is not named: the recording cannot show it ([`explain::resolves`]).
 //! 5. **Ambiguity is an answer** — explanations closer than 2 ln B = 6 are reported as
 //!    ambiguous, with the channel and sampling rate that would separate them.
 //! 6. **Unexplained** — what is still above the noise is characterised (periodic with its
@@ -44,6 +46,6 @@ pub mod site;
 
 pub use method::{
     Ambiguity, CalibratedParam, CandidateReport, DiagnoseError, Diagnosis, Finding, Options, Phase,
-    ResidualWindow, Traces, Unexplained, diagnose,
+    ResidualWindow, Traces, Unexplained, Unresolvable, diagnose,
 };
 pub use model::{ActiveEffect, EffectInfo, Run, StartModel};

@@ -525,6 +525,7 @@ fn fit_best<M: StartModel + ?Sized>(
             set: set.to_vec(),
             fitted: f,
             score: None,
+            unresolved_hz: None,
         })
 }
 
@@ -562,6 +563,7 @@ fn finish<M: StartModel + ?Sized>(
             set: c.set.clone(),
             fitted: g,
             score: None,
+            unresolved_hz: None,
         })
         .unwrap_or_else(|| c.clone())
 }
@@ -665,6 +667,7 @@ fn candidates<M: StartModel + ?Sized>(
                 set: vec![e],
                 fitted: f,
                 score: None,
+                unresolved_hz: None,
             })
         })
         .collect();
@@ -672,6 +675,7 @@ fn candidates<M: StartModel + ?Sized>(
         set: vec![],
         fitted: cal.clone(),
         score: None,
+        unresolved_hz: None,
     }];
     cands.extend(singles);
     explain::score_all(ctx, &mut cands, al.offset, block_s);

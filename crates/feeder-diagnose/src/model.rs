@@ -170,4 +170,16 @@ pub trait StartModel: Sync {
     fn before_switch_on(&self, channel: Channel, machine: &[f64], mode: LoadMode) -> f64;
     /// Short name of the model for the report.
     fn name(&self) -> String;
+    /// The frequency \[Hz\] of the mechanical mode that effect `effect` adds with its values
+    /// on the machine `machine` (`None`: the effect adds no mode). A mode above what the
+    /// recording's sampling resolves leaves no trace an effect could be named by
+    /// ([`crate::explain::resolves`]).
+    fn effect_mode_hz(
+        &self,
+        _mode: LoadMode,
+        _machine: &[f64],
+        _effect: &ActiveEffect,
+    ) -> Option<f64> {
+        None
+    }
 }

@@ -141,6 +141,16 @@ pub fn report(d: &Diagnosis) -> String {
             let _ = writeln!(s, "  {}\n      {}", ev.join(" vs "), a.separate_by);
         }
     }
+    if !d.not_resolved.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nNot testable at this sampling ({:.2} Hz is the highest frequency it resolves):",
+            d.not_resolved[0].nyquist_hz
+        );
+        for u in &d.not_resolved {
+            let _ = writeln!(s, "  {}: needs {}", u.effect, u.needs);
+        }
+    }
     let _ = writeln!(s, "\nUnexplained (no catalogue effect explains it):");
     if d.unexplained.is_empty() {
         let _ = writeln!(s, "  none");

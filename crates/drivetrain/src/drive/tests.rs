@@ -502,6 +502,11 @@ fn elastic_belt_oscillates_at_the_two_mass_frequency() {
     // the spring alone: f = √(k/m_b)/2π (reference-data §8: ≈ 1.5 Hz with the load).
     let m_b = 60.0 * 36.0 + 1190.0 * 16.0;
     let f_hand = (k / m_b).sqrt() / (2.0 * std::f64::consts::PI);
+    let f_params = p.belt_mode_hz().unwrap();
+    assert!(
+        (f_params / f_hand - 1.0).abs() < 1e-9,
+        "{f_params} vs {f_hand}"
+    );
     // zero crossings of the relative speed after the belt reached full speed
     let rel: Vec<(f64, f64)> = s
         .iter()
