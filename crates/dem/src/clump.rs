@@ -79,7 +79,7 @@ impl ClumpTemplate {
             let mut first = V3::zeros();
             let mut second = Matrix3::zeros(); // ∫ x xᵀ dV
             for (c, &r) in centres_m.iter().zip(radii_m) {
-                let v = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+                let v = crate::geometry::sphere_volume_m3(r);
                 vol += v;
                 first += c * v;
                 second += c * c.transpose() * v + Matrix3::identity() * (v * r * r / 5.0);
@@ -216,7 +216,7 @@ mod tests {
             &[r, r],
         )
         .unwrap();
-        let v1 = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        let v1 = crate::geometry::sphere_volume_m3(r);
         let i_own = 0.4 * v1 * r * r;
         let mut i = t.inertia_per_density_m5.as_slice().to_vec();
         i.sort_by(f64::total_cmp);

@@ -10,6 +10,16 @@ use crate::Error;
 
 type V3 = Vector3<f64>;
 
+/// Mass of a sphere of density `rho_kg_m3` and radius `r_m` \[kg\], `ρ·4/3·π·r³`.
+pub fn sphere_mass_kg(rho_kg_m3: f64, r_m: f64) -> f64 {
+    rho_kg_m3 * 4.0 / 3.0 * std::f64::consts::PI * r_m.powi(3)
+}
+
+/// Volume of a sphere of radius `r_m` \[m³\].
+pub fn sphere_volume_m3(r_m: f64) -> f64 {
+    sphere_mass_kg(1.0, r_m)
+}
+
 /// A triangle mesh with welded vertices (shared edges and vertices have one index each, so
 /// edge/vertex contacts on them are counted once).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

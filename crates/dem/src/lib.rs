@@ -44,7 +44,7 @@ pub use contact::{
     CohesionModel, ContactModel, DampingModel, NormalModel, PairConstants, RollingModel,
     RollingRadius, TangentialModel, hertz_contact_time_s,
 };
-pub use geometry::{Cylinder, MeshMotion, Plane, TriMesh};
+pub use geometry::{Cylinder, MeshMotion, Plane, TriMesh, sphere_mass_kg, sphere_volume_m3};
 pub use insert::{
     FillReport, FillSpec, PackReport, PackSpec, ParticleSpec, Region, Shape, SizeDistribution,
     Source,

@@ -11,6 +11,7 @@ use rayon::prelude::*;
 use super::{Body, NO_BODY, SourceId, SourceState, World};
 use crate::Error;
 use crate::clump::ClumpTemplate;
+use crate::geometry::{sphere_mass_kg, sphere_volume_m3};
 use crate::insert::{
     FillReport, FillSpec, PackReport, PackSpec, ParticleSpec, Region, Shape, Source,
 };
@@ -157,7 +158,7 @@ impl World {
             });
         }
         let rho = self.density(material);
-        let m = rho * 4.0 / 3.0 * std::f64::consts::PI * radius_m.powi(3);
+        let m = sphere_mass_kg(rho, radius_m);
         let inertia = 0.4 * m * radius_m * radius_m;
         Ok(self.push_sphere(
             position_m,
@@ -350,11 +351,7 @@ impl World {
             ) = match &spec.shape {
                 Shape::Sphere(d) => {
                     let r = d.sample(rng);
-                    (
-                        vec![(V3::zeros(), r)],
-                        rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3),
-                        None,
-                    )
+                    (vec![(V3::zeros(), r)], sphere_mass_kg(rho, r), None)
                 }
                 Shape::Clump { template, scale } => {
                     let s = scale.sample(rng);
@@ -469,7 +466,7 @@ impl World {
             spec.max_attempts
         } else {
             let v_min = match &spec.particle.shape {
-                Shape::Sphere(d) => 4.0 / 3.0 * std::f64::consts::PI * d.min().powi(3),
+                Shape::Sphere(d) => sphere_volume_m3(d.min()),
                 Shape::Clump { template, scale } => {
                     self.templates[*template].volume_m3 * scale.min().powi(3)
                 }

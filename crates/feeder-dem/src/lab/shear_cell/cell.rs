@@ -338,7 +338,7 @@ impl Cell {
         let r = self.world.radii();
         let nb = mass.len();
         for i in 0..x.len() {
-            let vol = 4.0 / 3.0 * std::f64::consts::PI * r[i].powi(3);
+            let vol = dem::sphere_volume_m3(r[i]);
             let lo = (((x[i].z - r[i]) / w).floor().max(0.0) as usize).min(nb - 1);
             let hi = (((x[i].z + r[i]) / w).floor().max(0.0) as usize).min(nb - 1);
             for (k, mk) in mass.iter_mut().enumerate().take(hi + 1).skip(lo) {

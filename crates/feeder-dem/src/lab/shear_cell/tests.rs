@@ -80,7 +80,7 @@ fn locus_with_cohesion_gives_delta_above_phi() {
 #[test]
 fn sphere_slab_volumes_add_up() {
     let r = 0.05;
-    let v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    let v = dem::sphere_volume_m3(r);
     assert!((sphere_slab_volume_m3(0.0, r, -1.0, 1.0) - v).abs() < 1e-15);
     // hemisphere
     assert!((sphere_slab_volume_m3(0.0, r, 0.0, 1.0) - 0.5 * v).abs() < 1e-15);
