@@ -159,7 +159,7 @@ fn control_empty_gets_no_finding_and_calibrates_the_resistance() {
 }
 
 #[test]
-#[ignore = "known limitation (slow tier): a delay chamber 7× slower than the data sheet is absorbed by the fill-law priors (τ, f0, m, n) and not named; see docs/diagnose.md"]
+#[ignore = "known limitation (slow tier): a delay chamber 5× slower than the data sheet is absorbed by the fill-law priors (τ, f0, m, n) and not named; see docs/diagnose.md"]
 fn coupling_fill_delay_is_named() {
     let (c, d) = run("coupling_fill_delay");
     check(&c, &d);

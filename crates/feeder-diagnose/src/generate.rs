@@ -111,7 +111,7 @@ pub fn cases() -> Vec<Case> {
             ..base("supply_voltage_sag", Loaded, 86.0)
         },
         Case {
-            effects: vec![("coupling_fill_delay", vec![20.0, 0.25])],
+            effects: vec![("coupling_fill_delay", vec![16.0, 0.25])],
             averaging: Mean,
             duration_s: 40.0,
             switch_on_s: 4.13,
@@ -159,7 +159,7 @@ pub fn cases() -> Vec<Case> {
         },
         Case {
             effects: vec![
-                ("coupling_fill_delay", vec![20.0, 0.28]),
+                ("coupling_fill_delay", vec![16.0, 0.28]),
                 ("hopper_drawdown", vec![0.005]),
             ],
             duration_s: 90.0,
