@@ -1,4 +1,10 @@
-//! Helpers shared by the dem crate's integration tests.
+//! Helpers shared by the dem crate's integration tests: bit fingerprints of a world, the
+//! LIGGGHTS runner of the peer comparisons and their statistics.
+// each test binary compiles this module and uses only part of it
+#![allow(dead_code)]
+
+pub mod liggghts;
+pub mod stats;
 
 use dem::World;
 

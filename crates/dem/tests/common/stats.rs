@@ -1,0 +1,55 @@
+//! Statistics of replicate runs (fills) for the peer comparisons.
+
+/// Mean, sample standard deviation and standard error of the mean of replicate values.
+#[derive(Debug, Clone, Copy)]
+pub struct Replicates {
+    /// Number of values.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation (n − 1).
+    pub sd: f64,
+    /// Standard error of the mean, sd/√n.
+    pub se: f64,
+}
+
+impl Replicates {
+    /// From at least two values.
+    pub fn of(x: &[f64]) -> Self {
+        let n = x.len();
+        assert!(n >= 2, "replicate statistics need at least two values");
+        let mean = x.iter().sum::<f64>() / n as f64;
+        let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+        Self {
+            n,
+            mean,
+            sd,
+            se: sd / (n as f64).sqrt(),
+        }
+    }
+}
+
+/// Two-sided 95 % quantile t(0.975, ν) of Student's t, ν rounded down (conservative) and
+/// at least 1.
+pub fn t975(dof: f64) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    let k = dof.floor().max(1.0) as usize;
+    if k <= 30 { T[k - 1] } else { 1.96 }
+}
+
+/// Welch's test of equal means at 95 %: the difference a − b, the tolerance
+/// t(0.975, ν)·√(SEa² + SEb²) with the Welch–Satterthwaite ν, and ν.
+pub fn welch_95(a: &Replicates, b: &Replicates) -> (f64, f64, f64) {
+    let (va, vb) = (a.se * a.se, b.se * b.se);
+    let se = (va + vb).sqrt();
+    let dof = if va + vb > 0.0 {
+        (va + vb).powi(2) / (va * va / (a.n - 1) as f64 + vb * vb / (b.n - 1) as f64)
+    } else {
+        (a.n + b.n - 2) as f64
+    };
+    (a.mean - b.mean, t975(dof) * se, dof)
+}
