@@ -2,7 +2,7 @@
 //! Every expected value is computed here from theory, never copied from the engine.
 
 mod common;
-use common::fingerprint;
+use common::{fingerprint, liggghts};
 use dem::{
     ClumpTemplate, ContactModel, Interaction, Material, MaterialId, MaterialTable, TriMesh, Vec3,
     World, WorldConfig, hertz_contact_time_s,
@@ -852,7 +852,9 @@ fn discharge_counts_mass_and_conserves_it() {
 
 /// Angle of repose on the shared deck (val_repose.in): 12 layers of R 0.04 spheres on a
 /// 0.1 m lattice inside a steel cylinder of radius 0.6, settled 3000 steps, cylinder removed,
-/// 6000 more steps. LIGGGHTS 3.8 (RESULTS.md): flank fit 16.8 deg, cone estimate 15.4 deg.
+/// 6000 more steps. The reference is LIGGGHTS 3.8 run on the deck now, through the same flank
+/// fit, when it is installed; otherwise its recorded figure (/work/shared/bench/RESULTS.md:
+/// flank fit 16.8 deg, cone estimate 15.4 deg), and the test says which.
 /// Same contact model as LIGGGHTS (rolling radius R* and LIGGGHTS' CDT normalisation
 /// |τ| = μr·Fn·R*·|ω⊥|/|ω_rel|; with EDEM's |τ| = μr·Fn·R* the heap stood at 20.4°).
 /// Slow: run with `--ignored`.
@@ -864,17 +866,32 @@ fn angle_of_repose_matches_liggghts() {
         rolling: dem::RollingModel::ConstantTorqueUnlimited,
         ..ContactModel::liggghts_cdt()
     });
+    let (peer, source) = if liggghts::available() {
+        let run = liggghts::run_deck("val_repose.in", &[], &[], "REPOSE done N=1056");
+        let (x, r): (Vec<Vec3>, Vec<f64>) = liggghts::dump_spheres(&run.read("repose_final.dump"))
+            .into_iter()
+            .unzip();
+        (
+            repose_flank_angle(&x, &r),
+            "LIGGGHTS 3.8 run on the deck now",
+        )
+    } else {
+        (
+            16.8,
+            "LIGGGHTS' recorded figure: LIGGGHTS not installed, not run",
+        )
+    };
     eprintln!(
-        "angle of repose (flank fit): {limited:.1} deg (rolling torque limited), {unlimited:.1} deg (unlimited, as LIGGGHTS); LIGGGHTS 16.8 deg"
+        "angle of repose (flank fit): {limited:.1} deg (rolling torque limited), {unlimited:.1} deg (unlimited, as LIGGGHTS); LIGGGHTS {peer:.1} deg ({source})"
     );
-    // LIGGGHTS gives 16.8 deg (flank); dynamic heaps of ~1000 spheres scatter by a few degrees
+    // dynamic heaps of ~1000 spheres scatter by a few degrees
     assert!(
-        (limited - 16.8).abs() < 4.0,
-        "repose {limited} deg vs LIGGGHTS 16.8"
+        (limited - peer).abs() < 4.0,
+        "repose {limited} deg vs LIGGGHTS {peer}"
     );
     assert!(
-        (unlimited - 16.8).abs() < 4.0,
-        "repose {unlimited} deg vs LIGGGHTS 16.8"
+        (unlimited - peer).abs() < 4.0,
+        "repose {unlimited} deg vs LIGGGHTS {peer}"
     );
 }
 

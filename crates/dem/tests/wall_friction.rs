@@ -53,12 +53,13 @@ const N_LID: usize = 162;
 const V_SLIDE_M_S: f64 = 0.004;
 /// Settling time before the plate moves \[s\].
 const SETTLE_S: f64 = 1.5;
-/// Slide distance \[m\] and the start of the steady window: in a first run of this set-up
-/// (LIGGGHTS, 0.02 m/s) μw,eff rose from 0.33 to a plateau ≈ 0.41 reached after ≈ 0.18 m.
-const SLIDE_M: f64 = 0.30;
-const STEADY_FROM_M: f64 = 0.20;
+/// Slide distance \[m\] and the start of the steady window: from the start of the slide
+/// μw,eff rises for ≈ 0.2–0.3 m (≈ 0.18 → 0.33 at 0.004 m/s) while the contacts on the plate
+/// rearrange; the window is the last 0.2 m, its trend is printed per run.
+const SLIDE_M: f64 = 0.50;
+const STEADY_FROM_M: f64 = 0.30;
 /// Blocks of the force average in the steady window.
-const STEADY_BLOCKS: usize = 10;
+const STEADY_BLOCKS: usize = 20;
 /// Fills (seeds of the random placement) per engine.
 const SEEDS: [u64; 3] = [1, 2, 3];
 
@@ -67,6 +68,8 @@ struct Case {
     mu_s_coal_coal: f64,
     mu_s_coal_steel: f64,
     mu_r: f64,
+    /// Plate surface speed \[m/s\].
+    v_slide_m_s: f64,
     g_coal_pa: f64,
     rho_coal: f64,
     r_min: f64,
@@ -89,7 +92,7 @@ fn toml_f64(t: &toml::Table, path: &[&str]) -> f64 {
 }
 
 impl Case {
-    fn calibrated() -> Self {
+    fn calibrated(v_slide_m_s: f64) -> Self {
         let cal: toml::Table = CALIBRATION.parse().expect("models/dem_calibration.toml");
         let sc: toml::Table = SCENARIO.parse().expect("models/cv014.toml");
         let r_max = toml_f64(&sc, &["dem", "fine_radius_m"]);
@@ -101,12 +104,13 @@ impl Case {
             * Material::new("coal", NU_COAL, g_coal_pa, rho_coal).rayleigh_time_s(r_min);
         let steps = |s: f64| (s / dt).round() as u64;
         let window = SLIDE_M - STEADY_FROM_M;
-        let block_steps = steps(window / STEADY_BLOCKS as f64 / V_SLIDE_M_S);
-        let blocks = (steps(SLIDE_M / V_SLIDE_M_S) / block_steps) as usize;
+        let block_steps = steps(window / STEADY_BLOCKS as f64 / v_slide_m_s);
+        let blocks = (steps(SLIDE_M / v_slide_m_s) / block_steps) as usize;
         Self {
             mu_s_coal_coal: toml_f64(&cal, &["mu_s_coal_coal"]),
             mu_s_coal_steel: toml_f64(&cal, &["mu_s_coal_steel"]),
             mu_r: toml_f64(&cal, &["mu_r"]),
+            v_slide_m_s,
             g_coal_pa,
             rho_coal,
             r_min,
@@ -127,7 +131,7 @@ impl Case {
 
     /// Slide distance at the end of block `k` \[m\].
     fn slide_at_block_end(&self, k: usize) -> f64 {
-        (k + 1) as f64 * self.block_steps as f64 * self.dt * V_SLIDE_M_S
+        (k + 1) as f64 * self.block_steps as f64 * self.dt * self.v_slide_m_s
     }
 }
 
@@ -184,6 +188,9 @@ struct Slide {
     fz_n: f64,
     /// μ of each block over the whole slide (for the printed trend).
     mu_blocks: Vec<f64>,
+    /// Least-squares slope of the blocks' μ over the steady window and its standard error
+    /// \[1/m\] (printed as a steadiness check).
+    trend_per_m: (f64, f64),
     wall_s: f64,
 }
 
@@ -192,12 +199,31 @@ fn steady(case: &Case, blocks: &[[f64; 3]], wall_s: f64) -> Slide {
     let w = &blocks[case.steady_from_block..];
     let fx = w.iter().map(|f| -f[0]).sum::<f64>() / w.len() as f64;
     let fz = w.iter().map(|f| -f[2]).sum::<f64>() / w.len() as f64;
+    let mu_blocks: Vec<f64> = blocks.iter().map(|f| f[0] / f[2]).collect();
+    let pts: Vec<(f64, f64)> = (case.steady_from_block..case.blocks)
+        .map(|k| (case.slide_at_block_end(k), mu_blocks[k]))
+        .collect();
     Slide {
         mu: fx / fz,
         fz_n: fz,
-        mu_blocks: blocks.iter().map(|f| f[0] / f[2]).collect(),
+        mu_blocks,
+        trend_per_m: slope(&pts),
         wall_s,
     }
+}
+
+/// Least-squares slope of y on x and its standard error.
+fn slope(pts: &[(f64, f64)]) -> (f64, f64) {
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx = pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+    let b = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
+    let rss = pts
+        .iter()
+        .map(|p| (p.1 - my - b * (p.0 - mx)).powi(2))
+        .sum::<f64>();
+    (b, (rss / (n - 2.0) / sxx).sqrt())
 }
 
 /// This engine on one fill with contact law `model` for every pair.
@@ -246,7 +272,7 @@ fn run_ours(case: &Case, atoms: &[DataAtom], model: ContactModel) -> Slide {
     w.run(case.settle_steps);
     // the plate starts to slide (LIGGGHTS re-defines the mesh, which drops its history)
     w.reset_wall_contact_history(floor).unwrap();
-    w.set_conveyor_velocity(floor, Vec3::new(V_SLIDE_M_S, 0.0, 0.0))
+    w.set_conveyor_velocity(floor, Vec3::new(case.v_slide_m_s, 0.0, 0.0))
         .unwrap();
     let mut blocks = vec![];
     for _ in 0..case.blocks {
@@ -274,7 +300,7 @@ fn run_liggghts(case: &Case, atoms: &[DataAtom]) -> Slide {
             (case.blocks as u64 * case.block_steps).to_string(),
         ),
         ("NBLOCK", case.block_steps.to_string()),
-        ("VSLIDE", f(V_SLIDE_M_S)),
+        ("VSLIDE", f(case.v_slide_m_s)),
         ("ECOAL", f(case.coal().youngs_modulus_pa())),
         ("NUCOAL", f(NU_COAL)),
         ("ESTEEL", f(steel.youngs_modulus_pa())),
@@ -314,9 +340,12 @@ fn print_runs(label: &str, case: &Case, runs: &[Slide]) {
             .map(|k| format!("{:.2} m {:.3}", case.slide_at_block_end(k), r.mu_blocks[k]))
             .collect();
         eprintln!(
-            "  {label} fill {s}: μw,eff {:.4} (φw {:.2}°), Fz {:.0} N, {:.0} s wall; by slide: {}",
+            "  {label} fill {s}: μw,eff {:.4} (φw {:.2}°), window trend {:+.3} ± {:.3} per 0.1 m, \
+             Fz {:.0} N, {:.0} s wall; by slide: {}",
             r.mu,
             deg(r.mu),
+            0.1 * r.trend_per_m.0,
+            0.1 * r.trend_per_m.1,
             r.fz_n,
             r.wall_s,
             trend.join(", ")
@@ -336,12 +365,21 @@ fn row(label: &str, r: &Replicates) {
     );
 }
 
+/// LIGGGHTS 3.8's `hertz tangential history rolling_friction cdt` in this engine.
+fn peer_law() -> ContactModel {
+    ContactModel {
+        rolling: RollingModel::ConstantTorqueUnlimited,
+        rolling_radius: RollingRadius::Effective,
+        ..ContactModel::default()
+    }
+}
+
 #[test]
 #[ignore = "slow: 3 fills in each engine, ≈ 1.2 M particle-steps … minutes each (wall friction vs LIGGGHTS)"]
 fn wall_friction_on_steel_matches_liggghts() {
-    let case = Case::calibrated();
+    let case = Case::calibrated(V_SLIDE_M_S);
     eprintln!(
-        "wall test: {} coal + {} lid spheres R {}–{} m, μs coal–coal {} coal–steel {}, μr {}, \
+        "wall test: {} coal + {} lid spheres R {:.3}–{:.3} m, μs coal–coal {} coal–steel {}, μr {}, \
          Δt {:.4e} s, plate {} m/s over {} m, steady window {}–{} m in {} blocks",
         N_COAL,
         N_LID,
@@ -351,19 +389,17 @@ fn wall_friction_on_steel_matches_liggghts() {
         case.mu_s_coal_steel,
         case.mu_r,
         case.dt,
-        V_SLIDE_M_S,
+        case.v_slide_m_s,
         SLIDE_M,
         STEADY_FROM_M,
         SLIDE_M,
         STEADY_BLOCKS
     );
     let fills: Vec<Vec<DataAtom>> = SEEDS.iter().map(|&s| fill(&case, s)).collect();
-    let peer_law = ContactModel {
-        rolling: RollingModel::ConstantTorqueUnlimited,
-        rolling_radius: RollingRadius::Effective,
-        ..ContactModel::default()
-    };
-    let ours: Vec<Slide> = fills.iter().map(|a| run_ours(&case, a, peer_law)).collect();
+    let ours: Vec<Slide> = fills
+        .iter()
+        .map(|a| run_ours(&case, a, peer_law()))
+        .collect();
     print_runs("ours (LIGGGHTS' rolling law)", &case, &ours);
     let product: Vec<Slide> = fills
         .iter()
@@ -395,7 +431,7 @@ fn wall_friction_on_steel_matches_liggghts() {
         "wall friction on steel, μw,eff = −Fx/−Fz on the plate (φw = atan μw,eff); σn {:.1} kPa, \
          inertial number v·√(ρp/σn) {:.1e}:",
         sigma_pa / 1e3,
-        V_SLIDE_M_S * (case.rho_coal / sigma_pa).sqrt()
+        case.v_slide_m_s * (case.rho_coal / sigma_pa).sqrt()
     );
     row("ours, LIGGGHTS' rolling law", &o);
     let theirs = if liggghts::available() {
@@ -446,5 +482,41 @@ fn wall_friction_on_steel_matches_liggghts() {
         l.mean,
         l.se,
         d.abs()
+    );
+}
+
+/// The plate speed of the comparison is slow enough for μw,eff not to depend on it: this
+/// engine (LIGGGHTS' rolling law) on the same fills at half the speed, over the same slide
+/// distance, agrees within the fill-to-fill scatter (Welch's t at 95 % on the measured SEs).
+#[test]
+#[ignore = "slow: 3 fills at two plate speeds, this engine only (rate check of the wall test)"]
+fn wall_friction_does_not_depend_on_the_plate_speed() {
+    let fast = Case::calibrated(V_SLIDE_M_S);
+    let slow = Case::calibrated(0.5 * V_SLIDE_M_S);
+    let fills: Vec<Vec<DataAtom>> = SEEDS.iter().map(|&s| fill(&fast, s)).collect();
+    let at = |case: &Case| -> Vec<Slide> {
+        fills
+            .iter()
+            .map(|a| run_ours(case, a, peer_law()))
+            .collect()
+    };
+    let (f, s) = (at(&fast), at(&slow));
+    print_runs(&format!("ours at {} m/s", fast.v_slide_m_s), &fast, &f);
+    print_runs(&format!("ours at {} m/s", slow.v_slide_m_s), &slow, &s);
+    let rf = Replicates::of(&f.iter().map(|r| r.mu).collect::<Vec<_>>());
+    let rs = Replicates::of(&s.iter().map(|r| r.mu).collect::<Vec<_>>());
+    row(&format!("ours at {} m/s", fast.v_slide_m_s), &rf);
+    row(&format!("ours at {} m/s", slow.v_slide_m_s), &rs);
+    let (d, tol, dof) = welch_95(&rf, &rs);
+    eprintln!("  fast − slow: Δμ {d:+.4}, tolerance ± {tol:.4} (Welch 95 %, ν {dof:.1})");
+    assert!(
+        d.abs() <= tol,
+        "μw,eff depends on the plate speed: {:.4} ± {:.4} at {} m/s vs {:.4} ± {:.4} at {} m/s",
+        rf.mean,
+        rf.se,
+        fast.v_slide_m_s,
+        rs.mean,
+        rs.se,
+        slow.v_slide_m_s
     );
 }
