@@ -7,7 +7,7 @@
 //! frictionless side walls (they hold the bed in place without carrying its weight). After
 //! settling, the plate's surface slides along x at a constant slow speed (a conveyor surface:
 //! the plate stays in place, so no edge passes under the bed) and the force the particles
-//! exert on it is averaged in blocks. μw,eff = −Fx / −Fz over the steady part of the slide,
+//! exert on it is averaged in blocks. μw,eff = −Fx / −Fz over the last 0.2 m of a 0.5 m slide,
 //! φw = atan μw,eff. Both engines start from the same particles (positions, radii, densities,
 //! written to a LIGGGHTS data file) and run the same time step, contact law and schedule.
 //!
@@ -17,6 +17,12 @@
 //! [`RollingRadius::Effective`]). The product's own rolling law (EDEM: each particle's radius,
 //! torque limited) has no LIGGGHTS 3.8 equivalent; it is run in this engine alone and printed
 //! beside the comparison.
+//!
+//! Measured (LIGGGHTS 3.8.0 from Debian, one core each): ours 0.3819 ± 0.0030 (φw 20.9°),
+//! LIGGGHTS 0.3649 ± 0.0055 (20.1°), Δ +0.0170 within ± 0.0199 (Welch 95 %); the product's
+//! rolling law 0.3514 ± 0.0048 (19.4°); the coal's lab φw is 46° (tan 1.04, above the
+//! contact's μs 0.49: no bed of these spheres reaches it on a flat plate). The plate speed is
+//! not yet quasi-static (see [`V_SLIDE_M_S`]; the rate check fails).
 //!
 //! Slow: `cargo test --release -p dem --test wall_friction -- --ignored`.
 
@@ -49,16 +55,21 @@ const CELL_M: f64 = 1.0;
 /// Coal and lid particle counts.
 const N_COAL: usize = 324;
 const N_LID: usize = 162;
-/// Plate surface speed \[m/s\]: inertial number I = v·√(ρp/σn) ≈ 1.5e-3 at σn ≈ 12 kPa.
+/// Plate surface speed \[m/s\]: inertial number I = v·√(ρp/σn) ≈ 1.5e-3 at σn ≈ 12 kPa. Not
+/// slow enough: at half of it this engine's μw,eff is 0.026 lower (0.3557 ± 0.0036), beyond
+/// the scatter, and `wall_friction_does_not_depend_on_the_plate_speed` fails.
 const V_SLIDE_M_S: f64 = 0.004;
 /// Settling time before the plate moves \[s\].
 const SETTLE_S: f64 = 1.5;
-/// Slide distance \[m\] and the start of the steady window: from the start of the slide
-/// μw,eff rises for ≈ 0.2–0.3 m (≈ 0.18 → 0.33 at 0.004 m/s) while the contacts on the plate
-/// rearrange; the window is the last 0.2 m, its trend is printed per run.
+/// Slide distance \[m\] and the start of the averaging window: μw,eff rises from ≈ 0.18 over
+/// the first ≈ 0.3 m of slide while the bed over the plate rearranges. In the window (the
+/// last 0.2 m) LIGGGHTS' runs have levelled (trend −0.010 … +0.009 per 0.1 m), this engine's
+/// still rise (+0.007 … +0.037 per 0.1 m). The likely cause is the closed cell: the bed over
+/// the plate keeps rearranging against its end walls; a cell periodic along the slide would
+/// remove them, and `dem` has no periodic boundaries. The trend of every run is printed.
 const SLIDE_M: f64 = 0.50;
 const STEADY_FROM_M: f64 = 0.30;
-/// Blocks of the force average in the steady window.
+/// Blocks of the force average in the averaging window.
 const STEADY_BLOCKS: usize = 20;
 /// Fills (seeds of the random placement) per engine.
 const SEEDS: [u64; 3] = [1, 2, 3];
@@ -188,7 +199,7 @@ struct Slide {
     fz_n: f64,
     /// μ of each block over the whole slide (for the printed trend).
     mu_blocks: Vec<f64>,
-    /// Least-squares slope of the blocks' μ over the steady window and its standard error
+    /// Least-squares slope of the blocks' μ over the averaging window and its standard error
     /// \[1/m\] (printed as a steadiness check).
     trend_per_m: (f64, f64),
     wall_s: f64,
@@ -375,12 +386,12 @@ fn peer_law() -> ContactModel {
 }
 
 #[test]
-#[ignore = "slow: 3 fills in each engine, ≈ 1.2 M particle-steps … minutes each (wall friction vs LIGGGHTS)"]
+#[ignore = "slow: ≈ 18 min on one core (3 fills × 1.0e6 steps of 486 spheres in each engine and with the product's rolling law; wall friction vs LIGGGHTS)"]
 fn wall_friction_on_steel_matches_liggghts() {
     let case = Case::calibrated(V_SLIDE_M_S);
     eprintln!(
         "wall test: {} coal + {} lid spheres R {:.3}–{:.3} m, μs coal–coal {} coal–steel {}, μr {}, \
-         Δt {:.4e} s, plate {} m/s over {} m, steady window {}–{} m in {} blocks",
+         Δt {:.4e} s, plate {} m/s over {} m, averaging window {}–{} m in {} blocks",
         N_COAL,
         N_LID,
         case.r_min,
@@ -489,7 +500,7 @@ fn wall_friction_on_steel_matches_liggghts() {
 /// engine (LIGGGHTS' rolling law) on the same fills at half the speed, over the same slide
 /// distance, agrees within the fill-to-fill scatter (Welch's t at 95 % on the measured SEs).
 #[test]
-#[ignore = "slow: 3 fills at two plate speeds, this engine only (rate check of the wall test)"]
+#[ignore = "slow: ≈ 15 min on one core (3 fills at two plate speeds, this engine only; rate check of the wall test)"]
 fn wall_friction_does_not_depend_on_the_plate_speed() {
     let fast = Case::calibrated(V_SLIDE_M_S);
     let slow = Case::calibrated(0.5 * V_SLIDE_M_S);
