@@ -500,7 +500,7 @@ fn wall_friction_on_steel_matches_liggghts() {
 /// engine (LIGGGHTS' rolling law) on the same fills at half the speed, over the same slide
 /// distance, agrees within the fill-to-fill scatter (Welch's t at 95 % on the measured SEs).
 #[test]
-#[ignore = "slow: ≈ 15 min on one core (3 fills at two plate speeds, this engine only; rate check of the wall test)"]
+#[ignore = "slow: ≈ 17 min on one core (3 fills at two plate speeds, this engine only; rate check of the wall test)"]
 fn wall_friction_does_not_depend_on_the_plate_speed() {
     let fast = Case::calibrated(V_SLIDE_M_S);
     let slow = Case::calibrated(0.5 * V_SLIDE_M_S);
