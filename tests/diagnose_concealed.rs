@@ -239,7 +239,7 @@ fn motor_magnetizing_is_named() {
 }
 
 #[test]
-#[ignore = "slow tier: ~70 s (90 s recording)"]
+#[ignore = "known limitation (slow tier, ~100 s): beside the drawdown, a delay chamber 5× slower than the data sheet is absorbed by the fill-law priors and not named; see docs/diagnose.md"]
 fn combined_fill_delay_and_drawdown_are_both_named() {
     let (c, d) = run("combined_fill_delay_drawdown");
     check(&c, &d);
