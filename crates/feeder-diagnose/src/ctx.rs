@@ -186,6 +186,12 @@ impl<'a, M: StartModel + ?Sized> Ctx<'a, M> {
         c
     }
 
+    /// Mean interval of the recording's samples, s.
+    pub fn mean_interval_s(&self) -> f64 {
+        let t = self.t;
+        (t[t.len() - 1] - t[0]) / (t.len().max(2) - 1) as f64
+    }
+
     /// Set the mode (machine list, cache).
     pub fn set_mode(&mut self, mode: LoadMode) {
         self.mode = mode;

@@ -367,8 +367,7 @@ pub fn resolves(mode_hz: f64, interval_s: f64) -> bool {
 /// Set [`Candidate::unresolved_hz`] of every candidate for the recording's mean sample
 /// interval.
 pub fn mark_unresolved<M: StartModel + ?Sized>(ctx: &Ctx<'_, M>, cands: &mut [Candidate]) {
-    let t = ctx.t;
-    let interval_s = (t[t.len() - 1] - t[0]) / (t.len().max(2) - 1) as f64;
+    let interval_s = ctx.mean_interval_s();
     for c in cands.iter_mut() {
         let f = &c.fitted;
         c.unresolved_hz = f

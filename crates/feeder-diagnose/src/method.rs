@@ -309,7 +309,7 @@ fn calibrate<M: StartModel + ?Sized>(
     };
     // coarse samples leave the switch-on and the run-up's length to trade off: start from
     // the aligned switch-on and half a sample either side
-    let interval = (ctx.t[ctx.t.len() - 1] - ctx.t[0]) / (ctx.t.len() - 1) as f64;
+    let interval = ctx.mean_interval_s();
     let offsets: Vec<f64> = if interval > 0.1 && al.halfwidth > 1e-3 {
         vec![
             al.offset,
@@ -748,7 +748,7 @@ fn candidates<M: StartModel + ?Sized>(
         .zip(sig)
         .map(|((m, y), s)| (y - m) / s)
         .collect();
-    let interval = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    let interval = ctx.mean_interval_s();
     let min_samples = if interval > 0.5 { 2 } else { 3 };
     if left.len() == t.len()
         && signal::excess_windows(t, &left, 1.0, (3.0 * interval).max(0.5), 1.0, min_samples)
