@@ -364,6 +364,27 @@ fn print_runs(label: &str, case: &Case, runs: &[Slide]) {
     }
 }
 
+/// μw,eff statistics over the fills.
+fn mu_of(runs: &[Slide]) -> Replicates {
+    Replicates::of(&runs.iter().map(|r| r.mu).collect::<Vec<_>>())
+}
+
+/// Physics, independent of LIGGGHTS: the plate is flat and every plate contact's tangential
+/// force is capped at μs × its normal force (Coulomb); rolling resistance acts as a torque on
+/// the particle, never as a force on the plate. So −Fx ≤ μs·(−Fz) in every step, up to
+/// normal damping at contacts that are opening, which averages out. Margin: the one-sided
+/// 95 % t of the fill-to-fill SE (the bound fails only if the mean lies significantly above
+/// μs).
+fn assert_below_coulomb(label: &str, r: &Replicates, mu_s: f64) {
+    let margin = t975(r.n as f64 - 1.0) * r.se;
+    assert!(
+        r.mean <= mu_s + margin,
+        "{label}: μw,eff {:.4} ± {:.4} above the Coulomb limit μs {mu_s} + {margin:.4}",
+        r.mean,
+        r.se
+    );
+}
+
 fn row(label: &str, r: &Replicates) {
     eprintln!(
         "  {label:<34} {:.4} ± {:.4} (SD {:.4}, {} fills)   φw {:.2}° ± {:.2}°",
@@ -417,25 +438,12 @@ fn wall_friction_on_steel_matches_liggghts() {
         .map(|a| run_ours(&case, a, ContactModel::default()))
         .collect();
     print_runs("ours (product's rolling law)", &case, &product);
-    let o = Replicates::of(&ours.iter().map(|r| r.mu).collect::<Vec<_>>());
-    let p = Replicates::of(&product.iter().map(|r| r.mu).collect::<Vec<_>>());
+    let o = mu_of(&ours);
+    let p = mu_of(&product);
 
-    // Physics, independent of LIGGGHTS: the plate is flat and every plate contact's
-    // tangential force is capped at μs × its normal force (Coulomb); rolling resistance
-    // acts as a torque on the particle, never as a force on the plate. So −Fx ≤ μs·(−Fz) in
-    // every step, up to normal damping at contacts that are opening, which averages out.
-    // Margin: the one-sided 95 % t of the fill-to-fill SE (the bound fails only if the mean
-    // lies significantly above μs).
     let mu_s = case.mu_s_coal_steel;
-    for (label, r) in [("LIGGGHTS' rolling law", &o), ("product's rolling law", &p)] {
-        let margin = t975(r.n as f64 - 1.0) * r.se;
-        assert!(
-            r.mean <= mu_s + margin,
-            "ours ({label}): μw,eff {:.4} ± {:.4} above the Coulomb limit μs {mu_s} + {margin:.4}",
-            r.mean,
-            r.se
-        );
-    }
+    assert_below_coulomb("ours (LIGGGHTS' rolling law)", &o, mu_s);
+    assert_below_coulomb("ours (product's rolling law)", &p, mu_s);
 
     let sigma_pa = ours[0].fz_n / (CELL_M * CELL_M);
     eprintln!(
@@ -448,7 +456,7 @@ fn wall_friction_on_steel_matches_liggghts() {
     let theirs = if liggghts::available() {
         let l: Vec<Slide> = fills.iter().map(|a| run_liggghts(&case, a)).collect();
         print_runs("LIGGGHTS 3.8", &case, &l);
-        Some(Replicates::of(&l.iter().map(|r| r.mu).collect::<Vec<_>>()))
+        Some(mu_of(&l))
     } else {
         None
     };
@@ -470,12 +478,7 @@ fn wall_friction_on_steel_matches_liggghts() {
         liggghts::skip_notice("wall_friction_on_steel_matches_liggghts");
         return;
     };
-    let margin = t975(l.n as f64 - 1.0) * l.se;
-    assert!(
-        l.mean <= mu_s + margin,
-        "LIGGGHTS: μw,eff {:.4} above the Coulomb limit μs {mu_s} + {margin:.4}",
-        l.mean
-    );
+    assert_below_coulomb("LIGGGHTS", &l, mu_s);
     // Tolerance from the measured scatter: Welch's t at 95 % on the fill-to-fill SEs of both
     // engines (no assumed figure).
     let (d, tol, dof) = welch_95(&o, &l);
@@ -514,8 +517,8 @@ fn wall_friction_does_not_depend_on_the_plate_speed() {
     let (f, s) = (at(&fast), at(&slow));
     print_runs(&format!("ours at {} m/s", fast.v_slide_m_s), &fast, &f);
     print_runs(&format!("ours at {} m/s", slow.v_slide_m_s), &slow, &s);
-    let rf = Replicates::of(&f.iter().map(|r| r.mu).collect::<Vec<_>>());
-    let rs = Replicates::of(&s.iter().map(|r| r.mu).collect::<Vec<_>>());
+    let rf = mu_of(&f);
+    let rs = mu_of(&s);
     row(&format!("ours at {} m/s", fast.v_slide_m_s), &rf);
     row(&format!("ours at {} m/s", slow.v_slide_m_s), &rs);
     let (d, tol, dof) = welch_95(&rf, &rs);
