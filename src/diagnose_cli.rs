@@ -183,20 +183,10 @@ pub fn run(a: &DiagnoseArgs) -> Result<()> {
 /// Write `path` through a temporary file beside it and a rename, so an interrupted run
 /// never leaves a half-written file.
 fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let name = path
-        .file_name()
-        .with_context(|| format!("{}: not a file name", path.display()))?;
-    // the extension stays (the plot's format is read from it)
-    let mut tmp_name = std::ffi::OsString::from(".partial-");
-    tmp_name.push(name);
-    let tmp = path.with_file_name(tmp_name);
-    let written = write(&tmp).with_context(|| format!("write {}", tmp.display()));
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("rename {} to {}", tmp.display(), path.display()))
+    feeder_model::atomic::write_with(path, |tmp| {
+        write(tmp).with_context(|| format!("write {}", tmp.display()))
+    })
+    .with_context(|| format!("write {}", path.display()))
 }
 
 /// The wall-time target of one diagnosis of a 35 s recording at 50 Hz on a 2-core machine.

@@ -624,3 +624,53 @@ fn particle_density_key_is_checked_and_reaches_every_model() {
         feeder_dem::full_hopper::cache_key(&fh0)
     );
 }
+
+/// A belt run restored from the fill's checkpoint gives the same digits as the run that
+/// wrote it, on one thread and on two: the engine sums every force in an order fixed by its
+/// lists, and the checkpoint keeps the model's own stepping state (the sample accumulator,
+/// the outlet servo's accumulator, the resupply's step counter, the top-up's progress).
+/// Exact equality is the property: any rounding difference grows chaotically in a granular
+/// flow, so a tolerance would hide the loss of reproducibility, not allow for it.
+#[test]
+fn a_run_restored_from_its_checkpoint_gives_the_same_digits() {
+    let mut st = small(0.3, 0.45);
+    st.threads = 2;
+    st.resupply = true;
+    st.fill_top_up = true;
+    st.overburden_at_outlet = true;
+    let law = Some(constant(2000.0));
+    let belt_run = |m: &mut FeederDem| -> Vec<feeder_dem::Sample> {
+        m.set_belt_speed(0.7).unwrap();
+        let mut out = vec![];
+        for _ in 0..3 {
+            m.advance(0.2).unwrap();
+            out.push(m.take_sample().unwrap());
+        }
+        out.push(feeder_dem::Sample {
+            // the particles themselves, to the bit
+            t_s: m.world.positions().iter().map(|x| x.x + x.y + x.z).sum(),
+            ..Default::default()
+        });
+        out
+    };
+    let mut m = FeederDem::new(&st, law).unwrap();
+    m.set_belt_speed(0.0).unwrap();
+    m.advance(0.4).unwrap();
+    m.take_sample().unwrap();
+    // saved between two samples, with the accumulators part-way
+    m.advance(0.05).unwrap();
+    let bytes = m.save().unwrap();
+    let continued = belt_run(&mut m);
+    assert!(continued[2].shear_belt_n > 0.0, "the belt carries the bed");
+    for threads in [2, 1] {
+        let mut s = st.clone();
+        s.threads = threads;
+        let restored = belt_run(&mut FeederDem::load(&bytes, &s, law).unwrap());
+        // Debug prints every f64 to its shortest round-trip form: equal text, equal bits
+        assert_eq!(
+            format!("{continued:?}"),
+            format!("{restored:?}"),
+            "restored on {threads} thread(s)"
+        );
+    }
+}

@@ -149,7 +149,7 @@ pub mod top_up {
 }
 
 /// Progress of the fill's top-up (`[dem] fill_top_up`).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 struct TopUp {
     rounds: usize,
     last_t_s: f64,
@@ -264,11 +264,26 @@ pub struct FeederDem {
     resupply_steps: u64,
 }
 
+/// Wall forces summed since the last [`FeederDem::take_sample`].
 #[derive(Debug, Clone, Copy, Default)]
 struct Acc {
     n: u64,
     f: [Vec3; 4],
     lid_f: f64,
+}
+
+/// What a checkpoint keeps of the model's own stepping state besides the world: the
+/// sample accumulator, the overburden gain's accumulator, the resupply's step counter and
+/// the top-up's progress. With it a run restored from a checkpoint continues with the same
+/// digits as the run that wrote it.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+struct StepState {
+    acc_n: u64,
+    acc_f: [[f64; 3]; 4],
+    acc_lid_f: f64,
+    gain_acc: (u64, f64),
+    resupply_steps: u64,
+    top_up: TopUp,
 }
 
 /// Translational kinetic energy over N·m̄·g·r̄ (N spheres, m̄ and r̄ their means): ≈ 0 for a
@@ -978,6 +993,14 @@ impl FeederDem {
             resupplied_kg: self.resupplied_kg,
             lid_home_z: self.lid_home_z.clone(),
             topped_up_kg: self.topped_up_kg,
+            step_state: Some(StepState {
+                acc_n: self.acc.n,
+                acc_f: self.acc.f.map(|v| [v.x, v.y, v.z]),
+                acc_lid_f: self.acc.lid_f,
+                gain_acc: self.gain_acc,
+                resupply_steps: self.resupply_steps,
+                top_up: self.top_up,
+            }),
         })
         .map_err(|e| FeederDemError::Checkpoint(e.to_string()))?;
         let mut out = (meta.len() as u64).to_le_bytes().to_vec();
@@ -1008,6 +1031,18 @@ impl FeederDem {
             Overburden::None => None,
             _ => overburden,
         };
+        // a checkpoint without the stepping state (an older cached fill) is a finished fill
+        let step = meta.step_state.unwrap_or(StepState {
+            acc_n: 0,
+            acc_f: [[0.0; 3]; 4],
+            acc_lid_f: 0.0,
+            gain_acc: (0, 0.0),
+            resupply_steps: 0,
+            top_up: TopUp {
+                done: true,
+                ..TopUp::default()
+            },
+        });
         Ok(Self {
             world,
             geometry: generate(settings)?,
@@ -1021,14 +1056,14 @@ impl FeederDem {
             resupplied_kg: meta.resupplied_kg,
             lid_home_z: meta.lid_home_z,
             topped_up_kg: meta.topped_up_kg,
-            // a checkpoint is a finished fill
-            top_up: TopUp {
-                done: true,
-                ..TopUp::default()
+            top_up: step.top_up,
+            acc: Acc {
+                n: step.acc_n,
+                f: step.acc_f.map(|[x, y, z]| Vec3::new(x, y, z)),
+                lid_f: step.acc_lid_f,
             },
-            acc: Acc::default(),
-            gain_acc: (0, 0.0),
-            resupply_steps: 0,
+            gain_acc: step.gain_acc,
+            resupply_steps: step.resupply_steps,
         })
     }
 }
@@ -1047,6 +1082,8 @@ struct CkptMeta {
     lid_home_z: Option<Vec<f64>>,
     #[serde(default)]
     topped_up_kg: f64,
+    #[serde(default)]
+    step_state: Option<StepState>,
 }
 
 fn one() -> f64 {

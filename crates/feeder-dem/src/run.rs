@@ -307,7 +307,7 @@ pub fn prepare(
         }
     }
     let bytes = m.save()?;
-    std::fs::write(&ckpt, bytes).map_err(|e| io_err(&ckpt, e))?;
+    feeder_model::atomic::write(&ckpt, bytes).map_err(|e| io_err(&ckpt, e))?;
     Ok((m, false, rows, t0.elapsed().as_secs_f64()))
 }
 
@@ -784,7 +784,7 @@ pub fn run_startup_rows(
         warnings,
     };
     let js = out.join("summary.json");
-    std::fs::write(
+    feeder_model::atomic::write(
         &js,
         serde_json::to_string_pretty(&summary).map_err(|e| io_err(&js, e))?,
     )

@@ -192,5 +192,5 @@ pub fn write(path: &Path, s: &Surrogate, source: &str) -> Result<(), FeederDemEr
         let _ = writeln!(t, "  [{f:.3}, {f:.3}, {f:.3}],  # {v} m/s");
     }
     let _ = writeln!(t, "]");
-    std::fs::write(path, t).map_err(|e| io_err(path, e))
+    feeder_model::atomic::write(path, t).map_err(|e| io_err(path, e))
 }

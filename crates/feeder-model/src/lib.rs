@@ -5,6 +5,7 @@
 //! tables that put every figure beside the case study's.
 #![warn(missing_docs)]
 
+pub mod atomic;
 pub mod calc;
 pub mod dem_table;
 pub mod recording;

@@ -294,7 +294,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             ..Default::default()
         };
         if let Ok(t) = toml::to_string(&f) {
-            let _ = std::fs::write(&partial, t);
+            let _ = feeder_model::atomic::write(&partial, t);
         }
     };
     let c = calibrate(
@@ -391,7 +391,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         let _ = writeln!(out, "{} left as it is", path.display());
     }
     let js = dir.join("calibration.json");
-    std::fs::write(
+    feeder_model::atomic::write(
         &js,
         serde_json::to_string_pretty(&c).map_err(|e| io_err(&js, e))?,
     )

@@ -310,7 +310,8 @@ pub fn calibration_run(
             .unwrap_or_default()
     } else {
         let s = settle_of(&m, &rows, st.fill_time_s);
-        let _ = std::fs::write(&side, serde_json::to_vec_pretty(&s).unwrap_or_default());
+        let _ =
+            feeder_model::atomic::write(&side, serde_json::to_vec_pretty(&s).unwrap_or_default());
         s
     };
     let t_end = st.fill_time_s + st.ramp_time_s + st.steady_time_s;

@@ -89,7 +89,7 @@ pub fn write_calibration(
         "{FILE_HEADER}{}",
         toml::to_string(&f).map_err(|e| io_err(path, e))?
     );
-    std::fs::write(path, text).map_err(|e| io_err(path, e))
+    feeder_model::atomic::write(path, text).map_err(|e| io_err(path, e))
 }
 
 /// The current UTC time as `YYYY-MM-DD HH:MM:SS`.

@@ -333,7 +333,7 @@ pub fn run_cli(
     files.push(png);
     let json = dir.join("full_hopper.json");
     let text = serde_json::to_string_pretty(&(&spec, &laws, &r)).map_err(|e| io_err(&json, e))?;
-    std::fs::write(&json, text).map_err(|e| io_err(&json, e))?;
+    feeder_model::atomic::write(&json, text).map_err(|e| io_err(&json, e))?;
     files.push(json);
     if opts.write_vtk
         && let Some(m) = &m

@@ -582,10 +582,10 @@ pub fn run_or_load(
     }
     let mut m = FullHopper::new(spec)?;
     let r = m.settle_and_measure(bar)?;
-    std::fs::write(&ckpt, m.save(&r)?).map_err(|e| io_err(&ckpt, e))?;
+    feeder_model::atomic::write(&ckpt, m.save(&r)?).map_err(|e| io_err(&ckpt, e))?;
     let text =
         serde_json::to_string_pretty(&r).map_err(|e| FeederDemError::Checkpoint(e.to_string()))?;
-    std::fs::write(&json, text).map_err(|e| io_err(&json, e))?;
+    feeder_model::atomic::write(&json, text).map_err(|e| io_err(&json, e))?;
     Ok((Some(m), r, false))
 }
 

@@ -452,7 +452,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         files,
     };
     let js = serde_json::to_string_pretty(&report).map_err(|e| io_err(&json_path, e))?;
-    std::fs::write(&json_path, &js).map_err(|e| io_err(&json_path, e))?;
+    feeder_model::atomic::write(&json_path, &js).map_err(|e| io_err(&json_path, e))?;
     if args.json {
         writeln!(out, "{js}").map_err(w)?;
         return Ok(report);
