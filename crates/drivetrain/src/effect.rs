@@ -21,9 +21,10 @@ pub enum Effect {
     /// Delay-chamber fill dynamics differ from the data: working fill starts at
     /// `initial_fill` and approaches 1 with time constant `tau_s`.
     CouplingFillDelay {
-        /// Delay-chamber drain time constant \[s\] (0.3–20).
+        /// Delay-chamber drain time constant \[s\] (0.3–90: from an open drain to a nearly
+        /// blocked nozzle that takes over a minute).
         tau_s: f64,
-        /// Working-circuit fill at standstill \[-\] (0.2–1).
+        /// Working-circuit fill at standstill \[-\] (0.1–1).
         initial_fill: f64,
     },
     /// Static hopper shear above the dynamic one over the first belt travel (bulk solid
@@ -150,7 +151,7 @@ impl Effect {
             b("source_r_ohm", 0.0, 0.2, "ohm"),
             b("source_x_ohm", 0.0, 0.3, "ohm"),
         ];
-        const FILL: &[ParamBound] = &[b("tau_s", 0.3, 20.0, "s"), b("initial_fill", 0.2, 1.0, "1")];
+        const FILL: &[ParamBound] = &[b("tau_s", 0.3, 90.0, "s"), b("initial_fill", 0.1, 1.0, "1")];
         const BREAK: &[ParamBound] = &[
             b("static_factor", 1.0, 2.0, "1"),
             b("travel_m", 0.01, 2.0, "m"),

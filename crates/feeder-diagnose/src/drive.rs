@@ -691,6 +691,41 @@ fn describe(e: &Effect) -> String {
 mod tests {
     use super::*;
 
+    /// An effect that stands for a machine parameter beyond its prior must reach at least as
+    /// far on its side as the calibrated machine can: else a recording the machine already
+    /// reads at its hard bound's side (a drain slower than the effect's range) is explained
+    /// worse by the effect than by the machine, and the effect can never be named.
+    #[test]
+    fn an_effect_reaches_as_far_as_the_machine_parameter_it_stands_for() {
+        let m = DriveModel::default_drive().unwrap();
+        for mode in [LoadMode::Loaded, LoadMode::Empty] {
+            let machine = m.machine(mode);
+            for info in m.catalogue() {
+                for b in &info.beyond {
+                    let Some(q) = machine.iter().find(|q| q.name == b.machine_param) else {
+                        continue;
+                    };
+                    let e = info
+                        .params
+                        .iter()
+                        .find(|p| p.name == b.effect_param)
+                        .unwrap();
+                    let ((qlo, qhi), (elo, ehi)) = ((q.lo, q.hi), (e.lo, e.hi));
+                    let reaches = match b.side {
+                        Side::Above => ehi >= qhi,
+                        Side::Below => elo <= qlo,
+                        Side::Either => elo <= qlo && ehi >= qhi,
+                    };
+                    assert!(
+                        reaches,
+                        "{}.{} spans {elo}–{ehi}, the machine's {} {qlo}–{qhi} ({:?})",
+                        info.name, b.effect_param, b.machine_param, b.side
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn the_belt_mode_is_the_reference_datas_and_only_the_strand_adds_one() {
         let m = DriveModel::default_drive().unwrap();
