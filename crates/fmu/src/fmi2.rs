@@ -7,6 +7,9 @@
 //! - checks every array pointer for null before building a slice,
 //! - runs inside `catch_unwind`: a panic becomes `fmi2Fatal` (or a null instance) and the
 //!   instance is marked unusable — it never unwinds into the importer.
+//!
+//! The file is long because the standard's C API is wide: one body per `fmi2*` function of
+//! FMI 2.0 Co-Simulation, each a few checked lines; splitting them would scatter one interface.
 #![allow(
     non_camel_case_types,
     non_snake_case,

@@ -8,6 +8,9 @@
 //! optional capabilities declared false) returns `fmi3Error`. As in [`crate::fmi2`], every
 //! body checks the instance pointer against the registry, checks array pointers, and runs
 //! inside `catch_unwind`.
+//!
+//! The file is long because the standard's C API is wide: one body per `fmi3*` function of
+//! FMI 3.0 Co-Simulation, each a few checked lines; splitting them would scatter one interface.
 #![allow(
     non_camel_case_types,
     non_snake_case,
