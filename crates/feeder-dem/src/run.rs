@@ -619,8 +619,9 @@ pub fn run_startup_rows(
         opts.use_cache,
         bar.as_ref(),
     )?;
-    let at_rest = m.take_sample()?;
-    let rest = rows.last().map(|r| r.s).unwrap_or(at_rest);
+    // the bed at rest as the belt starts, read the same way after a fresh fill and from its
+    // checkpoint: the fill's last sample emptied the accumulator, so this is the state itself
+    let rest = m.take_sample()?;
     let vtk_dir = out.join("vtk");
     if opts.write_vtk {
         std::fs::create_dir_all(&vtk_dir).map_err(|e| io_err(&vtk_dir, e))?;
