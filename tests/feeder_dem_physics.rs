@@ -639,19 +639,16 @@ fn a_run_restored_from_its_checkpoint_gives_the_same_digits() {
     st.fill_top_up = true;
     st.overburden_at_outlet = true;
     let law = Some(constant(2000.0));
-    let belt_run = |m: &mut FeederDem| -> Vec<feeder_dem::Sample> {
+    // the samples, and every particle's position as bits
+    let belt_run = |m: &mut FeederDem| -> (Vec<feeder_dem::Sample>, Vec<[u64; 3]>) {
         m.set_belt_speed(0.7).unwrap();
         let mut out = vec![];
         for _ in 0..3 {
             m.advance(0.2).unwrap();
             out.push(m.take_sample().unwrap());
         }
-        out.push(feeder_dem::Sample {
-            // the particles themselves, to the bit
-            t_s: m.world.positions().iter().map(|x| x.x + x.y + x.z).sum(),
-            ..Default::default()
-        });
-        out
+        let x = m.world.positions().iter();
+        (out, x.map(|x| [x.x, x.y, x.z].map(f64::to_bits)).collect())
     };
     let mut m = FeederDem::new(&st, law).unwrap();
     m.set_belt_speed(0.0).unwrap();
@@ -660,17 +657,21 @@ fn a_run_restored_from_its_checkpoint_gives_the_same_digits() {
     // saved between two samples, with the accumulators part-way
     m.advance(0.05).unwrap();
     let bytes = m.save().unwrap();
-    let continued = belt_run(&mut m);
+    let (continued, x_continued) = belt_run(&mut m);
     assert!(continued[2].shear_belt_n > 0.0, "the belt carries the bed");
     for threads in [2, 1] {
         let mut s = st.clone();
         s.threads = threads;
-        let restored = belt_run(&mut FeederDem::load(&bytes, &s, law).unwrap());
+        let (restored, x_restored) = belt_run(&mut FeederDem::load(&bytes, &s, law).unwrap());
         // Debug prints every f64 to its shortest round-trip form: equal text, equal bits
         assert_eq!(
             format!("{continued:?}"),
             format!("{restored:?}"),
             "restored on {threads} thread(s)"
+        );
+        assert!(
+            x_continued == x_restored,
+            "positions on {threads} thread(s)"
         );
     }
 }

@@ -58,11 +58,7 @@ impl Candidate {
     /// An explanation is admissible when it needs no machine parameter at a hard bound far
     /// from its prior ([`Param::pinned`]): one that does asks for another machine.
     pub fn admissible(&self) -> bool {
-        let f = &self.fitted;
-        f.params
-            .iter()
-            .zip(&f.fit.params)
-            .all(|(q, &v)| !q.pinned(v))
+        self.pins().is_empty()
     }
 
     /// The machine parameters pinned at a hard bound ([`Param::pinned`]), each with the end
@@ -620,6 +616,8 @@ pub fn decide(
     let mut accepted = vec![false; n];
     let mut strong = vec![false; n];
     let find = |set: &[usize]| cands.iter().position(|c| c.set == set);
+    // the calibrated machine's own conflict names effect `e`
+    let machine_names = |e: usize| machine_conflict(&cands[0], e, cat).is_some();
     // effect `j` of candidate `i` is needed: the set without it does worse
     let earns = |i: usize, j: usize| -> bool {
         let s = &cands[i].set;
@@ -641,9 +639,8 @@ pub fn decide(
         let beyond = readings.iter().any(|x| x.2 && x.1.abs() >= CONFLICT_Z);
         // a single effect against the calibrated machine that already needs its parameter
         // beyond the prior
-        let machine_reads = rest.is_empty()
-            && machine_conflict(&cands[0], s[j], cat).is_some()
-            && reads_on_its_side(&readings, 0.0);
+        let machine_reads =
+            rest.is_empty() && machine_names(s[j]) && reads_on_its_side(&readings, 0.0);
         at_bound(&cands[i], j, cat).is_none()
             && ((bf >= th.evidence
                 && share(cands, i, r) >= th.min_share
@@ -670,9 +667,7 @@ pub fn decide(
         let all_earn = all_earn && cands[i].unresolved_hz.is_none();
         // a pin the calibrated machine already has bars no single the machine itself names
         let admissible = cands[i].admissible()
-            || (s.len() == 1
-                && machine_conflict(&cands[0], s[0], cat).is_some()
-                && cands[i].admissible_beside(&cands[0]));
+            || (s.len() == 1 && machine_names(s[0]) && cands[i].admissible_beside(&cands[0]));
         accepted[i] = all_earn && admissible;
         strong[i] = all_earn && !admissible;
     }
