@@ -145,9 +145,8 @@ pub fn run_belt_heap(opts: &BeltHeapOptions, log: &mut dyn Write) -> Result<Vec<
         }
     }
     let csv_path = opts.out.join("belt_force.csv");
-    let mut csv = std::io::BufWriter::new(
-        std::fs::File::create(&csv_path).with_context(|| csv_path.display().to_string())?,
-    );
+    // a few rows per frame: kept in memory and written at the end, atomically
+    let mut csv = Vec::new();
     writeln!(
         csv,
         "t_s,v_belt_mps,f_belt_x_n,f_belt_z_n,spheres,bodies,discharged_kg"
@@ -197,7 +196,7 @@ pub fn run_belt_heap(opts: &BeltHeapOptions, log: &mut dyn Write) -> Result<Vec<
             )?;
         }
     }
-    csv.flush()?;
+    feeder_model::atomic::write(&csv_path, csv).with_context(|| csv_path.display().to_string())?;
     written.push(csv_path);
     written.push(pvd.write(&opts.out.join("particles.pvd"))?);
     let warn = w.check_time_step();

@@ -102,10 +102,10 @@ pub fn run(a: &DiagnoseArgs) -> Result<()> {
         for case in generate::cases() {
             let rec = generate::generate(&model, &case).map_err(anyhow::Error::msg)?;
             let csv = dir.join(format!("{}.csv", case.name));
-            std::fs::write(&csv, rec.to_csv())
+            feeder_model::atomic::write(&csv, rec.to_csv())
                 .with_context(|| format!("write {}", csv.display()))?;
             let side = csv.with_extension("toml");
-            std::fs::write(&side, feeder_model::recording::sidecar_toml(&rec.meta))
+            feeder_model::atomic::write(&side, feeder_model::recording::sidecar_toml(&rec.meta))
                 .with_context(|| format!("write {}", side.display()))?;
             println!("wrote {} ({} samples)", csv.display(), rec.len());
         }
@@ -121,7 +121,7 @@ pub fn run(a: &DiagnoseArgs) -> Result<()> {
         let check = site::check(&model, &figures)?;
         print!("{}", site::report(&check));
         if let Some(j) = &a.json {
-            std::fs::write(j, serde_json::to_string_pretty(&check)?)
+            feeder_model::atomic::write(j, serde_json::to_string_pretty(&check)?)
                 .with_context(|| format!("write {}", j.display()))?;
             println!("wrote {}", j.display());
         }
@@ -165,28 +165,18 @@ pub fn run(a: &DiagnoseArgs) -> Result<()> {
     let d = diagnose(&rec, &model, &opts)?;
     print!("{}", output::report(&d));
     if let Some(j) = &a.json {
-        write_atomically(j, |tmp| {
-            std::fs::write(tmp, serde_json::to_string_pretty(&d)?)?;
-            Ok(())
-        })?;
+        feeder_model::atomic::write(j, serde_json::to_string_pretty(&d)?)
+            .with_context(|| format!("write {}", j.display()))?;
         println!("wrote {}", j.display());
     }
     if let Some(p) = &a.plot {
-        write_atomically(p, |tmp| {
-            output::plot(&d, tmp).map_err(|e| anyhow::anyhow!("plot: {e}"))
-        })?;
+        // written atomically by the plot itself
+        output::plot(&d, p)
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))
+            .with_context(|| format!("write {}", p.display()))?;
         println!("wrote {}", p.display());
     }
     Ok(())
-}
-
-/// Write `path` through a temporary file beside it and a rename, so an interrupted run
-/// never leaves a half-written file.
-fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    feeder_model::atomic::write_with(path, |tmp| {
-        write(tmp).with_context(|| format!("write {}", tmp.display()))
-    })
-    .with_context(|| format!("write {}", path.display()))
 }
 
 /// The wall-time target of one diagnosis of a 35 s recording at 50 Hz on a 2-core machine.

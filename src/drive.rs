@@ -561,147 +561,151 @@ pub fn write_csv(path: &Path, s: &[Outputs]) -> Result<()> {
         file: file.clone(),
         source,
     };
-    let mut w = csv::Writer::from_path(path).map_err(err)?;
-    w.write_record([
-        "t_s",
-        "i_motor_a",
-        "v_line_v",
-        "n_motor_rpm",
-        "v_belt_mps",
-        "p_kw",
-        "f_shear_kn",
-        "i_phase_a_a",
-        "i_rms_cycle_a",
-        "q_kvar",
-        "power_factor",
-        "torque_em_nm",
-        "torque_coupling_nm",
-        "coupling_slip",
-        "coupling_fill",
-        "oil_temp_c",
-        "n_turbine_rpm",
-        "v_pulley_mps",
-        "x_belt_m",
-        "f_resistance_kn",
-        "f_drive_kn",
-        "f_belt_kn",
-        "stuck",
-    ])
-    .map_err(err)?;
-    for o in s {
-        let rec = [
-            o.t_s,
-            o.i_rms_a,
-            o.v_line_v,
-            o.n_motor_rpm,
-            o.v_belt_mps,
-            o.p_w / 1e3,
-            o.f_shear_n / 1e3,
-            o.i_phase_a_a,
-            o.i_rms_cycle_a,
-            o.q_var / 1e3,
-            o.power_factor,
-            o.torque_em_nm,
-            o.torque_coupling_nm,
-            o.coupling_slip,
-            o.coupling_fill,
-            o.oil_temp_c,
-            o.n_turbine_rpm,
-            o.v_pulley_mps,
-            o.x_belt_m,
-            o.f_resistance_n / 1e3,
-            o.f_drive_n / 1e3,
-            o.f_belt_n / 1e3,
-            if o.stuck { 1.0 } else { 0.0 },
-        ];
-        w.write_record(rec.iter().map(|v| format!("{v}")))
-            .map_err(err)?;
-    }
-    w.flush().map_err(|source| DriveCmdError::Io {
-        file: file.clone(),
-        source,
-    })?;
-    Ok(())
+    feeder_model::atomic::write_with(path, |tmp| -> csv::Result<()> {
+        let mut w = csv::Writer::from_path(tmp)?;
+        w.write_record([
+            "t_s",
+            "i_motor_a",
+            "v_line_v",
+            "n_motor_rpm",
+            "v_belt_mps",
+            "p_kw",
+            "f_shear_kn",
+            "i_phase_a_a",
+            "i_rms_cycle_a",
+            "q_kvar",
+            "power_factor",
+            "torque_em_nm",
+            "torque_coupling_nm",
+            "coupling_slip",
+            "coupling_fill",
+            "oil_temp_c",
+            "n_turbine_rpm",
+            "v_pulley_mps",
+            "x_belt_m",
+            "f_resistance_kn",
+            "f_drive_kn",
+            "f_belt_kn",
+            "stuck",
+        ])?;
+        for o in s {
+            let rec = [
+                o.t_s,
+                o.i_rms_a,
+                o.v_line_v,
+                o.n_motor_rpm,
+                o.v_belt_mps,
+                o.p_w / 1e3,
+                o.f_shear_n / 1e3,
+                o.i_phase_a_a,
+                o.i_rms_cycle_a,
+                o.q_var / 1e3,
+                o.power_factor,
+                o.torque_em_nm,
+                o.torque_coupling_nm,
+                o.coupling_slip,
+                o.coupling_fill,
+                o.oil_temp_c,
+                o.n_turbine_rpm,
+                o.v_pulley_mps,
+                o.x_belt_m,
+                o.f_resistance_n / 1e3,
+                o.f_drive_n / 1e3,
+                o.f_belt_n / 1e3,
+                if o.stuck { 1.0 } else { 0.0 },
+            ];
+            w.write_record(rec.iter().map(|v| format!("{v}")))?;
+        }
+        w.flush()?;
+        Ok(())
+    })
+    .map_err(err)
 }
 
 /// PNG: RMS current (site value marked) and belt speed against time.
 pub fn plot(path: &Path, r: &DriveRun) -> Result<()> {
     use plotters::prelude::*;
     let file = path.display().to_string();
-    let e = |m: String| DriveCmdError::Plot {
+    let err = |m: String| DriveCmdError::Plot {
         file: file.clone(),
         message: m,
     };
     let s = &r.samples;
     let t1 = s.last().map(|o| o.t_s).unwrap_or(1.0);
-    let root = BitMapBackend::new(path, (1200, 800)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let (top, bottom) = root.split_vertically(420);
-    // the inrush (≈ 7 × I_N) would flatten the running current: clip at 2.5 × I_N
-    let i_n = r.params.motor.datasheet.rated_current_a;
-    let i_max = s
-        .iter()
-        .map(|o| o.i_rms_a)
-        .fold(1.0, f64::max)
-        .min(2.5 * i_n)
-        * 1.05;
-    let case = if r.summary.empty {
-        "empty belt"
-    } else {
-        "full hopper"
-    };
-    let (head, top) = top.split_vertically(30);
-    head.draw(&Text::new(
-        format!("feeder drive: DOL start, {case}"),
-        (12, 6),
-        ("sans-serif", 20).into_font(),
-    ))
-    .map_err(|x| e(x.to_string()))?;
-    let mut c = plot::time_chart(&top, t1, 0.0..i_max, "motor current RMS [A]", "").map_err(e)?;
-    plot::line(
-        &mut c,
-        s.iter().map(|o| (o.t_s, o.i_rms_a.min(i_max))),
-        BLUE,
-        format!(
-            "model (one-cycle RMS; inrush up to {:.0} A clipped)",
-            r.summary.inrush_rms_a
-        ),
-    )
-    .map_err(e)?;
-    let site = if r.summary.empty {
-        SITE_EMPTY_CURRENT_A
-    } else {
-        SITE_LOADED_CURRENT_A
-    };
-    plot::dashed(
-        &mut c,
-        (0.0, site),
-        (t1, site),
-        RED,
-        format!("site {site} A"),
-    )
-    .map_err(e)?;
-    plot::legend(&mut c, SeriesLabelPosition::UpperRight).map_err(e)?;
-    let v_max = s.iter().map(|o| o.v_belt_mps).fold(0.75, f64::max) * 1.05;
-    let mut c2 = plot::time_chart(
-        &bottom,
-        t1,
-        0.0..v_max,
-        "belt speed [m/s]",
-        "time after switch-on [s]",
-    )
-    .map_err(e)?;
-    plot::line(
-        &mut c2,
-        s.iter().map(|o| (o.t_s, o.v_belt_mps)),
-        BLACK,
-        "belt speed",
-    )
-    .map_err(e)?;
-    plot::dashed(&mut c2, (0.0, 0.70), (t1, 0.70), RED, "0.70 m/s (seed)").map_err(e)?;
-    plot::legend(&mut c2, SeriesLabelPosition::LowerRight).map_err(e)?;
-    root.present().map_err(|x| e(x.to_string()))?;
-    Ok(())
+    feeder_model::atomic::write_with(path, |tmp| -> std::io::Result<()> {
+        // inside the write the messages alone; the error names the final path
+        let e = |m: String| std::io::Error::other(m);
+        let root = BitMapBackend::new(tmp, (1200, 800)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let (top, bottom) = root.split_vertically(420);
+        // the inrush (≈ 7 × I_N) would flatten the running current: clip at 2.5 × I_N
+        let i_n = r.params.motor.datasheet.rated_current_a;
+        let i_max = s
+            .iter()
+            .map(|o| o.i_rms_a)
+            .fold(1.0, f64::max)
+            .min(2.5 * i_n)
+            * 1.05;
+        let case = if r.summary.empty {
+            "empty belt"
+        } else {
+            "full hopper"
+        };
+        let (head, top) = top.split_vertically(30);
+        head.draw(&Text::new(
+            format!("feeder drive: DOL start, {case}"),
+            (12, 6),
+            ("sans-serif", 20).into_font(),
+        ))
+        .map_err(|x| e(x.to_string()))?;
+        let mut c =
+            plot::time_chart(&top, t1, 0.0..i_max, "motor current RMS [A]", "").map_err(e)?;
+        plot::line(
+            &mut c,
+            s.iter().map(|o| (o.t_s, o.i_rms_a.min(i_max))),
+            BLUE,
+            format!(
+                "model (one-cycle RMS; inrush up to {:.0} A clipped)",
+                r.summary.inrush_rms_a
+            ),
+        )
+        .map_err(e)?;
+        let site = if r.summary.empty {
+            SITE_EMPTY_CURRENT_A
+        } else {
+            SITE_LOADED_CURRENT_A
+        };
+        plot::dashed(
+            &mut c,
+            (0.0, site),
+            (t1, site),
+            RED,
+            format!("site {site} A"),
+        )
+        .map_err(e)?;
+        plot::legend(&mut c, SeriesLabelPosition::UpperRight).map_err(e)?;
+        let v_max = s.iter().map(|o| o.v_belt_mps).fold(0.75, f64::max) * 1.05;
+        let mut c2 = plot::time_chart(
+            &bottom,
+            t1,
+            0.0..v_max,
+            "belt speed [m/s]",
+            "time after switch-on [s]",
+        )
+        .map_err(e)?;
+        plot::line(
+            &mut c2,
+            s.iter().map(|o| (o.t_s, o.v_belt_mps)),
+            BLACK,
+            "belt speed",
+        )
+        .map_err(e)?;
+        plot::dashed(&mut c2, (0.0, 0.70), (t1, 0.70), RED, "0.70 m/s (seed)").map_err(e)?;
+        plot::legend(&mut c2, SeriesLabelPosition::LowerRight).map_err(e)?;
+        root.present().map_err(|x| e(x.to_string()))?;
+        Ok(())
+    })
+    .map_err(|x| err(x.to_string()))
 }
 
 /// Output paths of the CLI.

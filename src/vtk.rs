@@ -7,15 +7,12 @@
 //! scale array `radius` (or a Glyph filter, sphere, scale by `radius`, factor 2).
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use dem::{TriMesh, Vec3, World};
 
 fn write_file(path: &Path, text: &str) -> std::io::Result<()> {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    f.write_all(text.as_bytes())?;
-    f.flush()
+    feeder_model::atomic::write(path, text)
 }
 
 fn data_array_f64(out: &mut String, name: &str, comps: usize, vals: impl Iterator<Item = f64>) {

@@ -43,9 +43,10 @@ pub fn write_geometry(
     let mut out = vec![];
     for (part, mesh) in &g.meshes {
         let stl = dir.join(format!("{}.stl", part.name()));
-        std::fs::write(&stl, mesh.to_stl_binary()).map_err(|e| io_err(&stl, e))?;
+        feeder_model::atomic::write(&stl, mesh.to_stl_binary()).map_err(|e| io_err(&stl, e))?;
         let vtk = dir.join(format!("{}.vtk", part.name()));
-        std::fs::write(&vtk, mesh_vtk(mesh, part.name())).map_err(|e| io_err(&vtk, e))?;
+        feeder_model::atomic::write(&vtk, mesh_vtk(mesh, part.name()))
+            .map_err(|e| io_err(&vtk, e))?;
         out.push(stl);
         out.push(vtk);
     }
@@ -140,40 +141,43 @@ pub struct Row {
 
 /// Writes the rows as CSV.
 pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), FeederDemError> {
-    let mut w = csv::Writer::from_path(path).map_err(|e| io_err(path, e))?;
-    w.write_record(CSV_HEADER).map_err(|e| io_err(path, e))?;
-    for r in rows {
-        let s = &r.s;
-        let rec = [
-            format!("{:.4}", s.t_s),
-            r.stage.to_string(),
-            format!("{:.4}", s.belt_speed_m_s),
-            format!("{:.4}", s.shear_belt_n / 1e3),
-            format!("{:.4}", s.fx_skirts_n / 1e3),
-            format!("{:.4}", s.fx_hopper_n / 1e3),
-            format!("{:.4}", s.fx_gate_n / 1e3),
-            format!("{:.4}", s.fz_belt_n / 1e3),
-            format!("{:.4}", s.belt_power_w / 1e3),
-            format!("{:.4}", s.lid_pressure_pa / 1e3),
-            format!("{:.4}", s.lid_target_pa / 1e3),
-            format!("{:.4}", s.lid_min_z_m),
-            format!("{:.5}", s.discharged_kg / 1e3),
-            format!("{:.2}", r.gate_flow_tph),
-            format!("{:.2}", r.discharge_flow_tph),
-            format!("{:.4}", s.bed_height_m),
-            s.particles.to_string(),
-            format!("{:.4}", s.w_downstream_n / 1e3),
-            format!("{:.4}", s.w_below_outlet_n / 1e3),
-            format!("{:.4}", s.outlet_load_n / 1e3),
-            format!("{:.4}", s.lid_gain),
-            format!("{:.4}", r.gate_speed_m_s),
-            format!("{:.1}", r.gate_density_kg_m3),
-            format!("{:.5}", s.resupplied_kg / 1e3),
-        ];
-        w.write_record(&rec).map_err(|e| io_err(path, e))?;
-    }
-    w.flush().map_err(|e| io_err(path, e))?;
-    Ok(())
+    feeder_model::atomic::write_with(path, |tmp| -> csv::Result<()> {
+        let mut w = csv::Writer::from_path(tmp)?;
+        w.write_record(CSV_HEADER)?;
+        for r in rows {
+            let s = &r.s;
+            let rec = [
+                format!("{:.4}", s.t_s),
+                r.stage.to_string(),
+                format!("{:.4}", s.belt_speed_m_s),
+                format!("{:.4}", s.shear_belt_n / 1e3),
+                format!("{:.4}", s.fx_skirts_n / 1e3),
+                format!("{:.4}", s.fx_hopper_n / 1e3),
+                format!("{:.4}", s.fx_gate_n / 1e3),
+                format!("{:.4}", s.fz_belt_n / 1e3),
+                format!("{:.4}", s.belt_power_w / 1e3),
+                format!("{:.4}", s.lid_pressure_pa / 1e3),
+                format!("{:.4}", s.lid_target_pa / 1e3),
+                format!("{:.4}", s.lid_min_z_m),
+                format!("{:.5}", s.discharged_kg / 1e3),
+                format!("{:.2}", r.gate_flow_tph),
+                format!("{:.2}", r.discharge_flow_tph),
+                format!("{:.4}", s.bed_height_m),
+                s.particles.to_string(),
+                format!("{:.4}", s.w_downstream_n / 1e3),
+                format!("{:.4}", s.w_below_outlet_n / 1e3),
+                format!("{:.4}", s.outlet_load_n / 1e3),
+                format!("{:.4}", s.lid_gain),
+                format!("{:.4}", r.gate_speed_m_s),
+                format!("{:.1}", r.gate_density_kg_m3),
+                format!("{:.5}", s.resupplied_kg / 1e3),
+            ];
+            w.write_record(&rec)?;
+        }
+        w.flush()?;
+        Ok(())
+    })
+    .map_err(|e| io_err(path, e))
 }
 
 /// Reads a CSV written by [`write_csv`] back into rows (the columns the surrogate and the
@@ -234,107 +238,111 @@ pub fn plot(
     site_capacity_tph: Option<f64>,
 ) -> Result<(), FeederDemError> {
     use plotters::prelude::*;
-    let e = |m: String| io_err(path, m);
     let t1 = rows.last().map(|r| r.s.t_s).unwrap_or(1.0).max(1e-3);
-    let root = BitMapBackend::new(path, (1200, 900)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let (top, bottom) = root.split_vertically(480);
-    let fmax = rows
-        .iter()
-        .map(|r| r.s.shear_belt_n / 1e3)
-        .chain(site_shear_kn)
-        .fold(10.0, f64::max)
-        * 1.15;
-    let fmin = rows
-        .iter()
-        .map(|r| r.s.shear_belt_n / 1e3)
-        .fold(0.0, f64::min);
-    let mut c = ChartBuilder::on(&top)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(30)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t1, fmin..fmax)
-        .map_err(|x| e(x.to_string()))?;
-    c.configure_mesh()
-        .y_desc("horizontal shear force on the belt [kN]")
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    c.draw_series(LineSeries::new(
-        rows.iter().map(|r| (r.s.t_s, r.s.shear_belt_n / 1e3)),
-        BLUE.stroke_width(2),
-    ))
-    .map_err(|x| e(x.to_string()))?
-    .label("DEM: belt (coal-rubber), −Fx")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    c.draw_series(LineSeries::new(
-        rows.iter().map(|r| {
-            (
-                r.s.t_s,
-                r.s.fx_hopper_n / 1e3 + r.s.fx_skirts_n / 1e3 + r.s.fx_gate_n / 1e3,
-            )
-        }),
-        GREEN.stroke_width(1),
-    ))
-    .map_err(|x| e(x.to_string()))?
-    .label("DEM: liners + skirts + gate, Fx")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
-    if let Some(f) = site_shear_kn {
-        c.draw_series(LineSeries::new([(0.0, f), (t1, f)], RED.stroke_width(1)))
-            .map_err(|x| e(x.to_string()))?
-            .label(format!("site {f} kN (seed 9.4)"))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    let qmax = rows
-        .iter()
-        .map(|r| r.gate_flow_tph.max(r.discharge_flow_tph))
-        .chain(site_capacity_tph)
-        .fold(100.0, f64::max)
-        * 1.15;
-    let qmin = rows.iter().map(|r| r.gate_flow_tph).fold(0.0, f64::min);
-    let mut c2 = ChartBuilder::on(&bottom)
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..t1, qmin..qmax)
-        .map_err(|x| e(x.to_string()))?;
-    c2.configure_mesh()
-        .x_desc("simulated time [s] (fill, belt ramp, steady)")
-        .y_desc("mass flow [t/h]")
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    c2.draw_series(LineSeries::new(
-        rows.iter().map(|r| (r.s.t_s, r.gate_flow_tph)),
-        BLUE.stroke_width(2),
-    ))
-    .map_err(|x| e(x.to_string()))?
-    .label("through the gate (Σ m·vx / Δx)")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    c2.draw_series(LineSeries::new(
-        rows.iter().map(|r| (r.s.t_s, r.discharge_flow_tph)),
-        BLACK.stroke_width(1),
-    ))
-    .map_err(|x| e(x.to_string()))?
-    .label("into the discharge region (1 s window)")
-    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    if let Some(q) = site_capacity_tph {
-        c2.draw_series(LineSeries::new([(0.0, q), (t1, q)], RED.stroke_width(1)))
-            .map_err(|x| e(x.to_string()))?
-            .label(format!("site {q} t/h"))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    }
-    c2.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    root.present().map_err(|x| e(x.to_string()))?;
-    Ok(())
+    feeder_model::atomic::write_with(path, |tmp| -> std::io::Result<()> {
+        // inside the write the messages alone; the error names the final path
+        let e = |m: String| std::io::Error::other(m);
+        let root = BitMapBackend::new(tmp, (1200, 900)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let (top, bottom) = root.split_vertically(480);
+        let fmax = rows
+            .iter()
+            .map(|r| r.s.shear_belt_n / 1e3)
+            .chain(site_shear_kn)
+            .fold(10.0, f64::max)
+            * 1.15;
+        let fmin = rows
+            .iter()
+            .map(|r| r.s.shear_belt_n / 1e3)
+            .fold(0.0, f64::min);
+        let mut c = ChartBuilder::on(&top)
+            .caption(title, ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t1, fmin..fmax)
+            .map_err(|x| e(x.to_string()))?;
+        c.configure_mesh()
+            .y_desc("horizontal shear force on the belt [kN]")
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        c.draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.s.t_s, r.s.shear_belt_n / 1e3)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(|x| e(x.to_string()))?
+        .label("DEM: belt (coal-rubber), −Fx")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+        c.draw_series(LineSeries::new(
+            rows.iter().map(|r| {
+                (
+                    r.s.t_s,
+                    r.s.fx_hopper_n / 1e3 + r.s.fx_skirts_n / 1e3 + r.s.fx_gate_n / 1e3,
+                )
+            }),
+            GREEN.stroke_width(1),
+        ))
+        .map_err(|x| e(x.to_string()))?
+        .label("DEM: liners + skirts + gate, Fx")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
+        if let Some(f) = site_shear_kn {
+            c.draw_series(LineSeries::new([(0.0, f), (t1, f)], RED.stroke_width(1)))
+                .map_err(|x| e(x.to_string()))?
+                .label(format!("site {f} kN (seed 9.4)"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        }
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        let qmax = rows
+            .iter()
+            .map(|r| r.gate_flow_tph.max(r.discharge_flow_tph))
+            .chain(site_capacity_tph)
+            .fold(100.0, f64::max)
+            * 1.15;
+        let qmin = rows.iter().map(|r| r.gate_flow_tph).fold(0.0, f64::min);
+        let mut c2 = ChartBuilder::on(&bottom)
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t1, qmin..qmax)
+            .map_err(|x| e(x.to_string()))?;
+        c2.configure_mesh()
+            .x_desc("simulated time [s] (fill, belt ramp, steady)")
+            .y_desc("mass flow [t/h]")
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        c2.draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.s.t_s, r.gate_flow_tph)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(|x| e(x.to_string()))?
+        .label("through the gate (Σ m·vx / Δx)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+        c2.draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.s.t_s, r.discharge_flow_tph)),
+            BLACK.stroke_width(1),
+        ))
+        .map_err(|x| e(x.to_string()))?
+        .label("into the discharge region (1 s window)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        if let Some(q) = site_capacity_tph {
+            c2.draw_series(LineSeries::new([(0.0, q), (t1, q)], RED.stroke_width(1)))
+                .map_err(|x| e(x.to_string()))?
+                .label(format!("site {q} t/h"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        }
+        c2.configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        root.present().map_err(|x| e(x.to_string()))?;
+        Ok(())
+    })
+    .map_err(|x| io_err(path, x))
 }

@@ -416,7 +416,8 @@ pub fn run_belt_observed(
                 "particles_{:06}.vtk",
                 (s.t_s * 1000.0).round() as u64
             ));
-            std::fs::write(&p, output::particles_vtk(&m.world)).map_err(|e| io_err(&p, e))?;
+            feeder_model::atomic::write(&p, output::particles_vtk(&m.world))
+                .map_err(|e| io_err(&p, e))?;
             files.push(p);
             next_vtk += st.vtk_interval_s;
         }

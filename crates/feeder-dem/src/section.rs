@@ -395,37 +395,39 @@ impl GateSection {
     /// Writes the three maps as CSV (map, u_m, z_m, bulk_density_kg_m3, speed_m_s,
     /// mass_flux_kg_m2s; u is y for the cross-sections and x for the side view).
     pub fn write_csv(&self, path: &Path) -> Result<(), FeederDemError> {
-        let mut w = csv::Writer::from_path(path).map_err(|e| io_err(path, e))?;
-        w.write_record([
-            "map",
-            "u_m",
-            "z_m",
-            "bulk_density_kg_m3",
-            "speed_m_s",
-            "mass_flux_kg_m2s",
-        ])
-        .map_err(|e| io_err(path, e))?;
-        for (name, map) in [
-            ("opening", &self.opening),
-            ("past_gate", &self.past),
-            ("side", &self.side),
-        ] {
-            for j in 0..map.n.1 {
-                for i in 0..map.n.0 {
-                    let (u, z) = map.centre(i, j);
-                    w.write_record([
-                        name.to_string(),
-                        format!("{u:.3}"),
-                        format!("{z:.3}"),
-                        format!("{:.2}", map.density(i, j)),
-                        format!("{:.4}", map.speed(i, j)),
-                        format!("{:.2}", map.flux(i, j)),
-                    ])
-                    .map_err(|e| io_err(path, e))?;
+        feeder_model::atomic::write_with(path, |tmp| -> csv::Result<()> {
+            let mut w = csv::Writer::from_path(tmp)?;
+            w.write_record([
+                "map",
+                "u_m",
+                "z_m",
+                "bulk_density_kg_m3",
+                "speed_m_s",
+                "mass_flux_kg_m2s",
+            ])?;
+            for (name, map) in [
+                ("opening", &self.opening),
+                ("past_gate", &self.past),
+                ("side", &self.side),
+            ] {
+                for j in 0..map.n.1 {
+                    for i in 0..map.n.0 {
+                        let (u, z) = map.centre(i, j);
+                        w.write_record([
+                            name.to_string(),
+                            format!("{u:.3}"),
+                            format!("{z:.3}"),
+                            format!("{:.2}", map.density(i, j)),
+                            format!("{:.4}", map.speed(i, j)),
+                            format!("{:.2}", map.flux(i, j)),
+                        ])?;
+                    }
                 }
             }
-        }
-        w.flush().map_err(|e| io_err(path, e))
+            w.flush()?;
+            Ok(())
+        })
+        .map_err(|e| io_err(path, e))
     }
 
     /// PNG: the side view (speed along the belt, voids white) above the two cross-sections
@@ -438,82 +440,86 @@ impl GateSection {
         v_m_s: f64,
     ) -> Result<(), FeederDemError> {
         use plotters::prelude::*;
-        let e = |m: String| io_err(path, m);
-        let root = BitMapBackend::new(path, (1400, 1100)).into_drawing_area();
-        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-        let root = root
-            .titled(title, ("sans-serif", 20))
-            .map_err(|x| e(x.to_string()))?;
-        let (top, bottom) = root.split_vertically(560);
-        let (bl, br) = bottom.split_horizontally(700);
-        // empty below 15 % of the site bulk density
-        let void = 0.15 * rho_kg_m3;
-        let plug = rho_kg_m3 * v_m_s;
+        feeder_model::atomic::write_with(path, |tmp| -> std::io::Result<()> {
+            // inside the write the messages alone; the error names the final path
+            let e = |m: String| std::io::Error::other(m);
+            let root = BitMapBackend::new(tmp, (1400, 1100)).into_drawing_area();
+            root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+            let root = root
+                .titled(title, ("sans-serif", 20))
+                .map_err(|x| e(x.to_string()))?;
+            let (top, bottom) = root.split_vertically(560);
+            let (bl, br) = bottom.split_horizontally(700);
+            // empty below 15 % of the site bulk density
+            let void = 0.15 * rho_kg_m3;
+            let plug = rho_kg_m3 * v_m_s;
 
-        // side view: speed along the belt
-        let s = &self.side;
-        let caption = format!(
-            "side view, band |y| < {SIDE_BAND_HALF_M} m: speed along the belt (0 → {v_m_s} m/s), white = void (< {void:.0} kg/m³)"
-        );
-        let mut c = heat_map(
-            &top,
-            s,
-            &caption,
-            "x along the belt [m] (gate at the red line)",
-            void,
-            &|i, j| s.speed(i, j) / v_m_s,
-        )
-        .map_err(e)?;
-        let (x0, z1) = (s.origin.0, s.far_corner().1);
-        let xg = self.x_gate;
-        c.draw_series(LineSeries::new(
-            [(xg, self.front_h), (xg, z1)],
-            RED.stroke_width(3),
-        ))
-        .map_err(|x| e(x.to_string()))?;
-        c.draw_series(LineSeries::new(
-            [(x0, self.z_slice_top), (xg, self.z_slice_top)],
-            BLACK.stroke_width(1),
-        ))
-        .map_err(|x| e(x.to_string()))?
-        .label("top of the modelled slice (lid at rest)")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-        legend(&mut c).map_err(e)?;
-
-        // cross-sections: mass flux against plug flow
-        for (area, map, what) in [
-            (&bl, &self.opening, "in front of the gate"),
-            (&br, &self.past, "past the gate (capacity slab)"),
-        ] {
-            let caption =
-                format!("{what}: mass flux / plug flow ρ·v = {plug:.0} kg/(m²·s), 0 → 1.2");
+            // side view: speed along the belt
+            let s = &self.side;
+            let caption = format!(
+                "side view, band |y| < {SIDE_BAND_HALF_M} m: speed along the belt (0 → {v_m_s} m/s), white = void (< {void:.0} kg/m³)"
+            );
             let mut c = heat_map(
-                area,
-                map,
+                &top,
+                s,
                 &caption,
-                "y across the belt [m]",
+                "x along the belt [m] (gate at the red line)",
                 void,
-                &|i, j| map.flux(i, j) / plug / 1.2,
+                &|i, j| s.speed(i, j) / v_m_s,
             )
             .map_err(e)?;
-            // outline of the open gate cross-section
-            let n = 60;
-            let z_at = |k: usize| self.front_h * k as f64 / n as f64;
-            let outline: Vec<(f64, f64)> = (0..=n)
-                .map(|k| (-self.open_half_width_m(z_at(k) - 1e-9), z_at(k)))
-                .chain(
-                    (0..=n)
-                        .rev()
-                        .map(|k| (self.open_half_width_m(z_at(k) - 1e-9), z_at(k))),
-                )
-                .collect();
-            c.draw_series(LineSeries::new(outline, RED.stroke_width(2)))
-                .map_err(|x| e(x.to_string()))?
-                .label("open cross-section at the gate")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+            let (x0, z1) = (s.origin.0, s.far_corner().1);
+            let xg = self.x_gate;
+            c.draw_series(LineSeries::new(
+                [(xg, self.front_h), (xg, z1)],
+                RED.stroke_width(3),
+            ))
+            .map_err(|x| e(x.to_string()))?;
+            c.draw_series(LineSeries::new(
+                [(x0, self.z_slice_top), (xg, self.z_slice_top)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(|x| e(x.to_string()))?
+            .label("top of the modelled slice (lid at rest)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
             legend(&mut c).map_err(e)?;
-        }
-        root.present().map_err(|x| e(x.to_string()))
+
+            // cross-sections: mass flux against plug flow
+            for (area, map, what) in [
+                (&bl, &self.opening, "in front of the gate"),
+                (&br, &self.past, "past the gate (capacity slab)"),
+            ] {
+                let caption =
+                    format!("{what}: mass flux / plug flow ρ·v = {plug:.0} kg/(m²·s), 0 → 1.2");
+                let mut c = heat_map(
+                    area,
+                    map,
+                    &caption,
+                    "y across the belt [m]",
+                    void,
+                    &|i, j| map.flux(i, j) / plug / 1.2,
+                )
+                .map_err(e)?;
+                // outline of the open gate cross-section
+                let n = 60;
+                let z_at = |k: usize| self.front_h * k as f64 / n as f64;
+                let outline: Vec<(f64, f64)> = (0..=n)
+                    .map(|k| (-self.open_half_width_m(z_at(k) - 1e-9), z_at(k)))
+                    .chain(
+                        (0..=n)
+                            .rev()
+                            .map(|k| (self.open_half_width_m(z_at(k) - 1e-9), z_at(k))),
+                    )
+                    .collect();
+                c.draw_series(LineSeries::new(outline, RED.stroke_width(2)))
+                    .map_err(|x| e(x.to_string()))?
+                    .label("open cross-section at the gate")
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+                legend(&mut c).map_err(e)?;
+            }
+            root.present().map_err(|x| e(x.to_string()))
+        })
+        .map_err(|x| io_err(path, x))
     }
 }
 

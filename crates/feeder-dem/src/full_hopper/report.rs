@@ -170,7 +170,6 @@ pub fn print_report(
 /// PNG: pv(z) of the DEM beside the analytic laws.
 pub fn plot(path: &Path, rows: &[CompareRow], title: &str) -> Result<(), FeederDemError> {
     use plotters::prelude::*;
-    let e = |m: String| io_err(path, m);
     let zmax = rows.iter().map(|r| r.z_m).fold(1.0, f64::max) * 1.05;
     let pmax = rows
         .iter()
@@ -185,56 +184,61 @@ pub fn plot(path: &Path, rows: &[CompareRow], title: &str) -> Result<(), FeederD
         .filter(|x| x.is_finite())
         .fold(1.0, f64::max)
         * 1.1;
-    let root = BitMapBackend::new(path, (1000, 900)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let mut c = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..pmax, 0.0..zmax)
-        .map_err(|x| e(x.to_string()))?;
-    c.configure_mesh()
-        .x_desc("mean vertical stress pv [kPa]")
-        .y_desc("height above the outlet z [m]")
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    type Column = fn(&CompareRow) -> f64;
-    let series: [(&str, RGBColor, Column); 4] = [
-        ("DEM: (W above − walls above)/A", BLUE, |r| r.pv_dem_kpa),
-        ("Roberts / AS 3774 flow (seed Method 2)", RED, |r| {
-            r.pv_roberts_flow_kpa
-        }),
-        ("filling: wedge balance K = Kj, kFm = 1", MAGENTA, |r| {
-            r.pv_filling_kj_kpa
-        }),
-        ("hydrostatic γ_DEM·(z_eq − z)", BLACK, |r| {
-            r.pv_hydrostatic_kpa
-        }),
-    ];
-    for (label, color, f) in series {
-        let pts: Vec<(f64, f64)> = rows
-            .iter()
-            .map(|r| (f(r), r.z_m))
-            .filter(|p| p.0.is_finite())
-            .collect();
-        c.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-            .map_err(|x| e(x.to_string()))?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-        if label.starts_with("DEM") {
-            c.draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
-                .map_err(|x| e(x.to_string()))?;
+    feeder_model::atomic::write_with(path, |tmp| -> std::io::Result<()> {
+        // inside the write the messages alone; the error names the final path
+        let e = |m: String| std::io::Error::other(m);
+        let root = BitMapBackend::new(tmp, (1000, 900)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let mut c = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..pmax, 0.0..zmax)
+            .map_err(|x| e(x.to_string()))?;
+        c.configure_mesh()
+            .x_desc("mean vertical stress pv [kPa]")
+            .y_desc("height above the outlet z [m]")
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        type Column = fn(&CompareRow) -> f64;
+        let series: [(&str, RGBColor, Column); 4] = [
+            ("DEM: (W above − walls above)/A", BLUE, |r| r.pv_dem_kpa),
+            ("Roberts / AS 3774 flow (seed Method 2)", RED, |r| {
+                r.pv_roberts_flow_kpa
+            }),
+            ("filling: wedge balance K = Kj, kFm = 1", MAGENTA, |r| {
+                r.pv_filling_kj_kpa
+            }),
+            ("hydrostatic γ_DEM·(z_eq − z)", BLACK, |r| {
+                r.pv_hydrostatic_kpa
+            }),
+        ];
+        for (label, color, f) in series {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .map(|r| (f(r), r.z_m))
+                .filter(|p| p.0.is_finite())
+                .collect();
+            c.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                .map_err(|x| e(x.to_string()))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            if label.starts_with("DEM") {
+                c.draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
+                    .map_err(|x| e(x.to_string()))?;
+            }
         }
-    }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    root.present().map_err(|x| e(x.to_string()))?;
-    Ok(())
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        root.present().map_err(|x| e(x.to_string()))?;
+        Ok(())
+    })
+    .map_err(|x| io_err(path, x))
 }
 
 /// Options of `feeder dem SCENARIO --full-hopper`.
@@ -313,13 +317,15 @@ pub fn run_cli(
     let mut files = vec![];
     let rows = compare(&r, &spec, &laws);
     let csv_path = dir.join("full_hopper.csv");
-    {
-        let mut w = csv::Writer::from_path(&csv_path).map_err(|e| io_err(&csv_path, e))?;
+    feeder_model::atomic::write_with(&csv_path, |tmp| -> csv::Result<()> {
+        let mut w = csv::Writer::from_path(tmp)?;
         for row in &rows {
-            w.serialize(row).map_err(|e| io_err(&csv_path, e))?;
+            w.serialize(row)?;
         }
-        w.flush().map_err(|e| io_err(&csv_path, e))?;
-    }
+        w.flush()?;
+        Ok(())
+    })
+    .map_err(|e| io_err(&csv_path, e))?;
     files.push(csv_path);
     let png = dir.join("full_hopper.png");
     plot(
@@ -339,10 +345,11 @@ pub fn run_cli(
         && let Some(m) = &m
     {
         let p = dir.join("full_hopper_particles.vtk");
-        std::fs::write(&p, crate::output::particles_vtk(&m.world)).map_err(|e| io_err(&p, e))?;
+        feeder_model::atomic::write(&p, crate::output::particles_vtk(&m.world))
+            .map_err(|e| io_err(&p, e))?;
         files.push(p);
         let g = dir.join("full_hopper_walls.vtk");
-        std::fs::write(
+        feeder_model::atomic::write(
             &g,
             crate::output::mesh_vtk(&m.walls_mesh()?, "full hopper walls"),
         )

@@ -402,8 +402,8 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
     let total = t_all.elapsed().as_secs_f64();
     // lab.csv
     let csv_path = out_dir.join("lab.csv");
-    {
-        let mut wr = csv::Writer::from_path(&csv_path).map_err(|e| io_err(&csv_path, e))?;
+    feeder_model::atomic::write_with(&csv_path, |tmp| -> csv::Result<()> {
+        let mut wr = csv::Writer::from_path(tmp)?;
         wr.write_record([
             "test",
             "quantity",
@@ -415,8 +415,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
             "dem_minus_lab_pct",
             "lab_source",
             "detail",
-        ])
-        .map_err(|e| io_err(&csv_path, e))?;
+        ])?;
         let num = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v}"));
         for f in &figures {
             let d = f.difference();
@@ -431,11 +430,12 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
                 num(d.map(|x| x.1)),
                 f.lab_source.clone(),
                 f.detail.clone(),
-            ])
-            .map_err(|e| io_err(&csv_path, e))?;
+            ])?;
         }
-        wr.flush().map_err(|e| io_err(&csv_path, e))?;
-    }
+        wr.flush()?;
+        Ok(())
+    })
+    .map_err(|e| io_err(&csv_path, e))?;
     files.push(csv_path);
     let json_path = out_dir.join("lab.json");
     files.push(json_path.clone());

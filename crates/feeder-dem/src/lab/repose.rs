@@ -340,79 +340,83 @@ pub fn run(m: &LabMaterial, o: &ReposeOptions) -> Result<ReposeResult, FeederDem
 /// lines, and a 38° line (the lab's φr) through the middle of the fit range.
 pub fn plot(path: &Path, r: &ReposeResult, title: &str) -> Result<(), FeederDemError> {
     use plotters::prelude::*;
-    let e = |m: String| io_err(path, m);
-    let root = BitMapBackend::new(path, (1000, 650)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let pts = || r.quadrants.iter().flat_map(|q| q.profile.iter().copied());
-    let rmax = pts()
-        .map(|p| p.0)
-        .fold(0.5, f64::max)
-        .min(2.0 * r.r95_m.max(0.25));
-    let hmax = pts().map(|p| p.1).fold(0.2, f64::max) * 1.15;
-    let mut c = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(55)
-        .build_cartesian_2d(0.0..rmax, 0.0..hmax)
-        .map_err(|x| e(x.to_string()))?;
-    c.configure_mesh()
-        .x_desc("radius from the heap axis [m]")
-        .y_desc("free-surface height (highest sphere top per bin) [m]")
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    let colours = [BLUE, GREEN, MAGENTA, CYAN];
-    for (k, q) in r.quadrants.iter().enumerate() {
-        let col = colours[k % 4];
-        let label = q.angle_deg.map_or(format!("quadrant {}", k + 1), |a| {
-            format!("quadrant {}: fit {a:.1}°", k + 1)
-        });
-        c.draw_series(
-            q.profile
-                .iter()
-                .filter(|p| p.0 <= rmax)
-                .map(|p| Circle::new(*p, 3, col.filled())),
-        )
-        .map_err(|x| e(x.to_string()))?
-        .label(label)
-        .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
-        if let Some((a, b)) = q.fit {
-            let (r0, r1) = r.fit_range_m;
-            c.draw_series(LineSeries::new(
-                [(r0, a + b * r0), (r1, a + b * r1)],
-                col.stroke_width(2),
-            ))
+    feeder_model::atomic::write_with(path, |tmp| -> std::io::Result<()> {
+        // inside the write the messages alone; the error names the final path
+        let e = |m: String| std::io::Error::other(m);
+        let root = BitMapBackend::new(tmp, (1000, 650)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let pts = || r.quadrants.iter().flat_map(|q| q.profile.iter().copied());
+        let rmax = pts()
+            .map(|p| p.0)
+            .fold(0.5, f64::max)
+            .min(2.0 * r.r95_m.max(0.25));
+        let hmax = pts().map(|p| p.1).fold(0.2, f64::max) * 1.15;
+        let mut c = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..rmax, 0.0..hmax)
             .map_err(|x| e(x.to_string()))?;
+        c.configure_mesh()
+            .x_desc("radius from the heap axis [m]")
+            .y_desc("free-surface height (highest sphere top per bin) [m]")
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        let colours = [BLUE, GREEN, MAGENTA, CYAN];
+        for (k, q) in r.quadrants.iter().enumerate() {
+            let col = colours[k % 4];
+            let label = q.angle_deg.map_or(format!("quadrant {}", k + 1), |a| {
+                format!("quadrant {}: fit {a:.1}°", k + 1)
+            });
+            c.draw_series(
+                q.profile
+                    .iter()
+                    .filter(|p| p.0 <= rmax)
+                    .map(|p| Circle::new(*p, 3, col.filled())),
+            )
+            .map_err(|x| e(x.to_string()))?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+            if let Some((a, b)) = q.fit {
+                let (r0, r1) = r.fit_range_m;
+                c.draw_series(LineSeries::new(
+                    [(r0, a + b * r0), (r1, a + b * r1)],
+                    col.stroke_width(2),
+                ))
+                .map_err(|x| e(x.to_string()))?;
+            }
         }
-    }
-    // the lab's 38° through the mean fitted height at the middle of the range
-    let (r0, r1) = r.fit_range_m;
-    let rm = 0.5 * (r0 + r1);
-    let hm: Vec<f64> = r
-        .quadrants
-        .iter()
-        .filter_map(|q| q.fit.map(|(a, b)| a + b * rm))
-        .collect();
-    if !hm.is_empty() {
-        let hm = hm.iter().sum::<f64>() / hm.len() as f64;
-        let s = LAB_REPOSE_DEG.to_radians().tan();
-        let (xa, xb) = ((rm - hm / s).max(0.0), (rm + hm / s).min(rmax));
-        c.draw_series(LineSeries::new(
-            [(xa, hm - s * (xa - rm)), (xb, hm - s * (xb - rm))],
-            RED.stroke_width(2),
-        ))
-        .map_err(|x| e(x.to_string()))?
-        .label(format!("lab φr {LAB_REPOSE_DEG}° (seed 8.2)"))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-    }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    root.present().map_err(|x| e(x.to_string()))?;
-    Ok(())
+        // the lab's 38° through the mean fitted height at the middle of the range
+        let (r0, r1) = r.fit_range_m;
+        let rm = 0.5 * (r0 + r1);
+        let hm: Vec<f64> = r
+            .quadrants
+            .iter()
+            .filter_map(|q| q.fit.map(|(a, b)| a + b * rm))
+            .collect();
+        if !hm.is_empty() {
+            let hm = hm.iter().sum::<f64>() / hm.len() as f64;
+            let s = LAB_REPOSE_DEG.to_radians().tan();
+            let (xa, xb) = ((rm - hm / s).max(0.0), (rm + hm / s).min(rmax));
+            c.draw_series(LineSeries::new(
+                [(xa, hm - s * (xa - rm)), (xb, hm - s * (xb - rm))],
+                RED.stroke_width(2),
+            ))
+            .map_err(|x| e(x.to_string()))?
+            .label(format!("lab φr {LAB_REPOSE_DEG}° (seed 8.2)"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        }
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        root.present().map_err(|x| e(x.to_string()))?;
+        Ok(())
+    })
+    .map_err(|x| io_err(path, x))
 }
 
 #[cfg(test)]

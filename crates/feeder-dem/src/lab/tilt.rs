@@ -381,84 +381,88 @@ pub fn run(m: &LabMaterial, o: &TiltOptions) -> Result<TiltResult, FeederDemErro
 /// sliding angles, φw 46° and atan 0.4 marked.
 pub fn plot(path: &Path, r: &TiltResult, title: &str) -> Result<(), FeederDemError> {
     use plotters::prelude::*;
-    let e = |m: String| io_err(path, m);
-    let root = BitMapBackend::new(path, (1000, 650)).into_drawing_area();
-    root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
-    let amax = r
-        .beds
-        .iter()
-        .flat_map(|b| b.series.iter().map(|s| s.0))
-        .fold(LAB_WALL_FRICTION_DEG + 4.0, f64::max);
-    let dmax = r
-        .beds
-        .iter()
-        .flat_map(|b| b.series.iter().map(|s| s.1))
-        .filter(|x| x.is_finite())
-        .fold(0.05, f64::max)
-        .min(0.5);
-    let mut c = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..amax, -0.01..dmax * 1.1)
-        .map_err(|x| e(x.to_string()))?;
-    c.configure_mesh()
-        .x_desc("plate tilt [deg]")
-        .y_desc("mean down-slope displacement of the bed core [m]")
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    for (b, col) in r.beds.iter().zip([BLUE, GREEN]) {
-        let label = match b.slide_deg {
-            Some(a) => format!(
-                "{} plate (μs {:.2}): slides at {a:.1}°",
-                b.plate, b.mu_plate
-            ),
-            None => format!("{} plate (μs {:.2}): no slide", b.plate, b.mu_plate),
-        };
-        c.draw_series(LineSeries::new(
-            b.series
-                .iter()
-                .filter(|s| s.1.is_finite())
-                .map(|s| (s.0, s.1.min(dmax * 1.1))),
-            col.stroke_width(2),
-        ))
-        .map_err(|x| e(x.to_string()))?
-        .label(label)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
-        if let Some(a) = b.slide_deg {
-            c.draw_series(LineSeries::new([(a, 0.0), (a, dmax)], col.stroke_width(1)))
-                .map_err(|x| e(x.to_string()))?;
+    feeder_model::atomic::write_with(path, |tmp| -> std::io::Result<()> {
+        // inside the write the messages alone; the error names the final path
+        let e = |m: String| std::io::Error::other(m);
+        let root = BitMapBackend::new(tmp, (1000, 650)).into_drawing_area();
+        root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
+        let amax = r
+            .beds
+            .iter()
+            .flat_map(|b| b.series.iter().map(|s| s.0))
+            .fold(LAB_WALL_FRICTION_DEG + 4.0, f64::max);
+        let dmax = r
+            .beds
+            .iter()
+            .flat_map(|b| b.series.iter().map(|s| s.1))
+            .filter(|x| x.is_finite())
+            .fold(0.05, f64::max)
+            .min(0.5);
+        let mut c = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..amax, -0.01..dmax * 1.1)
+            .map_err(|x| e(x.to_string()))?;
+        c.configure_mesh()
+            .x_desc("plate tilt [deg]")
+            .y_desc("mean down-slope displacement of the bed core [m]")
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        for (b, col) in r.beds.iter().zip([BLUE, GREEN]) {
+            let label = match b.slide_deg {
+                Some(a) => format!(
+                    "{} plate (μs {:.2}): slides at {a:.1}°",
+                    b.plate, b.mu_plate
+                ),
+                None => format!("{} plate (μs {:.2}): no slide", b.plate, b.mu_plate),
+            };
+            c.draw_series(LineSeries::new(
+                b.series
+                    .iter()
+                    .filter(|s| s.1.is_finite())
+                    .map(|s| (s.0, s.1.min(dmax * 1.1))),
+                col.stroke_width(2),
+            ))
+            .map_err(|x| e(x.to_string()))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+            if let Some(a) = b.slide_deg {
+                c.draw_series(LineSeries::new([(a, 0.0), (a, dmax)], col.stroke_width(1)))
+                    .map_err(|x| e(x.to_string()))?;
+            }
         }
-    }
-    for (a, col, label) in [
-        (
-            LAB_WALL_FRICTION_DEG,
-            RED,
-            "lab φw 46° (steel liner, wall shear test)".to_string(),
-        ),
-        (
-            method1_belt_friction_deg(),
-            BLACK,
-            "atan 0.4 = 21.8° (seed 8.4.1 belt μ)".to_string(),
-        ),
-    ] {
-        c.draw_series(LineSeries::new(
-            [(a, -0.01), (a, dmax * 1.1)],
-            col.stroke_width(1),
-        ))
-        .map_err(|x| e(x.to_string()))?
-        .label(label)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
-    }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(x.to_string()))?;
-    root.present().map_err(|x| e(x.to_string()))?;
-    Ok(())
+        for (a, col, label) in [
+            (
+                LAB_WALL_FRICTION_DEG,
+                RED,
+                "lab φw 46° (steel liner, wall shear test)".to_string(),
+            ),
+            (
+                method1_belt_friction_deg(),
+                BLACK,
+                "atan 0.4 = 21.8° (seed 8.4.1 belt μ)".to_string(),
+            ),
+        ] {
+            c.draw_series(LineSeries::new(
+                [(a, -0.01), (a, dmax * 1.1)],
+                col.stroke_width(1),
+            ))
+            .map_err(|x| e(x.to_string()))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+        }
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(x.to_string()))?;
+        root.present().map_err(|x| e(x.to_string()))?;
+        Ok(())
+    })
+    .map_err(|x| io_err(path, x))
 }
 
 #[cfg(test)]
