@@ -207,7 +207,7 @@ fn finding<M: StartModel + ?Sized>(
         heldout_gain: cv,
         beyond_prior_sigma: beyond,
         machine_conflict_sigma: if rest.is_empty() {
-            explain::machine_conflict(&cands[0], e, &ctx.catalogue)
+            explain::machine_reading(cands, chosen, &ctx.catalogue, &ctx.machine)
                 .into_iter()
                 .collect()
         } else {
@@ -337,6 +337,7 @@ pub fn assemble<M: StartModel + ?Sized>(p: Parts<'_, '_, M>) -> Result<Diagnosis
                     .flat_map(|j| explain::conflicts(c, j, &ctx.catalogue, &ctx.machine))
                     .map(|(n, z, _)| (n, z))
                     .collect(),
+                pinned: c.pins().iter().map(|(n, _)| n.to_string()).collect(),
                 noise_chi2: c
                     .score
                     .as_ref()

@@ -134,9 +134,9 @@ pub struct Finding {
     /// For an effect that takes over machine parameters: how far beyond their prior the
     /// recording needs them, in prior σ (name → shift).
     pub beyond_prior_sigma: BTreeMap<String, f64>,
-    /// For a single effect named by the calibrated machine's own prior–data conflict
-    /// ([`super::explain::machine_conflict`]): that parameter and its shift in prior σ
-    /// (empty otherwise).
+    /// For a single effect named by the calibrated machine's own reading
+    /// ([`super::explain::machine_reading`]: a prior–data conflict, or a pin the effect reads
+    /// past): that parameter and its shift in prior σ (empty otherwise).
     pub machine_conflict_sigma: BTreeMap<String, f64>,
     /// The machine parameters it trades off against most (|posterior correlation|), all
     /// refitted with it.
@@ -200,6 +200,10 @@ pub struct CandidateReport {
     /// Prior–data conflict of the machine parameters its effects stand for, in σ
     /// ([`super::explain::conflicts`]).
     pub beyond_prior_sigma: BTreeMap<String, f64>,
+    /// The machine parameters its fit needs at a hard bound far from their prior
+    /// ([`super::explain::Candidate::pins`]): an explanation that needs one asks for another
+    /// machine.
+    pub pinned: Vec<String>,
     /// Per recorded channel: Σ ((recorded − model)/σ_noise)² over its samples, and their
     /// number ([`super::evidence::Score::noise_chi2`]).
     pub noise_chi2: BTreeMap<String, (f64, usize)>,

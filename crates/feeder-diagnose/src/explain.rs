@@ -77,18 +77,32 @@ impl Candidate {
     }
 
     /// Admissible beside the calibrated machine `m`: every machine parameter this
-    /// explanation pins at a hard bound, the calibrated machine pins at the same end. A pin
-    /// the recording already forces on the machine without any effect is the recording's —
-    /// the installed machine differs there from the catalogue's, or physics the catalogue
-    /// lacks acts — and an effect that keeps it asks for nothing more than the machine does;
-    /// an effect that adds a pin asks for another machine ([`Candidate::admissible`]).
-    /// [`decide`] allows this only for a single that the calibrated machine's own conflict
-    /// names ([`machine_conflict`]): the pinned machine's reading of the effect's parameter is
-    /// the finding, while an effect fitted from a machine strained to a bound that reads its
-    /// parameter only in its own fit is a substitute for the missing machine freedom.
+    /// explanation pins at a hard bound, the calibrated machine pins at the same end or
+    /// already puts beyond [`CONFLICT_Z`] towards it. A pin the recording already forces on
+    /// the machine without any effect — or a conflict it forces, which the effect's fit then
+    /// carries on to the bound — is the recording's: the installed machine differs there from
+    /// the catalogue's (another motor's leakage reactance), or physics the catalogue lacks
+    /// acts; an effect that keeps it asks for nothing the machine does not already ask for.
+    /// An effect that pins a parameter the machine holds within its prior asks for another
+    /// machine ([`Candidate::admissible`]). [`decide`] allows this only for a single that
+    /// the calibrated machine's own reading names ([`machine_reading`]): that reading of the
+    /// effect's parameter is the finding, while an effect fitted from a machine strained to a
+    /// bound that reads its parameter only in its own fit is a substitute for the missing
+    /// machine freedom.
     pub fn admissible_beside(&self, m: &Candidate) -> bool {
         let base = m.pins();
-        self.pins().iter().all(|p| base.contains(p))
+        let f = &m.fitted;
+        let strained = |name: &str, end: i8| {
+            f.params
+                .iter()
+                .zip(&f.fit.params)
+                .find(|(q, _)| q.name == name)
+                .and_then(|(q, &v)| q.prior_z(v))
+                .is_some_and(|z| z * f64::from(end) >= CONFLICT_Z)
+        };
+        self.pins()
+            .iter()
+            .all(|p| base.contains(p) || strained(p.0, p.1))
     }
 
     /// −2 ln Z (∞ if unscored).
@@ -532,6 +546,61 @@ pub fn machine_conflict(m: &Candidate, e: usize, cat: &[EffectInfo]) -> Option<(
         .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
 }
 
+/// The calibrated machine pins a parameter that names effect `e`
+/// ([`Beyond::machine_conflict_names`]) at a hard bound on the effect's side
+/// ([`Param::pinned`], beyond [`CONFLICT_Z`] by construction): the recording wants the
+/// parameter further than the machine's range reaches. A pin is no reading — where the
+/// parameter belongs the machine cannot say — but an effect whose range reaches further can
+/// ([`machine_reading`]). Returns (machine parameter, its prior z at the pin).
+pub fn machine_pin(m: &Candidate, e: usize, cat: &[EffectInfo]) -> Option<(String, f64)> {
+    let f = &m.fitted;
+    cat.get(e)?
+        .beyond
+        .iter()
+        .filter(|b| b.machine_conflict_names)
+        .find_map(|b| {
+            let (q, &v) = f
+                .params
+                .iter()
+                .zip(&f.fit.params)
+                .find(|(q, _)| q.name == b.machine_param)?;
+            let z = q.prior_z(v)?;
+            (q.pinned(v) && b.side.holds(z)).then(|| (b.machine_param.clone(), z))
+        })
+}
+
+/// The calibrated machine's reading that names the single effect of candidate `i`
+/// (`cands[0]` is the calibrated machine), as (machine parameter, prior z):
+/// - its own prior–data conflict ([`machine_conflict`]), where the effect's fit reads the
+///   parameter on the same side ([`reads_on_its_side`]);
+/// - or a pin on the effect's side ([`machine_pin`]), where the effect's fit — not at its
+///   own bound — reads the parameter beyond [`CONFLICT_Z`] on that side itself. The pin says
+///   the recording wants the parameter at least as far as the machine's range reaches, and
+///   the effect, free of that range (and with its own further parameters, a source
+///   resistance of its own), says where: one reading of one parameter — a strand softer, a
+///   supply weaker than any the data sheet allows. An effect that reads the parameter
+///   within its prior is no reading of what the pin asks for.
+pub fn machine_reading(
+    cands: &[Candidate],
+    i: usize,
+    cat: &[EffectInfo],
+    machine: &[Param],
+) -> Option<(String, f64)> {
+    let c = &cands[i];
+    let &[e] = c.set.as_slice() else {
+        return None;
+    };
+    let readings = conflicts(c, 0, cat, machine);
+    if let Some(r) = machine_conflict(&cands[0], e, cat) {
+        return reads_on_its_side(&readings, 0.0).then_some(r);
+    }
+    let (name, z_pin) = machine_pin(&cands[0], e, cat)?;
+    let own = readings
+        .iter()
+        .any(|r| r.0 == name && r.2 && r.1.abs() >= CONFLICT_Z);
+    own.then_some((name, z_pin))
+}
+
 /// The documented 95 % range of a machine parameter's prior, in prior σ: what the data
 /// sheet and the catalogue allow the installed machine.
 pub const PRIOR_RANGE_Z: f64 = 1.96;
@@ -593,11 +662,12 @@ pub fn versus(cands: &[Candidate], c: usize, r: usize) -> (f64, f64) {
 /// leaves above the noise ([`share`]) and reads a machine parameter it stands for outside
 /// its prior's 95 % range on its own side ([`reads_on_its_side`] with [`PRIOR_RANGE_Z`])
 /// — or, for an effect that stands for a machine parameter, shows a prior–data conflict
-/// beyond [`CONFLICT_Z`] — and predicts the held-out blocks better. A set that adds a mode
-/// the samples cannot resolve ([`Candidate::unresolved_hz`]) earns nothing. A single is
-/// accepted when it earns its place and is admissible ([`Candidate::admissible`]; beside
-/// the calibrated machine, [`Candidate::admissible_beside`], when the machine's own
-/// conflict names it); a pair
+/// beyond [`CONFLICT_Z`] — and predicts the held-out blocks better; a single the calibrated
+/// machine's own reading names ([`machine_reading`]) earns its place by that reading. A set
+/// that adds a mode the samples cannot resolve ([`Candidate::unresolved_hz`]) earns
+/// nothing. A single is accepted when it earns its place and is admissible
+/// ([`Candidate::admissible`]; beside the calibrated machine,
+/// [`Candidate::admissible_beside`], when the machine's own reading names it); a pair
 /// when it earns both places, is admissible and its first effect is accepted — or strong
 /// alone but inadmissible, the machine standing in for the effect the pair adds.
 /// Ties (closer than `ambiguity`) among the accepted sets of the chosen size are reported.
@@ -616,8 +686,8 @@ pub fn decide(
     let mut accepted = vec![false; n];
     let mut strong = vec![false; n];
     let find = |set: &[usize]| cands.iter().position(|c| c.set == set);
-    // the calibrated machine's own conflict names effect `e`
-    let machine_names = |e: usize| machine_conflict(&cands[0], e, cat).is_some();
+    // the calibrated machine's own reading names the single `i`
+    let machine_names = |i: usize| machine_reading(cands, i, cat, machine).is_some();
     // effect `j` of candidate `i` is needed: the set without it does worse
     let earns = |i: usize, j: usize| -> bool {
         let s = &cands[i].set;
@@ -639,8 +709,7 @@ pub fn decide(
         let beyond = readings.iter().any(|x| x.2 && x.1.abs() >= CONFLICT_Z);
         // a single effect against the calibrated machine that already needs its parameter
         // beyond the prior
-        let machine_reads =
-            rest.is_empty() && machine_names(s[j]) && reads_on_its_side(&readings, 0.0);
+        let machine_reads = rest.is_empty() && machine_names(i);
         at_bound(&cands[i], j, cat).is_none()
             && ((bf >= th.evidence
                 && share(cands, i, r) >= th.min_share
@@ -667,7 +736,7 @@ pub fn decide(
         let all_earn = all_earn && cands[i].unresolved_hz.is_none();
         // a pin the calibrated machine already has bars no single the machine itself names
         let admissible = cands[i].admissible()
-            || (s.len() == 1 && machine_names(s[0]) && cands[i].admissible_beside(&cands[0]));
+            || (s.len() == 1 && machine_names(i) && cands[i].admissible_beside(&cands[0]));
         accepted[i] = all_earn && admissible;
         strong[i] = all_earn && !admissible;
     }

@@ -178,7 +178,15 @@ pub fn report(d: &Diagnosis) -> String {
                 c.effects.join(" + "),
                 c.evidence_2lnb,
                 c.heldout_gain,
-                if c.accepted { "accepted" } else { "" }
+                [
+                    c.accepted.then(|| "accepted".to_string()),
+                    (!c.pinned.is_empty())
+                        .then(|| format!("needs at a bound: {}", c.pinned.join(", "))),
+                ]
+                .into_iter()
+                .flatten()
+                .collect::<Vec<_>>()
+                .join("; ")
             );
         }
     }
@@ -204,8 +212,15 @@ fn num(v: f64) -> String {
     }
 }
 
-/// Plot recording, nominal and improved model with the windows shaded, residual below.
+/// Plot recording, nominal and improved model with the windows shaded, residual below
+/// (written atomically, [`feeder_model::atomic::write_with`]).
 pub fn plot(d: &Diagnosis, path: &Path) -> Result<(), String> {
+    feeder_model::atomic::write_with(path, |tmp| draw(d, tmp).map_err(std::io::Error::other))
+        .map_err(|e| e.to_string())
+}
+
+/// [`plot`] straight into `path`.
+fn draw(d: &Diagnosis, path: &Path) -> Result<(), String> {
     let tr = &d.traces;
     if tr.t_s.is_empty() {
         return Err("nothing to plot".into());

@@ -387,3 +387,70 @@ fn a_pin_the_calibrated_machine_already_has_bars_no_effect_the_machine_names() {
     assert!(!cands[1].admissible_beside(&cands[0]));
     assert_eq!(decide_on(&cands).chosen, None);
 }
+
+#[test]
+fn a_pin_the_machine_strains_towards_is_the_recordings() {
+    // j: prior N(0, 1), hard range 0–5; the effect's fit pins it at 5 (+5 σ)
+    let j = Param {
+        name: "j_kgm2".into(),
+        lo: 0.0,
+        hi: 5.0,
+        start: 0.0,
+        transform: Transform::Linear,
+        prior: PriorG::Gauss {
+            mu: 0.0,
+            sigma: 1.0,
+        },
+    };
+    let with_j = |mut c: Candidate, v: f64| {
+        c.fitted.params.push(j.clone());
+        c.fitted.fit.params.push(v);
+        c
+    };
+    let effect = with_j(cand(&[0], &[0.70], 0.007, 1.0, 100.0, 50.0), 5.0);
+    // the calibrated machine already needs j at +3.5 σ: the effect carries it on to the bound
+    let strained = with_j(cand(&[], &[], 0.0, 0.70, 100.0, 50.0), 3.5);
+    assert!(!effect.admissible() && effect.admissible_beside(&strained));
+    let d = decide_on(&[strained, effect.clone()]);
+    assert_eq!(d.chosen, Some(1), "{d:?}");
+    // within its prior (+2 σ), or beyond it on the other side: the pin is the effect's own
+    for v in [2.0, -3.5] {
+        let machine = with_j(cand(&[], &[], 0.0, 0.70, 100.0, 50.0), v);
+        assert!(!effect.admissible_beside(&machine), "machine j {v}");
+        assert_eq!(decide_on(&[machine, effect.clone()]).chosen, None);
+    }
+}
+
+#[test]
+fn a_machine_pinned_on_the_effects_side_names_an_effect_that_reads_beyond_its_prior() {
+    // the effect reaches further than the machine: X_m scale 0.4–1.6, the machine's 0.6–1.6
+    let mut cat = catalogue();
+    cat[0].params = vec![Param::uniform("scale", 0.4, 1.6, 1.0)];
+    let decide_here = |xm_effect: f64| {
+        // the machine pinned at 0.6 (−5.1 σ); the effect fits no better and loses 5 on the
+        // held-out blocks (beyond the tolerance of its own conflict): only the machine's
+        // reading can name it
+        let cands = vec![
+            cand(&[], &[], 0.0, 0.6, 100.0, 50.0),
+            cand(&[0], &[xm_effect], 0.007, 1.0, 100.0, 55.0),
+        ];
+        let reading = machine_reading(&cands, 1, &cat, &machine());
+        (
+            reading,
+            decide(&cands, Thresholds::default(), &cat, &machine()).chosen,
+        )
+    };
+    // past the machine's bound, or short of it (0.7: −3.6 σ, the effect's own source of the
+    // deviation standing in for part of it): the machine's pin and the effect are one reading
+    for xm in [0.5, 0.7] {
+        let (reading, chosen) = decide_here(xm);
+        let (name, z) = reading.unwrap();
+        assert_eq!(name, "xm_scale");
+        assert!((z - 0.6f64.ln() / 0.1).abs() < 1e-9, "z at the pin {z}");
+        assert_eq!(chosen, Some(1), "effect at {xm}");
+    }
+    // within 3 σ of its prior (0.8: −2.2 σ) the effect does not say what the pin asks for
+    assert_eq!(decide_here(0.8), (None, None));
+    // at its own bound it reads nothing
+    assert_eq!(decide_here(0.4), (None, None));
+}
