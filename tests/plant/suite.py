@@ -13,9 +13,9 @@ from . import instruments as I
 from . import model as D
 from . import motor as M
 
-# the scored suite's seed; 2026, 140013, 241224 and 20261224–20261228 are development suites (the
+# the scored suite's seed; 2026, 140013, 241224 and 20261224–20261229 are development suites (the
 # method was changed while their results were on screen: docs/validation.md)
-BASE_SEED = 20261229
+BASE_SEED = 20261230
 DT_FINE = 0.0005
 ALL = ("i_motor_a", "v_line_v", "n_motor_rpm", "v_belt_mps", "p_kw", "f_shear_kn")
 CUR = ("i_motor_a",)

@@ -3,7 +3,7 @@ the same machine that shares no code with the drivetrain crate (another motor mo
 another coupling fill law, elastic shafts, instrument models).
 
 Default tier: one control and one catalogue effect of the development suite (seed 2026).
-Slow tier (`tests/run --slow`, FEEDER_SLOW=1): the scored suite (seed 20261229, 40 recordings)
+Slow tier (`tests/run --slow`, FEEDER_SLOW=1): the scored suite (seed 20261230, 40 recordings)
 against the targets of docs/diagnose.md — ≥ 90 % right names, no false name on a control,
 residual ≤ 3σ on ≥ 90 % of the right cases.
 """
@@ -72,7 +72,7 @@ def test_cold_oil_in_the_plant_is_named(dev_cases):
 @pytest.mark.skipif(not SLOW, reason="slow tier: tests/run --slow (≈ 50 min)")
 def test_scored_suite_meets_the_targets(tmp_path):
     out = tmp_path / "plant_test"
-    _generate(out, 20261229)
+    _generate(out, 20261230)
     p = subprocess.run([sys.executable, "-m", "plant.score", str(out), "--jobs", "1",
                         "--feeder", str(FEEDER)], cwd=TESTS, capture_output=True, text=True)
     print(p.stdout)
