@@ -537,16 +537,12 @@ impl FlowBlocks {
     }
 }
 
-/// The two-sided 95 % quantile t(0.975, ν) of Student's t distribution: the tabulated values
-/// for ν ≤ 10, 1.96 + 2.4/ν above (within 1.1 % of the table for ν 11–120; ν 0: infinite).
+/// The two-sided 95 % quantile t(0.975, ν) of Student's t distribution (ν 0: infinite).
 pub fn student_t975(dof: usize) -> f64 {
-    const T: [f64; 10] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
-    ];
-    match dof {
-        0 => f64::INFINITY,
-        1..=10 => T[dof - 1],
-        _ => 1.96 + 2.4 / dof as f64,
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    match StudentsT::new(0.0, 1.0, dof as f64) {
+        Ok(t) if dof > 0 => t.inverse_cdf(0.975),
+        _ => f64::INFINITY,
     }
 }
 
@@ -866,12 +862,17 @@ mod tests {
         let r = flow_blocks(&rising, 15.0, 19.0);
         assert!((r.trend_tph_per_s - 30.0).abs() < 3.0, "{r:?}");
         assert!(!r.steady(), "{r:?}");
-        // the tabulated quantiles: t(0.975, 1) 12.706, t(0.975, 2) 4.303, t(0.975, 10) 2.228
-        assert!((student_t975(1) - 12.706).abs() < 1e-9);
-        assert!((student_t975(2) - 4.303).abs() < 1e-9);
-        assert!((student_t975(10) - 2.228).abs() < 1e-9);
-        // the large-ν form against the table: t(0.975, 20) 2.086, t(0.975, 60) 2.000
-        assert!((student_t975(20) - 2.086).abs() < 0.01 && (student_t975(60) - 2.000).abs() < 0.01);
+        // against the printed table (3 decimals): t(0.975, ν) for ν 1, 2, 10, 20, 60
+        for (dof, t) in [
+            (1, 12.706),
+            (2, 4.303),
+            (10, 2.228),
+            (20, 2.086),
+            (60, 2.000),
+        ] {
+            assert!((student_t975(dof) - t).abs() < 5e-4, "ν {dof}");
+        }
+        assert!(student_t975(0).is_infinite());
         // one block: a mean, no error, no trend to tell
         let one = flow_blocks(&steady, 18.0, 19.0);
         assert_eq!(one.blocks, 1);

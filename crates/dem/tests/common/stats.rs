@@ -32,13 +32,10 @@ impl Replicates {
 /// Two-sided 95 % quantile t(0.975, ν) of Student's t, ν rounded down (conservative) and
 /// at least 1.
 pub fn t975(dof: f64) -> f64 {
-    const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    let k = dof.floor().max(1.0) as usize;
-    if k <= 30 { T[k - 1] } else { 1.96 }
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    StudentsT::new(0.0, 1.0, dof.floor().max(1.0))
+        .map(|t| t.inverse_cdf(0.975))
+        .unwrap_or(f64::INFINITY)
 }
 
 /// Welch's test of equal means at 95 %: the difference a − b, the tolerance
