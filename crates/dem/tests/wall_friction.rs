@@ -28,24 +28,12 @@
 
 mod common;
 
+use common::coal::{Coal, E_COAL_COAL, E_COAL_STEEL, NU_COAL, peer_law};
 use common::liggghts::{self, DataAtom};
 use common::stats::{Replicates, t975, welch_95};
-use dem::{
-    ContactModel, Interaction, Material, MaterialTable, RollingModel, RollingRadius, TriMesh, Vec3,
-    World, WorldConfig,
-};
+use dem::{ContactModel, Interaction, Material, MaterialTable, TriMesh, Vec3, World, WorldConfig};
 use rand::{Rng, SeedableRng};
 
-/// The calibration file and the scenario the particles come from.
-const CALIBRATION: &str = include_str!("../../../models/dem_calibration.toml");
-const SCENARIO: &str = include_str!("../../../models/cv014.toml");
-
-/// Coal–coal and coal–steel restitution of the feeder DEM's materials (seed Tables 14–15,
-/// `feeder_dem::model::materials`).
-const E_COAL_COAL: f64 = 0.6;
-const E_COAL_STEEL: f64 = 0.22;
-/// Coal Poisson ratio of the seed's library (`Material::coal_optimised`).
-const NU_COAL: f64 = 0.2;
 /// The lid's particle density over the coal's: the lid is 2 of the 6 particle layers and
 /// carries most of the normal load (≈ 12 kPa on the plate, the order of the feeder's belt
 /// pressure under the outlet).
@@ -92,35 +80,21 @@ struct Case {
     steady_from_block: usize,
 }
 
-fn toml_f64(t: &toml::Table, path: &[&str]) -> f64 {
-    let mut v = t.get(path[0]).unwrap_or_else(|| panic!("{path:?}"));
-    for k in &path[1..] {
-        v = v.get(k).unwrap_or_else(|| panic!("{path:?}"));
-    }
-    v.as_float()
-        .or_else(|| v.as_integer().map(|i| i as f64))
-        .unwrap_or_else(|| panic!("{path:?} is not a number"))
-}
-
 impl Case {
     fn calibrated(v_slide_m_s: f64) -> Self {
-        let cal: toml::Table = CALIBRATION.parse().expect("models/dem_calibration.toml");
-        let sc: toml::Table = SCENARIO.parse().expect("models/cv014.toml");
-        let r_max = toml_f64(&sc, &["dem", "fine_radius_m"]);
-        let r_min = r_max * (1.0 - toml_f64(&sc, &["dem", "radius_spread"]));
-        let g_coal_pa = toml_f64(&sc, &["dem", "coal_shear_modulus_pa"]);
-        let rho_coal = toml_f64(&sc, &["dem", "particle_density_kg_m3"]);
+        let coal = Coal::calibrated();
+        let (r_min, r_max) = (coal.r_min, coal.r_max);
+        let (g_coal_pa, rho_coal) = (coal.g_pa, coal.rho_kg_m3);
         // Δt as the feeder DEM: the scenario's fraction of the smallest sphere's Rayleigh time
-        let dt = toml_f64(&sc, &["dem", "time_step_fraction"])
-            * Material::new("coal", NU_COAL, g_coal_pa, rho_coal).rayleigh_time_s(r_min);
+        let dt = coal.time_step_s(r_min);
         let steps = |s: f64| (s / dt).round() as u64;
         let window = SLIDE_M - STEADY_FROM_M;
         let block_steps = steps(window / STEADY_BLOCKS as f64 / v_slide_m_s);
         let blocks = (steps(SLIDE_M / v_slide_m_s) / block_steps) as usize;
         Self {
-            mu_s_coal_coal: toml_f64(&cal, &["mu_s_coal_coal"]),
-            mu_s_coal_steel: toml_f64(&cal, &["mu_s_coal_steel"]),
-            mu_r: toml_f64(&cal, &["mu_r"]),
+            mu_s_coal_coal: coal.mu_s_coal_coal,
+            mu_s_coal_steel: coal.mu_s_coal_steel,
+            mu_r: coal.mu_r,
             v_slide_m_s,
             g_coal_pa,
             rho_coal,
@@ -395,15 +369,6 @@ fn row(label: &str, r: &Replicates) {
         deg(r.mean),
         (r.se / (1.0 + r.mean * r.mean)).to_degrees()
     );
-}
-
-/// LIGGGHTS 3.8's `hertz tangential history rolling_friction cdt` in this engine.
-fn peer_law() -> ContactModel {
-    ContactModel {
-        rolling: RollingModel::ConstantTorqueUnlimited,
-        rolling_radius: RollingRadius::Effective,
-        ..ContactModel::default()
-    }
 }
 
 #[test]

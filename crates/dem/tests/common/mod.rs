@@ -3,6 +3,7 @@
 // each test binary compiles this module and uses only part of it
 #![allow(dead_code)]
 
+pub mod coal;
 pub mod liggghts;
 pub mod stats;
 
