@@ -379,6 +379,8 @@ pub fn run(sc: &Scenario, opts: &DriveOptions) -> Result<DriveRun> {
 }
 
 /// The printed report.
+///
+/// Long because flat: one row per figure, in the printed order.
 pub fn table(r: &DriveRun) -> Table {
     let s = &r.summary;
     let mut t = Table::new(format!(

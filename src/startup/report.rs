@@ -42,6 +42,8 @@ pub(super) fn opt_pct(a: Option<f64>, b: Option<f64>) -> f64 {
 }
 
 /// The printed report.
+///
+/// Long because flat: one row per figure, in the printed order.
 pub fn table(r: &StartupReport) -> Table {
     let (l, e) = (&r.loaded_fig, &r.empty_fig);
     let i_n = r.params.motor.datasheet.rated_current_a;

@@ -9,7 +9,10 @@ use super::CoSimError;
 use super::fmu_slave::FmuSlave;
 
 /// What the master reads from the drive at each communication point (SI units; the
-/// outputs of `FeederDrive.fmu` of the same names).
+/// outputs of `FeederDrive.fmu` of the same names). Not `drivetrain::Outputs`: this is the
+/// FMU's flat output set, which both drive paths must fill the same way — the in-process
+/// drive maps its `Outputs` onto it (the energy account as its three FMU outputs), the FMU
+/// path reads it by value reference.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct DriveSignals {
     /// Reported RMS line current [A] (one mains cycle, or the meter window).

@@ -98,6 +98,8 @@ fn print_shear_zone(
 }
 
 /// Prints the summary of a start-up run.
+///
+/// Long because flat: one printed line per figure, in the printed order.
 pub fn print_summary(
     s: &Scenario,
     r: &RunSummary,

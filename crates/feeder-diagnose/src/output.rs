@@ -8,6 +8,8 @@ use plotters::prelude::*;
 use super::method::Diagnosis;
 
 /// Human-readable report.
+///
+/// Long because flat: one section of the printed report after the other.
 pub fn report(d: &Diagnosis) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "Diagnosis of {}", d.recording);

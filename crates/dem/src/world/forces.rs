@@ -83,6 +83,10 @@ impl World {
     /// next step's opening half kick and drift of the free spheres, with the arithmetic of
     /// [`World::drift`] (which then only moves the clumps), and leaves its results in
     /// [`World::predrift`].
+    ///
+    /// The engine's hot loop, kept in one function so that its phases — the pair kernel, the
+    /// wall forces, the gather with the fused kick and drift — share the per-thread row
+    /// ranges and buffers it sets up at the start.
     pub(crate) fn compute_forces(&mut self, kick_h: Option<f64>, next_drift: bool) {
         let dt = self.cfg.time_step_s;
         let g = self.cfg.gravity_m_s2;

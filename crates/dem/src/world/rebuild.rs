@@ -105,6 +105,9 @@ impl World {
     /// Rebuilds everything derived from positions: deletes marked particles, re-sorts when
     /// due, rebuilds the half Verlet list and the wall candidates, and carries the contact
     /// histories over.
+    ///
+    /// Long because its steps run in order on shared index maps (old to new particle order,
+    /// contact histories keyed by them), which a split would pass around by the dozen.
     #[allow(clippy::needless_range_loop)]
     pub(crate) fn rebuild(&mut self) {
         self.stats.rebuilds += 1;

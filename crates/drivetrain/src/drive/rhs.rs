@@ -15,6 +15,10 @@ fn d_fe_src(on: bool, v_t: C64, rfe: f64) -> f64 {
 
 impl Drive {
     /// Right-hand side.
+    ///
+    /// Long because whole: the derivatives of every state share the intermediates (fluxes,
+    /// currents, torques, the belt contact), computed once per call in the order the physics
+    /// needs them.
     pub(super) fn rhs(&self, t: f64, y: &[f64; NS], contact: Contact) -> ([f64; NS], Aux) {
         let mut d = [0.0; NS];
         let mut a = Aux::default();

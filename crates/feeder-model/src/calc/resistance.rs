@@ -84,6 +84,8 @@ fn src(name: &str, c: &Coefficient) -> String {
 ///   pulley 9·B·(140 + 0.01·F/B)·d/D (wrap, fabric belt) and 0.005·(d0/D)·FT (bearings);
 ///   or (C − 1)·FH;
 /// - special: skirts μ2·Iv²·ρ·g·l/(v²·b1²), cleaners A·p·μ3, ploughs k·B.
+///
+/// Long because it follows the standard: one step per term above, in that order.
 pub fn conveyor_resistance(scenario: &Scenario) -> Result<Resistance> {
     let purpose = "the DIN 22101 conveyor resistances";
     let fd = scenario.require_feeder(purpose)?;

@@ -402,6 +402,8 @@ impl CalcReport {
     }
 
     /// The human-readable table.
+    ///
+    /// Long because flat: one row per figure, in the printed order.
     pub fn table(&self) -> Table {
         let seed = &self.seed;
         let mut t = Table::new(format!("feeder calc — {} ({})", self.scenario, self.source));

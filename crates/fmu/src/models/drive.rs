@@ -364,6 +364,8 @@ impl CoSimModel for DriveModel {
         icon_rgb: 0x1f4e79,
     };
 
+    // One entry per FMU variable in value-reference order: a flat declarative table, kept in
+    // one piece so that every variable is read beside its reference, unit and description.
     fn variables() -> Vec<Variable<Self>> {
         // Start values: the compiled-in TOMLs. They parse (a unit test checks), so the
         // fallback to the library defaults is never used in practice.
