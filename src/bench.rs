@@ -314,8 +314,23 @@ fn pct(x: Option<f64>) -> String {
         .unwrap_or_else(|| "   ?".into())
 }
 
-/// Runs the benchmark matrix and prints the table.
-pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
+/// What the lines under the table gather from every case of the matrix.
+#[derive(Default)]
+struct Totals {
+    /// Our median rates: (N, threads, settle, bed).
+    ours_rates: Vec<(usize, usize, f64, f64)>,
+    /// LIGGGHTS' median rates: (N, threads, settle, bed).
+    peer_rates: Vec<(usize, usize, f64, f64)>,
+    /// The ratios of every 1-thread phase.
+    ratios1: Vec<f64>,
+    /// Bytes per particle of our engine (the last case that knows it).
+    mem: Option<f64>,
+    /// The spread of the back-to-back pair ratios of each repeated case.
+    spreads: Vec<String>,
+}
+
+/// Refuses a bad particle count, thread count or repetition count before anything runs.
+fn check_options(opts: &BenchOptions) -> Result<()> {
     for &n in &opts.n {
         lattice_dims(n)?;
     }
@@ -325,7 +340,11 @@ pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
     if opts.repeat == 0 {
         bail!("--repeat: must be >= 1");
     }
-    let peer = opts.peer && liggghts_available();
+    Ok(())
+}
+
+/// Prints the case, whether LIGGGHTS is missing, and the table's head.
+fn write_header(opts: &BenchOptions, peer: bool, out: &mut dyn Write) -> Result<()> {
     writeln!(
         out,
         "feeder bench dem: the shared LIGGGHTS deck bench_box.in, the same case in both engines"
@@ -350,198 +369,245 @@ pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
         "{:>7} {:>3} {:>6} | {:>12} {:>5} | {:>12} {:>5} | {:>6} | {:>7} | contacts ours / LIGGGHTS",
         "N", "thr", "phase", "ours p-st/s", "CPU", "LIGGGHTS", "CPU", "ratio", "CPU-nrm"
     )?;
-    let mut ours_rates: Vec<(usize, usize, f64, f64)> = vec![];
-    let mut peer_rates: Vec<(usize, usize, f64, f64)> = vec![];
-    let mut ratios1: Vec<f64> = vec![];
-    let mut mem = None;
-    let repeat = opts.repeat.max(1);
-    let mut spreads: Vec<String> = vec![];
-    for &n in &opts.n {
-        for &th in &opts.threads {
-            // ours and LIGGGHTS alternately, back to back (the order swapped every other
-            // repetition so that a steady drift of the machine's speed cancels)
-            let mut runs: Vec<(RunResult, Option<RunResult>)> = vec![];
-            for k in 0..repeat {
-                let peer_run = |out: &mut dyn Write| -> Result<Option<RunResult>> {
-                    if !peer {
-                        return Ok(None);
-                    }
-                    match run_liggghts(
-                        n,
-                        th,
-                        opts.settle_steps,
-                        opts.bed_steps,
-                        opts.deck.as_deref(),
-                    ) {
-                        Ok(r) => Ok(Some(r)),
-                        Err(e) => {
-                            writeln!(out, "LIGGGHTS run failed: {e:#}")?;
-                            Ok(None)
-                        }
-                    }
-                };
-                let (o, l) = if k % 2 == 1 {
-                    let l = peer_run(out)?;
-                    (run_ours(n, th, opts.settle_steps, opts.bed_steps)?, l)
-                } else {
-                    let o = run_ours(n, th, opts.settle_steps, opts.bed_steps)?;
-                    (o, peer_run(out)?)
-                };
-                if opts.phases {
-                    if let Some(t) = &o.timings {
-                        for (name, tm) in ["settle", "bed"].iter().zip(t) {
-                            writeln!(
-                                out,
-                                "-- our phases, N {n}, {th} thread(s), {name}{}:\n{tm}",
-                                if repeat > 1 {
-                                    format!(", run {}/{repeat}", k + 1)
-                                } else {
-                                    String::new()
-                                }
-                            )?;
-                        }
-                    }
+    Ok(())
+}
+
+/// The repetitions of one case (N particles on `th` threads): ours and LIGGGHTS
+/// alternately, back to back, with our per-phase times printed after each run under
+/// `--phases`. A failed LIGGGHTS run is reported and leaves its side of the pair empty.
+fn run_case(
+    opts: &BenchOptions,
+    n: usize,
+    th: usize,
+    peer: bool,
+    repeat: usize,
+    out: &mut dyn Write,
+) -> Result<Vec<(RunResult, Option<RunResult>)>> {
+    // ours and LIGGGHTS alternately, back to back (the order swapped every other
+    // repetition so that a steady drift of the machine's speed cancels)
+    let mut runs: Vec<(RunResult, Option<RunResult>)> = vec![];
+    for k in 0..repeat {
+        let peer_run = |out: &mut dyn Write| -> Result<Option<RunResult>> {
+            if !peer {
+                return Ok(None);
+            }
+            match run_liggghts(
+                n,
+                th,
+                opts.settle_steps,
+                opts.bed_steps,
+                opts.deck.as_deref(),
+            ) {
+                Ok(r) => Ok(Some(r)),
+                Err(e) => {
+                    writeln!(out, "LIGGGHTS run failed: {e:#}")?;
+                    Ok(None)
                 }
-                runs.push((o, l));
             }
-            // per phase: the back-to-back pair ratios of the repetitions
-            let pair_ratios = |bed: bool| -> Vec<f64> {
-                runs.iter()
-                    .filter_map(|(o, l)| {
-                        l.as_ref().map(|l| {
-                            if bed {
-                                o.bed.rate / l.bed.rate
-                            } else {
-                                o.settle.rate / l.settle.rate
-                            }
-                        })
-                    })
-                    .collect()
-            };
-            let (rs, rb) = (pair_ratios(false), pair_ratios(true));
-            let ours = RunResult {
-                settle: median_phase(&runs.iter().map(|r| r.0.settle).collect::<Vec<_>>()),
-                bed: median_phase(&runs.iter().map(|r| r.0.bed).collect::<Vec<_>>()),
-                contacts: runs[0].0.contacts,
-                mem_per_particle: runs[0].0.mem_per_particle,
-                timings: None,
-            };
-            let ligs: Vec<&RunResult> = runs.iter().filter_map(|r| r.1.as_ref()).collect();
-            let lig = (!ligs.is_empty()).then(|| RunResult {
-                settle: median_phase(&ligs.iter().map(|r| r.settle).collect::<Vec<_>>()),
-                bed: median_phase(&ligs.iter().map(|r| r.bed).collect::<Vec<_>>()),
-                contacts: ligs[0].contacts,
-                mem_per_particle: None,
-                timings: None,
-            });
-            if repeat > 1 && !rs.is_empty() {
-                let mm = |v: &[f64]| {
-                    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-                    let hi = v.iter().copied().fold(0.0, f64::max);
-                    format!(
-                        "median {:.2}x (min {lo:.2}x, max {hi:.2}x)",
-                        median(v).unwrap_or(f64::NAN)
-                    )
-                };
-                spreads.push(format!(
-                    "N {n}, {th} thread(s), {} back-to-back pairs: settle {}, bed {}",
-                    rs.len(),
-                    mm(&rs),
-                    mm(&rb)
-                ));
-            }
-            mem = ours.mem_per_particle.or(mem);
-            ours_rates.push((n, th, ours.settle.rate, ours.bed.rate));
-            if let Some(l) = &lig {
-                peer_rates.push((n, th, l.settle.rate, l.bed.rate));
-            }
-            for (name, o, l, pr) in [
-                ("settle", ours.settle, lig.as_ref().map(|l| l.settle), &rs),
-                ("bed", ours.bed, lig.as_ref().map(|l| l.bed), &rb),
-            ] {
-                // the median of the back-to-back pair ratios (one run: that pair's ratio)
-                let ratio = l.and(median(pr));
-                if th == 1 {
-                    if let Some(r) = ratio {
-                        ratios1.push(r);
-                    }
+        };
+        let (o, l) = if k % 2 == 1 {
+            let l = peer_run(out)?;
+            (run_ours(n, th, opts.settle_steps, opts.bed_steps)?, l)
+        } else {
+            let o = run_ours(n, th, opts.settle_steps, opts.bed_steps)?;
+            (o, peer_run(out)?)
+        };
+        if opts.phases {
+            if let Some(t) = &o.timings {
+                for (name, tm) in ["settle", "bed"].iter().zip(t) {
+                    writeln!(
+                        out,
+                        "-- our phases, N {n}, {th} thread(s), {name}{}:\n{tm}",
+                        if repeat > 1 {
+                            format!(", run {}/{repeat}", k + 1)
+                        } else {
+                            String::new()
+                        }
+                    )?;
                 }
-                let contacts = if name == "bed" {
-                    format!(
-                        "{} / {}",
-                        ours.contacts.map(|c| format!("{c:.0}")).unwrap_or_default(),
-                        lig.as_ref()
-                            .and_then(|l| l.contacts)
-                            .map(|c| format!("{c:.0}"))
-                            .unwrap_or_else(|| "-".into())
-                    )
+            }
+        }
+        runs.push((o, l));
+    }
+    Ok(runs)
+}
+
+/// The back-to-back pair ratios (ours / LIGGGHTS) of one phase over the repetitions.
+fn pair_ratios(runs: &[(RunResult, Option<RunResult>)], bed: bool) -> Vec<f64> {
+    runs.iter()
+        .filter_map(|(o, l)| {
+            l.as_ref().map(|l| {
+                if bed {
+                    o.bed.rate / l.bed.rate
                 } else {
-                    String::new()
-                };
-                // ratio of particle-steps per CPU-second: fair when the machine is shared
-                let cpu_ratio = match (l, o.cpu_frac, l.and_then(|l| l.cpu_frac)) {
-                    (Some(l), Some(co), Some(cl)) if co > 0.0 && cl > 0.0 => {
-                        format!("{:.2}x", (o.rate / co) / (l.rate / cl))
-                    }
-                    _ => "-".into(),
-                };
-                writeln!(
-                    out,
-                    "{:>7} {:>3} {:>6} | {:>12.3e} {} | {:>12} {} | {:>6} | {:>7} | {}",
-                    n,
-                    th,
-                    name,
-                    o.rate,
-                    pct(o.cpu_frac),
-                    l.map(|l| format!("{:.3e}", l.rate))
-                        .unwrap_or_else(|| "-".into()),
-                    if l.is_some() {
-                        pct(l.and_then(|l| l.cpu_frac))
-                    } else {
-                        "     ".into()
-                    },
-                    ratio
-                        .map(|r| format!("{r:.2}x"))
-                        .unwrap_or_else(|| "-".into()),
-                    cpu_ratio,
-                    contacts
-                )?;
+                    o.settle.rate / l.settle.rate
+                }
+            })
+        })
+        .collect()
+}
+
+/// The median runs of one case: ours, and LIGGGHTS' when any of its runs succeeded.
+fn median_runs(runs: &[(RunResult, Option<RunResult>)]) -> (RunResult, Option<RunResult>) {
+    let ours = RunResult {
+        settle: median_phase(&runs.iter().map(|r| r.0.settle).collect::<Vec<_>>()),
+        bed: median_phase(&runs.iter().map(|r| r.0.bed).collect::<Vec<_>>()),
+        contacts: runs[0].0.contacts,
+        mem_per_particle: runs[0].0.mem_per_particle,
+        timings: None,
+    };
+    let ligs: Vec<&RunResult> = runs.iter().filter_map(|r| r.1.as_ref()).collect();
+    let lig = (!ligs.is_empty()).then(|| RunResult {
+        settle: median_phase(&ligs.iter().map(|r| r.settle).collect::<Vec<_>>()),
+        bed: median_phase(&ligs.iter().map(|r| r.bed).collect::<Vec<_>>()),
+        contacts: ligs[0].contacts,
+        mem_per_particle: None,
+        timings: None,
+    });
+    (ours, lig)
+}
+
+/// The median, min and max of a case's pair ratios.
+fn spread_text(v: &[f64]) -> String {
+    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().copied().fold(0.0, f64::max);
+    format!(
+        "median {:.2}x (min {lo:.2}x, max {hi:.2}x)",
+        median(v).unwrap_or(f64::NAN)
+    )
+}
+
+/// The contacts column of the bed row: ours / LIGGGHTS' at the end of the run.
+fn contacts_text(ours: &RunResult, lig: Option<&RunResult>) -> String {
+    format!(
+        "{} / {}",
+        ours.contacts.map(|c| format!("{c:.0}")).unwrap_or_default(),
+        lig.and_then(|l| l.contacts)
+            .map(|c| format!("{c:.0}"))
+            .unwrap_or_else(|| "-".into())
+    )
+}
+
+/// The ratio of particle-steps per CPU-second, ours / LIGGGHTS': fair when the machine is
+/// shared.
+fn cpu_normalised_ratio(o: PhaseRate, l: Option<PhaseRate>) -> String {
+    match (l, o.cpu_frac, l.and_then(|l| l.cpu_frac)) {
+        (Some(l), Some(co), Some(cl)) if co > 0.0 && cl > 0.0 => {
+            format!("{:.2}x", (o.rate / co) / (l.rate / cl))
+        }
+        _ => "-".into(),
+    }
+}
+
+/// Prints the settle and bed rows of one case from the median runs and gathers its rates,
+/// ratios, memory and spread into `totals`.
+fn report_case(
+    n: usize,
+    th: usize,
+    repeat: usize,
+    runs: &[(RunResult, Option<RunResult>)],
+    totals: &mut Totals,
+    out: &mut dyn Write,
+) -> Result<()> {
+    let (rs, rb) = (pair_ratios(runs, false), pair_ratios(runs, true));
+    let (ours, lig) = median_runs(runs);
+    if repeat > 1 && !rs.is_empty() {
+        totals.spreads.push(format!(
+            "N {n}, {th} thread(s), {} back-to-back pairs: settle {}, bed {}",
+            rs.len(),
+            spread_text(&rs),
+            spread_text(&rb)
+        ));
+    }
+    totals.mem = ours.mem_per_particle.or(totals.mem);
+    totals
+        .ours_rates
+        .push((n, th, ours.settle.rate, ours.bed.rate));
+    if let Some(l) = &lig {
+        totals.peer_rates.push((n, th, l.settle.rate, l.bed.rate));
+    }
+    for (name, o, l, pr) in [
+        ("settle", ours.settle, lig.as_ref().map(|l| l.settle), &rs),
+        ("bed", ours.bed, lig.as_ref().map(|l| l.bed), &rb),
+    ] {
+        // the median of the back-to-back pair ratios (one run: that pair's ratio)
+        let ratio = l.and(median(pr));
+        if th == 1 {
+            if let Some(r) = ratio {
+                totals.ratios1.push(r);
+            }
+        }
+        let contacts = if name == "bed" {
+            contacts_text(&ours, lig.as_ref())
+        } else {
+            String::new()
+        };
+        writeln!(
+            out,
+            "{:>7} {:>3} {:>6} | {:>12.3e} {} | {:>12} {} | {:>6} | {:>7} | {}",
+            n,
+            th,
+            name,
+            o.rate,
+            pct(o.cpu_frac),
+            l.map(|l| format!("{:.3e}", l.rate))
+                .unwrap_or_else(|| "-".into()),
+            if l.is_some() {
+                pct(l.and_then(|l| l.cpu_frac))
+            } else {
+                "     ".into()
+            },
+            ratio
+                .map(|r| format!("{r:.2}x"))
+                .unwrap_or_else(|| "-".into()),
+            cpu_normalised_ratio(o, l),
+            contacts
+        )?;
+    }
+    Ok(())
+}
+
+/// The 1 → 2 thread speed-up of each N run on both thread counts.
+fn speedup_lines(v: &[(usize, usize, f64, f64)]) -> Vec<String> {
+    let mut s = vec![];
+    for &(n, th, a, b) in v {
+        if th == 2 {
+            if let Some(&(_, _, a1, b1)) = v.iter().find(|e| e.0 == n && e.1 == 1) {
+                s.push(format!("N {n}: settle {:.2}x, bed {:.2}x", a / a1, b / b1));
             }
         }
     }
-    let speedups = |v: &[(usize, usize, f64, f64)]| -> Vec<String> {
-        let mut s = vec![];
-        for &(n, th, a, b) in v {
-            if th == 2 {
-                if let Some(&(_, _, a1, b1)) = v.iter().find(|e| e.0 == n && e.1 == 1) {
-                    s.push(format!("N {n}: settle {:.2}x, bed {:.2}x", a / a1, b / b1));
-                }
-            }
-        }
-        s
-    };
-    if !spreads.is_empty() {
+    s
+}
+
+/// Prints the lines under the table: the ratio spreads, the speed-ups, the memory per
+/// particle, the 1-thread target, the notes on CPU% and the reference figures.
+fn write_summary(totals: &Totals, repeat: usize, out: &mut dyn Write) -> Result<()> {
+    if !totals.spreads.is_empty() {
         writeln!(
             out,
             "ratio = median of the back-to-back pair ratios (rates in the table: medians of {repeat} runs):"
         )?;
-        for s in &spreads {
+        for s in &totals.spreads {
             writeln!(out, "  {s}")?;
         }
     }
-    for (who, v) in [("ours", &ours_rates), ("LIGGGHTS", &peer_rates)] {
-        for line in speedups(v) {
+    for (who, v) in [
+        ("ours", &totals.ours_rates),
+        ("LIGGGHTS", &totals.peer_rates),
+    ] {
+        for line in speedup_lines(v) {
             writeln!(out, "speed-up 1 -> 2 threads ({who}): {line}")?;
         }
     }
-    if let Some(m) = mem {
+    if let Some(m) = totals.mem {
         writeln!(
             out,
             "memory per particle (ours, particle + neighbour-list + wall-contact arrays): {m:.0} bytes"
         )?;
     }
-    if !ratios1.is_empty() {
-        let worst = ratios1.iter().copied().fold(f64::INFINITY, f64::min);
+    if !totals.ratios1.is_empty() {
+        let worst = totals.ratios1.iter().copied().fold(f64::INFINITY, f64::min);
         writeln!(
             out,
             "target >= 1.5x LIGGGHTS on 1 thread: worst phase {worst:.2}x -> {}",
@@ -557,6 +623,22 @@ pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
         "reference (RESULTS.md, LIGGGHTS 3.8 on a free machine): 10k 1 core 4.09e6 / 4.57e6, 2 cores 7.98e6 / 8.5e6; 50k 1 core 3.46e6 / 3.98e6, 2 cores 6.76e6 / 7.92e6"
     )?;
     Ok(())
+}
+
+/// Runs the benchmark matrix and prints the table.
+pub fn run(opts: &BenchOptions, out: &mut dyn Write) -> Result<()> {
+    check_options(opts)?;
+    let peer = opts.peer && liggghts_available();
+    write_header(opts, peer, out)?;
+    let repeat = opts.repeat.max(1);
+    let mut totals = Totals::default();
+    for &n in &opts.n {
+        for &th in &opts.threads {
+            let runs = run_case(opts, n, th, peer, repeat, out)?;
+            report_case(n, th, repeat, &runs, &mut totals, out)?;
+        }
+    }
+    write_summary(&totals, repeat, out)
 }
 
 #[cfg(test)]

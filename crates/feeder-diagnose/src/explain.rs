@@ -528,22 +528,36 @@ pub fn conflict(
 /// blocks compare a model with itself, and the finding is the machine's reading — a value
 /// the documented prior excludes. Returns (machine parameter, z).
 pub fn machine_conflict(m: &Candidate, e: usize, cat: &[EffectInfo]) -> Option<(String, f64)> {
+    machine_readings(m, e, cat)
+        .filter(|&(_, z, pinned)| z.abs() >= CONFLICT_Z && !pinned)
+        .map(|(name, z, _)| (name, z))
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+}
+
+/// The calibrated machine `m`'s values of the parameters that name effect `e`
+/// ([`Beyond::machine_conflict_names`]) on the effect's side of their prior, as (machine
+/// parameter, prior z, pinned at a hard bound).
+fn machine_readings<'a>(
+    m: &'a Candidate,
+    e: usize,
+    cat: &'a [EffectInfo],
+) -> impl Iterator<Item = (String, f64, bool)> + 'a {
     let f = &m.fitted;
-    cat.get(e)?
-        .beyond
-        .iter()
+    cat.get(e)
+        .into_iter()
+        .flat_map(|info| info.beyond.iter())
         .filter(|b| b.machine_conflict_names)
-        .filter_map(|b| {
+        .filter_map(move |b| {
             let (q, &v) = f
                 .params
                 .iter()
                 .zip(&f.fit.params)
                 .find(|(q, _)| q.name == b.machine_param)?;
             let z = q.prior_z(v)?;
-            (z.abs() >= CONFLICT_Z && b.side.holds(z) && !q.pinned(v))
-                .then(|| (b.machine_param.clone(), z))
+            b.side
+                .holds(z)
+                .then(|| (b.machine_param.clone(), z, q.pinned(v)))
         })
-        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
 }
 
 /// The calibrated machine pins a parameter that names effect `e`
@@ -553,20 +567,9 @@ pub fn machine_conflict(m: &Candidate, e: usize, cat: &[EffectInfo]) -> Option<(
 /// parameter belongs the machine cannot say — but an effect whose range reaches further can
 /// ([`machine_reading`]). Returns (machine parameter, its prior z at the pin).
 pub fn machine_pin(m: &Candidate, e: usize, cat: &[EffectInfo]) -> Option<(String, f64)> {
-    let f = &m.fitted;
-    cat.get(e)?
-        .beyond
-        .iter()
-        .filter(|b| b.machine_conflict_names)
-        .find_map(|b| {
-            let (q, &v) = f
-                .params
-                .iter()
-                .zip(&f.fit.params)
-                .find(|(q, _)| q.name == b.machine_param)?;
-            let z = q.prior_z(v)?;
-            (q.pinned(v) && b.side.holds(z)).then(|| (b.machine_param.clone(), z))
-        })
+    machine_readings(m, e, cat)
+        .find(|r| r.2)
+        .map(|(name, z, _)| (name, z))
 }
 
 /// The calibrated machine's reading that names the single effect of candidate `i`

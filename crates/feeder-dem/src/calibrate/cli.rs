@@ -189,37 +189,28 @@ pub fn matched_quantity(
     })
 }
 
-/// `feeder calibrate [SCENARIO]`: calibration on CV014 (or the given scenario), pooled with
-/// the earlier runs, the calibration file, then the blind capacity predictions of the three
-/// built-in cases.
-pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), FeederDemError> {
-    let CalibrateArgs {
-        max_runs,
-        skip_capacities,
-        write_surrogate,
-        start_scale,
-        replicates,
-        ..
-    } = *a;
-    // checked before any run, so a bad value costs no calibration time
+/// The steady running of each blind capacity prediction \[s\] (`--prediction-steady`, else
+/// [`PREDICTION_STEADY_S`]), refused unless a positive number of seconds.
+fn checked_prediction_steady_s(a: &CalibrateArgs) -> Result<f64, FeederDemError> {
     let prediction_steady_s = a.prediction_steady_s.unwrap_or(PREDICTION_STEADY_S);
     if !(prediction_steady_s.is_finite() && prediction_steady_s > 0.0) {
         return Err(FeederDemError::Invalid(format!(
             "--prediction-steady {prediction_steady_s}: the steady running of a capacity prediction must be a positive number of seconds"
         )));
     }
-    let out_dir = a.out_dir.clone();
-    let s = crate::cli::load_scenario(a.scenario.as_deref())?;
-    let (matched, matched_from) = matched_quantity(a.matched, &s)?;
-    let setup = CalSetup::with_mode(&s, a.match_stream_density)?;
-    let made_by = format!(
-        "{} UTC: feeder {}",
-        now_utc(),
-        std::env::args().skip(1).collect::<Vec<_>>().join(" ")
-    );
-    let (merged, used, fingerprints) = earlier_runs(a, matched, &setup, &made_by)?;
-    let dir = out_dir.unwrap_or_else(|| PathBuf::from("out/calibrate"));
-    std::fs::create_dir_all(&dir).map_err(|e| io_err(&dir, e))?;
+    Ok(prediction_steady_s)
+}
+
+/// Prints what is calibrated to what: the scenario and the site shear, the force matched
+/// (refused for `--match target-load` without an outlet servo) and, with
+/// `--match-stream-density`, the site's stream density.
+fn write_intro(
+    out: &mut dyn std::io::Write,
+    s: &Scenario,
+    matched: Matched,
+    matched_from: &str,
+    setup: &CalSetup,
+) -> Result<(), FeederDemError> {
     let _ = writeln!(
         out,
         "calibrating {} to the site shear force {TARGET_SHEAR_KN} kN ± 2 % (reference-data §4)",
@@ -239,43 +230,61 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             setup.site_density_kg_m3, setup.site_density_kg_m3
         );
     }
-    if a.no_merge {
+    Ok(())
+}
+
+/// Prints the earlier runs: each pooled run with its force, and the skipped ones grouped
+/// by file and reason (`--no-merge`: that none is pooled).
+fn write_earlier_runs(
+    out: &mut dyn std::io::Write,
+    no_merge: bool,
+    matched: Matched,
+    merged: &Merged,
+) {
+    if no_merge {
         let _ = writeln!(out, "--no-merge: no earlier run pooled");
-    } else {
+        return;
+    }
+    let _ = writeln!(
+        out,
+        "earlier runs: {} merged, {} skipped",
+        merged.pooled.len(),
+        merged.skipped.len()
+    );
+    for r in &merged.pooled {
+        // the matched force beside the plateau when they differ (--match peak / target-load)
+        let also = match (matched, r.point(matched)) {
+            (Matched::Plateau, _) | (_, None) => String::new(),
+            (m, Some((_, f, se))) => format!(", {} {f:.2} ± {se:.2} kN", m.short()),
+        };
         let _ = writeln!(
             out,
-            "earlier runs: {} merged, {} skipped",
-            merged.pooled.len(),
-            merged.skipped.len()
+            "  merged  s {:.4}: {:.2} ± {:.2} kN{also} (fill {}; {})",
+            r.scale, r.shear_kn, r.shear_se_kn, r.fill_seed, r.made_by
         );
-        for r in &merged.pooled {
-            // the matched force beside the plateau when they differ (--match peak / target-load)
-            let also = match (matched, r.point(matched)) {
-                (Matched::Plateau, _) | (_, None) => String::new(),
-                (m, Some((_, f, se))) => format!(", {} {f:.2} ± {se:.2} kN", m.short()),
-            };
-            let _ = writeln!(
-                out,
-                "  merged  s {:.4}: {:.2} ± {:.2} kN{also} (fill {}; {})",
-                r.scale, r.shear_kn, r.shear_se_kn, r.fill_seed, r.made_by
-            );
-        }
-        for line in skipped_lines(&merged.skipped) {
-            let _ = writeln!(out, "  {line}");
-        }
     }
-    let opts = SearchOptions {
-        max_runs,
-        matched,
-        start_scale,
-        replicates,
-    };
+    for line in skipped_lines(&merged.skipped) {
+        let _ = writeln!(out, "  {line}");
+    }
+}
+
+/// The friction search of the scenario (its runs in `dir`/cv014), pooled with the earlier
+/// runs `prior`; every new run is saved to `dir`/calibration_runs.toml as soon as it is done.
+fn search(
+    setup: &CalSetup,
+    dir: &Path,
+    opts: &SearchOptions,
+    prior: &[RunRecord],
+    used: &BTreeSet<String>,
+    made_by: &str,
+    out: &mut dyn std::io::Write,
+) -> Result<Calibration, FeederDemError> {
     // every new run is saved as soon as it is done, so that a failure later in the search
     // loses none: `--max-runs 0 --merge OUT/calibration_runs.toml` pools them
     let partial = dir.join("calibration_runs.toml");
     let mut done: Vec<RunRecord> = vec![];
     let mut save = |r: &CalRun| {
-        done.push(record_of(r, &setup.fingerprint.hash, &made_by));
+        done.push(record_of(r, &setup.fingerprint.hash, made_by));
         let f = CalibrationFile {
             mu_s_coal_coal: round4(r.friction.mu_s_coal_coal),
             mu_s_coal_steel: round4(r.friction.mu_s_coal_steel),
@@ -297,44 +306,23 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             let _ = feeder_model::atomic::write(&partial, t);
         }
     };
-    let c = calibrate(
-        &setup,
-        &dir.join("cv014"),
-        &opts,
-        &merged.pooled,
-        &used,
-        &mut save,
-        out,
-    )?;
-    let st = &setup.settings;
-    let note = format!(
+    calibrate(setup, &dir.join("cv014"), opts, prior, used, &mut save, out)
+}
+
+/// The scenario note of the calibration file: the coal stiffness, the particle model and
+/// where the overburden acts.
+fn calibration_note(st: &DemSettings) -> String {
+    format!(
         "coal G {:.0e} Pa, {}, overburden at the {}",
         st.coal_shear_modulus_pa,
         particle_model_text(st),
         overburden_text(st)
-    );
-    let mut records = merged.keep.clone();
-    records.extend(
-        c.runs
-            .iter()
-            .map(|r| record_of(r, &setup.fingerprint.hash, &made_by)),
-    );
-    // new runs: always written; no new runs: rewritten when the pooled earlier runs re-fit
-    let write = !c.runs.is_empty() || (!merged.pooled.is_empty() && c.response.is_some());
-    let path = &setup.file;
-    if write {
-        if a.no_merge && path.exists() {
-            let bak = dir.join("dem_calibration.before-no-merge.toml");
-            std::fs::copy(path, &bak).map_err(|e| io_err(&bak, e))?;
-            let _ = writeln!(
-                out,
-                "--no-merge: the earlier {} copied to {}",
-                path.display(),
-                bak.display()
-            );
-        }
-        write_calibration(path, &c, &note, &records, &fingerprints)?;
-    }
+    )
+}
+
+/// Prints the fit: the friction, s* and the matched force against the site's, the response
+/// line and, with `--match-stream-density`, the fitted particle density.
+fn write_fit(out: &mut dyn std::io::Write, c: &Calibration, match_stream_density: bool) {
     let _ = writeln!(
         out,
         "fitted: μs coal-coal {:.4}, coal-steel {:.4}, coal-rubber {:.4}, μr {:.4} (s = {:.4}{}) -> {} {:.2} ± {:.2} kN vs site {TARGET_SHEAR_KN} kN ({}); {}",
@@ -371,83 +359,81 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
     let _ = writeln!(out, "{}", response_text(c.response.as_ref()));
     if let (Some(rho), Some(m)) = (c.particle_density_kg_m3, c.stream_match) {
         let _ = writeln!(out, "fitted: {}", stream_match_text(rho, &m));
-    } else if setup.match_stream_density {
+    } else if match_stream_density {
         let _ = writeln!(
             out,
             "--match-stream-density: no run recorded its stream density, no ρp fitted"
         );
     }
-    if write {
-        let _ = writeln!(
-            out,
-            "wrote {} ({} runs listed, {} pooled: {} earlier + {} new)",
-            path.display(),
-            records.len(),
-            records.iter().filter(|r| r.pooled).count(),
-            merged.pooled.len(),
-            c.runs.len()
-        );
-    } else {
-        let _ = writeln!(out, "{} left as it is", path.display());
+}
+
+/// Re-tabulates models/load_surrogate.toml from the last CV014 start-up of `feeder
+/// calibrate` in `dir`/cv014, at the fitted friction (`--no-capacities --write-surrogate`).
+fn retabulate_surrogate(
+    dir: &Path,
+    c: &Calibration,
+    out: &mut dyn std::io::Write,
+) -> Result<(), FeederDemError> {
+    let sc = Scenario::builtin(feeder_model::scenario::DEFAULT_BUILTIN)?;
+    let mut st = DemSettings::from_scenario(&sc)?;
+    st.friction = as_stored(&c.friction);
+    let csv = dir.join("cv014").join("feeder_dem.csv");
+    let rows = crate::output::read_csv(&csv)?;
+    // the run's own steady time (a prediction runs PREDICTION_STEADY_S, not the
+    // scenario's), so the curve's source states what was run
+    if let Some(last) = rows.last() {
+        st.steady_time_s = (last.s.t_s - st.fill_time_s - st.ramp_time_s).max(0.0);
     }
-    let js = dir.join("calibration.json");
-    feeder_model::atomic::write(
-        &js,
-        serde_json::to_string_pretty(&c).map_err(|e| io_err(&js, e))?,
-    )
-    .map_err(|e| io_err(&js, e))?;
-    if skip_capacities {
-        if write_surrogate {
-            // re-tabulate the surrogate from the last CV014 start-up of `feeder calibrate`
-            let sc = Scenario::builtin(feeder_model::scenario::DEFAULT_BUILTIN)?;
-            let mut st = DemSettings::from_scenario(&sc)?;
-            st.friction = as_stored(&c.friction);
-            let csv = dir.join("cv014").join("feeder_dem.csv");
-            let rows = crate::output::read_csv(&csv)?;
-            // the run's own steady time (a prediction runs PREDICTION_STEADY_S, not the
-            // scenario's), so the curve's source states what was run
-            if let Some(last) = rows.last() {
-                st.steady_time_s = (last.s.t_s - st.fill_time_s - st.ramp_time_s).max(0.0);
-            }
-            let sur = crate::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
-            let steady = std::fs::read(dir.join("cv014").join("summary.json"))
-                .ok()
-                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-                .and_then(|v| v["shear_steady_kn"].as_f64())
-                .unwrap_or(sur.dynamic_shear_kn);
-            let src = surrogate_source(&st, &st.friction, &csv, steady);
-            let m = crate::scenario_relative(&sc, "load_surrogate.toml");
-            crate::surrogate::write(&m, &sur, &src)?;
-            let _ = writeln!(
-                out,
-                "wrote {} from {} (steady {:.2} kN, breakaway × {:.3})",
-                m.display(),
-                csv.display(),
-                sur.dynamic_shear_kn,
-                sur.breakaway_factor
-            );
-        }
-        return Ok(());
-    }
+    let sur = crate::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
+    let steady = std::fs::read(dir.join("cv014").join("summary.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .and_then(|v| v["shear_steady_kn"].as_f64())
+        .unwrap_or(sur.dynamic_shear_kn);
+    let src = surrogate_source(&st, &st.friction, &csv, steady);
+    let m = crate::scenario_relative(&sc, "load_surrogate.toml");
+    crate::surrogate::write(&m, &sur, &src)?;
     let _ = writeln!(
         out,
-        "\nblind capacity predictions (calibrated friction{}, the particle model of {} carried to every feeder, no re-tuning):",
-        match c.particle_density_kg_m3 {
-            Some(r) => format!(" and calibrated ρp {r:.1} kg/m³ (stream-matched)"),
-            None => String::new(),
-        },
-        s.file()
+        "wrote {} from {} (steady {:.2} kN, breakaway × {:.3})",
+        m.display(),
+        csv.display(),
+        sur.dynamic_shear_kn,
+        sur.breakaway_factor
     );
-    let calibrated = s.dem.clone().unwrap_or_default();
-    // at the friction the file ships, so `feeder dem` on a built-in reruns its prediction
-    let fr = as_stored(&c.friction);
-    let mut table: Vec<CapacityLine> = vec![];
-    for b in feeder_model::scenario::BUILTINS {
+    Ok(())
+}
+
+/// The blind capacity predictions: every built-in case at the calibrated friction (as the
+/// file stores it) and particle model of the calibrated scenario, no re-tuning.
+struct Predictions<'a> {
+    /// The calibrated scenario's `[dem]` table, carried to every feeder.
+    calibrated: DemTable,
+    /// The friction as the calibration file stores it.
+    friction: Friction,
+    /// The fitted particle density (`--match-stream-density`).
+    particle_density_kg_m3: Option<f64>,
+    /// Output folder: one sub-folder per case.
+    dir: &'a Path,
+    /// Steady running of each prediction after its ramp \[s\].
+    steady_s: f64,
+    /// Also replace models/load_surrogate.toml with the CV014 prediction's curve.
+    write_surrogate: bool,
+}
+
+impl Predictions<'_> {
+    /// Runs the start-up of built-in case `b` and prints its summary; for CV014 also writes
+    /// the DEM-calibrated load curve. Returns the case's line of the capacity table.
+    fn run_case(
+        &self,
+        b: &feeder_model::scenario::Builtin,
+        out: &mut dyn std::io::Write,
+    ) -> Result<CapacityLine, FeederDemError> {
         let mut sc = Scenario::builtin(b.file)?;
         let (d, carried) = prediction_dem(
-            &calibrated,
-            &fr,
-            c.particle_density_kg_m3,
+            &self.calibrated,
+            &self.friction,
+            self.particle_density_kg_m3,
             &sc.dem.clone().unwrap_or_default(),
         );
         for k in &carried {
@@ -459,48 +445,73 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
             .map(|x| x.to_string_lossy().to_string())
             .unwrap_or_default();
         let opts = RunOptions {
-            out_dir: dir.join(&stem),
+            out_dir: self.dir.join(&stem),
             use_cache: true,
             progress: false,
             write_vtk: false,
-            steady_time_s: Some(prediction_steady_s),
+            steady_time_s: Some(self.steady_s),
         };
         let (r, rows) = run::run_startup_rows(&sc, &opts)?;
         let _ = print_summary(&sc, &r, out);
         if b.file == feeder_model::scenario::DEFAULT_BUILTIN {
-            let mut st = DemSettings::from_scenario(&sc)?;
-            st.steady_time_s = prediction_steady_s;
-            let sur = crate::surrogate::tabulate(&rows, st.belt_speed_m_s, st.ramp_time_s);
-            let src = surrogate_source(
-                &st,
-                &fr,
-                &opts.out_dir.join("feeder_dem.csv"),
-                r.shear_steady_kn,
-            );
-            let p = dir.join("load_surrogate_dem.toml");
-            crate::surrogate::write(&p, &sur, &src)?;
-            let _ = writeln!(
-                out,
-                "wrote {} (steady {:.2} kN, breakaway × {:.3})",
-                p.display(),
-                sur.dynamic_shear_kn,
-                sur.breakaway_factor
-            );
-            if write_surrogate {
-                let m = crate::scenario_relative(&sc, "load_surrogate.toml");
-                crate::surrogate::write(&m, &sur, &src)?;
-                let _ = writeln!(out, "wrote {}", m.display());
-            }
+            self.write_load_curve(&sc, &rows, &r, &opts.out_dir, out)?;
         }
-        table.push(CapacityLine {
+        Ok(CapacityLine {
             name: sc.meta.name.clone(),
             site_tph: sc.outlet.measured_capacity_kg_s.map(|q| q * 3.6),
             plug_tph: sc.seed.capacity_estimate_tph,
             channel_tph: feeder_model::calc::skirt_channel_capacity(&sc.outlet) * 3.6,
             side_m: sc.outlet.side_height_m,
             run: r,
-        });
+        })
     }
+
+    /// Tabulates the load curve of the CV014 prediction (`rows`, run in `run_dir`) to
+    /// OUT/load_surrogate_dem.toml, and with `--write-surrogate` to
+    /// models/load_surrogate.toml.
+    fn write_load_curve(
+        &self,
+        sc: &Scenario,
+        rows: &[Row],
+        r: &RunSummary,
+        run_dir: &Path,
+        out: &mut dyn std::io::Write,
+    ) -> Result<(), FeederDemError> {
+        let mut st = DemSettings::from_scenario(sc)?;
+        st.steady_time_s = self.steady_s;
+        let sur = crate::surrogate::tabulate(rows, st.belt_speed_m_s, st.ramp_time_s);
+        let src = surrogate_source(
+            &st,
+            &self.friction,
+            &run_dir.join("feeder_dem.csv"),
+            r.shear_steady_kn,
+        );
+        let p = self.dir.join("load_surrogate_dem.toml");
+        crate::surrogate::write(&p, &sur, &src)?;
+        let _ = writeln!(
+            out,
+            "wrote {} (steady {:.2} kN, breakaway × {:.3})",
+            p.display(),
+            sur.dynamic_shear_kn,
+            sur.breakaway_factor
+        );
+        if self.write_surrogate {
+            let m = crate::scenario_relative(sc, "load_surrogate.toml");
+            crate::surrogate::write(&m, &sur, &src)?;
+            let _ = writeln!(out, "wrote {}", m.display());
+        }
+        Ok(())
+    }
+}
+
+/// Prints the blind-capacity table: each case's DEM capacity over its steady window beside
+/// the site's, the plug-flow estimate and the full skirt channel, and the bed height past
+/// the gate as a share of the side height.
+fn write_capacity_table(
+    out: &mut dyn std::io::Write,
+    table: &[CapacityLine],
+    prediction_steady_s: f64,
+) {
     let _ = writeln!(
         out,
         "\n{:<30} {:>8} {:>10} {:>6} {:>10} {:>10} {:>8} {:>12} {:>8} {:>12} {:>8} {:>10}",
@@ -517,7 +528,7 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         "diff",
         "bed/side"
     );
-    for l in &table {
+    for l in table {
         let d = |x: Option<f64>, y: Option<f64>| match (x, y) {
             (Some(a), Some(b)) => format!("{:+.1} %", 100.0 * (a - b) / b),
             _ => "-".into(),
@@ -551,5 +562,121 @@ pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), Feeder
         out,
         "DEM t/h: the gate flow over the window (each run: its ramp, then {prediction_steady_s:.0} s steady), ± the SE of its 1-s blocks; (!): the blocks trend at 95 % (not steady)"
     );
+}
+
+/// The blind capacity predictions of the three built-in cases at the fitted friction (and
+/// particle density), printed as they run and then as the table.
+fn predict_capacities(
+    a: &CalibrateArgs,
+    s: &Scenario,
+    c: &Calibration,
+    dir: &Path,
+    prediction_steady_s: f64,
+    out: &mut dyn std::io::Write,
+) -> Result<(), FeederDemError> {
+    let _ = writeln!(
+        out,
+        "\nblind capacity predictions (calibrated friction{}, the particle model of {} carried to every feeder, no re-tuning):",
+        match c.particle_density_kg_m3 {
+            Some(r) => format!(" and calibrated ρp {r:.1} kg/m³ (stream-matched)"),
+            None => String::new(),
+        },
+        s.file()
+    );
+    let p = Predictions {
+        calibrated: s.dem.clone().unwrap_or_default(),
+        // at the friction the file ships, so `feeder dem` on a built-in reruns its prediction
+        friction: as_stored(&c.friction),
+        particle_density_kg_m3: c.particle_density_kg_m3,
+        dir,
+        steady_s: prediction_steady_s,
+        write_surrogate: a.write_surrogate,
+    };
+    let mut table: Vec<CapacityLine> = vec![];
+    for b in &feeder_model::scenario::BUILTINS {
+        table.push(p.run_case(b, out)?);
+    }
+    write_capacity_table(out, &table, prediction_steady_s);
     Ok(())
+}
+
+/// `feeder calibrate [SCENARIO]`: calibration on CV014 (or the given scenario), pooled with
+/// the earlier runs, the calibration file, then the blind capacity predictions of the three
+/// built-in cases.
+pub fn cli(a: &CalibrateArgs, out: &mut dyn std::io::Write) -> Result<(), FeederDemError> {
+    // checked before any run, so a bad value costs no calibration time
+    let prediction_steady_s = checked_prediction_steady_s(a)?;
+    let s = crate::cli::load_scenario(a.scenario.as_deref())?;
+    let (matched, matched_from) = matched_quantity(a.matched, &s)?;
+    let setup = CalSetup::with_mode(&s, a.match_stream_density)?;
+    let made_by = format!(
+        "{} UTC: feeder {}",
+        now_utc(),
+        std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+    );
+    let (merged, used, fingerprints) = earlier_runs(a, matched, &setup, &made_by)?;
+    let dir = a
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/calibrate"));
+    std::fs::create_dir_all(&dir).map_err(|e| io_err(&dir, e))?;
+    write_intro(out, &s, matched, matched_from, &setup)?;
+    write_earlier_runs(out, a.no_merge, matched, &merged);
+    let opts = SearchOptions {
+        max_runs: a.max_runs,
+        matched,
+        start_scale: a.start_scale,
+        replicates: a.replicates,
+    };
+    let c = search(&setup, &dir, &opts, &merged.pooled, &used, &made_by, out)?;
+    let mut records = merged.keep.clone();
+    records.extend(
+        c.runs
+            .iter()
+            .map(|r| record_of(r, &setup.fingerprint.hash, &made_by)),
+    );
+    // new runs: always written; no new runs: rewritten when the pooled earlier runs re-fit
+    let write = !c.runs.is_empty() || (!merged.pooled.is_empty() && c.response.is_some());
+    let path = &setup.file;
+    if write {
+        if a.no_merge && path.exists() {
+            let bak = dir.join("dem_calibration.before-no-merge.toml");
+            std::fs::copy(path, &bak).map_err(|e| io_err(&bak, e))?;
+            let _ = writeln!(
+                out,
+                "--no-merge: the earlier {} copied to {}",
+                path.display(),
+                bak.display()
+            );
+        }
+        let note = calibration_note(&setup.settings);
+        write_calibration(path, &c, &note, &records, &fingerprints)?;
+    }
+    write_fit(out, &c, setup.match_stream_density);
+    if write {
+        let _ = writeln!(
+            out,
+            "wrote {} ({} runs listed, {} pooled: {} earlier + {} new)",
+            path.display(),
+            records.len(),
+            records.iter().filter(|r| r.pooled).count(),
+            merged.pooled.len(),
+            c.runs.len()
+        );
+    } else {
+        let _ = writeln!(out, "{} left as it is", path.display());
+    }
+    let js = dir.join("calibration.json");
+    feeder_model::atomic::write(
+        &js,
+        serde_json::to_string_pretty(&c).map_err(|e| io_err(&js, e))?,
+    )
+    .map_err(|e| io_err(&js, e))?;
+    if a.skip_capacities {
+        if a.write_surrogate {
+            retabulate_surrogate(&dir, &c, out)?;
+        }
+        return Ok(());
+    }
+    predict_capacities(a, &s, &c, &dir, prediction_steady_s, out)
 }

@@ -201,15 +201,13 @@ pub fn default_out_dir(path: Option<&Path>) -> PathBuf {
     PathBuf::from(format!("out/lab-{stem}"))
 }
 
-/// `feeder lab`: runs the selected tests, prints the table (or JSON) and writes the files.
-/// A failing test is reported by name and the others still run.
-pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemError> {
-    let tests = match &args.tests {
-        Some(t) => parse_tests(t)?,
-        None => LabTest::ALL.to_vec(),
-    };
-    let s = load_scenario(args.scenario.as_deref())?;
-    let (mut m, source) = resolve_material(&s, args.scale, args.base)?;
+/// The material of the run: [`resolve_material`] with `--threads`, `--cohesion` and
+/// `--shape` applied over it, checked.
+fn material_of(
+    args: &LabArgs,
+    s: &feeder_model::scenario::Scenario,
+) -> Result<(LabMaterial, String), FeederDemError> {
+    let (mut m, source) = resolve_material(s, args.scale, args.base)?;
     if args.threads > 0 {
         m.threads = args.threads;
     }
@@ -225,89 +223,142 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         })?;
     }
     m.check()?;
-    let out_dir = args
-        .out_dir
-        .clone()
-        .unwrap_or_else(|| default_out_dir(args.scenario.as_deref()));
-    std::fs::create_dir_all(&out_dir).map_err(|e| io_err(&out_dir, e))?;
-    let (table, [coal, ..]) = crate::model::materials(
-        &m.friction,
-        m.coal_shear_modulus_pa,
-        m.coal_density_kg_m3(),
-        m.cohesion_energy_density_j_m3,
-    )?;
-    let dt = m.time_step_s(&table, coal)?;
-    let w = |e: std::io::Error| io_err(Path::new("stdout"), e);
-    if !args.json {
-        writeln!(
-            out,
-            "DEM laboratory tests of the feeder's particles: {}",
-            s.file()
-        )
-        .map_err(w)?;
-        writeln!(
-            out,
-            "  particles: R {:.3} m (radii {:.3}–{:.3} m), {}, coal G {:.1e} Pa, Δt {:.3e} s ({:.0} % of the Rayleigh time), {} threads",
+    Ok((m, source))
+}
+
+/// The coal–coal cohesion line of the header: the law and k, with the overlap at which it
+/// alone holds two spheres together (flagged above 5 % of R), or "none".
+fn cohesion_text(
+    m: &LabMaterial,
+    table: &dem::MaterialTable,
+    coal: dem::MaterialId,
+) -> Result<String, FeederDemError> {
+    Ok(if m.cohesion_energy_density_j_m3 > 0.0 {
+        let d0 = super::cohesive_overlap_m(
+            table.material(coal)?,
             m.radius_m,
-            m.min_radius_m(),
-            m.radius_m,
-            m.shape.text(),
-            m.coal_shear_modulus_pa,
-            dt,
-            100.0 * m.time_step_fraction,
-            m.threads
-        )
-        .map_err(w)?;
-        writeln!(
-            out,
-            "  coal particle density: {}",
-            crate::config::particle_density_label(m.particle_density_kg_m3)
-        )
-        .map_err(w)?;
-        writeln!(
-            out,
-            "  coal–coal cohesion: {}",
-            if m.cohesion_energy_density_j_m3 > 0.0 {
-                let d0 = super::cohesive_overlap_m(
-                    table.material(coal)?,
-                    m.radius_m,
-                    m.cohesion_energy_density_j_m3,
-                );
-                format!(
-                    "linear, k {:.3e} J/m³ (F = k·A on the overlap area); two spheres held by it alone overlap {:.2} mm = {:.1} % of R{}",
-                    m.cohesion_energy_density_j_m3,
-                    1e3 * d0,
-                    100.0 * d0 / m.radius_m,
-                    if d0 > 0.05 * m.radius_m {
-                        " — more than 5 %: the cohesion squeezes the spheres into one another (k too large for this G)"
-                    } else {
-                        ""
-                    }
-                )
+            m.cohesion_energy_density_j_m3,
+        );
+        format!(
+            "linear, k {:.3e} J/m³ (F = k·A on the overlap area); two spheres held by it alone overlap {:.2} mm = {:.1} % of R{}",
+            m.cohesion_energy_density_j_m3,
+            1e3 * d0,
+            100.0 * d0 / m.radius_m,
+            if d0 > 0.05 * m.radius_m {
+                " — more than 5 %: the cohesion squeezes the spheres into one another (k too large for this G)"
             } else {
-                "none".to_string()
+                ""
             }
         )
-        .map_err(w)?;
-        let f = &m.friction;
-        writeln!(
-            out,
-            "  friction: μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3} ({source})",
-            f.mu_s_coal_coal, f.mu_s_coal_steel, f.mu_s_coal_rubber, f.mu_r
-        )
-        .map_err(w)?;
-    }
-    let t_all = std::time::Instant::now();
-    let mut figures = vec![];
-    let mut failures = vec![];
-    let mut wall = vec![];
-    let mut files = vec![];
-    let record = |name: &str, e: FeederDemError, failures: &mut Vec<LabFailure>| {
-        failures.push(LabFailure {
+    } else {
+        "none".to_string()
+    })
+}
+
+/// Prints the header of the table: the scenario, the particles and time step, the particle
+/// density, the cohesion and the friction with its source.
+fn write_header(
+    out: &mut dyn Write,
+    s: &feeder_model::scenario::Scenario,
+    m: &LabMaterial,
+    source: &str,
+    table: &dem::MaterialTable,
+    coal: dem::MaterialId,
+    dt: f64,
+) -> Result<(), FeederDemError> {
+    let w = |e: std::io::Error| io_err(Path::new("stdout"), e);
+    writeln!(
+        out,
+        "DEM laboratory tests of the feeder's particles: {}",
+        s.file()
+    )
+    .map_err(w)?;
+    writeln!(
+        out,
+        "  particles: R {:.3} m (radii {:.3}–{:.3} m), {}, coal G {:.1e} Pa, Δt {:.3e} s ({:.0} % of the Rayleigh time), {} threads",
+        m.radius_m,
+        m.min_radius_m(),
+        m.radius_m,
+        m.shape.text(),
+        m.coal_shear_modulus_pa,
+        dt,
+        100.0 * m.time_step_fraction,
+        m.threads
+    )
+    .map_err(w)?;
+    writeln!(
+        out,
+        "  coal particle density: {}",
+        crate::config::particle_density_label(m.particle_density_kg_m3)
+    )
+    .map_err(w)?;
+    writeln!(
+        out,
+        "  coal–coal cohesion: {}",
+        cohesion_text(m, table, coal)?
+    )
+    .map_err(w)?;
+    let f = &m.friction;
+    writeln!(
+        out,
+        "  friction: μs coal-coal {:.3}, coal-steel {:.3}, coal-rubber {:.3}, μr {:.3} ({source})",
+        f.mu_s_coal_coal, f.mu_s_coal_steel, f.mu_s_coal_rubber, f.mu_r
+    )
+    .map_err(w)?;
+    Ok(())
+}
+
+/// What the tests gave: the figures, the failed tests, the wall time of each test and the
+/// plots written.
+#[derive(Default)]
+struct TestResults {
+    /// Measured figures.
+    figures: Vec<LabFigure>,
+    /// Tests that failed.
+    failures: Vec<LabFailure>,
+    /// Wall time of each test \[s\].
+    wall: Vec<(String, f64)>,
+    /// Plots written.
+    files: Vec<PathBuf>,
+}
+
+impl TestResults {
+    /// Records a failed test (the others still run).
+    fn record(&mut self, name: &str, e: FeederDemError) {
+        self.failures.push(LabFailure {
             test: name.into(),
             error: e.to_string(),
         })
-    };
+    }
+}
+
+/// The shear-cell options of the run: only the cell(s) asked for, coal on coal (δ) and/or
+/// the steel plate (φw), with `--dense-prep` and `--stage-time` over the sizes for `m`.
+fn shear_cell_options(args: &LabArgs, tests: &[LabTest], m: &LabMaterial) -> ShearCellOptions {
+    let sized = ShearCellOptions::sized_for(m);
+    ShearCellOptions {
+        internal: tests.contains(&LabTest::Shear),
+        wall: tests.contains(&LabTest::Wall),
+        dense_prep_time_s: args.dense_prep_s.unwrap_or(sized.dense_prep_time_s),
+        first_stage_time_s: args
+            .stage_time_s
+            .map_or(sized.first_stage_time_s, |t| 2.0 * t),
+        stage_time_s: args.stage_time_s.unwrap_or(sized.stage_time_s),
+        ..sized
+    }
+}
+
+/// Runs the tests in order, plotting the heap profile and the tilting plate into
+/// `out_dir`; the shear cell runs once for δ and φw. A failing test is recorded and the
+/// others still run; a plot that cannot be written stops the run.
+fn run_tests(
+    args: &LabArgs,
+    tests: &[LabTest],
+    m: &LabMaterial,
+    s: &feeder_model::scenario::Scenario,
+    out_dir: &Path,
+) -> Result<TestResults, FeederDemError> {
+    let mut res = TestResults::default();
     let title = |what: &str| {
         format!(
             "{what}: {} (μs cc {:.2}, cs {:.2}, cr {:.2}, μr {:.2})",
@@ -319,7 +370,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         )
     };
     let shear_done = &mut false;
-    for t in &tests {
+    for t in tests {
         let t0 = std::time::Instant::now();
         match t {
             LabTest::Density => {
@@ -327,9 +378,9 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
                     progress: args.progress,
                     ..Default::default()
                 };
-                match density::run(&m, &o) {
-                    Ok(r) => figures.extend(r.figures(&m)),
-                    Err(e) => record("density", e, &mut failures),
+                match density::run(m, &o) {
+                    Ok(r) => res.figures.extend(r.figures(m)),
+                    Err(e) => res.record("density", e),
                 }
             }
             LabTest::Repose => {
@@ -337,14 +388,14 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
                     progress: args.progress,
                     ..Default::default()
                 };
-                match repose::run(&m, &o) {
+                match repose::run(m, &o) {
                     Ok(r) => {
-                        figures.extend(r.figures(&m, &o));
+                        res.figures.extend(r.figures(m, &o));
                         let p = out_dir.join("lab_repose.png");
                         repose::plot(&p, &r, &title("heap profile"))?;
-                        files.push(p);
+                        res.files.push(p);
                     }
-                    Err(e) => record("repose", e, &mut failures),
+                    Err(e) => res.record("repose", e),
                 }
             }
             LabTest::Tilt => {
@@ -352,14 +403,14 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
                     progress: args.progress,
                     ..Default::default()
                 };
-                match tilt::run(&m, &o) {
+                match tilt::run(m, &o) {
                     Ok(r) => {
-                        figures.extend(r.figures(&m, &o));
+                        res.figures.extend(r.figures(m, &o));
                         let p = out_dir.join("lab_tilt.png");
                         tilt::plot(&p, &r, &title("tilting plate"))?;
-                        files.push(p);
+                        res.files.push(p);
                     }
-                    Err(e) => record("tilt", e, &mut failures),
+                    Err(e) => res.record("tilt", e),
                 }
             }
             LabTest::Shear | LabTest::Wall => {
@@ -374,21 +425,9 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
                     .map(|t| t.name())
                     .collect();
                 let name = format!("shear cell ({})", want.join(", "));
-                // only the cell(s) asked for: coal on coal (δ) and/or the steel plate (φw)
-                let sized = ShearCellOptions::sized_for(&m);
-                let opts = ShearCellOptions {
-                    internal: tests.contains(&LabTest::Shear),
-                    wall: tests.contains(&LabTest::Wall),
-                    dense_prep_time_s: args.dense_prep_s.unwrap_or(sized.dense_prep_time_s),
-                    first_stage_time_s: args
-                        .stage_time_s
-                        .map_or(sized.first_stage_time_s, |t| 2.0 * t),
-                    stage_time_s: args.stage_time_s.unwrap_or(sized.stage_time_s),
-                    ..sized
-                };
-                match shear_cell::figures(&m, &opts) {
-                    Ok(f) => figures.extend(f),
-                    Err(e) => record(&name, e, &mut failures),
+                match shear_cell::figures(m, &shear_cell_options(args, tests, m)) {
+                    Ok(f) => res.figures.extend(f),
+                    Err(e) => res.record(&name, e),
                 }
             }
         }
@@ -397,12 +436,15 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         } else {
             t.name()
         };
-        wall.push((name.to_string(), t0.elapsed().as_secs_f64()));
+        res.wall
+            .push((name.to_string(), t0.elapsed().as_secs_f64()));
     }
-    let total = t_all.elapsed().as_secs_f64();
-    // lab.csv
-    let csv_path = out_dir.join("lab.csv");
-    feeder_model::atomic::write_with(&csv_path, |tmp| -> csv::Result<()> {
+    Ok(res)
+}
+
+/// Writes lab.csv: one row per figure, DEM beside the lab value with the difference.
+fn write_csv(csv_path: &Path, figures: &[LabFigure]) -> Result<(), FeederDemError> {
+    feeder_model::atomic::write_with(csv_path, |tmp| -> csv::Result<()> {
         let mut wr = csv::Writer::from_path(tmp)?;
         wr.write_record([
             "test",
@@ -417,7 +459,7 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
             "detail",
         ])?;
         let num = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v}"));
-        for f in &figures {
+        for f in figures {
             let d = f.difference();
             wr.write_record([
                 f.test.clone(),
@@ -435,28 +477,13 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
         wr.flush()?;
         Ok(())
     })
-    .map_err(|e| io_err(&csv_path, e))?;
-    files.push(csv_path);
-    let json_path = out_dir.join("lab.json");
-    files.push(json_path.clone());
-    let report = LabReport {
-        scenario: s.file(),
-        friction: m.friction,
-        friction_source: source,
-        material: m,
-        time_step_s: dt,
-        figures,
-        failures,
-        wall_s: wall,
-        total_wall_s: total,
-        files,
-    };
-    let js = serde_json::to_string_pretty(&report).map_err(|e| io_err(&json_path, e))?;
-    feeder_model::atomic::write(&json_path, &js).map_err(|e| io_err(&json_path, e))?;
-    if args.json {
-        writeln!(out, "{js}").map_err(w)?;
-        return Ok(report);
-    }
+    .map_err(|e| io_err(csv_path, e))
+}
+
+/// Prints the table of DEM against lab values, the details, the failed tests, the wall
+/// times and the files written.
+fn print_report(out: &mut dyn Write, report: &LabReport) -> Result<(), FeederDemError> {
+    let w = |e: std::io::Error| io_err(Path::new("stdout"), e);
     write!(out, "{}", figure_table(&report.figures)).map_err(w)?;
     for f in &report.figures {
         if !f.detail.is_empty() {
@@ -481,6 +508,65 @@ pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemEr
     for f in &report.files {
         writeln!(out, "  wrote {}", f.display()).map_err(w)?;
     }
+    Ok(())
+}
+
+/// `feeder lab`: runs the selected tests, prints the table (or JSON) and writes the files.
+/// A failing test is reported by name and the others still run.
+pub fn run(args: &LabArgs, out: &mut dyn Write) -> Result<LabReport, FeederDemError> {
+    let tests = match &args.tests {
+        Some(t) => parse_tests(t)?,
+        None => LabTest::ALL.to_vec(),
+    };
+    let s = load_scenario(args.scenario.as_deref())?;
+    let (m, source) = material_of(args, &s)?;
+    let out_dir = args
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| default_out_dir(args.scenario.as_deref()));
+    std::fs::create_dir_all(&out_dir).map_err(|e| io_err(&out_dir, e))?;
+    let (table, [coal, ..]) = crate::model::materials(
+        &m.friction,
+        m.coal_shear_modulus_pa,
+        m.coal_density_kg_m3(),
+        m.cohesion_energy_density_j_m3,
+    )?;
+    let dt = m.time_step_s(&table, coal)?;
+    if !args.json {
+        write_header(out, &s, &m, &source, &table, coal, dt)?;
+    }
+    let t_all = std::time::Instant::now();
+    let TestResults {
+        figures,
+        failures,
+        wall,
+        mut files,
+    } = run_tests(args, &tests, &m, &s, &out_dir)?;
+    let total = t_all.elapsed().as_secs_f64();
+    let csv_path = out_dir.join("lab.csv");
+    write_csv(&csv_path, &figures)?;
+    files.push(csv_path);
+    let json_path = out_dir.join("lab.json");
+    files.push(json_path.clone());
+    let report = LabReport {
+        scenario: s.file(),
+        friction: m.friction,
+        friction_source: source,
+        material: m,
+        time_step_s: dt,
+        figures,
+        failures,
+        wall_s: wall,
+        total_wall_s: total,
+        files,
+    };
+    let js = serde_json::to_string_pretty(&report).map_err(|e| io_err(&json_path, e))?;
+    feeder_model::atomic::write(&json_path, &js).map_err(|e| io_err(&json_path, e))?;
+    if args.json {
+        writeln!(out, "{js}").map_err(|e| io_err(Path::new("stdout"), e))?;
+        return Ok(report);
+    }
+    print_report(out, &report)?;
     Ok(report)
 }
 
