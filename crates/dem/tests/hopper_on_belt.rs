@@ -42,7 +42,7 @@ mod common;
 
 use common::coal::{Coal, E_COAL_COAL, E_COAL_RUBBER, E_COAL_STEEL, NU_COAL, peer_law};
 use common::liggghts::{self, DataAtom};
-use common::stats::{Replicates, welch_95};
+use common::stats::{Replicates, slope, welch_95};
 use dem::{
     Interaction, Material, MaterialTable, PackSpec, ParticleSpec, Region, Shape, SizeDistribution,
     TriMesh, Vec3, World, WorldConfig,
@@ -257,15 +257,6 @@ fn bulk_volume_m3() -> f64 {
     (0..3).map(|k| BULK_MAX[k] - BULK_MIN[k]).product()
 }
 
-/// Least-squares slope of y on x.
-fn slope(pts: &[(f64, f64)]) -> f64 {
-    let n = pts.len() as f64;
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx = pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
-    pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx
-}
-
 /// The steady window of a run from the belt force blocks (x, z) and the mass upstream of the
 /// counting plane at each block's end.
 fn steady(
@@ -291,7 +282,7 @@ fn steady(
     Feed {
         n,
         rho_bulk,
-        q_kg_s: -slope(&pts),
+        q_kg_s: -slope(&pts).0,
         fx_n: mean(0),
         fz_n: mean(1),
         m_up_end_kg: m_up[case.blocks - 1],

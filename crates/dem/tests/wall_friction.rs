@@ -30,7 +30,7 @@ mod common;
 
 use common::coal::{Coal, E_COAL_COAL, E_COAL_STEEL, NU_COAL, peer_law};
 use common::liggghts::{self, DataAtom};
-use common::stats::{Replicates, t975, welch_95};
+use common::stats::{Replicates, slope, t975, welch_95};
 use dem::{ContactModel, Interaction, Material, MaterialTable, TriMesh, Vec3, World, WorldConfig};
 use rand::{Rng, SeedableRng};
 
@@ -195,20 +195,6 @@ fn steady(case: &Case, blocks: &[[f64; 3]], wall_s: f64) -> Slide {
         trend_per_m: slope(&pts),
         wall_s,
     }
-}
-
-/// Least-squares slope of y on x and its standard error.
-fn slope(pts: &[(f64, f64)]) -> (f64, f64) {
-    let n = pts.len() as f64;
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx = pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
-    let b = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
-    let rss = pts
-        .iter()
-        .map(|p| (p.1 - my - b * (p.0 - mx)).powi(2))
-        .sum::<f64>();
-    (b, (rss / (n - 2.0) / sxx).sqrt())
 }
 
 /// This engine on one fill with contact law `model` for every pair.

@@ -50,3 +50,17 @@ pub fn welch_95(a: &Replicates, b: &Replicates) -> (f64, f64, f64) {
     };
     (a.mean - b.mean, t975(dof) * se, dof)
 }
+
+/// Least-squares slope of y on x and its standard error.
+pub fn slope(pts: &[(f64, f64)]) -> (f64, f64) {
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx = pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+    let b = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
+    let rss = pts
+        .iter()
+        .map(|p| (p.1 - my - b * (p.0 - mx)).powi(2))
+        .sum::<f64>();
+    (b, (rss / (n - 2.0) / sxx).sqrt())
+}
